@@ -1,0 +1,1 @@
+//! Batched stepping of many environments (issue 4).

@@ -1,0 +1,653 @@
+//! Scenario configuration: every number of the simulation and of the reference controller.
+//!
+//! Defaults are the paper's values (`shared/paper.txt` §IV, Table I) and the SPEC's decisions.
+//! A config is parsed from TOML ([`ScenarioConfig::from_toml_str`]), JSON
+//! ([`ScenarioConfig::from_json_str`]; Python dicts arrive as JSON) and validated once
+//! ([`ScenarioConfig::validate`]). Unknown keys are errors, and every error names the dotted
+//! field path, e.g. `drones.z_min_m`.
+//!
+//! ```
+//! use swarmcover::config::ScenarioConfig;
+//! let cfg = ScenarioConfig::from_toml_str("n_drones = 6\n[drones]\nz_max_m = 14.0").unwrap();
+//! assert_eq!(cfg.n_drones, 6);
+//! assert_eq!(cfg.drones.z_min_m, 6.0);
+//! let err = ScenarioConfig::from_toml_str("[drones]\nz_min_m = 20.0").unwrap_err();
+//! assert!(err.to_string().contains("drones.z_min_m"));
+//! ```
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// The whole scenario: world, drones, bandwidth, quality, coverage raster, reward, observation
+/// and the reference controller's parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScenarioConfig {
+    /// Number of drones N ≥ 1; drone 0 is the leader.
+    pub n_drones: usize,
+    /// Sampling time T_s of the dynamics (3), seconds. Paper: 0.1 s.
+    pub dt_s: f64,
+    /// Episode truncation after this many steps.
+    pub max_cycles: u64,
+    /// The episode terminates when the covered fraction reaches this value, in (0, 1].
+    pub coverage_target: f64,
+    pub area: AreaConfig,
+    pub drones: DroneConfig,
+    pub bandwidth: BandwidthConfig,
+    pub quality: QualityConfig,
+    pub coverage: CoverageConfig,
+    pub reward: RewardConfig,
+    pub observation: ObservationConfig,
+    pub planner: PlannerConfig,
+    pub nmpc: NmpcConfig,
+}
+
+impl Default for ScenarioConfig {
+    fn default() -> Self {
+        ScenarioConfig {
+            n_drones: 3,
+            dt_s: 0.1,
+            max_cycles: 20_000,
+            coverage_target: 0.99,
+            area: AreaConfig::default(),
+            drones: DroneConfig::default(),
+            bandwidth: BandwidthConfig::default(),
+            quality: QualityConfig::default(),
+            coverage: CoverageConfig::default(),
+            reward: RewardConfig::default(),
+            observation: ObservationConfig::default(),
+            planner: PlannerConfig::default(),
+            nmpc: NmpcConfig::default(),
+        }
+    }
+}
+
+/// Shape of the area to cover. Only the paper's rectangle exists today; polygons and no-fly
+/// zones are later work, hence the `kind` tag.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AreaKind {
+    #[default]
+    Rectangle,
+}
+
+/// The area of interest, in metres; origin at the bottom-left corner, y up.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AreaConfig {
+    pub kind: AreaKind,
+    pub width_m: f64,
+    pub height_m: f64,
+}
+
+impl Default for AreaConfig {
+    fn default() -> Self {
+        AreaConfig { kind: AreaKind::Rectangle, width_m: 100.0, height_m: 100.0 }
+    }
+}
+
+/// Drone limits (4)–(6), camera and start formation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DroneConfig {
+    /// Leader's |u_x|, |u_y| bound in (6), m/s. Paper: 0.7.
+    pub leader_u_max_xy_mps: f64,
+    /// Followers' |u_x|, |u_y| bound in (6), m/s. Paper: 1.0.
+    pub follower_u_max_xy_mps: f64,
+    /// Everyone's |u_z| bound in (6), m/s. Paper: 0.1.
+    pub u_max_z_mps: f64,
+    /// Altitude limits (4), metres. Paper: 6 and 15.
+    pub z_min_m: f64,
+    pub z_max_m: f64,
+    /// Altitude at the start of an episode (the paper's drones start below their reference).
+    pub z_start_m: f64,
+    /// R_safe of (5): followers keep ‖X_i − X_j‖ ≥ 2·R_safe. Paper: 2 m.
+    pub r_safe_m: f64,
+    /// Camera aperture φ of L = 2·z·tan(φ/2), degrees. SPEC decision: 60°.
+    pub fov_deg: f64,
+    /// Spacing of the start grid (top-left corner of the area), metres.
+    pub start_spacing_m: f64,
+    /// Distance of the first drone from the top and left borders at the start, metres.
+    pub start_margin_m: f64,
+}
+
+impl Default for DroneConfig {
+    fn default() -> Self {
+        DroneConfig {
+            leader_u_max_xy_mps: 0.7,
+            follower_u_max_xy_mps: 1.0,
+            u_max_z_mps: 0.1,
+            z_min_m: 6.0,
+            z_max_m: 15.0,
+            z_start_m: 6.0,
+            r_safe_m: 2.0,
+            fov_deg: 60.0,
+            start_spacing_m: 5.0,
+            start_margin_m: 4.0,
+        }
+    }
+}
+
+/// Which spatial bandwidth field to draw at reset.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum FieldKind {
+    /// The paper's field (SPEC §1): i.i.d. U(b_min, b_max) on square cells of `cell_m`.
+    #[default]
+    UniformGrid,
+    /// A spatially smooth Gaussian-correlated field (random Fourier features with correlation
+    /// length `length_scale_m`), mapped to [b_min, b_max].
+    Smooth,
+    /// Distance-based cell towers: b = b_min + (b_max − b_min)·max_k exp(−d_k²/(2σ²)).
+    Towers,
+}
+
+/// Bandwidth field and the H mapping (17).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BandwidthConfig {
+    pub field: FieldKind,
+    /// b_min and b_max, kbit/s: the range of the field and the knee points of H (17).
+    pub b_min_kbps: f64,
+    pub b_max_kbps: f64,
+    /// Cell side of the `uniform_grid` field, metres (SPEC: 10 m).
+    pub cell_m: f64,
+    /// Correlation length of the `smooth` field, metres.
+    pub length_scale_m: f64,
+    /// Number of towers of the `towers` field.
+    pub n_towers: usize,
+    /// σ of a tower's coverage, metres.
+    pub tower_sigma_m: f64,
+}
+
+impl Default for BandwidthConfig {
+    fn default() -> Self {
+        BandwidthConfig {
+            field: FieldKind::UniformGrid,
+            b_min_kbps: 500.0,
+            b_max_kbps: 5000.0,
+            cell_m: 10.0,
+            length_scale_m: 20.0,
+            n_towers: 4,
+            tower_sigma_m: 30.0,
+        }
+    }
+}
+
+/// Video quality model (SPEC §1): a bounded, increasing function of the ground bit density
+/// ρ = b / L(z)² (kbit/s per m²).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum QualityKind {
+    /// q = 1 − exp(−ρ/ρ₀) (SPEC default).
+    #[default]
+    Exponential,
+    /// q = ρ / (ρ + ρ₀).
+    Saturating,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct QualityConfig {
+    pub model: QualityKind,
+    /// ρ₀, kbit/s per m² of ground. SPEC: 10.
+    pub rho0_kbps_per_m2: f64,
+}
+
+impl Default for QualityConfig {
+    fn default() -> Self {
+        QualityConfig { model: QualityKind::Exponential, rho0_kbps_per_m2: 10.0 }
+    }
+}
+
+/// Coverage raster (SPEC §1, "Coverage accounting").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CoverageConfig {
+    /// Raster cell side h, metres. SPEC: 0.1 m keeps the area error under 0.5 % for unions of
+    /// five or more footprints.
+    pub cell_m: f64,
+    /// Side of the coarse coverage grid behind the observation patches and `state()`, metres.
+    /// Must be a whole multiple of `cell_m`.
+    pub map_cell_m: f64,
+}
+
+impl Default for CoverageConfig {
+    fn default() -> Self {
+        CoverageConfig { cell_m: 0.1, map_cell_m: 1.0 }
+    }
+}
+
+/// Shared team reward (see `reward.rs` for the formula).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    /// Multiplies the coverage terms (which are fractions of the area).
+    pub scale: f64,
+    /// Weight of the newly covered area ΔA/A.
+    pub w_area: f64,
+    /// Weight of the quality gained ΔQ/A (area-weighted increase of the best quality per cell).
+    pub w_quality: f64,
+    /// Weight of the mean squared normalised altitude error ((z − H(b))/(z_max − z_min))².
+    pub w_altitude: f64,
+    /// Penalty per step in which the footprint overlap graph is not connected.
+    pub w_stitch: f64,
+    /// Penalty per pair closer than 2·R_safe.
+    pub w_separation: f64,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        RewardConfig {
+            scale: 100.0,
+            w_area: 1.0,
+            w_quality: 1.0,
+            w_altitude: 0.01,
+            w_stitch: 0.01,
+            w_separation: 0.1,
+        }
+    }
+}
+
+/// Observation layout parameters (see `observation.rs`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObservationConfig {
+    /// Number of nearest neighbours K in each observation (padded with zeros when N − 1 < K).
+    pub n_neighbours: usize,
+    /// Relative positions are divided by this range and clipped to [−1, 1], metres.
+    pub neighbour_range_m: f64,
+    /// The egocentric coverage patch has `patch_cells` × `patch_cells` cells (odd).
+    pub patch_cells: usize,
+    /// Side of one patch cell, metres.
+    pub patch_cell_m: f64,
+    /// `state()` carries a `state_map_cells` × `state_map_cells` coverage map of the area.
+    pub state_map_cells: usize,
+}
+
+impl Default for ObservationConfig {
+    fn default() -> Self {
+        ObservationConfig {
+            n_neighbours: 4,
+            neighbour_range_m: 30.0,
+            patch_cells: 11,
+            patch_cell_m: 2.0,
+            state_map_cells: 16,
+        }
+    }
+}
+
+/// The leader's path planner, Algorithm 1 (paper §III).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerConfig {
+    /// L_p and H_p: the band of overlap percentage p that the planner keeps, percent.
+    pub l_p_pct: f64,
+    pub h_p_pct: f64,
+    /// d_xmax and d_ymax, metres per step.
+    pub dx_max_m: f64,
+    pub dy_max_m: f64,
+    /// γ: the turning phase lasts ⌊γ·V⌋ steps (V in metres).
+    pub gamma: f64,
+    /// Union shapes of the last `recent_steps` steps are candidates for the lateral-overlap
+    /// discard of §III before they join the overall polygon.
+    pub recent_steps: usize,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        PlannerConfig {
+            l_p_pct: 20.0,
+            h_p_pct: 60.0,
+            dx_max_m: 0.1,
+            dy_max_m: 0.1,
+            gamma: 15.0,
+            recent_steps: 200,
+        }
+    }
+}
+
+/// Weights of one NMPC cost (Table I). A weight the cost does not use is ignored.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CostWeights {
+    pub w_l: f64,
+    pub w_p: f64,
+    pub w_f: f64,
+    pub w_z: f64,
+    pub w_u: f64,
+    pub w_du: f64,
+}
+
+impl Default for CostWeights {
+    fn default() -> Self {
+        CostWeights { w_l: 0.0, w_p: 0.0, w_f: 0.0, w_z: 0.0, w_u: 0.0, w_du: 0.0 }
+    }
+}
+
+/// The per-drone NMPC (2)–(16) and the Tracking/Recovery machine (SPEC §2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NmpcConfig {
+    /// Prediction horizon N_p and control horizon N_c. Paper: 5 and 2.
+    pub n_p: usize,
+    pub n_c: usize,
+    /// r of (13), (16): desired distance as a fraction of R_i + R_j. Paper: 0.4.
+    pub r: f64,
+    /// Detachment thresholds on ρ_ij = ‖X_i − X_j‖/(R_i + R_j): T→S above `rho_enter`,
+    /// S→T below `rho_exit` (SPEC §2 decision).
+    pub rho_enter: f64,
+    pub rho_exit: f64,
+    /// Table I rows.
+    pub leader_tracking: CostWeights,
+    pub follower_tracking: CostWeights,
+    pub leader_recovery: CostWeights,
+    pub follower_recovery: CostWeights,
+    /// L1 penalty on the slack of the linearised collision rows (keeps the QP feasible).
+    pub slack_penalty: f64,
+    /// Gauss–Newton QPs per control step (1 = real-time iteration).
+    pub qp_iterations: usize,
+    /// Interior-point tolerance handed to Clarabel (gap and feasibility).
+    pub solver_tol: f64,
+    /// Clarabel iteration cap per QP.
+    pub solver_max_iter: u32,
+    /// Reference altitude of the bandwidth-blind variant, metres (`None`: z_max).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub blind_altitude_m: Option<f64>,
+}
+
+impl Default for NmpcConfig {
+    fn default() -> Self {
+        NmpcConfig {
+            n_p: 5,
+            n_c: 2,
+            r: 0.4,
+            rho_enter: 0.8,
+            rho_exit: 0.6,
+            leader_tracking: CostWeights { w_p: 15.0, w_z: 2.0, w_u: 0.001, w_du: 0.001, ..Default::default() },
+            follower_tracking: CostWeights { w_l: 15.0, w_z: 3.0, w_u: 0.001, w_du: 0.001, ..Default::default() },
+            leader_recovery: CostWeights { w_z: 2.0, w_u: 0.001, w_du: 0.001, ..Default::default() },
+            follower_recovery: CostWeights { w_l: 3.0, w_f: 7.0, w_z: 3.0, ..Default::default() },
+            slack_penalty: 1.0e4,
+            qp_iterations: 1,
+            solver_tol: 1.0e-7,
+            solver_max_iter: 50,
+            blind_altitude_m: None,
+        }
+    }
+}
+
+fn parse_error(path: &str, message: impl std::fmt::Display) -> Error {
+    let field = if path.is_empty() || path == "." { "<root>".to_string() } else { path.to_string() };
+    Error::config(field, message.to_string())
+}
+
+impl ScenarioConfig {
+    /// Parses TOML and validates. Errors name the field.
+    pub fn from_toml_str(text: &str) -> Result<Self> {
+        let de = toml::Deserializer::parse(text).map_err(|e| parse_error("<root>", e.message()))?;
+        let cfg: ScenarioConfig = serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            parse_error(&path, e.into_inner().message())
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Parses JSON and validates. Errors name the field.
+    pub fn from_json_str(text: &str) -> Result<Self> {
+        let mut de = serde_json::Deserializer::from_str(text);
+        let cfg: ScenarioConfig = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            parse_error(&path, inner)
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Reads a `.toml` or `.json` file (by extension; anything else is tried as TOML).
+    pub fn from_path(path: &std::path::Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::config("<file>", format!("cannot read {}: {e}", path.display())))?;
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("json") => Self::from_json_str(&text),
+            _ => Self::from_toml_str(&text),
+        }
+    }
+
+    /// The config as JSON (all fields, defaults filled in).
+    pub fn to_json_string(&self) -> String {
+        serde_json::to_string(self).expect("config serialises")
+    }
+
+    /// The config as TOML (all fields, defaults filled in).
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("config serialises")
+    }
+
+    /// Checks every field's range and the relations between fields.
+    pub fn validate(&self) -> Result<()> {
+        let d = &self.drones;
+        if self.n_drones < 1 {
+            return Err(Error::config("n_drones", "must be at least 1"));
+        }
+        if self.n_drones > 256 {
+            return Err(Error::config("n_drones", "must be at most 256"));
+        }
+        positive("dt_s", self.dt_s)?;
+        if self.max_cycles < 1 {
+            return Err(Error::config("max_cycles", "must be at least 1"));
+        }
+        if !(self.coverage_target > 0.0 && self.coverage_target <= 1.0) {
+            return Err(Error::config("coverage_target", "must lie in (0, 1]"));
+        }
+        positive("area.width_m", self.area.width_m)?;
+        positive("area.height_m", self.area.height_m)?;
+        positive("drones.leader_u_max_xy_mps", d.leader_u_max_xy_mps)?;
+        positive("drones.follower_u_max_xy_mps", d.follower_u_max_xy_mps)?;
+        positive("drones.u_max_z_mps", d.u_max_z_mps)?;
+        positive("drones.z_min_m", d.z_min_m)?;
+        finite("drones.z_max_m", d.z_max_m)?;
+        if d.z_min_m >= d.z_max_m {
+            return Err(Error::config("drones.z_min_m", format!("must be below drones.z_max_m ({} >= {})", d.z_min_m, d.z_max_m)));
+        }
+        finite("drones.z_start_m", d.z_start_m)?;
+        if d.z_start_m < d.z_min_m || d.z_start_m > d.z_max_m {
+            return Err(Error::config("drones.z_start_m", "must lie within [z_min_m, z_max_m]"));
+        }
+        non_negative("drones.r_safe_m", d.r_safe_m)?;
+        finite("drones.fov_deg", d.fov_deg)?;
+        if !(d.fov_deg > 0.0 && d.fov_deg < 170.0) {
+            return Err(Error::config("drones.fov_deg", "must lie in (0, 170) degrees"));
+        }
+        positive("drones.start_spacing_m", d.start_spacing_m)?;
+        non_negative("drones.start_margin_m", d.start_margin_m)?;
+        let cols = (self.n_drones as f64).sqrt().ceil();
+        let rows = (self.n_drones as f64 / cols).ceil();
+        let span_x = d.start_margin_m + (cols - 1.0) * d.start_spacing_m;
+        let span_y = d.start_margin_m + (rows - 1.0) * d.start_spacing_m;
+        if span_x > self.area.width_m || span_y > self.area.height_m {
+            return Err(Error::config(
+                "drones.start_spacing_m",
+                format!("the start grid of {} drones does not fit in the area", self.n_drones),
+            ));
+        }
+
+        let b = &self.bandwidth;
+        positive("bandwidth.b_min_kbps", b.b_min_kbps)?;
+        finite("bandwidth.b_max_kbps", b.b_max_kbps)?;
+        if b.b_min_kbps >= b.b_max_kbps {
+            return Err(Error::config("bandwidth.b_min_kbps", format!("must be below bandwidth.b_max_kbps ({} >= {})", b.b_min_kbps, b.b_max_kbps)));
+        }
+        positive("bandwidth.cell_m", b.cell_m)?;
+        positive("bandwidth.length_scale_m", b.length_scale_m)?;
+        if b.n_towers < 1 || b.n_towers > 1024 {
+            return Err(Error::config("bandwidth.n_towers", "must lie in [1, 1024]"));
+        }
+        positive("bandwidth.tower_sigma_m", b.tower_sigma_m)?;
+
+        positive("quality.rho0_kbps_per_m2", self.quality.rho0_kbps_per_m2)?;
+
+        let c = &self.coverage;
+        positive("coverage.cell_m", c.cell_m)?;
+        let nx = (self.area.width_m / c.cell_m).round();
+        let ny = (self.area.height_m / c.cell_m).round();
+        if nx * ny > 64.0e6 {
+            return Err(Error::config("coverage.cell_m", format!("raster of {nx}×{ny} cells is too large (max 64 million)")));
+        }
+        if nx < 1.0 || ny < 1.0 {
+            return Err(Error::config("coverage.cell_m", "larger than the area"));
+        }
+        positive("coverage.map_cell_m", c.map_cell_m)?;
+        let k = c.map_cell_m / c.cell_m;
+        if (k - k.round()).abs() > 1e-6 || k.round() < 1.0 {
+            return Err(Error::config("coverage.map_cell_m", "must be a whole multiple of coverage.cell_m"));
+        }
+
+        let r = &self.reward;
+        finite("reward.scale", r.scale)?;
+        non_negative("reward.w_area", r.w_area)?;
+        non_negative("reward.w_quality", r.w_quality)?;
+        non_negative("reward.w_altitude", r.w_altitude)?;
+        non_negative("reward.w_stitch", r.w_stitch)?;
+        non_negative("reward.w_separation", r.w_separation)?;
+
+        let o = &self.observation;
+        if o.n_neighbours > 64 {
+            return Err(Error::config("observation.n_neighbours", "must be at most 64"));
+        }
+        positive("observation.neighbour_range_m", o.neighbour_range_m)?;
+        if o.patch_cells % 2 == 0 || o.patch_cells > 63 {
+            return Err(Error::config("observation.patch_cells", "must be odd and at most 63"));
+        }
+        positive("observation.patch_cell_m", o.patch_cell_m)?;
+        if o.state_map_cells < 1 || o.state_map_cells > 256 {
+            return Err(Error::config("observation.state_map_cells", "must lie in [1, 256]"));
+        }
+
+        let p = &self.planner;
+        non_negative("planner.l_p_pct", p.l_p_pct)?;
+        finite("planner.h_p_pct", p.h_p_pct)?;
+        if p.l_p_pct >= p.h_p_pct || p.h_p_pct > 100.0 || p.l_p_pct <= 0.0 {
+            return Err(Error::config("planner.l_p_pct", "need 0 < l_p_pct < h_p_pct <= 100"));
+        }
+        positive("planner.dx_max_m", p.dx_max_m)?;
+        positive("planner.dy_max_m", p.dy_max_m)?;
+        non_negative("planner.gamma", p.gamma)?;
+        if p.recent_steps < 1 {
+            return Err(Error::config("planner.recent_steps", "must be at least 1"));
+        }
+
+        let m = &self.nmpc;
+        if m.n_p < 1 || m.n_p > 50 {
+            return Err(Error::config("nmpc.n_p", "must lie in [1, 50]"));
+        }
+        if m.n_c < 1 || m.n_c > m.n_p {
+            return Err(Error::config("nmpc.n_c", "must lie in [1, n_p]"));
+        }
+        finite("nmpc.r", m.r)?;
+        if !(m.r > 0.0 && m.r < 1.0) {
+            return Err(Error::config("nmpc.r", "must lie in (0, 1)"));
+        }
+        positive("nmpc.rho_exit", m.rho_exit)?;
+        finite("nmpc.rho_enter", m.rho_enter)?;
+        if m.rho_exit >= m.rho_enter {
+            return Err(Error::config("nmpc.rho_exit", "must be below nmpc.rho_enter (hysteresis)"));
+        }
+        for (name, w) in [
+            ("nmpc.leader_tracking", &m.leader_tracking),
+            ("nmpc.follower_tracking", &m.follower_tracking),
+            ("nmpc.leader_recovery", &m.leader_recovery),
+            ("nmpc.follower_recovery", &m.follower_recovery),
+        ] {
+            for (f, v) in [("w_l", w.w_l), ("w_p", w.w_p), ("w_f", w.w_f), ("w_z", w.w_z), ("w_u", w.w_u), ("w_du", w.w_du)] {
+                non_negative(&format!("{name}.{f}"), v)?;
+            }
+        }
+        positive("nmpc.slack_penalty", m.slack_penalty)?;
+        if m.qp_iterations < 1 || m.qp_iterations > 20 {
+            return Err(Error::config("nmpc.qp_iterations", "must lie in [1, 20]"));
+        }
+        positive("nmpc.solver_tol", m.solver_tol)?;
+        if m.solver_max_iter < 1 {
+            return Err(Error::config("nmpc.solver_max_iter", "must be at least 1"));
+        }
+        if let Some(z) = m.blind_altitude_m {
+            finite("nmpc.blind_altitude_m", z)?;
+            if z < d.z_min_m || z > d.z_max_m {
+                return Err(Error::config("nmpc.blind_altitude_m", "must lie within [z_min_m, z_max_m]"));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn finite(field: &str, v: f64) -> Result<()> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::config(field, format!("must be finite, got {v}")))
+    }
+}
+
+fn positive(field: &str, v: f64) -> Result<()> {
+    finite(field, v)?;
+    if v > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::config(field, format!("must be > 0, got {v}")))
+    }
+}
+
+fn non_negative(field: &str, v: f64) -> Result<()> {
+    finite(field, v)?;
+    if v >= 0.0 {
+        Ok(())
+    } else {
+        Err(Error::config(field, format!("must be >= 0, got {v}")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_the_papers() {
+        let c = ScenarioConfig::default();
+        c.validate().unwrap();
+        assert_eq!(c.drones.leader_u_max_xy_mps, 0.7);
+        assert_eq!(c.nmpc.follower_recovery.w_f, 7.0);
+        assert_eq!(c.planner.gamma, 15.0);
+    }
+
+    #[test]
+    fn unknown_key_names_the_field() {
+        let e = ScenarioConfig::from_toml_str("[drones]\nz_mni_m = 3.0").unwrap_err();
+        let s = e.to_string();
+        assert!(s.contains("drones") && s.contains("z_mni_m"), "{s}");
+        let e = ScenarioConfig::from_json_str(r#"{"nmpc": {"n_p": "five"}}"#).unwrap_err();
+        assert!(e.to_string().contains("nmpc.n_p"), "{e}");
+    }
+
+    #[test]
+    fn relations_are_checked() {
+        let e = ScenarioConfig::from_json_str(r#"{"bandwidth": {"b_min_kbps": 6000}}"#).unwrap_err();
+        assert!(matches!(e, Error::Config { ref field, .. } if field == "bandwidth.b_min_kbps"));
+        let e = ScenarioConfig::from_json_str(r#"{"n_drones": 0}"#).unwrap_err();
+        assert!(matches!(e, Error::Config { ref field, .. } if field == "n_drones"));
+        let e = ScenarioConfig::from_json_str(r#"{"coverage": {"cell_m": -1}}"#).unwrap_err();
+        assert!(matches!(e, Error::Config { ref field, .. } if field == "coverage.cell_m"));
+    }
+
+    #[test]
+    fn round_trips_through_toml_and_json() {
+        let mut c = ScenarioConfig::default();
+        c.n_drones = 7;
+        c.bandwidth.field = FieldKind::Smooth;
+        assert_eq!(ScenarioConfig::from_toml_str(&c.to_toml_string()).unwrap(), c);
+        assert_eq!(ScenarioConfig::from_json_str(&c.to_json_string()).unwrap(), c);
+    }
+}

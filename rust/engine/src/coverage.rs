@@ -1,0 +1,415 @@
+//! The coverage raster (SPEC §1, "Coverage accounting").
+//!
+//! The area is cut into square cells of side h (default 0.1 m). A cell is covered when its
+//! centre lies in a footprint. Per cell the raster keeps whether it is covered, the best
+//! quality it was ever seen with (quantised to 16 bits, 0 = never covered) and the step it was
+//! first covered at. Each step returns the newly covered area and the quality gained.
+//!
+//! **Cost does not grow with the explored area.** Between steps a footprint moves by at most
+//! u_max·T_s, so a drone's update visits only the cells of its current footprint that were not
+//! in its previous one (a thin L-shaped strip), unless its quality q rose, in which case the
+//! overlap with its previous footprint gets a vectorisable `max` pass. Invariant behind this:
+//! after drone i's update every cell of its footprint holds a best quality ≥ q_i, and qualities
+//! never decrease.
+//!
+//! A coarse grid (cell `map_cell_m`, default 1 m) keeps covered-cell counts for the observation
+//! patches and `state()` maps, updated with the newly covered cells only.
+
+use crate::geometry::{Area, Rect};
+
+/// Full-scale value of the quantised quality.
+pub const Q_FULL: f64 = 65535.0;
+
+/// Quantises q ∈ [0, 1] to 1..=65535 (0 is reserved for "never covered").
+#[inline]
+pub fn quantize_quality(q: f64) -> u16 {
+    ((q.clamp(0.0, 1.0) * Q_FULL).round() as u32).clamp(1, 65535) as u16
+}
+
+/// A half-open range of raster cells `[i0, i1) × [j0, j1)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct CellRange {
+    pub i0: usize,
+    pub i1: usize,
+    pub j0: usize,
+    pub j1: usize,
+}
+
+impl CellRange {
+    pub fn is_empty(&self) -> bool {
+        self.i0 >= self.i1 || self.j0 >= self.j1
+    }
+    pub fn cells(&self) -> u64 {
+        if self.is_empty() { 0 } else { ((self.i1 - self.i0) * (self.j1 - self.j0)) as u64 }
+    }
+    fn intersect(&self, o: &CellRange) -> CellRange {
+        CellRange { i0: self.i0.max(o.i0), i1: self.i1.min(o.i1), j0: self.j0.max(o.j0), j1: self.j1.min(o.j1) }
+    }
+}
+
+/// What one footprint update changed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CoverageDelta {
+    /// Cells covered for the first time.
+    pub new_cells: u64,
+    /// Sum over cells of the increase of the quantised best quality.
+    pub quality_gain: u64,
+}
+
+impl CoverageDelta {
+    pub fn add(&mut self, o: CoverageDelta) {
+        self.new_cells += o.new_cells;
+        self.quality_gain += o.quality_gain;
+    }
+}
+
+/// The coverage raster of one environment.
+#[derive(Clone, Debug)]
+pub struct CoverageRaster {
+    cell_m: f64,
+    nx: usize,
+    ny: usize,
+    best_q: Vec<u16>,
+    first_step: Vec<u32>,
+    covered_cells: u64,
+    quality_sum: u64,
+    map_k: usize,
+    map_nx: usize,
+    map_ny: usize,
+    map_counts: Vec<u32>,
+    prev: Vec<Option<(CellRange, u16)>>,
+}
+
+/// `first_step` of a cell that was never covered.
+pub const NEVER: u32 = u32::MAX;
+
+impl CoverageRaster {
+    /// A raster over `area` with cell side `cell_m`, a coarse map of `map_cell_m` and state for
+    /// `n_drones` incremental updates.
+    pub fn new(area: &Area, cell_m: f64, map_cell_m: f64, n_drones: usize) -> Self {
+        let b = area.bounds();
+        let nx = ((b.width() / cell_m).round() as usize).max(1);
+        let ny = ((b.height() / cell_m).round() as usize).max(1);
+        let map_k = ((map_cell_m / cell_m).round() as usize).max(1);
+        let map_nx = nx.div_ceil(map_k);
+        let map_ny = ny.div_ceil(map_k);
+        CoverageRaster {
+            cell_m,
+            nx,
+            ny,
+            best_q: vec![0; nx * ny],
+            first_step: vec![NEVER; nx * ny],
+            covered_cells: 0,
+            quality_sum: 0,
+            map_k,
+            map_nx,
+            map_ny,
+            map_counts: vec![0; map_nx * map_ny],
+            prev: vec![None; n_drones],
+        }
+    }
+
+    /// Clears everything (new episode).
+    pub fn reset(&mut self) {
+        self.best_q.fill(0);
+        self.first_step.fill(NEVER);
+        self.map_counts.fill(0);
+        self.covered_cells = 0;
+        self.quality_sum = 0;
+        self.prev.iter_mut().for_each(|p| *p = None);
+    }
+
+    pub fn cell_m(&self) -> f64 {
+        self.cell_m
+    }
+    pub fn dims(&self) -> (usize, usize) {
+        (self.nx, self.ny)
+    }
+    pub fn cell_area_m2(&self) -> f64 {
+        self.cell_m * self.cell_m
+    }
+    pub fn total_cells(&self) -> u64 {
+        (self.nx * self.ny) as u64
+    }
+    pub fn covered_cells(&self) -> u64 {
+        self.covered_cells
+    }
+    pub fn covered_area_m2(&self) -> f64 {
+        self.covered_cells as f64 * self.cell_area_m2()
+    }
+    pub fn covered_fraction(&self) -> f64 {
+        self.covered_cells as f64 / self.total_cells() as f64
+    }
+    /// Mean best quality over the covered cells (0 when nothing is covered).
+    pub fn mean_quality(&self) -> f64 {
+        if self.covered_cells == 0 { 0.0 } else { self.quality_sum as f64 / Q_FULL / self.covered_cells as f64 }
+    }
+    /// Area-weighted quality integral Σ q·h², m².
+    pub fn quality_integral_m2(&self) -> f64 {
+        self.quality_sum as f64 / Q_FULL * self.cell_area_m2()
+    }
+    /// Quantised best quality per cell, row-major with row 0 at y = 0.
+    pub fn best_quality(&self) -> &[u16] {
+        &self.best_q
+    }
+    /// Step at which each cell was first covered ([`NEVER`] if not), row-major.
+    pub fn first_step(&self) -> &[u32] {
+        &self.first_step
+    }
+    /// Coarse map: counts of covered raster cells per map cell, and its size.
+    pub fn map_counts(&self) -> (&[u32], usize, usize, usize) {
+        (&self.map_counts, self.map_nx, self.map_ny, self.map_k)
+    }
+    pub fn map_cell_m(&self) -> f64 {
+        self.map_k as f64 * self.cell_m
+    }
+
+    /// The cells whose centres lie inside `r` (clipped to the raster).
+    pub fn cell_range(&self, r: &Rect) -> CellRange {
+        let h = self.cell_m;
+        let lo = |v: f64, n: usize| -> usize { ((v / h - 0.5).ceil().max(0.0) as usize).min(n) };
+        let hi = |v: f64, n: usize| -> usize {
+            let f = (v / h - 0.5).floor();
+            if f < 0.0 { 0 } else { ((f as usize) + 1).min(n) }
+        };
+        CellRange { i0: lo(r.x0, self.nx), i1: hi(r.x1, self.nx), j0: lo(r.y0, self.ny), j1: hi(r.y1, self.ny) }
+    }
+
+    /// Applies drone `drone`'s footprint `r`, seen with quality `q` ∈ [0, 1], at step `step`.
+    pub fn update(&mut self, drone: usize, r: &Rect, q: f64, step: u32) -> CoverageDelta {
+        let qq = quantize_quality(q);
+        let cur = self.cell_range(r);
+        let mut d = CoverageDelta::default();
+        let prev = self.prev[drone];
+        match prev {
+            Some((p, qp)) if !cur.intersect(&p).is_empty() => {
+                let inter = cur.intersect(&p);
+                // Cells of `cur` outside `prev`: up to four rectangles.
+                let pieces = [
+                    CellRange { i0: cur.i0, i1: cur.i1, j0: cur.j0, j1: inter.j0 },
+                    CellRange { i0: cur.i0, i1: cur.i1, j0: inter.j1, j1: cur.j1 },
+                    CellRange { i0: cur.i0, i1: inter.i0, j0: inter.j0, j1: inter.j1 },
+                    CellRange { i0: inter.i1, i1: cur.i1, j0: inter.j0, j1: inter.j1 },
+                ];
+                for piece in pieces {
+                    if !piece.is_empty() {
+                        self.visit_with_new(piece, qq, step, &mut d);
+                    }
+                }
+                if qq > qp {
+                    self.visit_max_only(inter, qq, &mut d);
+                }
+            }
+            _ => {
+                if !cur.is_empty() {
+                    self.visit_with_new(cur, qq, step, &mut d);
+                }
+            }
+        }
+        self.prev[drone] = if cur.is_empty() { None } else { Some((cur, qq)) };
+        self.covered_cells += d.new_cells;
+        self.quality_sum += d.quality_gain;
+        d
+    }
+
+    /// Forgets drone `drone`'s previous footprint (it left or was teleported).
+    pub fn forget(&mut self, drone: usize) {
+        if let Some(p) = self.prev.get_mut(drone) {
+            *p = None;
+        }
+    }
+
+    fn visit_with_new(&mut self, r: CellRange, q: u16, step: u32, d: &mut CoverageDelta) {
+        let (nx, k, mnx) = (self.nx, self.map_k, self.map_nx);
+        for j in r.j0..r.j1 {
+            let row = j * nx;
+            let mrow = (j / k) * mnx;
+            for i in r.i0..r.i1 {
+                let idx = row + i;
+                let old = self.best_q[idx];
+                if old == 0 {
+                    self.first_step[idx] = step;
+                    self.map_counts[mrow + i / k] += 1;
+                    d.new_cells += 1;
+                }
+                if old < q {
+                    d.quality_gain += (q - old) as u64;
+                    self.best_q[idx] = q;
+                }
+            }
+        }
+    }
+
+    /// `max` pass over cells known to be covered already (no new-cell bookkeeping).
+    fn visit_max_only(&mut self, r: CellRange, q: u16, d: &mut CoverageDelta) {
+        let nx = self.nx;
+        for j in r.j0..r.j1 {
+            let row = &mut self.best_q[j * nx + r.i0..j * nx + r.i1];
+            let mut gain: u32 = 0;
+            for b in row.iter_mut() {
+                let n = (*b).max(q);
+                gain += (n - *b) as u32;
+                *b = n;
+            }
+            d.quality_gain += gain as u64;
+        }
+    }
+
+    /// Covered fraction of the map cells whose centres lie in `r` (or of the map cell holding
+    /// the centre of `r` when none does); `None` when `r`'s centre is outside the raster.
+    pub fn map_fraction(&self, r: &Rect) -> Option<f64> {
+        let mh = self.map_cell_m();
+        let (w, h) = (self.nx as f64 * self.cell_m, self.ny as f64 * self.cell_m);
+        let (cx, cy) = (0.5 * (r.x0 + r.x1), 0.5 * (r.y0 + r.y1));
+        if !(cx >= 0.0 && cx < w && cy >= 0.0 && cy < h) {
+            return None;
+        }
+        let lo = |v: f64, n: usize| ((v / mh - 0.5).ceil().max(0.0) as usize).min(n);
+        let hi = |v: f64, n: usize| {
+            let f = (v / mh - 0.5).floor();
+            if f < 0.0 { 0 } else { ((f as usize) + 1).min(n) }
+        };
+        let (i0, i1, j0, j1) = (lo(r.x0, self.map_nx), hi(r.x1, self.map_nx), lo(r.y0, self.map_ny), hi(r.y1, self.map_ny));
+        let full = (self.map_k * self.map_k) as f64;
+        if i0 >= i1 || j0 >= j1 {
+            let (i, j) = (((cx / mh) as usize).min(self.map_nx - 1), ((cy / mh) as usize).min(self.map_ny - 1));
+            return Some(self.map_counts[j * self.map_nx + i] as f64 / full);
+        }
+        let mut s = 0u64;
+        for j in j0..j1 {
+            for i in i0..i1 {
+                s += self.map_counts[j * self.map_nx + i] as u64;
+            }
+        }
+        Some(s as f64 / (full * ((i1 - i0) * (j1 - j0)) as f64))
+    }
+
+    /// Whether the cell holding `(x, y)` is covered.
+    pub fn is_covered_at(&self, x: f64, y: f64) -> bool {
+        self.best_quality_at(x, y).is_some()
+    }
+
+    /// Best quality of the cell holding `(x, y)`, `None` if uncovered or outside.
+    pub fn best_quality_at(&self, x: f64, y: f64) -> Option<f64> {
+        if !(x >= 0.0 && y >= 0.0) {
+            return None;
+        }
+        let (i, j) = ((x / self.cell_m) as usize, (y / self.cell_m) as usize);
+        if i >= self.nx || j >= self.ny {
+            return None;
+        }
+        let q = self.best_q[j * self.nx + i];
+        (q > 0).then(|| q as f64 / Q_FULL)
+    }
+
+    /// A `height_px × width_px` image of the best quality (mean over the cells of each pixel,
+    /// uncovered cells counting as 0) scaled to 0..=255, row 0 at the *top* (y = max).
+    pub fn quality_image(&self, width_px: usize, height_px: usize) -> Vec<u8> {
+        let mut out = vec![0u8; width_px * height_px];
+        for py in 0..height_px {
+            let j0 = (height_px - 1 - py) * self.ny / height_px;
+            let j1 = (((height_px - py) * self.ny) / height_px).max(j0 + 1);
+            for px in 0..width_px {
+                let i0 = px * self.nx / width_px;
+                let i1 = (((px + 1) * self.nx) / width_px).max(i0 + 1);
+                let mut s = 0u64;
+                for j in j0..j1.min(self.ny) {
+                    for &v in &self.best_q[j * self.nx + i0..j * self.nx + i1.min(self.nx)] {
+                        s += v as u64;
+                    }
+                }
+                let n = ((j1.min(self.ny) - j0) * (i1.min(self.nx) - i0)) as f64;
+                out[py * width_px + px] = (s as f64 / n / Q_FULL * 255.0).round().min(255.0) as u8;
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::ScenarioConfig;
+    use crate::union_area::union_area_m2;
+    use proptest::prelude::*;
+
+    fn raster(cell: f64, n: usize) -> (CoverageRaster, Area) {
+        let c = ScenarioConfig::default();
+        let area = Area::from_config(&c.area);
+        (CoverageRaster::new(&area, cell, 1.0, n), area)
+    }
+
+    /// Brute force reference: visit every cell of every footprint.
+    fn brute(area: &Area, cell: f64, rects: &[Rect]) -> u64 {
+        let (r, _) = raster(cell, 1);
+        let mut cov = vec![false; (r.nx * r.ny) as usize];
+        let _ = area;
+        for rect in rects {
+            let cr = r.cell_range(rect);
+            for j in cr.j0..cr.j1 {
+                for i in cr.i0..cr.i1 {
+                    cov[j * r.nx + i] = true;
+                }
+            }
+        }
+        cov.iter().filter(|&&c| c).count() as u64
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// Raster area within 0.5 % of the exact union (SPEC: h = 0.1 m, five or more squares of side 7–35 m).
+        #[test]
+        fn raster_area_matches_exact_union(sq in prop::collection::vec((20.0f64..80.0, 20.0f64..80.0, 7.0f64..35.0), 5..12)) {
+            let (mut r, _) = raster(0.1, sq.len());
+            let rects: Vec<Rect> = sq.iter().map(|&(x, y, s)| Rect::square(x, y, s)).collect();
+            for (k, rect) in rects.iter().enumerate() {
+                r.update(k, rect, 0.5, 0);
+            }
+            let exact = union_area_m2(&rects);
+            let err = (r.covered_area_m2() - exact).abs() / exact;
+            prop_assert!(err < 0.005, "raster {} exact {} err {}", r.covered_area_m2(), exact, err);
+        }
+
+        /// The incremental update equals a full recomputation, and coverage is monotone in [0, 1].
+        #[test]
+        fn incremental_equals_brute_force(steps in prop::collection::vec((-0.1f64..0.1, -0.1f64..0.1, -0.01f64..0.01, 0.0f64..1.0), 1..80)) {
+            let (mut r, area) = raster(0.1, 1);
+            let (mut x, mut y, mut z) = (30.0, 40.0, 8.0);
+            let mut rects = vec![];
+            let mut last = 0.0;
+            let mut best_sum_ref = std::collections::HashMap::new();
+            for (t, &(dx, dy, dz, q)) in steps.iter().enumerate() {
+                x += dx * 10.0; y += dy * 10.0; z = (z + dz * 10.0f64).clamp(6.0, 15.0);
+                let rect = Rect::square(x, y, crate::geometry::footprint_side_m(z, 60f64.to_radians()));
+                r.update(0, &rect, q, t as u32);
+                rects.push(rect);
+                let cr = r.cell_range(&rect);
+                let qq = quantize_quality(q);
+                for j in cr.j0..cr.j1 { for i in cr.i0..cr.i1 {
+                    let e = best_sum_ref.entry(j * r.nx + i).or_insert(0u16); *e = (*e).max(qq);
+                }}
+                let f = r.covered_fraction();
+                prop_assert!(f >= last && f <= 1.0);
+                last = f;
+            }
+            prop_assert_eq!(r.covered_cells(), brute(&area, 0.1, &rects));
+            let ref_sum: u64 = best_sum_ref.values().map(|&v| v as u64).sum();
+            prop_assert_eq!(r.quality_sum, ref_sum);
+            let raster_sum: u64 = r.best_quality().iter().map(|&v| v as u64).sum();
+            prop_assert_eq!(raster_sum, ref_sum);
+        }
+    }
+
+    #[test]
+    fn map_counts_follow_new_cells() {
+        let (mut r, _) = raster(0.1, 2);
+        r.update(0, &Rect::square(10.0, 10.0, 7.0), 0.3, 0);
+        r.update(1, &Rect::square(12.0, 10.0, 7.0), 0.6, 0);
+        let s: u64 = r.map_counts().0.iter().map(|&v| v as u64).sum();
+        assert_eq!(s, r.covered_cells());
+        assert_eq!(r.map_fraction(&Rect::square(10.0, 10.0, 2.0)), Some(1.0));
+        assert_eq!(r.map_fraction(&Rect::square(50.0, 50.0, 2.0)), Some(0.0));
+        assert_eq!(r.map_fraction(&Rect::square(-5.0, 50.0, 2.0)), None);
+        assert!((r.mean_quality() - 0.6).abs() < 0.3);
+    }
+}

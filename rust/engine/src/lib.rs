@@ -1,0 +1,38 @@
+//! # swarmcover — the simulation engine
+//!
+//! A swarm of camera drones covers a rectangle while streaming video over a network whose
+//! bandwidth varies in space (the scenario of `shared/paper.txt`). This crate is pure Rust (no
+//! PyO3): the PettingZoo environment, the batched vector env and the reference controller are
+//! built on it.
+//!
+//! | module | what | paper |
+//! |---|---|---|
+//! | [`config`] | validated scenario configuration (TOML / JSON / dict) | §IV, Table I |
+//! | [`dynamics`] | single integrator, per-role input bounds, altitude limits | (1), (3), (4), (6) |
+//! | [`geometry`] | area, footprint L = 2·z·tan(φ/2) | §II-C |
+//! | [`bandwidth`] | bandwidth fields, H mapping | (17), §IV |
+//! | [`quality`] | video quality model | SPEC §1 |
+//! | [`coverage`] | coverage raster (covered / best quality / first time) | SPEC §1 |
+//! | [`union_area`] | exact union-area oracle of axis-aligned squares | — |
+//! | [`overlap`] | pairwise overlap, stitchability, separation | (5) |
+//! | [`metrics`] | SPEC §4 benchmark metrics | SPEC §4 |
+//! | [`world`] | one environment: step, reward, observations | — |
+//! | [`batch`] | M environments stepped in one call | — |
+
+pub mod bandwidth;
+pub mod batch;
+pub mod config;
+pub mod coverage;
+pub mod dynamics;
+pub mod error;
+pub mod geometry;
+pub mod metrics;
+pub mod overlap;
+pub mod quality;
+pub mod rng;
+pub mod union_area;
+pub mod world;
+
+pub use config::ScenarioConfig;
+pub use error::{Error, Result};
+pub use world::World;
