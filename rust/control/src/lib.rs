@@ -1,1 +1,387 @@
-pub fn x(){}
+//! # swarmcover-control — the paper's reference controller
+//!
+//! The leader runs the bandwidth-aware lawnmower planner (Algorithm 1, [`planner`]); every drone
+//! solves its own NMPC (2)–(16) ([`nmpc`]) with the others' predicted trajectories as parameters
+//! ("partially distributed"); the swarm switches between Tracking and Recovery ([`machine`]) and
+//! J_f runs over the chain graph ([`graph`]). [`ReferenceController::act`] turns a
+//! [`swarmcover::World`] into the normalised actions a = u/u_max that `World::step` expects.
+//!
+//! | module | what | paper |
+//! |---|---|---|
+//! | [`nmpc`] | condensed Gauss–Newton QP, Clarabel, fallback | (2)–(16) |
+//! | [`planner`] | union shape, explored polygon, p, d_x/d_y, turning, flip | Algorithm 1, §III |
+//! | [`machine`] | Tracking/Recovery hysteresis | §II-C, SPEC §2 |
+//! | [`graph`] | chain graph of J_f | §II-C, SPEC §2.3 |
+//!
+//! The **bandwidth-blind** variant ([`Variant::Blind`]) is identical except that every drone's
+//! reference altitude is fixed (`nmpc.blind_altitude_m`, default z_max) instead of H(b) (17).
+//!
+//! ```
+//! use swarmcover::{ScenarioConfig, World};
+//! use swarmcover_control::{ReferenceController, Variant};
+//! let cfg = ScenarioConfig::default();
+//! let mut world = World::new(cfg.clone()).unwrap();
+//! world.reset(Some(1));
+//! let mut ctl = ReferenceController::new(&cfg, Variant::BandwidthAware).unwrap();
+//! for _ in 0..20 {
+//!     let a = ctl.act(&world).unwrap();
+//!     world.step(&a).unwrap();
+//! }
+//! assert!(ctl.stats().steps == 20 && ctl.stats().fallbacks == 0);
+//! ```
+
+pub mod error;
+pub mod graph;
+pub mod machine;
+pub mod nmpc;
+pub mod planner;
+
+use serde::{Deserialize, Serialize};
+use swarmcover::{ScenarioConfig, World};
+
+pub use error::ControlError;
+use machine::{max_detachment, StateMachine, SwarmState};
+use nmpc::{
+    collision_rows, NmpcProblem, NmpcSolution, Obstacle, QpStatus, SolverSettings, Weights,
+    DEFAULT_NORM_EPS,
+};
+use planner::Planner;
+
+/// Which reference altitude the drones track.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Variant {
+    /// z̄_i = H(b_i) of (17): the paper's controller.
+    BandwidthAware,
+    /// z̄_i fixed (`nmpc.blind_altitude_m`, default z_max).
+    Blind,
+}
+
+/// Counts and figures of the controller, for callers and reports.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ControllerStats {
+    pub steps: u64,
+    pub steps_in_recovery: u64,
+    /// Current state: true = Recovery (S), false = Tracking (T).
+    pub recovery: bool,
+    /// max ρ_ij seen by the state machine at the last step.
+    pub max_rho: f64,
+    pub solves: u64,
+    /// QPs by outcome.
+    pub qp_unconstrained: u64,
+    pub qp_solved: u64,
+    pub qp_almost_solved: u64,
+    pub qp_failed: u64,
+    /// Solves that used the fallback input.
+    pub fallbacks: u64,
+    pub clarabel_calls: u64,
+    pub ipm_iterations: u64,
+    /// Solves in which a collision slack was > 1e-6 m (the linearised (5) could not be met).
+    pub slack_active: u64,
+    pub max_slack_m: f64,
+    /// Planner reference point X̄ for the next step and its last p / turning flag / flip count.
+    pub reference_xy: [f64; 2],
+    pub last_p_pct: f64,
+    pub turning: bool,
+    pub flip: u64,
+    /// Explored-polygon area and vertex count (planner cost indicators).
+    pub explored_area_m2: f64,
+    pub explored_vertices: u64,
+}
+
+/// The paper's reference controller for one world.
+#[derive(Debug)]
+pub struct ReferenceController {
+    cfg: ScenarioConfig,
+    variant: Variant,
+    n: usize,
+    tan_half: f64,
+    settings: SolverSettings,
+    planner: Planner,
+    machine: StateMachine,
+    /// Each drone's last solution U (3·N_c), the source of its predicted trajectory.
+    plans: Vec<Vec<f64>>,
+    /// Input each drone applied last step (u(−1) of J_Δu).
+    applied: Vec<[f64; 3]>,
+    last_world_step: Option<u64>,
+    stats: ControllerStats,
+    record: bool,
+    recorded: Vec<(NmpcProblem, NmpcSolution)>,
+}
+
+impl ReferenceController {
+    /// A controller for worlds of this config (validated here).
+    pub fn new(cfg: &ScenarioConfig, variant: Variant) -> Result<Self, ControlError> {
+        cfg.validate()?;
+        let n = cfg.n_drones;
+        let m = &cfg.nmpc;
+        if m.n_c > 4 {
+            return Err(ControlError::Config(
+                "nmpc.n_c: the controller supports n_c <= 4".into(),
+            ));
+        }
+        Ok(ReferenceController {
+            variant,
+            n,
+            tan_half: (0.5 * cfg.drones.fov_deg.to_radians()).tan(),
+            settings: SolverSettings {
+                tol: m.solver_tol,
+                max_iter: m.solver_max_iter,
+                qp_iterations: m.qp_iterations,
+                step_tol: 1e-9,
+            },
+            planner: Planner::new(&cfg.planner, cfg.area.width_m, cfg.area.height_m),
+            machine: StateMachine::new(m.rho_enter, m.rho_exit),
+            plans: vec![vec![0.0; 3 * m.n_c]; n],
+            applied: vec![[0.0; 3]; n],
+            last_world_step: None,
+            stats: ControllerStats::default(),
+            record: false,
+            recorded: vec![],
+            cfg: cfg.clone(),
+        })
+    }
+
+    pub fn variant(&self) -> Variant {
+        self.variant
+    }
+    pub fn config(&self) -> &ScenarioConfig {
+        &self.cfg
+    }
+
+    /// Forgets everything of the episode (call after `World::reset`; `act` also does it when the
+    /// world's step counter went backwards).
+    pub fn reset(&mut self) {
+        self.planner.reset();
+        self.machine.reset();
+        self.plans.iter_mut().for_each(|p| p.fill(0.0));
+        self.applied.iter_mut().for_each(|a| *a = [0.0; 3]);
+        self.last_world_step = None;
+        self.stats = ControllerStats::default();
+        self.recorded.clear();
+    }
+
+    /// Keep the NMPC problems and solutions of the last `act` (for the CasADi comparison).
+    pub fn set_recording(&mut self, on: bool) {
+        self.record = on;
+        if !on {
+            self.recorded.clear();
+        }
+    }
+    /// The problems and solutions of the last `act` (empty unless recording).
+    pub fn recorded(&self) -> &[(NmpcProblem, NmpcSolution)] {
+        &self.recorded
+    }
+
+    pub fn stats(&self) -> &ControllerStats {
+        &self.stats
+    }
+    pub fn planner(&self) -> &Planner {
+        &self.planner
+    }
+    pub fn state(&self) -> SwarmState {
+        self.machine.state
+    }
+    /// Solver settings used for every drone's NMPC.
+    pub fn solver_settings(&self) -> SolverSettings {
+        self.settings
+    }
+
+    /// Drone j's predicted states s_j(t+k), k = 1…N_p: its last solution shifted one step
+    /// (u(1), …, u(N_c−1) then held) and re-anchored at its measured state.
+    fn prediction(&self, s: &[f64; 3], plan: &[f64]) -> Vec<[f64; 3]> {
+        let m = &self.cfg.nmpc;
+        let dt = self.cfg.dt_s;
+        let mut out = Vec::with_capacity(m.n_p);
+        let mut x = *s;
+        for k in 0..m.n_p {
+            let idx = (k + 1).min(m.n_c - 1);
+            for a in 0..3 {
+                x[a] += dt * plan[3 * idx + a];
+            }
+            out.push(x);
+        }
+        out
+    }
+
+    /// The shifted plan (linearisation point): [u(1), …, u(N_c−1), u(N_c−1)].
+    fn shifted(&self, plan: &[f64]) -> Vec<f64> {
+        let n_c = self.cfg.nmpc.n_c;
+        let mut v = Vec::with_capacity(3 * n_c);
+        for m in 0..n_c {
+            let idx = (m + 1).min(n_c - 1);
+            v.extend_from_slice(&plan[3 * idx..3 * idx + 3]);
+        }
+        v
+    }
+
+    /// One control step: the normalised actions (u(0)/u_max per drone) for `world`'s current state.
+    pub fn act(&mut self, world: &World) -> Result<Vec<[f64; 3]>, ControlError> {
+        if world.n_drones() != self.n {
+            return Err(ControlError::World(format!(
+                "world has {} drones, controller was built for {}",
+                world.n_drones(),
+                self.n
+            )));
+        }
+        if world.phase() == swarmcover::world::Phase::NeedsReset {
+            return Err(ControlError::World(
+                "the world needs reset() before act()".into(),
+            ));
+        }
+        let ws = world.step_count();
+        if let Some(last) = self.last_world_step {
+            if ws <= last {
+                self.reset();
+            }
+        } else if ws > 0 && self.stats.steps > 0 {
+            self.reset();
+        }
+        self.last_world_step = Some(ws);
+        let cfg = &self.cfg;
+        let m = &cfg.nmpc;
+        let d = &cfg.drones;
+        let states = world.states();
+        let fps = world.footprints();
+        let u_max = world.u_max();
+
+        // State machine on the current geometry.
+        let xy: Vec<[f64; 2]> = states.iter().map(|s| [s[0], s[1]]).collect();
+        let half: Vec<f64> = fps.iter().map(|r| 0.5 * r.width()).collect();
+        let rho = max_detachment(&xy, &half);
+        let st = self.machine.update(rho);
+        let tracking = st == SwarmState::Tracking;
+
+        // Planner (the leader's step; frozen in Recovery).
+        let po = self.planner.step(fps, tracking);
+        let b = world.area().bounds();
+        let s1 = states[0];
+        let x_ref: Vec<[f64; 2]> = (1..=m.n_p)
+            .map(|k| {
+                [
+                    (s1[0] + k as f64 * po.dx).clamp(b.x0, b.x1),
+                    (s1[1] + k as f64 * po.dy).clamp(b.y0, b.y1),
+                ]
+            })
+            .collect();
+
+        // Reference altitudes.
+        let z_refs: Vec<f64> = match self.variant {
+            Variant::BandwidthAware => world.reference_altitudes_m().to_vec(),
+            Variant::Blind => vec![m.blind_altitude_m.unwrap_or(d.z_max_m); self.n],
+        };
+
+        let preds: Vec<Vec<[f64; 3]>> = (0..self.n)
+            .map(|j| self.prediction(&states[j], &self.plans[j]))
+            .collect();
+        let mut actions = Vec::with_capacity(self.n);
+        let mut new_plans = Vec::with_capacity(self.n);
+        self.recorded.clear();
+        for i in 0..self.n {
+            let leader = i == 0;
+            let w: Weights = match (leader, tracking) {
+                (true, true) => (&m.leader_tracking).into(),
+                (true, false) => (&m.leader_recovery).into(),
+                (false, true) => (&m.follower_tracking).into(),
+                (false, false) => (&m.follower_recovery).into(),
+            };
+            let u_lin = self.shifted(&self.plans[i]);
+            let (collision, n_slack) = if leader || d.r_safe_m <= 0.0 {
+                (vec![], 0)
+            } else {
+                let obstacles: Vec<Obstacle<'_>> = (0..self.n)
+                    .filter(|&j| j != i)
+                    .map(|j| Obstacle {
+                        pred: &preds[j],
+                        shares_margin: j != 0,
+                    })
+                    .collect();
+                collision_rows(
+                    &states[i], &preds[i], &obstacles, d.r_safe_m, cfg.dt_s, &u_max[i], i,
+                )
+            };
+            let neighbours = if !leader && w.w_f > 0.0 {
+                graph::chain_neighbours(i, self.n)
+                    .into_iter()
+                    .map(|j| preds[j].clone())
+                    .collect()
+            } else {
+                vec![]
+            };
+            let mut s0 = states[i];
+            s0[2] = s0[2].clamp(d.z_min_m, d.z_max_m);
+            let prob = NmpcProblem {
+                dt: cfg.dt_s,
+                n_p: m.n_p,
+                n_c: m.n_c,
+                s0,
+                u_prev: self.applied[i],
+                u_max: u_max[i],
+                z_min: d.z_min_m,
+                z_max: d.z_max_m,
+                tan_half_fov: self.tan_half,
+                r: m.r,
+                norm_eps: DEFAULT_NORM_EPS,
+                slack_penalty: m.slack_penalty,
+                weights: w,
+                x_ref: if w.w_p > 0.0 { x_ref.clone() } else { vec![] },
+                z_ref: z_refs[i],
+                leader: if !leader && w.w_l > 0.0 {
+                    preds[0].clone()
+                } else {
+                    vec![]
+                },
+                neighbours,
+                collision,
+                n_slack,
+                u_lin,
+            };
+            let sol = prob.solve(&self.settings)?;
+            let s = &mut self.stats;
+            s.solves += 1;
+            match sol.status {
+                QpStatus::Unconstrained => s.qp_unconstrained += 1,
+                QpStatus::Solved => s.qp_solved += 1,
+                QpStatus::AlmostSolved => s.qp_almost_solved += 1,
+                QpStatus::Failed => s.qp_failed += 1,
+            }
+            s.fallbacks += sol.fallback as u64;
+            s.clarabel_calls += sol.clarabel_calls as u64;
+            s.ipm_iterations += sol.ipm_iterations as u64;
+            let smax = sol.slack.iter().copied().fold(0.0, f64::max);
+            if smax > 1e-6 {
+                s.slack_active += 1;
+            }
+            s.max_slack_m = s.max_slack_m.max(smax);
+            let u0 = [sol.u[0], sol.u[1], sol.u[2]];
+            actions.push([
+                u0[0] / u_max[i][0],
+                u0[1] / u_max[i][1],
+                u0[2] / u_max[i][2],
+            ]);
+            new_plans.push(sol.u.clone());
+            if self.record {
+                self.recorded.push((prob, sol));
+            }
+        }
+        for (i, p) in new_plans.into_iter().enumerate() {
+            self.applied[i] = [p[0], p[1], p[2]];
+            self.plans[i] = p;
+        }
+        let s = &mut self.stats;
+        s.steps += 1;
+        s.steps_in_recovery += (!tracking) as u64;
+        s.recovery = !tracking;
+        s.max_rho = rho;
+        s.reference_xy = x_ref[0];
+        s.last_p_pct = po.p;
+        s.turning = po.turning;
+        s.flip = po.flip;
+        s.explored_area_m2 = self.planner.explored().area_m2();
+        Ok(actions)
+    }
+
+    /// Vertex count of the explored polygon (walks the tiles; not per step).
+    pub fn explored_vertices(&self) -> usize {
+        self.planner.explored().vertex_count()
+    }
+}

@@ -1,0 +1,22 @@
+//! The controller's error type: bad input is an `Err`, never a panic.
+
+use thiserror::Error;
+
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ControlError {
+    /// The scenario config is invalid (the engine's validation message).
+    #[error("invalid config: {0}")]
+    Config(String),
+    /// The world passed to `act` does not match the controller (size, state).
+    #[error("world mismatch: {0}")]
+    World(String),
+    /// An NMPC problem has inconsistent or non-finite data.
+    #[error("invalid NMPC problem: {0}")]
+    Problem(String),
+}
+
+impl From<swarmcover::Error> for ControlError {
+    fn from(e: swarmcover::Error) -> Self {
+        ControlError::Config(e.to_string())
+    }
+}

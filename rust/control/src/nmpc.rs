@@ -1,0 +1,874 @@
+//! The per-drone NMPC (2)–(16), condensed to a small QP and solved by Gauss–Newton with Clarabel.
+//!
+//! # The problem one drone solves ([`NmpcProblem`])
+//!
+//! Decision: U = [u(0); …; u(N_c−1)] ∈ R^{3·N_c}; inputs after N_c are held at u(N_c−1), so the
+//! predictions of (3) are affine in U:
+//! s(k) = s(0) + T_s·Σ_{m<k} u(min(m, N_c−1)), k = 1…N_p.
+//! Plus one slack σ_j ≥ 0 per collision obstacle j (see below).
+//!
+//! Cost (all terms optional through their weight, Table I):
+//! - w_p·J_p, (8): Σ_k ‖X(k) − X̄(k)‖² (leader, Tracking);
+//! - w_z·J_z, (9): Σ_k (z(k) − z̄)²;
+//! - w_u·J_u, (10): Σ_{m<N_c} ‖u(m)‖²;
+//! - w_Δu·J_Δu, (11): Σ_{m<N_c} ‖u(m) − u(m−1)‖², u(−1) the input applied last step;
+//! - w_l·J_l, (13): Σ_k (ν(X(k) − X_1(k)) − r·(R(k) + R_1(k)))² (followers);
+//! - w_f·J_f, (16): Σ_{j∈N_i} Σ_k (ν(X(k) − X_j(k)) − r·(R(k) + R_j(k)))² (followers, Recovery);
+//! - c_σ·Σ_j σ_j (L1 penalty keeping the QP feasible).
+//!
+//! with R = z·tan(φ/2) = L/2 (footprint half-side, own R affine in U) and the smooth norm
+//! ν(d) = √(‖d‖² + ε²). **Departure:** the paper's ‖d‖ is not differentiable at d = 0; ν differs
+//! from it by at most ε (default [`DEFAULT_NORM_EPS`] = 1 cm), which is far below the distances
+//! involved (the collision constraint keeps ‖d‖ ≥ 4 m for followers).
+//!
+//! Constraints: (6) |u_a(m)| ≤ u_max,a; (4) z_min ≤ z(k) ≤ z_max; (5) linearised as half-planes
+//! n_{jk}ᵀX(k) ≥ c_{jk} − σ_j ([`HalfPlane`], built by [`collision_rows`]). Because ‖·‖ is convex,
+//! nᵀd ≤ ‖d‖ for a unit n, so a point that satisfies a half-plane with σ = 0 is truly
+//! collision-free (inner approximation). The QP is always feasible: U = 0 satisfies (4), (6) when
+//! s(0) is within the limits, and σ absorbs the half-planes.
+//!
+//! # Solving
+//! Gauss–Newton: the residuals are linearised at U_lin (the drone's previous solution, shifted),
+//! giving a convex QP with P = 2·Σ w·∇r∇rᵀ (PSD by construction). One QP per step is the
+//! real-time iteration; more iterations re-linearise at the new solution. Each QP is first solved
+//! without constraints (a 3N_c Cholesky); when that point satisfies every constraint it *is* the
+//! QP's optimum (convex QP), and Clarabel is skipped. Otherwise Clarabel's `DefaultSolver`
+//! (verbose off, presolve off, finite b) solves it. Solved/AlmostSolved are accepted; any other
+//! status makes the solver return the **fallback input**: U_lin clipped to the input box (the
+//! previous plan, continued), and the event is counted by the caller.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT,
+    SolverStatus,
+};
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::error::ControlError;
+
+/// ε of the smooth norm ν(d) = √(‖d‖² + ε²) in J_l and J_f, metres.
+pub const DEFAULT_NORM_EPS: f64 = 0.01;
+
+/// The weights of one cost (7), (12), (14) or (15); a zero weight removes the term.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Weights {
+    pub w_l: f64,
+    pub w_p: f64,
+    pub w_f: f64,
+    pub w_z: f64,
+    pub w_u: f64,
+    pub w_du: f64,
+}
+
+impl From<&swarmcover::config::CostWeights> for Weights {
+    fn from(c: &swarmcover::config::CostWeights) -> Self {
+        Weights {
+            w_l: c.w_l,
+            w_p: c.w_p,
+            w_f: c.w_f,
+            w_z: c.w_z,
+            w_u: c.w_u,
+            w_du: c.w_du,
+        }
+    }
+}
+
+/// One linearised collision row: nᵀX(k) ≥ c − σ_slack (k is 1-based, 1…N_p).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HalfPlane {
+    pub k: usize,
+    pub slack: usize,
+    pub n: [f64; 2],
+    pub c: f64,
+}
+
+/// The complete data of one drone's NMPC at one step: everything the solution depends on.
+/// Serialisable, so a problem can be recorded and rebuilt in another solver (CasADi test).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NmpcProblem {
+    pub dt: f64,
+    pub n_p: usize,
+    pub n_c: usize,
+    /// Measured state s(0) = (x, y, z).
+    pub s0: [f64; 3],
+    /// Input applied in the previous step (u(−1) of J_Δu).
+    pub u_prev: [f64; 3],
+    pub u_max: [f64; 3],
+    pub z_min: f64,
+    pub z_max: f64,
+    /// tan(φ/2): R = z·tan(φ/2).
+    pub tan_half_fov: f64,
+    /// r of (13), (16).
+    pub r: f64,
+    /// ε of the smooth norm.
+    pub norm_eps: f64,
+    pub slack_penalty: f64,
+    pub weights: Weights,
+    /// X̄(k), k = 1…N_p (used when w_p > 0).
+    pub x_ref: Vec<[f64; 2]>,
+    /// z̄ (constant over the horizon).
+    pub z_ref: f64,
+    /// Leader's predicted states (x, y, z), k = 1…N_p (used when w_l > 0).
+    pub leader: Vec<[f64; 3]>,
+    /// Chain neighbours' predicted states for J_f, each k = 1…N_p (used when w_f > 0).
+    pub neighbours: Vec<Vec<[f64; 3]>>,
+    /// Linearised collision rows and the number of slacks they use.
+    pub collision: Vec<HalfPlane>,
+    pub n_slack: usize,
+    /// Linearisation point of the first Gauss–Newton iteration, length 3·N_c.
+    pub u_lin: Vec<f64>,
+}
+
+/// Clarabel settings derived from the config.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolverSettings {
+    pub tol: f64,
+    pub max_iter: u32,
+    /// Gauss–Newton QPs per solve (1 = real-time iteration).
+    pub qp_iterations: usize,
+    /// Stop iterating when the step ‖ΔU‖∞ falls below this.
+    pub step_tol: f64,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        SolverSettings {
+            tol: 1e-7,
+            max_iter: 50,
+            qp_iterations: 1,
+            step_tol: 1e-9,
+        }
+    }
+}
+
+/// How one QP was solved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum QpStatus {
+    /// The unconstrained minimiser was feasible (Clarabel not called).
+    Unconstrained,
+    Solved,
+    AlmostSolved,
+    /// Clarabel returned another status; the fallback input was used.
+    Failed,
+}
+
+/// The result of [`NmpcProblem::solve`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NmpcSolution {
+    pub u: Vec<f64>,
+    pub slack: Vec<f64>,
+    /// The (nonlinear) cost at (u, slack).
+    pub cost: f64,
+    /// Status of the last QP.
+    pub status: QpStatus,
+    /// Clarabel's status text when it failed.
+    pub failure: Option<String>,
+    pub fallback: bool,
+    pub qp_solves: usize,
+    pub clarabel_calls: usize,
+    pub ipm_iterations: u32,
+}
+
+/// Coefficient of u(m) in s(k) − s(0) (without T_s): 1 when m < k for m < N_c−1; k−(N_c−1) for
+/// the held last input.
+#[inline]
+fn coef(k: usize, m: usize, n_c: usize) -> f64 {
+    if m + 1 < n_c {
+        if m < k {
+            1.0
+        } else {
+            0.0
+        }
+    } else {
+        k.saturating_sub(n_c - 1) as f64
+    }
+}
+
+impl NmpcProblem {
+    /// Checks sizes and finiteness; every public entry point calls it.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        let bad = |m: &str| Err(ControlError::Problem(m.to_string()));
+        if self.n_c < 1 || self.n_c > 4 || self.n_c > self.n_p || self.n_p > 50 {
+            return bad("need 1 <= n_c <= min(4, n_p) and n_p <= 50");
+        }
+        if self.u_lin.len() != 3 * self.n_c {
+            return bad("u_lin must have 3*n_c entries");
+        }
+        if self.weights.w_p > 0.0 && self.x_ref.len() != self.n_p {
+            return bad("x_ref must have n_p entries");
+        }
+        if self.weights.w_l > 0.0 && self.leader.len() != self.n_p {
+            return bad("leader prediction must have n_p entries");
+        }
+        if self.weights.w_f > 0.0 && self.neighbours.iter().any(|n| n.len() != self.n_p) {
+            return bad("neighbour predictions must have n_p entries");
+        }
+        if self
+            .collision
+            .iter()
+            .any(|h| h.k < 1 || h.k > self.n_p || h.slack >= self.n_slack)
+        {
+            return bad("collision row with k outside 1..=n_p or slack index out of range");
+        }
+        let w = &self.weights;
+        let mut nums = vec![
+            self.dt,
+            self.z_min,
+            self.z_max,
+            self.tan_half_fov,
+            self.r,
+            self.norm_eps,
+            self.slack_penalty,
+            self.z_ref,
+            w.w_l,
+            w.w_p,
+            w.w_f,
+            w.w_z,
+            w.w_u,
+            w.w_du,
+        ];
+        nums.extend(
+            self.s0
+                .iter()
+                .chain(&self.u_prev)
+                .chain(&self.u_max)
+                .chain(&self.u_lin),
+        );
+        nums.extend(self.x_ref.iter().flatten());
+        nums.extend(self.leader.iter().flatten());
+        nums.extend(self.neighbours.iter().flatten().flatten());
+        nums.extend(self.collision.iter().flat_map(|h| [h.n[0], h.n[1], h.c]));
+        if nums.iter().any(|v| !v.is_finite()) {
+            return bad("non-finite problem data");
+        }
+        if self.dt <= 0.0
+            || self.u_max.iter().any(|&u| u <= 0.0)
+            || self.z_min >= self.z_max
+            || self.slack_penalty <= 0.0
+        {
+            return bad("need dt > 0, u_max > 0, z_min < z_max, slack_penalty > 0");
+        }
+        if [w.w_l, w.w_p, w.w_f, w.w_z, w.w_u, w.w_du]
+            .iter()
+            .any(|&v| v < 0.0)
+        {
+            return bad("weights must be >= 0");
+        }
+        Ok(())
+    }
+
+    fn nu(&self) -> usize {
+        3 * self.n_c
+    }
+
+    /// Predicted state s(k), k = 0…N_p, for inputs `u` (length 3·N_c).
+    pub fn predict(&self, u: &[f64], k: usize) -> [f64; 3] {
+        let mut s = self.s0;
+        for m in 0..self.n_c {
+            let c = self.dt * coef(k, m, self.n_c);
+            for a in 0..3 {
+                s[a] += c * u[3 * m + a];
+            }
+        }
+        s
+    }
+
+    /// The whole predicted trajectory s(1)…s(N_p).
+    pub fn trajectory(&self, u: &[f64]) -> Vec<[f64; 3]> {
+        (1..=self.n_p).map(|k| self.predict(u, k)).collect()
+    }
+
+    #[inline]
+    fn snorm(&self, dx: f64, dy: f64) -> f64 {
+        (dx * dx + dy * dy + self.norm_eps * self.norm_eps).sqrt()
+    }
+
+    /// The cost of the module docs, evaluated exactly (nonlinear terms included) at (u, σ).
+    pub fn cost(&self, u: &[f64], slack: &[f64]) -> f64 {
+        let mut j = 0.0;
+        self.for_each_residual(u, |w, r0, _| j += w * r0 * r0);
+        j + self.slack_penalty * slack.iter().sum::<f64>()
+    }
+
+    /// Visits every residual of the cost at `u` with its weight, value and gradient ∂r/∂U.
+    fn for_each_residual(&self, u: &[f64], mut f: impl FnMut(f64, f64, &[f64; 12])) {
+        let (n_c, dt) = (self.n_c, self.dt);
+        let w = &self.weights;
+        let mut g = [0.0f64; 12];
+        // Gradient of one state axis at step k.
+        let axis_grad = |k: usize, a: usize, g: &mut [f64; 12]| {
+            g.fill(0.0);
+            for m in 0..n_c {
+                g[3 * m + a] = dt * coef(k, m, n_c);
+            }
+        };
+        for k in 1..=self.n_p {
+            let s = self.predict(u, k);
+            if w.w_p > 0.0 {
+                for a in 0..2 {
+                    axis_grad(k, a, &mut g);
+                    f(w.w_p, s[a] - self.x_ref[k - 1][a], &g);
+                }
+            }
+            if w.w_z > 0.0 {
+                axis_grad(k, 2, &mut g);
+                f(w.w_z, s[2] - self.z_ref, &g);
+            }
+            let mut formation = |wt: f64, o: &[f64; 3], g: &mut [f64; 12]| {
+                let (dx, dy) = (s[0] - o[0], s[1] - o[1]);
+                let nu = self.snorm(dx, dy);
+                let rr = self.r * self.tan_half_fov * (s[2] + o[2]);
+                let (ex, ey) = (dx / nu, dy / nu);
+                g.fill(0.0);
+                for m in 0..n_c {
+                    let c = dt * coef(k, m, n_c);
+                    g[3 * m] = c * ex;
+                    g[3 * m + 1] = c * ey;
+                    g[3 * m + 2] = -c * self.r * self.tan_half_fov;
+                }
+                f(wt, nu - rr, g);
+            };
+            if w.w_l > 0.0 {
+                formation(w.w_l, &self.leader[k - 1], &mut g);
+            }
+            if w.w_f > 0.0 {
+                for nb in &self.neighbours {
+                    formation(w.w_f, &nb[k - 1], &mut g);
+                }
+            }
+        }
+        for m in 0..n_c {
+            for a in 0..3 {
+                let i = 3 * m + a;
+                if w.w_u > 0.0 {
+                    g.fill(0.0);
+                    g[i] = 1.0;
+                    f(w.w_u, u[i], &g);
+                }
+                if w.w_du > 0.0 {
+                    g.fill(0.0);
+                    g[i] = 1.0;
+                    let prev = if m == 0 { self.u_prev[a] } else { u[i - 3] };
+                    if m > 0 {
+                        g[i - 3] = -1.0;
+                    }
+                    f(w.w_du, u[i] - prev, &g);
+                }
+            }
+        }
+    }
+
+    /// The Gauss–Newton QP at `u_lin`: P (dense, 3N_c square) and q such that the model cost
+    /// is ½UᵀPU + qᵀU + const.
+    fn gn_model(&self, u_lin: &[f64]) -> (DMatrix<f64>, DVector<f64>) {
+        let nu = self.nu();
+        let mut p = DMatrix::<f64>::zeros(nu, nu);
+        let mut q = DVector::<f64>::zeros(nu);
+        self.for_each_residual(u_lin, |w, r0, g| {
+            // r(U) ≈ r0 + gᵀ(U − U_lin) = (r0 − gᵀU_lin) + gᵀU
+            let gu: f64 = (0..nu).map(|i| g[i] * u_lin[i]).sum();
+            let c = r0 - gu;
+            for i in 0..nu {
+                if g[i] == 0.0 {
+                    continue;
+                }
+                q[i] += 2.0 * w * g[i] * c;
+                for jx in 0..nu {
+                    p[(i, jx)] += 2.0 * w * g[i] * g[jx];
+                }
+            }
+        });
+        (p, q)
+    }
+
+    /// Whether (u, σ = 0) satisfies every constraint to `tol`.
+    fn feasible(&self, u: &[f64], tol: f64) -> bool {
+        for m in 0..self.n_c {
+            for a in 0..3 {
+                if u[3 * m + a].abs() > self.u_max[a] + tol {
+                    return false;
+                }
+            }
+        }
+        for k in 1..=self.n_p {
+            let s = self.predict(u, k);
+            if s[2] > self.z_max + tol || s[2] < self.z_min - tol {
+                return false;
+            }
+        }
+        self.collision.iter().all(|h| {
+            let s = self.predict(u, h.k);
+            h.n[0] * s[0] + h.n[1] * s[1] >= h.c - tol
+        })
+    }
+
+    /// Rows of the altitude constraints (4) that can become active within the input box.
+    fn active_altitude_rows(&self) -> Vec<(usize, bool)> {
+        let mut rows = vec![];
+        for k in 1..=self.n_p {
+            let reach = self.dt * k as f64 * self.u_max[2];
+            if self.s0[2] + reach > self.z_max {
+                rows.push((k, true));
+            }
+            if self.s0[2] - reach < self.z_min {
+                rows.push((k, false));
+            }
+        }
+        rows
+    }
+
+    /// One QP with Clarabel at `u_lin`. Returns (x = [U; σ], status, iterations).
+    fn clarabel_qp(
+        &self,
+        p: &DMatrix<f64>,
+        q: &DVector<f64>,
+        settings: &DefaultSettings<f64>,
+    ) -> Result<(Vec<f64>, SolverStatus, u32), String> {
+        let nu = self.nu();
+        let ns = self.n_slack;
+        let n = nu + ns;
+        // P: upper triangle of the U block (σ enters linearly).
+        let mut colptr = Vec::with_capacity(n + 1);
+        let mut rowval = vec![];
+        let mut nzval = vec![];
+        colptr.push(0);
+        for j in 0..n {
+            if j < nu {
+                for i in 0..=j {
+                    rowval.push(i);
+                    nzval.push(p[(i, j)]);
+                }
+            }
+            colptr.push(rowval.len());
+        }
+        let pm = CscMatrix::new(n, n, colptr, rowval, nzval);
+        let mut qv: Vec<f64> = q.iter().copied().collect();
+        qv.extend(std::iter::repeat_n(self.slack_penalty, ns));
+        // A x ≤ b rows (all NonnegativeCone).
+        let (mut ri, mut ci, mut vv, mut b) = (vec![], vec![], vec![], vec![]);
+        let mut row = 0usize;
+        for i in 0..nu {
+            let a = i % 3;
+            ri.push(row);
+            ci.push(i);
+            vv.push(1.0);
+            b.push(self.u_max[a]);
+            row += 1;
+            ri.push(row);
+            ci.push(i);
+            vv.push(-1.0);
+            b.push(self.u_max[a]);
+            row += 1;
+        }
+        for (k, upper) in self.active_altitude_rows() {
+            let sg = if upper { 1.0 } else { -1.0 };
+            for m in 0..self.n_c {
+                let c = self.dt * coef(k, m, self.n_c);
+                if c != 0.0 {
+                    ri.push(row);
+                    ci.push(3 * m + 2);
+                    vv.push(sg * c);
+                }
+            }
+            b.push(if upper {
+                self.z_max - self.s0[2]
+            } else {
+                self.s0[2] - self.z_min
+            });
+            row += 1;
+        }
+        for h in &self.collision {
+            // nᵀ(X0 + dt·ΣcU) ≥ c − σ  ⇔  −dt·Σc nᵀu_m − σ ≤ nᵀX0 − c
+            for m in 0..self.n_c {
+                let c = self.dt * coef(h.k, m, self.n_c);
+                if c != 0.0 {
+                    for a in 0..2 {
+                        ri.push(row);
+                        ci.push(3 * m + a);
+                        vv.push(-c * h.n[a]);
+                    }
+                }
+            }
+            ri.push(row);
+            ci.push(nu + h.slack);
+            vv.push(-1.0);
+            b.push(h.n[0] * self.s0[0] + h.n[1] * self.s0[1] - h.c);
+            row += 1;
+        }
+        for s in 0..ns {
+            ri.push(row);
+            ci.push(nu + s);
+            vv.push(-1.0);
+            b.push(0.0);
+            row += 1;
+        }
+        let am = CscMatrix::new_from_triplets(row, n, ri, ci, vv);
+        let cones = [NonnegativeConeT(row)];
+        let mut solver = DefaultSolver::new(&pm, &qv, &am, &b, &cones, settings.clone())
+            .map_err(|e| format!("{e:?}"))?;
+        solver.solve();
+        let sol = &solver.solution;
+        Ok((sol.x.clone(), sol.status, sol.iterations))
+    }
+
+    /// Solves the problem (Gauss–Newton, `settings.qp_iterations` QPs at most).
+    pub fn solve(&self, settings: &SolverSettings) -> Result<NmpcSolution, ControlError> {
+        self.validate()?;
+        let nu = self.nu();
+        let cl = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .max_iter(settings.max_iter)
+            .tol_gap_abs(settings.tol)
+            .tol_gap_rel(settings.tol)
+            .tol_feas(settings.tol)
+            .build()
+            .map_err(|e| ControlError::Problem(format!("clarabel settings: {e:?}")))?;
+        let mut u = self.u_lin.clone();
+        let mut slack = vec![0.0; self.n_slack];
+        let mut sol = NmpcSolution {
+            u: vec![],
+            slack: vec![],
+            cost: 0.0,
+            status: QpStatus::Unconstrained,
+            failure: None,
+            fallback: false,
+            qp_solves: 0,
+            clarabel_calls: 0,
+            ipm_iterations: 0,
+        };
+        for _ in 0..settings.qp_iterations.max(1) {
+            let (p, q) = self.gn_model(&u);
+            sol.qp_solves += 1;
+            // Unconstrained minimiser: P U = −q.
+            let mut candidate = None;
+            if let Some(ch) = p.clone().cholesky() {
+                let x = ch.solve(&(-&q));
+                let x: Vec<f64> = x.iter().copied().collect();
+                if x.iter().all(|v| v.is_finite()) && self.feasible(&x, 1e-12) {
+                    candidate = Some((x, vec![0.0; self.n_slack]));
+                    sol.status = QpStatus::Unconstrained;
+                }
+            }
+            if candidate.is_none() {
+                sol.clarabel_calls += 1;
+                match self.clarabel_qp(&p, &q, &cl) {
+                    Ok((x, status, it)) => {
+                        sol.ipm_iterations += it;
+                        match status {
+                            SolverStatus::Solved | SolverStatus::AlmostSolved
+                                if x.iter().all(|v| v.is_finite()) =>
+                            {
+                                sol.status = if status == SolverStatus::Solved {
+                                    QpStatus::Solved
+                                } else {
+                                    QpStatus::AlmostSolved
+                                };
+                                let mut uu = x[..nu].to_vec();
+                                for (i, v) in uu.iter_mut().enumerate() {
+                                    *v = v.clamp(-self.u_max[i % 3], self.u_max[i % 3]);
+                                }
+                                let ss = x[nu..].iter().map(|v| v.max(0.0)).collect();
+                                candidate = Some((uu, ss));
+                            }
+                            other => {
+                                sol.failure = Some(format!("{other:?}"));
+                            }
+                        }
+                    }
+                    Err(e) => sol.failure = Some(e),
+                }
+            }
+            match candidate {
+                Some((x, s)) => {
+                    let step = x
+                        .iter()
+                        .zip(&u)
+                        .map(|(a, b)| (a - b).abs())
+                        .fold(0.0, f64::max);
+                    u = x;
+                    slack = s;
+                    if step < settings.step_tol {
+                        break;
+                    }
+                }
+                None => {
+                    // Fallback: the linearisation point (previous plan, shifted), clipped to (6).
+                    sol.status = QpStatus::Failed;
+                    sol.fallback = true;
+                    u = self
+                        .u_lin
+                        .iter()
+                        .enumerate()
+                        .map(|(i, v)| v.clamp(-self.u_max[i % 3], self.u_max[i % 3]))
+                        .collect();
+                    slack = self.min_slack(&u);
+                    break;
+                }
+            }
+        }
+        sol.cost = self.cost(&u, &slack);
+        sol.u = u;
+        sol.slack = slack;
+        Ok(sol)
+    }
+
+    /// The smallest slacks that make `u` satisfy the collision rows.
+    pub fn min_slack(&self, u: &[f64]) -> Vec<f64> {
+        let mut s = vec![0.0f64; self.n_slack];
+        for h in &self.collision {
+            let x = self.predict(u, h.k);
+            let viol = h.c - (h.n[0] * x[0] + h.n[1] * x[1]);
+            s[h.slack] = s[h.slack].max(viol);
+        }
+        s
+    }
+}
+
+/// Another drone, as an obstacle for (5): its predicted planar positions X̂_j(k), k = 1…N_p, and
+/// whether it takes half of the margin itself (a follower running the same rule) or none (the
+/// leader, which ignores (5)).
+#[derive(Clone, Debug)]
+pub struct Obstacle<'a> {
+    pub pred: &'a [[f64; 3]],
+    pub shares_margin: bool,
+}
+
+/// Builds the linearised collision rows (5) of drone i against `obstacles`.
+///
+/// n_{jk} = (X̂_i(k) − X̂_j(k))/‖·‖ from the predictions (own: `own_pred`, the linearisation point).
+/// Against a follower (which applies the same rule) the margin is split, buffered-Voronoi style:
+/// nᵀX_i(k) ≥ nᵀ(X̂_i + X̂_j)/2 + R_safe, so the two drones' rows together imply
+/// nᵀ(X_i − X_j) ≥ 2R_safe. Against the leader the follower takes the whole margin:
+/// nᵀX_i(k) ≥ nᵀX̂_1(k) + 2R_safe. Rows that cannot become active within the input box from
+/// s(0) are dropped (exactly redundant); an obstacle none of whose rows remain gets no slack.
+pub fn collision_rows(
+    s0: &[f64; 3],
+    own_pred: &[[f64; 3]],
+    obstacles: &[Obstacle<'_>],
+    r_safe: f64,
+    dt: f64,
+    u_max: &[f64; 3],
+    salt: usize,
+) -> (Vec<HalfPlane>, usize) {
+    let mut rows = vec![];
+    let mut n_slack = 0;
+    for (jx, ob) in obstacles.iter().enumerate() {
+        let mut any = false;
+        for k in 1..=own_pred.len().min(ob.pred.len()) {
+            let (xi, xj) = (own_pred[k - 1], ob.pred[k - 1]);
+            let (mut dx, mut dy) = (xi[0] - xj[0], xi[1] - xj[1]);
+            let mut d = (dx * dx + dy * dy).sqrt();
+            if d < 1e-6 {
+                // Coincident predictions: fall back on the measured offset, then on a fixed
+                // direction that depends on the pair (deterministic).
+                dx = s0[0] - xj[0];
+                dy = s0[1] - xj[1];
+                d = (dx * dx + dy * dy).sqrt();
+                if d < 1e-6 {
+                    let ang = 2.399963229728653 * (salt * 31 + jx) as f64;
+                    dx = ang.cos();
+                    dy = ang.sin();
+                    d = 1.0;
+                }
+            }
+            let n = [dx / d, dy / d];
+            let c = if ob.shares_margin {
+                n[0] * 0.5 * (xi[0] + xj[0]) + n[1] * 0.5 * (xi[1] + xj[1]) + r_safe
+            } else {
+                n[0] * xj[0] + n[1] * xj[1] + 2.0 * r_safe
+            };
+            let reach = dt * k as f64 * (n[0].abs() * u_max[0] + n[1].abs() * u_max[1]);
+            if n[0] * s0[0] + n[1] * s0[1] - reach >= c {
+                continue;
+            }
+            rows.push(HalfPlane {
+                k,
+                slack: n_slack,
+                n,
+                c,
+            });
+            any = true;
+        }
+        if any {
+            n_slack += 1;
+        }
+    }
+    (rows, n_slack)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn base() -> NmpcProblem {
+        NmpcProblem {
+            dt: 0.1,
+            n_p: 5,
+            n_c: 2,
+            s0: [10.0, 10.0, 8.0],
+            u_prev: [0.0; 3],
+            u_max: [1.0, 1.0, 0.1],
+            z_min: 6.0,
+            z_max: 15.0,
+            tan_half_fov: (30f64).to_radians().tan(),
+            r: 0.4,
+            norm_eps: DEFAULT_NORM_EPS,
+            slack_penalty: 1e4,
+            weights: Weights {
+                w_p: 15.0,
+                w_z: 2.0,
+                w_u: 0.001,
+                w_du: 0.001,
+                ..Default::default()
+            },
+            x_ref: (1..=5).map(|k| [10.0 + 0.1 * k as f64, 10.0]).collect(),
+            z_ref: 12.0,
+            leader: vec![],
+            neighbours: vec![],
+            collision: vec![],
+            n_slack: 0,
+            u_lin: vec![0.0; 6],
+        }
+    }
+
+    /// Finite-difference gradient of the exact cost at `u`.
+    fn num_grad(p: &NmpcProblem, u: &[f64]) -> Vec<f64> {
+        (0..u.len())
+            .map(|i| {
+                let h = 1e-6;
+                let (mut a, mut b) = (u.to_vec(), u.to_vec());
+                a[i] += h;
+                b[i] -= h;
+                (p.cost(&a, &[]) - p.cost(&b, &[])) / (2.0 * h)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn leader_tracks_a_slow_reference_exactly() {
+        let mut p = base();
+        p.u_max = [0.7, 0.7, 0.1];
+        p.x_ref = (1..=5).map(|k| [10.0 + 0.05 * k as f64, 10.0]).collect();
+        p.z_ref = 8.0;
+        let s = p.solve(&SolverSettings::default()).unwrap();
+        assert!(
+            (s.u[0] - 0.5).abs() < 1e-3 && (s.u[3] - 0.5).abs() < 1e-3,
+            "{:?}",
+            s.u
+        );
+        assert_eq!(s.status, QpStatus::Unconstrained);
+        // Fast reference: the box (6) binds, Clarabel is called.
+        p.x_ref = (1..=5).map(|k| [10.0 + 0.1 * k as f64, 10.0]).collect();
+        let s = p.solve(&SolverSettings::default()).unwrap();
+        assert_eq!(s.status, QpStatus::Solved);
+        assert!(
+            (s.u[0] - 0.7).abs() < 1e-6 && (s.u[3] - 0.7).abs() < 1e-6,
+            "{:?}",
+            s.u
+        );
+    }
+
+    #[test]
+    fn collision_rows_hold_and_are_collision_free() {
+        // Follower heading into a parked follower: the half-plane stops it at R_safe from the midpoint.
+        let mut p = base();
+        p.weights = Weights {
+            w_l: 15.0,
+            w_z: 3.0,
+            w_u: 0.001,
+            w_du: 0.001,
+            ..Default::default()
+        };
+        p.s0 = [10.0, 10.0, 6.0];
+        p.leader = vec![[20.0, 10.0, 6.0]; 5];
+        p.z_ref = 6.0;
+        let other = vec![[14.05, 10.0, 6.0]; 5];
+        let own: Vec<[f64; 3]> = vec![p.s0; 5];
+        let obs = [Obstacle {
+            pred: &other,
+            shares_margin: true,
+        }];
+        let (rows, ns) = collision_rows(&p.s0, &own, &obs, 2.0, p.dt, &p.u_max, 0);
+        assert!(!rows.is_empty());
+        p.collision = rows;
+        p.n_slack = ns;
+        let s = p
+            .solve(&SolverSettings {
+                qp_iterations: 5,
+                ..Default::default()
+            })
+            .unwrap();
+        assert!(matches!(
+            s.status,
+            QpStatus::Solved | QpStatus::AlmostSolved
+        ));
+        for k in 1..=5 {
+            let x = p.predict(&s.u, k);
+            assert!(x[0] <= 14.05 - 2.0 - 0.025 + 1e-6, "k={k} x={}", x[0]);
+        }
+        assert!(s.slack.iter().all(|&v| v < 1e-6));
+    }
+
+    #[test]
+    fn infeasible_half_planes_use_the_slack() {
+        let mut p = base();
+        p.collision = vec![HalfPlane {
+            k: 1,
+            slack: 0,
+            n: [1.0, 0.0],
+            c: 20.0,
+        }];
+        p.n_slack = 1;
+        let s = p.solve(&SolverSettings::default()).unwrap();
+        assert!(matches!(
+            s.status,
+            QpStatus::Solved | QpStatus::AlmostSolved
+        ));
+        assert!((s.u[0] - 1.0).abs() < 1e-5);
+        assert!((s.slack[0] - (20.0 - 10.1)).abs() < 1e-4, "{:?}", s.slack);
+    }
+
+    #[test]
+    fn bad_data_is_an_error() {
+        let mut p = base();
+        p.s0[0] = f64::NAN;
+        assert!(p.solve(&SolverSettings::default()).is_err());
+        let mut p = base();
+        p.u_lin = vec![0.0; 3];
+        assert!(p.solve(&SolverSettings::default()).is_err());
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+        /// The residual gradients are the derivatives of the cost (checked by finite differences),
+        /// and the converged Gauss–Newton solution is no worse than the start and than U = 0.
+        #[test]
+        fn gradients_and_descent(dx in -10.0f64..10.0, dy in -10.0f64..10.0, z in 6.0f64..15.0, zl in 6.0f64..15.0,
+                                 u in prop::collection::vec(-1.0f64..1.0, 6), follower in any::<bool>()) {
+            let mut p = base();
+            p.s0 = [50.0, 50.0, z];
+            if follower {
+                p.weights = Weights { w_l: 3.0, w_f: 7.0, w_z: 3.0, ..Default::default() };
+                p.leader = (1..=5).map(|k| [50.0 + dx + 0.07 * k as f64, 50.0 + dy, zl]).collect();
+                p.neighbours = vec![(1..=5).map(|_| [50.0 - dy, 50.0 + dx, zl]).collect()];
+            }
+            let mut uu = u.clone();
+            for i in 0..6 { uu[i] *= p.u_max[i % 3]; }
+            let g = num_grad(&p, &uu);
+            let (pm, q) = p.gn_model(&uu);
+            // ∇J = P·U + q at the linearisation point (GN model is exact to first order).
+            for i in 0..6 {
+                let model: f64 = (0..6).map(|j| pm[(i, j)] * uu[j]).sum::<f64>() + q[i];
+                prop_assert!((model - g[i]).abs() <= 1e-4 * (1.0 + g[i].abs()), "i={i} {model} vs {}", g[i]);
+            }
+            p.u_lin = uu.clone();
+            let s = p.solve(&SolverSettings { qp_iterations: 20, ..Default::default() }).unwrap();
+            prop_assert!(s.cost <= p.cost(&uu, &[]) + 1e-9);
+            prop_assert!(s.cost <= p.cost(&[0.0; 6], &[]) + 1e-6);
+            for i in 0..6 { prop_assert!(s.u[i].abs() <= p.u_max[i % 3] + 1e-9); }
+        }
+    }
+}

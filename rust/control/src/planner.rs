@@ -1,0 +1,454 @@
+//! The leader's bandwidth-aware lawnmower planner, Algorithm 1 (paper §III, SPEC §2.4).
+//!
+//! Each step the leader forms the **union shape** (the union of the current footprints, a geo
+//! polygon) and the reference X̄ = X_1 + (d_x, d_y):
+//! - d_x = (1 − 2·mod(flip, 2))·d_xmax (Algorithm 1, line 1);
+//! - p = percentage of the union shape, projected by d_x along x, that overlaps the **overall
+//!   polygon** (the explored area) or lies beyond the map border on the explored side;
+//! - d_y = 0; p < L_p → d_y = d_ymax·(1 − p/L_p); p > H_p → d_y = −d_ymax·p/100 (lines 2–8).
+//!   +y points to the explored side (the sweep starts at the top and moves down).
+//! - When the union shape reaches a vertical border, a turning phase of ⌊γ·V⌋ steps (V = the
+//!   union shape's extent along y) follows with d_y = −d_ymax and d_x proportional to the part
+//!   of the union shape beyond the lateral border (pushing it back), then `flip` increments.
+//!
+//! **Recent shapes (§III, Fig. 3).** The union shapes of recent steps overlap the current one
+//! laterally (the step forward is small) and would inflate p. They are kept in a buffer and join
+//! the overall polygon only once they are older than `recent_steps` *and* their bounding box no
+//! longer meets the current union shape's. Shapes of the previous passes (above) therefore
+//! count, shapes of the current pass (beside) do not.
+//!
+//! **Decisions where the paper is silent.** "The border of the map" counted in p is the border
+//! on the explored side (y > H): counting the bottom border as overlap on the last pass would
+//! push the swarm further down and leave a gap above it. The reference over the NMPC horizon is
+//! the planner's step extrapolated, X̄(t+k) = X_1(t) + k·(d_x, d_y), clipped to the area.
+//!
+//! **Keeping polygon operations cheap.** The overall polygon is stored split into square tiles
+//! (default 10 m): each tile holds the union of the committed shapes clipped to it, and a tile
+//! that becomes fully covered is replaced by its rectangle. Tiles are disjoint, so
+//! area(P ∩ explored) = Σ_tiles area(P ∩ tile), and a step only touches the few tiles under the
+//! union shape: the cost does not grow with the explored area (measured in `benches/planner.rs`).
+//! Every polygon is built counter-clockwise (`Rect::to_polygon`), which `unary_union` requires.
+
+use std::collections::VecDeque;
+
+use geo::{coord, Area, BooleanOps, BoundingRect, MultiPolygon, Polygon, Rect, Translate};
+use serde::{Deserialize, Serialize};
+use swarmcover::config::PlannerConfig;
+use swarmcover::geometry::Rect as FRect;
+
+/// Side of the explored-polygon tiles, metres.
+pub const TILE_M: f64 = 10.0;
+
+fn rect_poly(x0: f64, y0: f64, x1: f64, y1: f64) -> Polygon<f64> {
+    Rect::new(coord! { x: x0, y: y0 }, coord! { x: x1, y: y1 }).to_polygon()
+}
+
+/// The union shape of a set of footprints (all polygons CCW, as `unary_union` requires).
+pub fn union_shape(footprints: &[FRect]) -> MultiPolygon<f64> {
+    let polys: Vec<Polygon<f64>> = footprints
+        .iter()
+        .filter(|r| r.width() > 0.0 && r.height() > 0.0)
+        .map(|r| rect_poly(r.x0, r.y0, r.x1, r.y1))
+        .collect();
+    geo::unary_union(polys.iter())
+}
+
+fn bbox(mp: &MultiPolygon<f64>) -> Option<[f64; 4]> {
+    mp.bounding_rect()
+        .map(|r| [r.min().x, r.min().y, r.max().x, r.max().y])
+}
+
+fn boxes_meet(a: &[f64; 4], b: &[f64; 4]) -> bool {
+    a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3]
+}
+
+/// The overall (explored) polygon, split into disjoint square tiles over the area.
+#[derive(Clone, Debug)]
+pub struct ExploredTiles {
+    w: f64,
+    h: f64,
+    nx: usize,
+    ny: usize,
+    tiles: Vec<Option<MultiPolygon<f64>>>,
+    full: Vec<bool>,
+    area: f64,
+}
+
+impl ExploredTiles {
+    pub fn new(w: f64, h: f64) -> Self {
+        let nx = ((w / TILE_M).ceil() as usize).max(1);
+        let ny = ((h / TILE_M).ceil() as usize).max(1);
+        ExploredTiles {
+            w,
+            h,
+            nx,
+            ny,
+            tiles: vec![None; nx * ny],
+            full: vec![false; nx * ny],
+            area: 0.0,
+        }
+    }
+    pub fn clear(&mut self) {
+        self.tiles.iter_mut().for_each(|t| *t = None);
+        self.full.iter_mut().for_each(|f| *f = false);
+        self.area = 0.0;
+    }
+    fn tile_rect(&self, i: usize, j: usize) -> [f64; 4] {
+        [
+            i as f64 * TILE_M,
+            j as f64 * TILE_M,
+            ((i + 1) as f64 * TILE_M).min(self.w),
+            ((j + 1) as f64 * TILE_M).min(self.h),
+        ]
+    }
+    fn tiles_under(&self, b: &[f64; 4]) -> impl Iterator<Item = (usize, usize)> + use<> {
+        let i0 = ((b[0] / TILE_M).floor().max(0.0) as usize).min(self.nx - 1);
+        let i1 = ((b[2] / TILE_M).floor().max(0.0) as usize).min(self.nx - 1);
+        let j0 = ((b[1] / TILE_M).floor().max(0.0) as usize).min(self.ny - 1);
+        let j1 = ((b[3] / TILE_M).floor().max(0.0) as usize).min(self.ny - 1);
+        (j0..=j1).flat_map(move |j| (i0..=i1).map(move |i| (i, j)))
+    }
+    /// Explored area, m² (inside the map).
+    pub fn area_m2(&self) -> f64 {
+        self.area
+    }
+    /// Number of polygon vertices stored (cost indicator).
+    pub fn vertex_count(&self) -> usize {
+        use geo::CoordsIter;
+        self.tiles.iter().flatten().map(|t| t.coords_count()).sum()
+    }
+    /// Adds a shape to the explored polygon.
+    pub fn commit(&mut self, shape: &MultiPolygon<f64>) {
+        let Some(b) = bbox(shape) else { return };
+        for (i, j) in self.tiles_under(&b) {
+            let idx = j * self.nx + i;
+            if self.full[idx] {
+                continue;
+            }
+            let t = self.tile_rect(i, j);
+            if !boxes_meet(&t, &b) {
+                continue;
+            }
+            let tp = rect_poly(t[0], t[1], t[2], t[3]);
+            let piece = shape.intersection(&tp);
+            if piece.0.is_empty() {
+                continue;
+            }
+            let old_area = self.tiles[idx].as_ref().map_or(0.0, |p| p.unsigned_area());
+            let merged = match &self.tiles[idx] {
+                Some(p) => p.union(&piece),
+                None => piece,
+            };
+            let a = merged.unsigned_area();
+            let tile_area = (t[2] - t[0]) * (t[3] - t[1]);
+            if a >= tile_area * (1.0 - 1e-9) {
+                self.full[idx] = true;
+                self.tiles[idx] = Some(MultiPolygon(vec![tp]));
+                self.area += tile_area - old_area;
+            } else {
+                self.area += a - old_area;
+                self.tiles[idx] = Some(merged);
+            }
+        }
+    }
+    /// area(shape ∩ explored), m².
+    pub fn overlap_area_m2(&self, shape: &MultiPolygon<f64>) -> f64 {
+        let Some(b) = bbox(shape) else { return 0.0 };
+        let mut s = 0.0;
+        for (i, j) in self.tiles_under(&b) {
+            let idx = j * self.nx + i;
+            let Some(tp) = &self.tiles[idx] else { continue };
+            let t = self.tile_rect(i, j);
+            if !boxes_meet(&t, &b) {
+                continue;
+            }
+            s += if self.full[idx] {
+                shape
+                    .intersection(&rect_poly(t[0], t[1], t[2], t[3]))
+                    .unsigned_area()
+            } else {
+                shape.intersection(tp).unsigned_area()
+            };
+        }
+        s
+    }
+}
+
+/// What the planner decided at one step.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlannerOutput {
+    pub dx: f64,
+    pub dy: f64,
+    /// p of Algorithm 1, percent (NaN when not computed, e.g. while turning).
+    pub p: f64,
+    pub turning: bool,
+    pub flip: u64,
+}
+
+/// Algorithm 1's state.
+#[derive(Clone, Debug)]
+pub struct Planner {
+    cfg: PlannerConfig,
+    w: f64,
+    h: f64,
+    flip: u64,
+    turn_left: u64,
+    step: u64,
+    recent: VecDeque<(u64, [f64; 4], MultiPolygon<f64>)>,
+    explored: ExploredTiles,
+    last: PlannerOutput,
+}
+
+impl Planner {
+    pub fn new(cfg: &PlannerConfig, width_m: f64, height_m: f64) -> Self {
+        Planner {
+            cfg: cfg.clone(),
+            w: width_m,
+            h: height_m,
+            flip: 0,
+            turn_left: 0,
+            step: 0,
+            recent: VecDeque::new(),
+            explored: ExploredTiles::new(width_m, height_m),
+            last: PlannerOutput {
+                dx: 0.0,
+                dy: 0.0,
+                p: f64::NAN,
+                turning: false,
+                flip: 0,
+            },
+        }
+    }
+    pub fn reset(&mut self) {
+        self.flip = 0;
+        self.turn_left = 0;
+        self.step = 0;
+        self.recent.clear();
+        self.explored.clear();
+        self.last = PlannerOutput {
+            dx: 0.0,
+            dy: 0.0,
+            p: f64::NAN,
+            turning: false,
+            flip: 0,
+        };
+    }
+    pub fn explored(&self) -> &ExploredTiles {
+        &self.explored
+    }
+    pub fn last(&self) -> PlannerOutput {
+        self.last
+    }
+    pub fn recent_len(&self) -> usize {
+        self.recent.len()
+    }
+
+    /// p of Algorithm 1 for the current union shape projected by `dx`: the percentage of it in
+    /// the explored polygon or beyond the top border.
+    pub fn overlap_pct(&self, shape: &MultiPolygon<f64>, dx: f64) -> f64 {
+        let proj = shape.translate(dx, 0.0);
+        let total = proj.unsigned_area();
+        if total <= 0.0 {
+            return 0.0;
+        }
+        let Some(b) = bbox(&proj) else { return 0.0 };
+        let above = if b[3] > self.h {
+            proj.intersection(&rect_poly(b[0] - 1.0, self.h, b[2] + 1.0, b[3] + 1.0))
+                .unsigned_area()
+        } else {
+            0.0
+        };
+        // Explored polygon lies inside the map, so the two parts are disjoint.
+        100.0 * ((self.explored.overlap_area_m2(&proj) + above) / total).min(1.0)
+    }
+
+    /// One step of Algorithm 1 for the current footprints. With `advance = false` (Recovery:
+    /// the leader waits) the shape is recorded but the lawnmower state does not move and the
+    /// step is zero.
+    pub fn step(&mut self, footprints: &[FRect], advance: bool) -> PlannerOutput {
+        self.step += 1;
+        let shape = union_shape(footprints);
+        let Some(b) = bbox(&shape) else {
+            self.last = PlannerOutput {
+                dx: 0.0,
+                dy: 0.0,
+                p: f64::NAN,
+                turning: self.turn_left > 0,
+                flip: self.flip,
+            };
+            return self.last;
+        };
+        // Commit the buffered shapes that are old enough and no longer meet the current one.
+        let min_age = self.cfg.recent_steps as u64;
+        let mut keep = VecDeque::with_capacity(self.recent.len());
+        while let Some((s, rb, poly)) = self.recent.pop_front() {
+            if self.step - s >= min_age && !boxes_meet(&rb, &b) {
+                self.explored.commit(&poly);
+            } else {
+                keep.push_back((s, rb, poly));
+            }
+        }
+        self.recent = keep;
+
+        let dir = if self.flip % 2 == 0 { 1.0 } else { -1.0 };
+        let c = &self.cfg;
+        let out = if !advance {
+            PlannerOutput {
+                dx: 0.0,
+                dy: 0.0,
+                p: self.last.p,
+                turning: self.turn_left > 0,
+                flip: self.flip,
+            }
+        } else if self.turn_left > 0 {
+            // Turning phase: down at d_ymax, d_x pushes the part beyond the lateral border back.
+            let area = shape.unsigned_area().max(1e-12);
+            let beyond = if dir > 0.0 {
+                if b[2] > self.w {
+                    shape
+                        .intersection(&rect_poly(self.w, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0))
+                        .unsigned_area()
+                } else {
+                    0.0
+                }
+            } else if b[0] < 0.0 {
+                shape
+                    .intersection(&rect_poly(b[0] - 1.0, b[1] - 1.0, 0.0, b[3] + 1.0))
+                    .unsigned_area()
+            } else {
+                0.0
+            };
+            self.turn_left -= 1;
+            if self.turn_left == 0 {
+                self.flip += 1;
+            }
+            PlannerOutput {
+                dx: -dir * c.dx_max_m * (beyond / area),
+                dy: -c.dy_max_m,
+                p: f64::NAN,
+                turning: true,
+                flip: self.flip,
+            }
+        } else {
+            let dx = dir * c.dx_max_m;
+            let p = self.overlap_pct(&shape, dx);
+            let dy = if p < c.l_p_pct {
+                c.dy_max_m * (1.0 - p / c.l_p_pct)
+            } else if p > c.h_p_pct {
+                -c.dy_max_m * p / 100.0
+            } else {
+                0.0
+            };
+            let at_border = if dir > 0.0 {
+                b[2] >= self.w
+            } else {
+                b[0] <= 0.0
+            };
+            if at_border {
+                let v = b[3] - b[1];
+                self.turn_left = (c.gamma * v).floor().max(0.0) as u64;
+                if self.turn_left == 0 {
+                    self.flip += 1;
+                }
+            }
+            PlannerOutput {
+                dx,
+                dy,
+                p,
+                turning: false,
+                flip: self.flip,
+            }
+        };
+        self.recent.push_back((self.step, b, shape));
+        self.last = out;
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg() -> PlannerConfig {
+        PlannerConfig::default()
+    }
+
+    #[test]
+    fn union_shape_area_is_exact_for_overlapping_squares() {
+        let r = [
+            FRect::square(10.0, 10.0, 10.0),
+            FRect::square(15.0, 10.0, 10.0),
+            FRect::square(40.0, 40.0, 4.0),
+        ];
+        let u = union_shape(&r);
+        assert!((u.unsigned_area() - (150.0 + 16.0)).abs() < 1e-9);
+        assert_eq!(swarmcover::union_area::union_area_m2(&r), 166.0);
+    }
+
+    #[test]
+    fn tiles_sum_to_the_union_and_stay_small() {
+        let mut t = ExploredTiles::new(100.0, 100.0);
+        let mut all = vec![];
+        for k in 0..400 {
+            let x = 5.0 + 0.2 * k as f64;
+            let z = 8.0 + 3.0 * ((k as f64) * 0.05).sin();
+            let r = FRect::square(x, 80.0, z);
+            all.push(r);
+            t.commit(&union_shape(&[r]));
+        }
+        let exact = swarmcover::union_area::union_area_m2(&all);
+        assert!(
+            (t.area_m2() - exact).abs() < 1e-6 * exact,
+            "{} vs {exact}",
+            t.area_m2()
+        );
+        let probe = union_shape(&[FRect::square(50.0, 76.0, 12.0)]);
+        let inter = t.overlap_area_m2(&probe);
+        let clipped: Vec<FRect> = all
+            .iter()
+            .filter_map(|r| r.intersection(&FRect::square(50.0, 76.0, 12.0)))
+            .collect();
+        let exact_i = swarmcover::union_area::union_area_m2(&clipped);
+        assert!(
+            (inter - exact_i).abs() < 1e-6 * exact_i.max(1.0),
+            "{inter} vs {exact_i}"
+        );
+    }
+
+    #[test]
+    fn algorithm1_dy_rules() {
+        let mut p = Planner::new(&cfg(), 100.0, 100.0);
+        // Nothing explored, shape well inside: p = 0 < L_p → move toward the explored side at full d_ymax.
+        let o = p.step(&[FRect::square(20.0, 50.0, 10.0)], true);
+        assert_eq!(o.p, 0.0);
+        assert!((o.dy - 0.1).abs() < 1e-12 && (o.dx - 0.1).abs() < 1e-12);
+        // Half the shape beyond the top border: p = 50 → within [20, 60] → dy = 0.
+        let o = p.step(&[FRect::square(20.0, 100.0, 10.0)], true);
+        assert!((o.p - 50.0).abs() < 1e-9, "{}", o.p);
+        assert_eq!(o.dy, 0.0);
+        // 80 % beyond → dy = −0.1·0.8.
+        let o = p.step(&[FRect::square(20.0, 103.0, 10.0)], true);
+        assert!((o.p - 80.0).abs() < 1e-9);
+        assert!((o.dy + 0.08).abs() < 1e-12);
+    }
+
+    #[test]
+    fn turning_phase_lasts_floor_gamma_v_and_flips() {
+        let mut c = cfg();
+        c.gamma = 2.0;
+        let mut p = Planner::new(&c, 100.0, 100.0);
+        let o = p.step(&[FRect::square(96.0, 50.0, 10.0)], true);
+        assert!(!o.turning);
+        let mut n = 0;
+        loop {
+            let o = p.step(&[FRect::square(95.0, 50.0 - 0.1 * n as f64, 10.0)], true);
+            if !o.turning {
+                assert!(o.dx < 0.0, "flipped to right→left");
+                break;
+            }
+            assert!((o.dy + 0.1).abs() < 1e-12);
+            n += 1;
+        }
+        assert_eq!(n, 20); // ⌊2·10⌋
+    }
+}
