@@ -1,0 +1,83 @@
+"""numpy-only renderer: the coverage map shaded by quality, footprints, drones and trails."""
+
+from __future__ import annotations
+
+import numpy as np
+
+# A perceptual ramp (dark blue → teal → yellow) for quality in [0, 1].
+_RAMP = np.array(
+    [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]], dtype=np.float32
+)
+_UNCOVERED = np.array([40, 40, 46], dtype=np.uint8)
+_LEADER = np.array([230, 57, 70], dtype=np.uint8)
+_FOLLOWER = np.array([255, 159, 28], dtype=np.uint8)
+_FOOTPRINT = np.array([240, 240, 240], dtype=np.uint8)
+_TRAIL = np.array([160, 200, 255], dtype=np.uint8)
+
+
+def quality_colors(q: np.ndarray) -> np.ndarray:
+    """Maps quality values in [0, 1] to RGB uint8 through the ramp."""
+    x = np.clip(q, 0.0, 1.0) * (len(_RAMP) - 1)
+    i = np.minimum(x.astype(np.int64), len(_RAMP) - 2)
+    f = (x - i)[..., None]
+    return (_RAMP[i] * (1 - f) + _RAMP[i + 1] * f).astype(np.uint8)
+
+
+class Renderer:
+    """Draws one frame of a :class:`swarmcover._engine.World` into an (H, W, 3) uint8 array."""
+
+    def __init__(self, width_px: int = 512):
+        self.width_px = int(width_px)
+        self.trails: list[list[tuple[float, float]]] = []
+        self.max_trail = 5000
+
+    def reset(self) -> None:
+        self.trails = []
+
+    def record(self, states: np.ndarray) -> None:
+        if len(self.trails) != len(states):
+            self.trails = [[] for _ in range(len(states))]
+        for k, s in enumerate(states):
+            t = self.trails[k]
+            t.append((float(s[0]), float(s[1])))
+            if len(t) > self.max_trail:
+                del t[: len(t) - self.max_trail]
+
+    def frame(self, world) -> np.ndarray:
+        w_m, h_m = world.area_size_m
+        W = self.width_px
+        H = max(1, int(round(W * h_m / w_m)))
+        raw = world.quality_image(W, H)
+        img = quality_colors(raw.astype(np.float32) / 255.0)
+        img[raw == 0] = _UNCOVERED
+        sx, sy = W / w_m, H / h_m
+
+        def to_px(x, y):
+            return (np.asarray(x) * sx, (h_m - np.asarray(y)) * sy)
+
+        def put(px, py, color):
+            px = np.asarray(px).round().astype(np.int64)
+            py = np.asarray(py).round().astype(np.int64)
+            ok = (px >= 0) & (px < W) & (py >= 0) & (py < H)
+            img[py[ok], px[ok]] = color
+
+        for trail in self.trails:
+            if len(trail) >= 2:
+                pts = np.asarray(trail)
+                seg = np.linspace(0.0, 1.0, 4)[None, :, None]
+                a, b = pts[:-1, None, :], pts[1:, None, :]
+                line = (a + (b - a) * seg).reshape(-1, 2)
+                put(*to_px(line[:, 0], line[:, 1]), _TRAIL)
+        for x0, y0, x1, y1 in world.footprints:
+            n = max(8, int(2 * max(x1 - x0, y1 - y0) * max(sx, sy)))
+            t = np.linspace(0.0, 1.0, n)
+            xs = np.concatenate([x0 + (x1 - x0) * t, np.full(n, x1), x1 - (x1 - x0) * t, np.full(n, x0)])
+            ys = np.concatenate([np.full(n, y0), y0 + (y1 - y0) * t, np.full(n, y1), y1 - (y1 - y0) * t])
+            put(*to_px(xs, ys), _FOOTPRINT)
+        r = max(2.0, 0.006 * W)
+        dy, dx = np.mgrid[-int(r): int(r) + 1, -int(r): int(r) + 1]
+        disk = dx**2 + dy**2 <= r * r
+        for k, s in enumerate(world.states):
+            cx, cy = to_px(s[0], s[1])
+            put(cx + dx[disk], cy + dy[disk], _LEADER if k == 0 else _FOLLOWER)
+        return img

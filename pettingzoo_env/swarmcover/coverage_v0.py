@@ -1,0 +1,324 @@
+"""``swarmcover/Coverage-v0``: a camera-drone swarm covers an area while streaming video.
+
+Module layout follows PettingZoo: :func:`parallel_env` (the native form), :func:`raw_env` (AEC
+through ``parallel_to_aec``) and :func:`env` (``raw_env`` plus the order-enforcing wrapper). On
+import of :mod:`swarmcover` both forms are registered, so
+``pettingzoo.make("parallel", "swarmcover/Coverage-v0", n_drones=6)`` works.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+from pettingzoo import ParallelEnv
+from pettingzoo.utils import wrappers
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+
+from ._engine import World
+from ._render import Renderer
+from .config import resolve_config
+from .errors import ActionError, StateError
+
+__all__ = ["CoverageEnv", "parallel_env", "raw_env", "env"]
+
+_RENDER_MODES = ("rgb_array", "human")
+
+
+class CoverageEnv(ParallelEnv, EzPickle):
+    """N camera drones cover a rectangle; drone 0 is the leader.
+
+    The dynamics, coverage raster, bandwidth field and quality model run in the Rust engine
+    (``swarmcover._engine.World``); this class is a thin PettingZoo shell around it. Agents are
+    ``drone_0`` (the leader, slower: 0.7 m/s) … ``drone_{N-1}`` (followers, 1 m/s), all with
+    identical spaces. Every drone streams video at the bandwidth available where it flies; a
+    cell's quality is the best it was ever seen with (SPEC §1: q = 1 − exp(−b/(L²ρ₀)), flying lower
+    raises quality but shrinks the footprint L = 2·z·tan(φ/2)).
+
+    **Action** (per agent): ``Box(-1, 1, (3,), float32)``, a normalised velocity.
+
+    =====  ===============================  ========================================
+    index  meaning                          scaled to
+    =====  ===============================  ========================================
+    0      velocity along x (east)          ±u_max,xy of the agent's role (0.7 / 1.0 m/s)
+    1      velocity along y (north)         ±u_max,xy of the agent's role
+    2      climb rate                       ±u_max,z (0.1 m/s)
+    =====  ===============================  ========================================
+
+    Finite values outside [−1, 1] are **clipped**; NaN/±inf, a wrong shape or dtype, a missing or
+    unknown agent raise :class:`swarmcover.ActionError` naming the agent, and the step is not
+    taken (the env stays usable). Altitude is held within [z_min, z_max] = [6, 15] m and the
+    drone's (x, y) is clamped to the area.
+
+    **Observation** (per agent): ``Box(-1, 1, (12 + 6K + 2 + P²,), float32)``, K = 4
+    neighbours, P = 11 (159 values by default); every value lies in [−1, 1].
+
+    ==========================  ===========================================================
+    index                       feature
+    ==========================  ===========================================================
+    0, 1                        x / W, y / H (own position)
+    2                           (z − z_min) / (z_max − z_min)
+    3                           1 for the leader, 0 for followers
+    4–6                         last applied velocity / own u_max, per axis
+    7                           local bandwidth (b − b_min) / (b_max − b_min), in [0, 1]
+    8                           reference altitude H(b) of (17), normalised like z
+    9                           altitude error (z − H(b)) / (z_max − z_min)
+    10                          footprint side L / L(z_max)
+    11                          largest overlap fraction with another footprint
+    12 … 12+6K−1                K nearest neighbours, 6 each: valid flag, Δx / 30 m,
+                                Δy / 30 m (clipped), Δz / (z_max − z_min), overlap
+                                fraction of the smaller footprint, is-leader flag
+                                (zeros when N − 1 < K)
+    12+6K, 13+6K                covered fraction of the area, step / max_cycles
+    14+6K …                     P × P egocentric coverage patch (2 m cells, row 0 north):
+                                covered fraction per cell, −1 outside the area
+    ==========================  ===========================================================
+
+    ``state()`` / ``state_space``: ``Box(-1, 1, (7N + 2 + S²,))`` with per drone x/W, y/H,
+    normalised z, velocity / u_max (3), normalised bandwidth; coverage and progress; an S × S
+    (16 × 16) coverage map of the whole area.
+
+    **Reward**: one shared team reward, the same for every agent:
+
+        r = 100·(w_area·ΔA + w_quality·ΔQ)/A − w_altitude·mean_i(((z_i − H(b_i))/(z_max − z_min))²)
+            − w_stitch·[footprint overlap graph not connected] − w_separation·#{pairs closer than 2·R_safe}
+
+    ΔA is the newly covered area, ΔQ = Σ Δq_best·h² the quality gained (first visits gain their
+    quality, better revisits the difference), A the area. Defaults: w_area = w_quality = 1,
+    w_altitude = 0.01, w_stitch = 0.01, w_separation = 0.1 (``reward_*`` keywords).
+
+    **Episode end**: ``terminated`` when the covered fraction reaches ``coverage_target``
+    (0.99); ``truncated`` after ``max_cycles`` steps (20 000 = 2000 s). All agents end together;
+    ``agents`` is then empty and ``step`` raises :class:`swarmcover.StateError` until ``reset``.
+
+    **Infos** (per agent, every step): ``coverage``, ``new_area_m2``, ``quality_gain_m2``,
+    ``mean_quality``, ``stitchable``, ``min_distance_m``, ``unsafe_pairs``,
+    ``altitude_rms_error_m`` (team figures) and ``bandwidth_kbps``, ``reference_altitude_m``,
+    ``altitude_error_m``, ``quality`` (the agent's own). ``env.unwrapped.metrics()`` returns the
+    SPEC §4 benchmark metrics of the episode so far.
+
+    **Arguments**: ``n_drones``, ``max_cycles`` (a plain attribute, read at every reset),
+    ``render_mode`` (``"rgb_array"`` or ``"human"``), ``config`` (path to a TOML/JSON file or a
+    dict) and any scenario field by keyword (see :mod:`swarmcover.config`), e.g.
+    ``bandwidth_field="smooth"``, ``area_width_m=150``, ``raster_cell_m=0.2``. Invalid values
+    raise :class:`swarmcover.ConfigError` naming the field.
+
+    **Seeding**: ``reset(seed=s)`` fixes the bandwidth field and everything after it, bit for bit
+    across processes. ``reset()`` without a seed continues a stream derived from the last seed
+    (or from OS entropy if never seeded).
+    """
+
+    metadata = {
+        "name": "swarmcover_coverage_v0",
+        "render_modes": list(_RENDER_MODES),
+        "render_fps": 30,
+        "is_parallelizable": True,
+    }
+
+    def __init__(
+        self,
+        n_drones: int | None = None,
+        max_cycles: int | None = None,
+        render_mode: str | None = None,
+        config: Any = None,
+        **fields: Any,
+    ):
+        EzPickle.__init__(self, n_drones=n_drones, max_cycles=max_cycles, render_mode=render_mode, config=config, **fields)
+        if render_mode is not None and render_mode not in _RENDER_MODES:
+            raise ValueError(f"render_mode must be one of {_RENDER_MODES} or None, got {render_mode!r}")
+        self.render_mode = render_mode
+        self.engine = World(resolve_config(config, n_drones=n_drones, max_cycles=max_cycles, **fields))
+        self.config: dict[str, Any] = json.loads(self.engine.config_json())
+        self.max_cycles: int = int(self.config["max_cycles"])
+        n = self.engine.n_drones
+        self.possible_agents = [f"drone_{i}" for i in range(n)]
+        self.agents: list[str] = []
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        obs_space = spaces.Box(-1.0, 1.0, (self.engine.obs_dim,), np.float32)
+        act_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
+        self.observation_spaces = {a: obs_space for a in self.possible_agents}
+        self.action_spaces = {a: act_space for a in self.possible_agents}
+        self.state_space = spaces.Box(-1.0, 1.0, (self.engine.state_dim,), np.float32)
+        self._seed_stream: np.random.Generator | None = None
+        self._renderer = Renderer()
+        self._window = None
+        self._clock = None
+
+    # ----- PettingZoo API -----
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        return self.action_spaces[agent]
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            seed = int(seed)
+            if seed < 0:
+                raise ValueError(f"seed must be non-negative, got {seed}")
+            self._seed_stream = np.random.default_rng(seed)
+            episode_seed = seed
+        else:
+            if self._seed_stream is None:
+                self._seed_stream = np.random.default_rng()
+            episode_seed = int(self._seed_stream.integers(0, 2**63))
+        self.engine.max_cycles = int(self.max_cycles)
+        self.engine.reset(episode_seed)
+        self.agents = list(self.possible_agents)
+        self._renderer.reset()
+        self._renderer.record(self.engine.states)
+        obs = self.engine.observe()
+        observations = {a: obs[i] for i, a in enumerate(self.agents)}
+        infos = self._infos()
+        if self.render_mode == "human":
+            self.render()
+        return observations, infos
+
+    def step(self, actions: Mapping[str, Any]):
+        if not self.agents:
+            raise StateError(
+                "step() called before reset() or after the episode ended (all agents are done); call reset() first"
+            )
+        batch = self._action_batch(actions)
+        reward, terminated, truncated = self.engine.step(batch)
+        obs = self.engine.observe()
+        agents = self.agents
+        observations = {a: obs[i] for i, a in enumerate(agents)}
+        rewards = dict.fromkeys(agents, float(reward))
+        terminations = dict.fromkeys(agents, bool(terminated))
+        truncations = dict.fromkeys(agents, bool(truncated))
+        infos = self._infos()
+        self._renderer.record(self.engine.states)
+        if terminated or truncated:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return observations, rewards, terminations, truncations, infos
+
+    def state(self) -> np.ndarray:
+        if self.engine.phase == "needs_reset":
+            raise StateError("state() called before reset()")
+        return self.engine.state()
+
+    def metrics(self) -> dict[str, Any]:
+        """The SPEC §4 metrics of the current episode so far (see ``swarmcover.metrics`` docs)."""
+        return json.loads(self.engine.metrics_json())
+
+    def render(self):
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        if self.engine.phase == "needs_reset":
+            raise StateError("render() called before reset()")
+        frame = self._renderer.frame(self.engine)
+        if self.render_mode == "rgb_array":
+            return frame
+        self._show(frame)
+        return None
+
+    def close(self):
+        if self._window is not None:
+            import pygame
+
+            pygame.display.quit()
+            pygame.quit()
+            self._window = None
+            self._clock = None
+
+    # ----- helpers -----
+
+    def _show(self, frame: np.ndarray) -> None:
+        try:
+            import pygame
+        except ImportError as e:  # pragma: no cover - depends on the extra
+            from gymnasium.error import DependencyNotInstalled
+
+            raise DependencyNotInstalled('render_mode="human" needs pygame: pip install "swarmcover[render]"') from e
+        h, w, _ = frame.shape
+        if self._window is None:
+            pygame.init()
+            pygame.display.init()
+            pygame.display.set_caption("swarmcover")
+            self._window = pygame.display.set_mode((w, h))
+            self._clock = pygame.time.Clock()
+        surf = pygame.surfarray.make_surface(np.ascontiguousarray(frame.transpose(1, 0, 2)))
+        self._window.blit(surf, (0, 0))
+        pygame.event.pump()
+        pygame.display.flip()
+        self._clock.tick(self.metadata["render_fps"])
+
+    def _action_batch(self, actions: Mapping[str, Any]) -> np.ndarray:
+        if not isinstance(actions, Mapping):
+            raise ActionError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
+        agents = self.agents
+        if len(actions) != len(agents) or any(a not in actions for a in agents):
+            for a in actions:
+                if a not in self._index:
+                    raise ActionError(f"unknown agent {a!r} in actions (agents are {agents[0]} … {agents[-1]})", agent=str(a))
+            missing = [a for a in agents if a not in actions]
+            raise ActionError(f"missing action for agent {missing[0]!r}", agent=missing[0])
+        try:
+            batch = np.array([actions[a] for a in agents], dtype=np.float64)
+        except (TypeError, ValueError):
+            batch = None
+        if batch is None or batch.shape != (len(agents), 3):
+            for a in agents:
+                self._check_one(a, actions[a])
+            raise ActionError("actions could not be stacked")  # pragma: no cover
+        if not np.isfinite(batch).all():
+            bad = int(np.flatnonzero(~np.isfinite(batch).all(axis=1))[0])
+            raise ActionError(f"action for agent {agents[bad]!r} is not finite: {batch[bad].tolist()}", agent=agents[bad])
+        for a in agents:
+            v = actions[a]
+            kind = getattr(v, "dtype", None)
+            if kind is not None and kind.kind not in "fiu":
+                self._check_one(a, v)
+        return np.clip(batch, -1.0, 1.0).astype(np.float32)
+
+    def _check_one(self, agent: str, value: Any) -> None:
+        arr = np.asarray(value)
+        if arr.dtype.kind not in "fiu":
+            raise ActionError(f"action for agent {agent!r} must be real numbers, got dtype {arr.dtype}", agent=agent)
+        if arr.shape != (3,):
+            raise ActionError(f"action for agent {agent!r} must have shape (3,), got {arr.shape}", agent=agent)
+
+    def _infos(self) -> dict[str, dict[str, Any]]:
+        team = self.engine.info()
+        del team["reward"]
+        e = self.engine
+        b = e.bandwidth_kbps
+        z_ref = e.reference_altitudes_m
+        z = e.states[:, 2]
+        q = e.qualities
+        return {
+            a: {
+                **team,
+                "bandwidth_kbps": float(b[i]),
+                "reference_altitude_m": float(z_ref[i]),
+                "altitude_error_m": float(z[i] - z_ref[i]),
+                "quality": float(q[i]),
+            }
+            for i, a in enumerate(self.agents)
+        }
+
+
+def parallel_env(**kwargs: Any) -> CoverageEnv:
+    """The native ParallelEnv (see :class:`CoverageEnv` for the arguments)."""
+    return CoverageEnv(**kwargs)
+
+
+def raw_env(**kwargs: Any):
+    """AEC form: ``parallel_to_aec`` of :func:`parallel_env`, without extra wrappers."""
+    return parallel_to_aec_wrapper(parallel_env(**kwargs))
+
+
+def env(**kwargs: Any):
+    """AEC form with the order-enforcing wrapper (PettingZoo's usual ``env()``)."""
+    return wrappers.OrderEnforcingWrapper(raw_env(**kwargs))

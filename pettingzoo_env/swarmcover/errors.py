@@ -1,0 +1,57 @@
+"""swarmcover's exceptions.
+
+Every error the engine raises maps to one class here (variant by variant, see
+``rust/python/src/errors.rs``); each also derives from the builtin you would expect, so
+``except ValueError`` keeps working.
+
+====================  =================  ==========================================
+class                 also a             raised for
+====================  =================  ==========================================
+``ConfigError``       ``ValueError``     an invalid/unknown config field (``.field``)
+``ActionError``       ``ValueError``     a bad action (``.agent``, ``.agent_index``)
+``StateError``        ``RuntimeError``   step before reset / after the episode ended
+``ArgumentError``     ``ValueError``     a wrongly sized argument (``.name``)
+====================  =================  ==========================================
+"""
+
+from __future__ import annotations
+
+
+class SwarmcoverError(Exception):
+    """Base class of all swarmcover errors."""
+
+
+class ConfigError(SwarmcoverError, ValueError):
+    """An invalid scenario configuration; ``field`` is the dotted field path."""
+
+    field: str | None = None
+
+    def __init__(self, message: str, field: str | None = None):
+        super().__init__(message)
+        if field is not None:
+            self.field = field
+
+
+class ActionError(SwarmcoverError, ValueError):
+    """An unusable action; ``agent`` names the agent (``agent_index`` is its index)."""
+
+    agent: str | None = None
+    agent_index: int | None = None
+
+    def __init__(self, message: str, agent: str | None = None):
+        super().__init__(message)
+        if agent is not None:
+            self.agent = agent
+
+
+class StateError(SwarmcoverError, RuntimeError):
+    """A call that does not fit the episode's state (e.g. ``step`` before ``reset``)."""
+
+
+class ArgumentError(SwarmcoverError, ValueError):
+    """A wrongly sized or typed argument; ``name`` names it."""
+
+    name: str | None = None
+
+
+__all__ = ["SwarmcoverError", "ConfigError", "ActionError", "StateError", "ArgumentError"]

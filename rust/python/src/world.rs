@@ -1,0 +1,250 @@
+//! `_engine.World`: one environment. Converts numpy arrays and Python values to the engine's
+//! types and back; no simulation logic lives here.
+
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use swarmcover::config::ScenarioConfig;
+use swarmcover::world::Phase;
+use swarmcover::World;
+
+use crate::errors::IntoPyResult;
+
+/// One swarmcover environment (the Rust engine). Build it from a config JSON string; the Python
+/// package's `swarmcover.config` turns files, dicts and keywords into that string.
+#[pyclass(name = "World", module = "swarmcover._engine")]
+pub struct PyWorld {
+    pub(crate) inner: World,
+}
+
+fn rows_f64<'py, const K: usize>(py: Python<'py>, rows: &[[f64; K]]) -> Bound<'py, PyArray2<f64>> {
+    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+    PyArray1::from_vec(py, flat).reshape([rows.len(), K]).expect("shape matches")
+}
+
+/// Reads an `(N, 3)` float32 action array (any strides) into the engine's layout.
+pub(crate) fn read_actions(actions: &PyReadonlyArray2<'_, f32>, n: usize) -> PyResult<Vec<[f64; 3]>> {
+    let shape = actions.shape();
+    if shape != [n, 3] {
+        return Err(crate::errors::to_py_err(swarmcover::Error::argument("actions", format!("expected shape ({n}, 3), got {shape:?}"))));
+    }
+    let a = actions.as_array();
+    Ok((0..n).map(|k| [a[[k, 0]] as f64, a[[k, 1]] as f64, a[[k, 2]] as f64]).collect())
+}
+
+#[pymethods]
+impl PyWorld {
+    /// `World(config_json)`: validates the config; raises `ConfigError` naming the field.
+    #[new]
+    fn new(config_json: &str) -> PyResult<Self> {
+        let cfg = ScenarioConfig::from_json_str(config_json).py()?;
+        Ok(PyWorld { inner: World::new(cfg).py()? })
+    }
+
+    /// The default config as JSON.
+    #[staticmethod]
+    fn default_config_json() -> String {
+        ScenarioConfig::default().to_json_string()
+    }
+
+    /// Parses and validates a TOML config; returns it as JSON (all fields filled).
+    #[staticmethod]
+    fn config_toml_to_json(text: &str) -> PyResult<String> {
+        Ok(ScenarioConfig::from_toml_str(text).py()?.to_json_string())
+    }
+
+    /// Validates a JSON config; returns it normalised (all fields filled).
+    #[staticmethod]
+    fn normalize_config_json(text: &str) -> PyResult<String> {
+        Ok(ScenarioConfig::from_json_str(text).py()?.to_json_string())
+    }
+
+    /// The config of this world as JSON.
+    fn config_json(&self) -> String {
+        self.inner.config().to_json_string()
+    }
+
+    /// Starts an episode; the seed fixes the bandwidth field and everything after it.
+    fn reset(&mut self, seed: u64) {
+        self.inner.reset(Some(seed));
+    }
+
+    /// One step with normalised actions of shape (N, 3), float32. Returns
+    /// `(reward, terminated, truncated)`.
+    fn step(&mut self, actions: PyReadonlyArray2<'_, f32>) -> PyResult<(f64, bool, bool)> {
+        let a = read_actions(&actions, self.inner.n_drones())?;
+        let info = self.inner.step(&a).py()?;
+        Ok((info.reward, info.terminated, info.truncated))
+    }
+
+    /// Observations of all agents, shape (N, obs_dim), float32 (a new array each call).
+    fn observe<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
+        let (n, d) = (self.inner.n_drones(), self.inner.obs_dim());
+        let mut buf = vec![0f32; n * d];
+        self.inner.observe_all(&mut buf);
+        PyArray1::from_vec(py, buf).reshape([n, d]).expect("shape matches")
+    }
+
+    /// Global state for centralised critics, shape (state_dim,), float32.
+    fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        let mut buf = vec![0f32; self.inner.state_dim()];
+        self.inner.state_into(&mut buf);
+        PyArray1::from_vec(py, buf)
+    }
+
+    /// Team figures of the last step (reward, new area, quality gained, coverage, safety).
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let i = self.inner.last_info();
+        let d = PyDict::new(py);
+        d.set_item("reward", i.reward)?;
+        d.set_item("new_area_m2", i.new_area_m2)?;
+        d.set_item("quality_gain_m2", i.quality_gain_m2)?;
+        d.set_item("coverage", i.coverage_fraction)?;
+        d.set_item("mean_quality", i.mean_quality)?;
+        d.set_item("stitchable", i.stitchable)?;
+        d.set_item("min_distance_m", if i.min_distance_m.is_finite() { Some(i.min_distance_m) } else { None })?;
+        d.set_item("unsafe_pairs", i.unsafe_pairs)?;
+        d.set_item("altitude_rms_error_m", i.altitude_rms_error_m)?;
+        Ok(d)
+    }
+
+    /// The SPEC §4 metrics so far, as JSON.
+    fn metrics_json(&self) -> String {
+        serde_json::to_string(&self.inner.metrics()).expect("metrics serialise")
+    }
+
+    #[getter]
+    fn n_drones(&self) -> usize {
+        self.inner.n_drones()
+    }
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.inner.obs_dim()
+    }
+    #[getter]
+    fn state_dim(&self) -> usize {
+        self.inner.state_dim()
+    }
+    #[getter]
+    fn step_count(&self) -> u64 {
+        self.inner.step_count()
+    }
+    #[getter]
+    fn time_s(&self) -> f64 {
+        self.inner.time_s()
+    }
+    #[getter]
+    fn max_cycles(&self) -> u64 {
+        self.inner.max_cycles()
+    }
+    #[setter]
+    fn set_max_cycles(&mut self, v: u64) -> PyResult<()> {
+        self.inner.set_max_cycles(v).py()
+    }
+    /// "needs_reset", "running" or "done".
+    #[getter]
+    fn phase(&self) -> &'static str {
+        match self.inner.phase() {
+            Phase::NeedsReset => "needs_reset",
+            Phase::Running => "running",
+            Phase::Done => "done",
+        }
+    }
+    #[getter]
+    fn coverage(&self) -> f64 {
+        self.inner.raster().covered_fraction()
+    }
+    /// Positions (N, 3): x, y, z in metres.
+    #[getter]
+    fn states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        rows_f64(py, self.inner.states())
+    }
+    /// Velocities applied in the last step (N, 3), m/s.
+    #[getter]
+    fn velocities<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        rows_f64(py, self.inner.velocities())
+    }
+    /// Per-axis input bounds (N, 3), m/s.
+    #[getter]
+    fn u_max<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        rows_f64(py, self.inner.u_max())
+    }
+    /// Footprints (N, 4): x0, y0, x1, y1 in metres.
+    #[getter]
+    fn footprints<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let r: Vec<[f64; 4]> = self.inner.footprints().iter().map(|f| [f.x0, f.y0, f.x1, f.y1]).collect();
+        rows_f64(py, &r)
+    }
+    /// Available bandwidth at each drone (N,), kbit/s.
+    #[getter]
+    fn bandwidth_kbps<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.bandwidth_kbps())
+    }
+    /// H(b) of (17) at each drone (N,), metres.
+    #[getter]
+    fn reference_altitudes_m<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.reference_altitudes_m())
+    }
+    /// Quality each drone streams at (N,).
+    #[getter]
+    fn qualities<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.qualities())
+    }
+    /// Pairwise overlap fractions (N, N).
+    #[getter]
+    fn overlap<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let n = self.inner.n_drones();
+        PyArray1::from_slice(py, &self.inner.geometry().overlap).reshape([n, n]).expect("shape matches")
+    }
+    /// Area width and height, metres.
+    #[getter]
+    fn area_size_m(&self) -> (f64, f64) {
+        let b = self.inner.area().bounds();
+        (b.width(), b.height())
+    }
+    /// Raster cell side, metres.
+    #[getter]
+    fn raster_cell_m(&self) -> f64 {
+        self.inner.raster().cell_m()
+    }
+
+    /// Best quality per raster cell, (ny, nx) float32 in [0, 1] (0 = uncovered), row 0 at y = 0.
+    fn best_quality<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
+        let r = self.inner.raster();
+        let (nx, ny) = r.dims();
+        let v: Vec<f32> = r.best_quality().iter().map(|&q| q as f32 / 65535.0).collect();
+        PyArray1::from_vec(py, v).reshape([ny, nx]).expect("shape matches")
+    }
+
+    /// Step each raster cell was first covered at, (ny, nx) int64, −1 if never.
+    fn first_step<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
+        let r = self.inner.raster();
+        let (nx, ny) = r.dims();
+        let v: Vec<i64> = r.first_step().iter().map(|&s| if s == swarmcover::coverage::NEVER { -1 } else { s as i64 }).collect();
+        PyArray1::from_vec(py, v).reshape([ny, nx]).expect("shape matches")
+    }
+
+    /// A (height_px, width_px) uint8 image of the best quality (row 0 = north).
+    fn quality_image<'py>(&self, py: Python<'py>, width_px: usize, height_px: usize) -> PyResult<Bound<'py, PyArray2<u8>>> {
+        if width_px == 0 || height_px == 0 || width_px > 8192 || height_px > 8192 {
+            return Err(crate::errors::to_py_err(swarmcover::Error::argument("width_px/height_px", "must lie in [1, 8192]")));
+        }
+        let img = self.inner.raster().quality_image(width_px, height_px);
+        Ok(PyArray1::from_vec(py, img).reshape([height_px, width_px]).expect("shape matches"))
+    }
+
+    /// Bandwidth sampled at the centres of an (ny, nx) grid over the area (row 0 at y = 0), kbit/s.
+    fn bandwidth_grid<'py>(&self, py: Python<'py>, nx: usize, ny: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        if nx == 0 || ny == 0 || nx > 4096 || ny > 4096 {
+            return Err(crate::errors::to_py_err(swarmcover::Error::argument("nx/ny", "must lie in [1, 4096]")));
+        }
+        Ok(PyArray1::from_vec(py, self.inner.bandwidth_grid(nx, ny)).reshape([ny, nx]).expect("shape matches"))
+    }
+
+    /// Exact union area of the current footprints clipped to the area, m² (test oracle).
+    fn exact_footprint_union_m2(&self) -> f64 {
+        let b = self.inner.area().bounds();
+        let rects: Vec<_> = self.inner.footprints().iter().filter_map(|f| f.intersection(&b)).collect();
+        swarmcover::union_area::union_area_m2(&rects)
+    }
+}
