@@ -185,7 +185,11 @@ class CoverageEnv(ParallelEnv, EzPickle):
                 "step() called before reset() or after the episode ended (all agents are done); call reset() first"
             )
         batch = self._action_batch(actions)
-        reward, terminated, truncated = self.engine.step(batch)
+        try:
+            reward, terminated, truncated = self.engine.step(batch)  # checks finiteness, clips
+        except ActionError as e:
+            agent = self.agents[e.agent_index]
+            raise ActionError(f"action for agent {agent!r} is not usable: {e}", agent=agent) from None
         obs = self.engine.observe()
         agents = self.agents
         observations = {a: obs[i] for i, a in enumerate(agents)}
@@ -265,48 +269,27 @@ class CoverageEnv(ParallelEnv, EzPickle):
             missing = [a for a in agents if a not in actions]
             raise ActionError(f"missing action for agent {missing[0]!r}", agent=missing[0])
         try:
-            batch = np.array([actions[a] for a in agents], dtype=np.float64)
+            batch = np.array([actions[a] for a in agents])
         except (TypeError, ValueError):
             batch = None
-        if batch is None or batch.shape != (len(agents), 3):
+        if batch is None or batch.shape != (len(agents), 3) or batch.dtype.kind not in "fiu":
             for a in agents:
                 self._check_one(a, actions[a])
-            raise ActionError("actions could not be stacked")  # pragma: no cover
-        if not np.isfinite(batch).all():
-            bad = int(np.flatnonzero(~np.isfinite(batch).all(axis=1))[0])
-            raise ActionError(f"action for agent {agents[bad]!r} is not finite: {batch[bad].tolist()}", agent=agents[bad])
-        for a in agents:
-            v = actions[a]
-            kind = getattr(v, "dtype", None)
-            if kind is not None and kind.kind not in "fiu":
-                self._check_one(a, v)
-        return np.clip(batch, -1.0, 1.0).astype(np.float32)
+            raise ActionError("actions could not be stacked into an (N, 3) array of real numbers")  # pragma: no cover
+        return batch
 
     def _check_one(self, agent: str, value: Any) -> None:
-        arr = np.asarray(value)
+        try:
+            arr = np.asarray(value)
+        except (TypeError, ValueError) as e:
+            raise ActionError(f"action for agent {agent!r} is not an array: {e}", agent=agent) from e
         if arr.dtype.kind not in "fiu":
             raise ActionError(f"action for agent {agent!r} must be real numbers, got dtype {arr.dtype}", agent=agent)
         if arr.shape != (3,):
             raise ActionError(f"action for agent {agent!r} must have shape (3,), got {arr.shape}", agent=agent)
 
     def _infos(self) -> dict[str, dict[str, Any]]:
-        team = self.engine.info()
-        del team["reward"]
-        e = self.engine
-        b = e.bandwidth_kbps
-        z_ref = e.reference_altitudes_m
-        z = e.states[:, 2]
-        q = e.qualities
-        return {
-            a: {
-                **team,
-                "bandwidth_kbps": float(b[i]),
-                "reference_altitude_m": float(z_ref[i]),
-                "altitude_error_m": float(z[i] - z_ref[i]),
-                "quality": float(q[i]),
-            }
-            for i, a in enumerate(self.agents)
-        }
+        return dict(zip(self.agents, self.engine.agent_infos()))
 
 
 def parallel_env(**kwargs: Any) -> CoverageEnv:

@@ -284,6 +284,57 @@ impl CoverageRaster {
         Some(s as f64 / (full * ((i1 - i0) * (j1 - j0)) as f64))
     }
 
+    /// Fills a `p × p` egocentric patch centred on `(cx, cy)` with cells of side `cell_m`
+    /// (row 0 north): the covered fraction of the map cells whose centres lie in each patch cell
+    /// (the one holding the cell's centre when none does), −1 where the cell's centre lies
+    /// outside the raster. Same values as [`CoverageRaster::map_fraction`], cheaper: the map
+    /// index ranges are computed once per row and column.
+    pub fn patch_into(&self, cx: f64, cy: f64, p: usize, cell_m: f64, out: &mut [f32]) {
+        const MAXP: usize = 64;
+        debug_assert!(p <= MAXP && out.len() >= p * p);
+        let mh = self.map_cell_m();
+        let half = (p / 2) as f64;
+        let (w, h) = (self.nx as f64 * self.cell_m, self.ny as f64 * self.cell_m);
+        // Per column / row: Some((lo, hi)) map index range, or None when outside.
+        let ranges = |centre0: f64, step: f64, extent: f64, n: usize, out: &mut [Option<(usize, usize)>; MAXP]| {
+            for (k, slot) in out.iter_mut().enumerate().take(p) {
+                let c = centre0 + step * (k as f64 - half);
+                if !(c >= 0.0 && c < extent) {
+                    *slot = None;
+                    continue;
+                }
+                let lo = (((c - 0.5 * cell_m) / mh - 0.5).ceil().max(0.0) as usize).min(n);
+                let f = ((c + 0.5 * cell_m) / mh - 0.5).floor();
+                let hi = if f < 0.0 { 0 } else { ((f as usize) + 1).min(n) };
+                *slot = Some(if lo < hi { (lo, hi) } else {
+                    let i = ((c / mh) as usize).min(n - 1);
+                    (i, i + 1)
+                });
+            }
+        };
+        let mut cols = [None; MAXP];
+        let mut rows = [None; MAXP];
+        ranges(cx, cell_m, w, self.map_nx, &mut cols);
+        // Row 0 is north: its centre is at cy + half·cell_m, i.e. step −cell_m.
+        ranges(cy, -cell_m, h, self.map_ny, &mut rows);
+        let full = (self.map_k * self.map_k) as f64;
+        for r in 0..p {
+            for c in 0..p {
+                out[r * p + c] = match (rows[r], cols[c]) {
+                    (Some((j0, j1)), Some((i0, i1))) => {
+                        let mut s = 0u64;
+                        for j in j0..j1 {
+                            let row = &self.map_counts[j * self.map_nx + i0..j * self.map_nx + i1];
+                            s += row.iter().map(|&v| v as u64).sum::<u64>();
+                        }
+                        (s as f64 / (full * ((i1 - i0) * (j1 - j0)) as f64)) as f32
+                    }
+                    _ => -1.0,
+                };
+            }
+        }
+    }
+
     /// Whether the cell holding `(x, y)` is covered.
     pub fn is_covered_at(&self, x: f64, y: f64) -> bool {
         self.best_quality_at(x, y).is_some()
@@ -411,5 +462,27 @@ mod tests {
         assert_eq!(r.map_fraction(&Rect::square(50.0, 50.0, 2.0)), Some(0.0));
         assert_eq!(r.map_fraction(&Rect::square(-5.0, 50.0, 2.0)), None);
         assert!((r.mean_quality() - 0.6).abs() < 0.3);
+    }
+
+    #[test]
+    fn patch_matches_map_fraction() {
+        let (mut r, area) = raster(0.1, 3);
+        r.update(0, &Rect::square(10.0, 10.0, 9.0), 0.3, 0);
+        r.update(1, &Rect::square(95.0, 93.0, 12.0), 0.6, 0);
+        r.update(2, &Rect::square(50.3, 49.1, 15.0), 0.6, 0);
+        for &(cx, cy, s) in &[(10.2, 11.7, 2.0), (97.0, 96.5, 2.0), (50.0, 50.0, 0.7), (3.3, 1.1, 3.0), (50.0, 50.0, 1.0)] {
+            let mut out = vec![0f32; 121];
+            r.patch_into(cx, cy, 11, s, &mut out);
+            for row in 0..11 {
+                for col in 0..11 {
+                    let (x, y) = (cx + (col as f64 - 5.0) * s, cy + (5.0 - row as f64) * s);
+                    let want = match r.map_fraction(&Rect::square(x, y, s)) {
+                        Some(f) if area.contains(x, y) => f as f32,
+                        _ => -1.0,
+                    };
+                    assert_eq!(out[row * 11 + col], want, "({cx},{cy},{s}) r{row} c{col}");
+                }
+            }
+        }
     }
 }

@@ -353,11 +353,15 @@ impl World {
 
         // K nearest neighbours by planar distance, ties by index (deterministic).
         let n = cfg.n_drones;
-        let mut order: Vec<(f64, usize)> = (0..n).filter(|&j| j != k).map(|j| {
+        let mut buf = [(0.0f64, 0usize); 256];
+        let mut m = 0;
+        for j in (0..n).filter(|&j| j != k) {
             let (dx, dy) = (self.xy[j][0] - s[0], self.xy[j][1] - s[1]);
-            (dx * dx + dy * dy, j)
-        }).collect();
-        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            buf[m] = (dx * dx + dy * dy, j);
+            m += 1;
+        }
+        let order = &mut buf[..m];
+        order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let base = OWN_FEATURES;
         for slot in 0..o.n_neighbours {
             let f = &mut out[base + slot * NEIGHBOUR_FEATURES..base + (slot + 1) * NEIGHBOUR_FEATURES];
@@ -379,19 +383,7 @@ impl World {
         out[p0 + 1] = c(self.step_count as f64 / self.max_cycles as f64);
         let patch0 = p0 + PROGRESS_FEATURES;
         let pc = o.patch_cells;
-        let half = (pc / 2) as f64;
-        for r in 0..pc {
-            for col in 0..pc {
-                // Row 0 is the north-most row (largest y), like an image.
-                let cx = s[0] + (col as f64 - half) * o.patch_cell_m;
-                let cy = s[1] + (half - r as f64) * o.patch_cell_m;
-                let cell = Rect::square(cx, cy, o.patch_cell_m);
-                out[patch0 + r * pc + col] = match self.raster.map_fraction(&cell) {
-                    Some(f) if self.area.contains(cx, cy) => f as f32,
-                    _ => -1.0,
-                };
-            }
-        }
+        self.raster.patch_into(s[0], s[1], pc, o.patch_cell_m, &mut out[patch0..patch0 + pc * pc]);
     }
 
     /// Observations of all agents, agent-major, into `out` (length N·obs_dim).

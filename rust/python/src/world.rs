@@ -1,7 +1,7 @@
 //! `_engine.World`: one environment. Converts numpy arrays and Python values to the engine's
 //! types and back; no simulation logic lives here.
 
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use swarmcover::config::ScenarioConfig;
@@ -22,14 +22,14 @@ fn rows_f64<'py, const K: usize>(py: Python<'py>, rows: &[[f64; K]]) -> Bound<'p
     PyArray1::from_vec(py, flat).reshape([rows.len(), K]).expect("shape matches")
 }
 
-/// Reads an `(N, 3)` float32 action array (any strides) into the engine's layout.
-pub(crate) fn read_actions(actions: &PyReadonlyArray2<'_, f32>, n: usize) -> PyResult<Vec<[f64; 3]>> {
+/// Reads an `(N, 3)` action array (any real dtype, any strides) into the engine's layout.
+pub(crate) fn read_actions(actions: &PyArrayLike2<'_, f64, AllowTypeChange>, n: usize) -> PyResult<Vec<[f64; 3]>> {
     let shape = actions.shape();
     if shape != [n, 3] {
         return Err(crate::errors::to_py_err(swarmcover::Error::argument("actions", format!("expected shape ({n}, 3), got {shape:?}"))));
     }
     let a = actions.as_array();
-    Ok((0..n).map(|k| [a[[k, 0]] as f64, a[[k, 1]] as f64, a[[k, 2]] as f64]).collect())
+    Ok((0..n).map(|k| [a[[k, 0]], a[[k, 1]], a[[k, 2]]]).collect())
 }
 
 #[pymethods]
@@ -69,9 +69,10 @@ impl PyWorld {
         self.inner.reset(Some(seed));
     }
 
-    /// One step with normalised actions of shape (N, 3), float32. Returns
+    /// One step with normalised actions of shape (N, 3) (any real dtype; finite values outside
+    /// [−1, 1] are clipped, NaN/inf raise `ActionError` with `.agent_index`). Returns
     /// `(reward, terminated, truncated)`.
-    fn step(&mut self, actions: PyReadonlyArray2<'_, f32>) -> PyResult<(f64, bool, bool)> {
+    fn step(&mut self, actions: PyArrayLike2<'_, f64, AllowTypeChange>) -> PyResult<(f64, bool, bool)> {
         let a = read_actions(&actions, self.inner.n_drones())?;
         let info = self.inner.step(&a).py()?;
         Ok((info.reward, info.terminated, info.truncated))
@@ -106,6 +107,24 @@ impl PyWorld {
         d.set_item("unsafe_pairs", i.unsafe_pairs)?;
         d.set_item("altitude_rms_error_m", i.altitude_rms_error_m)?;
         Ok(d)
+    }
+
+    /// One info dict per drone: the team figures of [`PyWorld::info`] (without the reward) plus
+    /// the drone's own `bandwidth_kbps`, `reference_altitude_m`, `altitude_error_m`, `quality`.
+    fn agent_infos<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        let team = self.info(py)?;
+        team.del_item("reward")?;
+        let w = &self.inner;
+        (0..w.n_drones())
+            .map(|k| {
+                let d = team.copy()?;
+                d.set_item(pyo3::intern!(py, "bandwidth_kbps"), w.bandwidth_kbps()[k])?;
+                d.set_item(pyo3::intern!(py, "reference_altitude_m"), w.reference_altitudes_m()[k])?;
+                d.set_item(pyo3::intern!(py, "altitude_error_m"), w.states()[k][2] - w.reference_altitudes_m()[k])?;
+                d.set_item(pyo3::intern!(py, "quality"), w.qualities()[k])?;
+                Ok(d)
+            })
+            .collect()
     }
 
     /// The SPEC §4 metrics so far, as JSON.
