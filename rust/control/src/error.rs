@@ -4,7 +4,10 @@ use thiserror::Error;
 
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ControlError {
-    /// The scenario config is invalid (the engine's validation message).
+    /// The scenario config is invalid (the engine's error, naming the field).
+    #[error("{0}")]
+    Engine(swarmcover::Error),
+    /// The config is valid for the engine but not for the controller.
     #[error("invalid config: {0}")]
     Config(String),
     /// The world passed to `act` does not match the controller (size, state).
@@ -17,6 +20,6 @@ pub enum ControlError {
 
 impl From<swarmcover::Error> for ControlError {
     fn from(e: swarmcover::Error) -> Self {
-        ControlError::Config(e.to_string())
+        ControlError::Engine(e)
     }
 }

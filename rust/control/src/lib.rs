@@ -40,7 +40,7 @@ use serde::{Deserialize, Serialize};
 use swarmcover::{ScenarioConfig, World};
 
 pub use error::ControlError;
-use machine::{max_detachment, StateMachine, SwarmState};
+use machine::{detachment_excess, DetachmentPairs, StateMachine, SwarmState};
 use nmpc::{
     collision_rows, NmpcProblem, NmpcSolution, Obstacle, QpStatus, SolverSettings, Weights,
     DEFAULT_NORM_EPS,
@@ -68,6 +68,7 @@ pub struct ControllerStats {
     pub solves: u64,
     /// QPs by outcome.
     pub qp_unconstrained: u64,
+    pub qp_box_active_set: u64,
     pub qp_solved: u64,
     pub qp_almost_solved: u64,
     pub qp_failed: u64,
@@ -86,6 +87,10 @@ pub struct ControllerStats {
     /// Explored-polygon area and vertex count (planner cost indicators).
     pub explored_area_m2: f64,
     pub explored_vertices: u64,
+    /// Wall time spent in the planner and in the NMPC solves, seconds (profiling only; never
+    /// used in a decision).
+    pub planner_time_s: f64,
+    pub nmpc_time_s: f64,
 }
 
 /// The paper's reference controller for one world.
@@ -106,6 +111,7 @@ pub struct ReferenceController {
     stats: ControllerStats,
     record: bool,
     recorded: Vec<(NmpcProblem, NmpcSolution)>,
+    detachment: DetachmentPairs,
 }
 
 impl ReferenceController {
@@ -137,8 +143,14 @@ impl ReferenceController {
             stats: ControllerStats::default(),
             record: false,
             recorded: vec![],
+            detachment: DetachmentPairs::Chain,
             cfg: cfg.clone(),
         })
+    }
+
+    /// Chooses the pairs of the detachment rule (default [`DetachmentPairs::Chain`]).
+    pub fn set_detachment_pairs(&mut self, pairs: DetachmentPairs) {
+        self.detachment = pairs;
     }
 
     pub fn variant(&self) -> Variant {
@@ -247,12 +259,14 @@ impl ReferenceController {
         // State machine on the current geometry.
         let xy: Vec<[f64; 2]> = states.iter().map(|s| [s[0], s[1]]).collect();
         let half: Vec<f64> = fps.iter().map(|r| 0.5 * r.width()).collect();
-        let rho = max_detachment(&xy, &half);
-        let st = self.machine.update(rho);
+        let (rho, en, ex) = detachment_excess(&xy, &half, self.detachment, m.rho_enter, m.rho_exit, d.r_safe_m);
+        let st = self.machine.update_excess(rho, en, ex);
         let tracking = st == SwarmState::Tracking;
 
         // Planner (the leader's step; frozen in Recovery).
+        let t_plan = std::time::Instant::now();
         let po = self.planner.step(fps, tracking);
+        self.stats.planner_time_s += t_plan.elapsed().as_secs_f64();
         let b = world.area().bounds();
         let s1 = states[0];
         let x_ref: Vec<[f64; 2]> = (1..=m.n_p)
@@ -291,6 +305,7 @@ impl ReferenceController {
                 let obstacles: Vec<Obstacle<'_>> = (0..self.n)
                     .filter(|&j| j != i)
                     .map(|j| Obstacle {
+                        id: j,
                         pred: &preds[j],
                         shares_margin: j != 0,
                     })
@@ -308,6 +323,8 @@ impl ReferenceController {
                 vec![]
             };
             let mut s0 = states[i];
+            s0[0] = s0[0].clamp(b.x0, b.x1);
+            s0[1] = s0[1].clamp(b.y0, b.y1);
             s0[2] = s0[2].clamp(d.z_min_m, d.z_max_m);
             let prob = NmpcProblem {
                 dt: cfg.dt_s,
@@ -316,8 +333,8 @@ impl ReferenceController {
                 s0,
                 u_prev: self.applied[i],
                 u_max: u_max[i],
-                z_min: d.z_min_m,
-                z_max: d.z_max_m,
+                s_min: [b.x0, b.y0, d.z_min_m],
+                s_max: [b.x1, b.y1, d.z_max_m],
                 tan_half_fov: self.tan_half,
                 r: m.r,
                 norm_eps: DEFAULT_NORM_EPS,
@@ -335,11 +352,14 @@ impl ReferenceController {
                 n_slack,
                 u_lin,
             };
+            let t_nmpc = std::time::Instant::now();
             let sol = prob.solve(&self.settings)?;
+            self.stats.nmpc_time_s += t_nmpc.elapsed().as_secs_f64();
             let s = &mut self.stats;
             s.solves += 1;
             match sol.status {
                 QpStatus::Unconstrained => s.qp_unconstrained += 1,
+                QpStatus::BoxActiveSet => s.qp_box_active_set += 1,
                 QpStatus::Solved => s.qp_solved += 1,
                 QpStatus::AlmostSolved => s.qp_almost_solved += 1,
                 QpStatus::Failed => s.qp_failed += 1,

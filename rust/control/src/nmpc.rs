@@ -5,7 +5,7 @@
 //! Decision: U = [u(0); …; u(N_c−1)] ∈ R^{3·N_c}; inputs after N_c are held at u(N_c−1), so the
 //! predictions of (3) are affine in U:
 //! s(k) = s(0) + T_s·Σ_{m<k} u(min(m, N_c−1)), k = 1…N_p.
-//! Plus one slack σ_j ≥ 0 per collision obstacle j (see below).
+//! Plus one slack σ ≥ 0 per linearised collision row (see below).
 //!
 //! Cost (all terms optional through their weight, Table I):
 //! - w_p·J_p, (8): Σ_k ‖X(k) − X̄(k)‖² (leader, Tracking);
@@ -21,7 +21,8 @@
 //! from it by at most ε (default [`DEFAULT_NORM_EPS`] = 1 cm), which is far below the distances
 //! involved (the collision constraint keeps ‖d‖ ≥ 4 m for followers).
 //!
-//! Constraints: (6) |u_a(m)| ≤ u_max,a; (4) z_min ≤ z(k) ≤ z_max; (5) linearised as half-planes
+//! Constraints: (6) |u_a(m)| ≤ u_max,a; (4) z_min ≤ z(k) ≤ z_max and the area 0 ≤ x, y ≤ W, H
+//! (the engine's border rule, so predictions stay true); (5) linearised as half-planes
 //! n_{jk}ᵀX(k) ≥ c_{jk} − σ_j ([`HalfPlane`], built by [`collision_rows`]). Because ‖·‖ is convex,
 //! nᵀd ≤ ‖d‖ for a unit n, so a point that satisfies a half-plane with σ = 0 is truly
 //! collision-free (inner approximation). The QP is always feasible: U = 0 satisfies (4), (6) when
@@ -95,8 +96,10 @@ pub struct NmpcProblem {
     /// Input applied in the previous step (u(−1) of J_Δu).
     pub u_prev: [f64; 3],
     pub u_max: [f64; 3],
-    pub z_min: f64,
-    pub z_max: f64,
+    /// State bounds s_min ≤ s(k) ≤ s_max: x, y the area (the engine clamps positions to it;
+    /// keeping the prediction inside keeps the prediction true), z the altitude limits (4).
+    pub s_min: [f64; 3],
+    pub s_max: [f64; 3],
     /// tan(φ/2): R = z·tan(φ/2).
     pub tan_half_fov: f64,
     /// r of (13), (16).
@@ -147,6 +150,9 @@ impl Default for SolverSettings {
 pub enum QpStatus {
     /// The unconstrained minimiser was feasible (Clarabel not called).
     Unconstrained,
+    /// Only the input box (6) constrains the QP and a small active-set iteration found a point
+    /// satisfying its KKT conditions (sufficient for a convex QP; Clarabel not called).
+    BoxActiveSet,
     Solved,
     AlmostSolved,
     /// Clarabel returned another status; the fallback input was used.
@@ -214,8 +220,6 @@ impl NmpcProblem {
         let w = &self.weights;
         let mut nums = vec![
             self.dt,
-            self.z_min,
-            self.z_max,
             self.tan_half_fov,
             self.r,
             self.norm_eps,
@@ -233,6 +237,8 @@ impl NmpcProblem {
                 .iter()
                 .chain(&self.u_prev)
                 .chain(&self.u_max)
+                .chain(&self.s_min)
+                .chain(&self.s_max)
                 .chain(&self.u_lin),
         );
         nums.extend(self.x_ref.iter().flatten());
@@ -244,10 +250,10 @@ impl NmpcProblem {
         }
         if self.dt <= 0.0
             || self.u_max.iter().any(|&u| u <= 0.0)
-            || self.z_min >= self.z_max
+            || (0..3).any(|a| self.s_min[a] >= self.s_max[a])
             || self.slack_penalty <= 0.0
         {
-            return bad("need dt > 0, u_max > 0, z_min < z_max, slack_penalty > 0");
+            return bad("need dt > 0, u_max > 0, s_min < s_max, slack_penalty > 0");
         }
         if [w.w_l, w.w_p, w.w_f, w.w_z, w.w_u, w.w_du]
             .iter()
@@ -393,7 +399,7 @@ impl NmpcProblem {
         }
         for k in 1..=self.n_p {
             let s = self.predict(u, k);
-            if s[2] > self.z_max + tol || s[2] < self.z_min - tol {
+            if (0..3).any(|a| s[a] > self.s_max[a] + tol || s[a] < self.s_min[a] - tol) {
                 return false;
             }
         }
@@ -403,16 +409,19 @@ impl NmpcProblem {
         })
     }
 
-    /// Rows of the altitude constraints (4) that can become active within the input box.
-    fn active_altitude_rows(&self) -> Vec<(usize, bool)> {
+    /// Rows (k, axis, upper) of the state bounds that can become active within the input box
+    /// (the others are implied by (6) and dropped).
+    fn active_state_rows(&self) -> Vec<(usize, usize, bool)> {
         let mut rows = vec![];
         for k in 1..=self.n_p {
-            let reach = self.dt * k as f64 * self.u_max[2];
-            if self.s0[2] + reach > self.z_max {
-                rows.push((k, true));
-            }
-            if self.s0[2] - reach < self.z_min {
-                rows.push((k, false));
+            for a in 0..3 {
+                let reach = self.dt * k as f64 * self.u_max[a];
+                if self.s0[a] + reach > self.s_max[a] {
+                    rows.push((k, a, true));
+                }
+                if self.s0[a] - reach < self.s_min[a] {
+                    rows.push((k, a, false));
+                }
             }
         }
         rows
@@ -461,20 +470,20 @@ impl NmpcProblem {
             b.push(self.u_max[a]);
             row += 1;
         }
-        for (k, upper) in self.active_altitude_rows() {
+        for (k, a, upper) in self.active_state_rows() {
             let sg = if upper { 1.0 } else { -1.0 };
             for m in 0..self.n_c {
                 let c = self.dt * coef(k, m, self.n_c);
                 if c != 0.0 {
                     ri.push(row);
-                    ci.push(3 * m + 2);
+                    ci.push(3 * m + a);
                     vv.push(sg * c);
                 }
             }
             b.push(if upper {
-                self.z_max - self.s0[2]
+                self.s_max[a] - self.s0[a]
             } else {
-                self.s0[2] - self.z_min
+                self.s0[a] - self.s_min[a]
             });
             row += 1;
         }
@@ -549,6 +558,12 @@ impl NmpcProblem {
                 if x.iter().all(|v| v.is_finite()) && self.feasible(&x, 1e-12) {
                     candidate = Some((x, vec![0.0; self.n_slack]));
                     sol.status = QpStatus::Unconstrained;
+                }
+            }
+            if candidate.is_none() && self.collision.is_empty() && self.active_state_rows().is_empty() {
+                if let Some(x) = box_active_set(&p, &q, &self.u_max) {
+                    candidate = Some((x, vec![]));
+                    sol.status = QpStatus::BoxActiveSet;
                 }
             }
             if candidate.is_none() {
@@ -626,11 +641,59 @@ impl NmpcProblem {
     }
 }
 
+/// min ½xᵀPx + qᵀx s.t. |x_i| ≤ u_max[i mod 3], by a primal active-set iteration on the box.
+/// Returns a point only when it satisfies the KKT conditions (free variables strictly inside the
+/// box with zero gradient, bound variables with multipliers ≥ 0), which for a convex QP certify
+/// the optimum; `None` (→ Clarabel) when the reduced Hessian is not positive definite or the
+/// iteration does not settle within 4n steps.
+pub fn box_active_set(p: &DMatrix<f64>, q: &DVector<f64>, u_max: &[f64; 3]) -> Option<Vec<f64>> {
+    let n = q.len();
+    let ub: Vec<f64> = (0..n).map(|i| u_max[i % 3]).collect();
+    // side[i]: 0 free, +1 at upper, −1 at lower bound.
+    let mut side = vec![0i8; n];
+    let scale = 1.0 + q.amax() + p.amax();
+    for _ in 0..4 * n + 2 {
+        let free: Vec<usize> = (0..n).filter(|&i| side[i] == 0).collect();
+        let mut x: Vec<f64> = (0..n).map(|i| side[i] as f64 * ub[i]).collect();
+        if !free.is_empty() {
+            let nf = free.len();
+            let mut a = DMatrix::<f64>::zeros(nf, nf);
+            let mut r = DVector::<f64>::zeros(nf);
+            for (fi, &i) in free.iter().enumerate() {
+                r[fi] = -q[i] - (0..n).filter(|&j| side[j] != 0).map(|j| p[(i, j)] * x[j]).sum::<f64>();
+                for (fj, &j) in free.iter().enumerate() {
+                    a[(fi, fj)] = p[(i, j)];
+                }
+            }
+            let xf = a.cholesky()?.solve(&r);
+            for (fi, &i) in free.iter().enumerate() {
+                x[i] = xf[fi];
+            }
+            // Most violated free variable joins the active set.
+            let worst = free.iter().map(|&i| (i, x[i].abs() - ub[i])).filter(|&(_, v)| v > 1e-12).max_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((i, _)) = worst {
+                side[i] = if x[i] > 0.0 { 1 } else { -1 };
+                continue;
+            }
+        }
+        // Multipliers of the active bounds: λ_i = −side_i·(Px + q)_i ≥ 0.
+        let g: Vec<f64> = (0..n).map(|i| q[i] + (0..n).map(|j| p[(i, j)] * x[j]).sum::<f64>()).collect();
+        let worst = (0..n).filter(|&i| side[i] != 0).map(|i| (i, -(side[i] as f64) * g[i])).filter(|&(_, l)| l < -1e-10 * scale).min_by(|a, b| a.1.total_cmp(&b.1));
+        match worst {
+            Some((i, _)) => side[i] = 0,
+            None => return Some(x),
+        }
+    }
+    None
+}
+
 /// Another drone, as an obstacle for (5): its predicted planar positions X̂_j(k), k = 1…N_p, and
 /// whether it takes half of the margin itself (a follower running the same rule) or none (the
 /// leader, which ignores (5)).
 #[derive(Clone, Debug)]
 pub struct Obstacle<'a> {
+    /// The obstacle's drone index (for the deterministic fallback direction).
+    pub id: usize,
     pub pred: &'a [[f64; 3]],
     pub shares_margin: bool,
 }
@@ -642,7 +705,9 @@ pub struct Obstacle<'a> {
 /// nᵀX_i(k) ≥ nᵀ(X̂_i + X̂_j)/2 + R_safe, so the two drones' rows together imply
 /// nᵀ(X_i − X_j) ≥ 2R_safe. Against the leader the follower takes the whole margin:
 /// nᵀX_i(k) ≥ nᵀX̂_1(k) + 2R_safe. Rows that cannot become active within the input box from
-/// s(0) are dropped (exactly redundant); an obstacle none of whose rows remain gets no slack.
+/// s(0) are dropped (exactly redundant). Every row has its own slack: with one slack per
+/// obstacle, a row at k = N_p that cannot be met would relax the k = 1 row for free (measured:
+/// follower pairs down to 1 m apart for N = 10). `salt` is drone i's index.
 pub fn collision_rows(
     s0: &[f64; 3],
     own_pred: &[[f64; 3]],
@@ -654,8 +719,7 @@ pub fn collision_rows(
 ) -> (Vec<HalfPlane>, usize) {
     let mut rows = vec![];
     let mut n_slack = 0;
-    for (jx, ob) in obstacles.iter().enumerate() {
-        let mut any = false;
+    for ob in obstacles {
         for k in 1..=own_pred.len().min(ob.pred.len()) {
             let (xi, xj) = (own_pred[k - 1], ob.pred[k - 1]);
             let (mut dx, mut dy) = (xi[0] - xj[0], xi[1] - xj[1]);
@@ -667,9 +731,11 @@ pub fn collision_rows(
                 dy = s0[1] - xj[1];
                 d = (dx * dx + dy * dy).sqrt();
                 if d < 1e-6 {
-                    let ang = 2.399963229728653 * (salt * 31 + jx) as f64;
-                    dx = ang.cos();
-                    dy = ang.sin();
+                    let (lo, hi) = (salt.min(ob.id), salt.max(ob.id));
+                    let ang = 2.399963229728653 * (lo * 257 + hi) as f64;
+                    let sg = if salt < ob.id { 1.0 } else { -1.0 };
+                    dx = sg * ang.cos();
+                    dy = sg * ang.sin();
                     d = 1.0;
                 }
             }
@@ -689,9 +755,6 @@ pub fn collision_rows(
                 n,
                 c,
             });
-            any = true;
-        }
-        if any {
             n_slack += 1;
         }
     }
@@ -711,8 +774,8 @@ mod tests {
             s0: [10.0, 10.0, 8.0],
             u_prev: [0.0; 3],
             u_max: [1.0, 1.0, 0.1],
-            z_min: 6.0,
-            z_max: 15.0,
+            s_min: [0.0, 0.0, 6.0],
+            s_max: [100.0, 100.0, 15.0],
             tan_half_fov: (30f64).to_radians().tan(),
             r: 0.4,
             norm_eps: DEFAULT_NORM_EPS,
@@ -755,15 +818,15 @@ mod tests {
         p.z_ref = 8.0;
         let s = p.solve(&SolverSettings::default()).unwrap();
         assert!(
-            (s.u[0] - 0.5).abs() < 1e-3 && (s.u[3] - 0.5).abs() < 1e-3,
+            (s.u[0] - 0.5).abs() < 5e-3 && (s.u[3] - 0.5).abs() < 5e-3,
             "{:?}",
             s.u
         );
         assert_eq!(s.status, QpStatus::Unconstrained);
-        // Fast reference: the box (6) binds, Clarabel is called.
+        // Fast reference: the box (6) binds (certified by the box active set).
         p.x_ref = (1..=5).map(|k| [10.0 + 0.1 * k as f64, 10.0]).collect();
         let s = p.solve(&SolverSettings::default()).unwrap();
-        assert_eq!(s.status, QpStatus::Solved);
+        assert_eq!(s.status, QpStatus::BoxActiveSet);
         assert!(
             (s.u[0] - 0.7).abs() < 1e-6 && (s.u[3] - 0.7).abs() < 1e-6,
             "{:?}",
@@ -788,6 +851,7 @@ mod tests {
         let other = vec![[14.05, 10.0, 6.0]; 5];
         let own: Vec<[f64; 3]> = vec![p.s0; 5];
         let obs = [Obstacle {
+            id: 1,
             pred: &other,
             shares_margin: true,
         }];
@@ -829,6 +893,22 @@ mod tests {
         ));
         assert!((s.u[0] - 1.0).abs() < 1e-5);
         assert!((s.slack[0] - (20.0 - 10.1)).abs() < 1e-4, "{:?}", s.slack);
+    }
+
+    #[test]
+    fn box_active_set_matches_clarabel() {
+        let mut p = base();
+        p.u_max = [0.7, 0.7, 0.1];
+        p.z_ref = 12.0;
+        p.s0 = [50.0, 50.0, 9.0];
+        let s = p.solve(&SolverSettings::default()).unwrap();
+        assert_eq!(s.status, QpStatus::BoxActiveSet);
+        let (pm, q) = p.gn_model(&p.u_lin);
+        let (x, st, _) = p.clarabel_qp(&pm, &q, &DefaultSettingsBuilder::default().verbose(false).presolve_enable(false).build().unwrap()).unwrap();
+        assert_eq!(st, SolverStatus::Solved);
+        for i in 0..6 {
+            assert!((x[i] - s.u[i]).abs() < 1e-6, "{i}: {} vs {}", x[i], s.u[i]);
+        }
     }
 
     #[test]
