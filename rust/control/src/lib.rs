@@ -112,6 +112,7 @@ pub struct ReferenceController {
     record: bool,
     recorded: Vec<(NmpcProblem, NmpcSolution)>,
     detachment: DetachmentPairs,
+    force_next: Option<SwarmState>,
 }
 
 impl ReferenceController {
@@ -143,12 +144,13 @@ impl ReferenceController {
             stats: ControllerStats::default(),
             record: false,
             recorded: vec![],
-            detachment: DetachmentPairs::Chain,
+            detachment: DetachmentPairs::SpanningTree,
+            force_next: None,
             cfg: cfg.clone(),
         })
     }
 
-    /// Chooses the pairs of the detachment rule (default [`DetachmentPairs::Chain`]).
+    /// Chooses the pairs of the detachment rule (default [`DetachmentPairs::SpanningTree`]).
     pub fn set_detachment_pairs(&mut self, pairs: DetachmentPairs) {
         self.detachment = pairs;
     }
@@ -192,6 +194,11 @@ impl ReferenceController {
     }
     pub fn state(&self) -> SwarmState {
         self.machine.state
+    }
+    /// Forces the Tracking/Recovery state for the next `act` (tests and benchmarks); the
+    /// hysteresis resumes from there.
+    pub fn set_state(&mut self, state: SwarmState) {
+        self.force_next = Some(state);
     }
     /// Solver settings used for every drone's NMPC.
     pub fn solver_settings(&self) -> SolverSettings {
@@ -260,7 +267,14 @@ impl ReferenceController {
         let xy: Vec<[f64; 2]> = states.iter().map(|s| [s[0], s[1]]).collect();
         let half: Vec<f64> = fps.iter().map(|r| 0.5 * r.width()).collect();
         let (rho, en, ex) = detachment_excess(&xy, &half, self.detachment, m.rho_enter, m.rho_exit, d.r_safe_m);
-        let st = self.machine.update_excess(rho, en, ex);
+        let st = match self.force_next.take() {
+            Some(s) => {
+                self.machine.state = s;
+                self.machine.last_rho = rho;
+                s
+            }
+            None => self.machine.update_excess(rho, en, ex),
+        };
         let tracking = st == SwarmState::Tracking;
 
         // Planner (the leader's step; frozen in Recovery).
@@ -299,19 +313,20 @@ impl ReferenceController {
                 (false, false) => (&m.follower_recovery).into(),
             };
             let u_lin = self.shifted(&self.plans[i]);
-            let (collision, n_slack) = if leader || d.r_safe_m <= 0.0 {
-                (vec![], 0)
+            let (collision, slack_weight) = if leader || d.r_safe_m <= 0.0 {
+                (vec![], vec![])
             } else {
                 let obstacles: Vec<Obstacle<'_>> = (0..self.n)
                     .filter(|&j| j != i)
                     .map(|j| Obstacle {
                         id: j,
+                        pos: states[j],
                         pred: &preds[j],
                         shares_margin: j != 0,
                     })
                     .collect();
                 collision_rows(
-                    &states[i], &preds[i], &obstacles, d.r_safe_m, cfg.dt_s, &u_max[i], i,
+                    &states[i], &preds[i], &obstacles, d.r_safe_m, cfg.dt_s, &u_max[i], m.n_c, i,
                 )
             };
             let neighbours = if !leader && w.w_f > 0.0 {
@@ -349,7 +364,8 @@ impl ReferenceController {
                 },
                 neighbours,
                 collision,
-                n_slack,
+                n_slack: slack_weight.len(),
+                slack_weight,
                 u_lin,
             };
             let t_nmpc = std::time::Instant::now();

@@ -9,10 +9,15 @@
 //! **Departure (measured).** With the follower–leader pairs included, N = 10 never leaves S:
 //! at low bandwidth (z ≈ 6 m, R ≈ 3.5 m) ρ_i1 < 0.6 needs ‖X_i − X_1‖ < 4.2 m for all nine
 //! followers, while (5) keeps every pair 4 m apart, so the swarm stays in Recovery (measured:
-//! 99.8 % of 20000 steps in S, 6 % coverage). The default [`DetachmentPairs::Chain`] uses the
-//! chain edges only: ρ < 1 on every chain edge already implies a connected footprint-overlap
-//! graph (stitchable), which is what detachment endangers. [`DetachmentPairs::ChainAndLeader`]
-//! is SPEC §2 as written.
+//! 99.8 % of 20000 steps in S, 6 % coverage). With the chain edges only, N = 10 still stayed
+//! in S (99.9 % of 20000 steps, 4 % coverage): from the start grid the chain neighbours 3 and 4
+//! are 16 m apart with other drones between them, and the collision planes (5) deadlock the
+//! crowd. What detachment endangers is stitching, i.e. a connected footprint-overlap graph, and
+//! ρ_ij < 1 implies that footprints i and j overlap. The default
+//! [`DetachmentPairs::SpanningTree`] therefore takes the bottleneck of the minimum spanning tree
+//! over all pairs (the smallest threshold at which the ρ-graph is connected, whatever the chain
+//! order); J_f keeps the chain graph of §2.3. [`DetachmentPairs::ChainAndLeader`] is SPEC §2 as
+//! written, [`DetachmentPairs::Chain`] the chain alone.
 
 use serde::{Deserialize, Serialize};
 
@@ -28,7 +33,10 @@ pub enum SwarmState {
 /// Which pairs the detachment ratio is taken over.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum DetachmentPairs {
-    /// The chain edges (i − 1, i) of §2.3 (default).
+    /// The bottleneck of the minimum spanning tree over all pairs (default): the swarm is
+    /// "attached" when some tree of pairs, each within its threshold, connects every drone.
+    SpanningTree,
+    /// The chain edges (i − 1, i) of §2.3.
     Chain,
     /// The chain edges and every follower–leader pair (SPEC §2 as written).
     ChainAndLeader,
@@ -90,6 +98,9 @@ pub fn detachment_excess(xy: &[[f64; 2]], half: &[f64], pairs: DetachmentPairs, 
         en = en.max(rho - te);
         ex = ex.max(rho - tx);
     };
+    if pairs == DetachmentPairs::SpanningTree {
+        return spanning_tree_excess(xy, half, rho_enter, rho_exit, r_safe);
+    }
     for i in 1..n {
         if pairs == DetachmentPairs::ChainAndLeader {
             visit(i, 0);
@@ -97,6 +108,87 @@ pub fn detachment_excess(xy: &[[f64; 2]], half: &[f64], pairs: DetachmentPairs, 
         visit(i - 1, i);
     }
     (m, en, ex)
+}
+
+/// Bottleneck (largest edge) of the minimum spanning tree of the complete graph with edge
+/// weights `w(i, j)` (Prim, O(N²)); 0 for N ≤ 1.
+pub fn mst_bottleneck(n: usize, w: impl Fn(usize, usize) -> f64) -> f64 {
+    if n <= 1 {
+        return 0.0;
+    }
+    let mut in_tree = vec![false; n];
+    let mut best = vec![f64::INFINITY; n];
+    in_tree[0] = true;
+    for j in 1..n {
+        best[j] = w(0, j);
+    }
+    let mut bottleneck = f64::NEG_INFINITY;
+    for _ in 1..n {
+        let (mut k, mut bk) = (usize::MAX, f64::INFINITY);
+        for j in 0..n {
+            if !in_tree[j] && (best[j] < bk || k == usize::MAX) {
+                k = j;
+                bk = best[j];
+            }
+        }
+        in_tree[k] = true;
+        bottleneck = bottleneck.max(bk);
+        for j in 0..n {
+            if !in_tree[j] {
+                best[j] = best[j].min(w(k, j));
+            }
+        }
+    }
+    bottleneck
+}
+
+fn spanning_tree_excess(xy: &[[f64; 2]], half: &[f64], rho_enter: f64, rho_exit: f64, r_safe: f64) -> (f64, f64, f64) {
+    let n = xy.len();
+    let pair = |i: usize, j: usize| {
+        let d = ((xy[i][0] - xy[j][0]).powi(2) + (xy[i][1] - xy[j][1]).powi(2)).sqrt();
+        let rs = (half[i] + half[j]).max(1e-9);
+        let (te, tx) = pair_thresholds(rho_enter, rho_exit, r_safe, rs);
+        (d / rs, te, tx)
+    };
+    let m = mst_bottleneck(n, |i, j| pair(i, j).0);
+    let en = mst_bottleneck(n, |i, j| {
+        let (r, te, _) = pair(i, j);
+        r - te
+    });
+    let ex = mst_bottleneck(n, |i, j| {
+        let (r, _, tx) = pair(i, j);
+        r - tx
+    });
+    (m.max(0.0), if n <= 1 { f64::NEG_INFINITY } else { en }, if n <= 1 { f64::NEG_INFINITY } else { ex })
+}
+
+#[cfg(test)]
+mod mst_tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The MST bottleneck is the smallest threshold at which the graph is connected
+        /// (checked against union-find over the sorted edges).
+        #[test]
+        fn bottleneck_is_the_connectivity_threshold(pts in prop::collection::vec((0.0f64..50.0, 0.0f64..50.0), 2..9)) {
+            let n = pts.len();
+            let d = |i: usize, j: usize| ((pts[i].0 - pts[j].0).powi(2) + (pts[i].1 - pts[j].1).powi(2)).sqrt();
+            let b = mst_bottleneck(n, d);
+            let mut edges: Vec<(f64, usize, usize)> = (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).map(|(i, j)| (d(i, j), i, j)).collect();
+            edges.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let mut parent: Vec<usize> = (0..n).collect();
+            fn find(p: &mut Vec<usize>, a: usize) -> usize { if p[a] == a { a } else { let r = find(p, p[a]); p[a] = r; r } }
+            let mut comps = n;
+            let mut thr = 0.0;
+            for (w, i, j) in edges {
+                let (a, c) = (find(&mut parent, i), find(&mut parent, j));
+                if a != c { parent[a] = c; comps -= 1; thr = w; }
+                if comps == 1 { break; }
+            }
+            prop_assert!((b - thr).abs() < 1e-12);
+        }
+    }
 }
 
 impl StateMachine {
@@ -174,5 +266,8 @@ mod tests {
         assert!((m - 0.8).abs() < 1e-12, "{m}");
         let m = max_detachment(&xy, &half, DetachmentPairs::Chain);
         assert!((m - 0.5f64.sqrt()).abs() < 1e-12, "{m}");
+        // Spanning tree: 0-1 (0.5), 0-2 (0.5), 2-3 (0.3) → bottleneck 0.5.
+        let (m, _, _) = detachment_excess(&xy, &half, DetachmentPairs::SpanningTree, 0.8, 0.6, 0.0);
+        assert!((m - 0.5).abs() < 1e-12, "{m}");
     }
 }

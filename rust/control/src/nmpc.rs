@@ -107,6 +107,8 @@ pub struct NmpcProblem {
     /// ε of the smooth norm.
     pub norm_eps: f64,
     pub slack_penalty: f64,
+    /// Per-slack multiplier of `slack_penalty` (length `n_slack`).
+    pub slack_weight: Vec<f64>,
     pub weights: Weights,
     /// X̄(k), k = 1…N_p (used when w_p > 0).
     pub x_ref: Vec<[f64; 2]>,
@@ -201,6 +203,9 @@ impl NmpcProblem {
         if self.u_lin.len() != 3 * self.n_c {
             return bad("u_lin must have 3*n_c entries");
         }
+        if self.slack_weight.len() != self.n_slack || self.slack_weight.iter().any(|&w| !(w > 0.0 && w.is_finite())) {
+            return bad("slack_weight must have n_slack positive finite entries");
+        }
         if self.weights.w_p > 0.0 && self.x_ref.len() != self.n_p {
             return bad("x_ref must have n_p entries");
         }
@@ -294,7 +299,7 @@ impl NmpcProblem {
     pub fn cost(&self, u: &[f64], slack: &[f64]) -> f64 {
         let mut j = 0.0;
         self.for_each_residual(u, |w, r0, _| j += w * r0 * r0);
-        j + self.slack_penalty * slack.iter().sum::<f64>()
+        j + self.slack_penalty * slack.iter().zip(&self.slack_weight).map(|(s, w)| s * w).sum::<f64>()
     }
 
     /// Visits every residual of the cost at `u` with its weight, value and gradient ∂r/∂U.
@@ -453,7 +458,7 @@ impl NmpcProblem {
         }
         let pm = CscMatrix::new(n, n, colptr, rowval, nzval);
         let mut qv: Vec<f64> = q.iter().copied().collect();
-        qv.extend(std::iter::repeat_n(self.slack_penalty, ns));
+        qv.extend(self.slack_weight.iter().map(|w| self.slack_penalty * w));
         // A x ≤ b rows (all NonnegativeCone).
         let (mut ri, mut ci, mut vv, mut b) = (vec![], vec![], vec![], vec![]);
         let mut row = 0usize;
@@ -687,6 +692,13 @@ pub fn box_active_set(p: &DMatrix<f64>, q: &DVector<f64>, u_max: &[f64; 3]) -> O
     None
 }
 
+/// Slack-penalty multiplier of the rows against the leader. The leader ignores (5), so a follower
+/// caught between the leader and other followers cannot meet every row; with equal penalties
+/// the QP gave way on follower pairs as readily as on the leader (measured: follower pairs down
+/// to 1.95 m for N = 10). (5) binds follower pairs; against the leader it is the follower's
+/// courtesy, so those rows yield first.
+pub const LEADER_SLACK_WEIGHT: f64 = 0.1;
+
 /// Another drone, as an obstacle for (5): its predicted planar positions X̂_j(k), k = 1…N_p, and
 /// whether it takes half of the margin itself (a follower running the same rule) or none (the
 /// leader, which ignores (5)).
@@ -694,17 +706,23 @@ pub fn box_active_set(p: &DMatrix<f64>, q: &DVector<f64>, u_max: &[f64; 3]) -> O
 pub struct Obstacle<'a> {
     /// The obstacle's drone index (for the deterministic fallback direction).
     pub id: usize,
+    /// Measured state now.
+    pub pos: [f64; 3],
     pub pred: &'a [[f64; 3]],
     pub shares_margin: bool,
 }
 
 /// Builds the linearised collision rows (5) of drone i against `obstacles`.
 ///
-/// n_{jk} = (X̂_i(k) − X̂_j(k))/‖·‖ from the predictions (own: `own_pred`, the linearisation point).
-/// Against a follower (which applies the same rule) the margin is split, buffered-Voronoi style:
-/// nᵀX_i(k) ≥ nᵀ(X̂_i + X̂_j)/2 + R_safe, so the two drones' rows together imply
-/// nᵀ(X_i − X_j) ≥ 2R_safe. Against the leader the follower takes the whole margin:
-/// nᵀX_i(k) ≥ nᵀX̂_1(k) + 2R_safe. Rows that cannot become active within the input box from
+/// Against a follower (which applies the same rule) the margin is split, buffered-Voronoi style,
+/// on the *measured* positions both drones know: n = (s_i − s_j)/‖·‖ and
+/// nᵀX_i(k) ≥ nᵀ(s_i + s_j)/2 + R_safe for every k, so the two drones' rows together imply
+/// nᵀ(X_i − X_j) ≥ 2R_safe, and U = 0 satisfies them whenever the pair is 2R_safe apart now.
+/// (Built on the predicted trajectories instead, the planes of two drones pushing against each
+/// other were stale and mutually inconsistent: slacks became active and pairs closed to 1.5 m
+/// for N = 10, measured.) Against the leader, which ignores (5), the follower takes the whole
+/// margin along the leader's predicted trajectory: n_k = (X̂_i(k) − X̂_1(k))/‖·‖ (own prediction
+/// `own_pred` = the linearisation point) and n_kᵀX_i(k) ≥ n_kᵀX̂_1(k) + 2R_safe. Rows that cannot become active within the input box from
 /// s(0) are dropped (exactly redundant). Every row has its own slack: with one slack per
 /// obstacle, a row at k = N_p that cannot be met would relax the k = 1 row for free (measured:
 /// follower pairs down to 1 m apart for N = 10). `salt` is drone i's index.
@@ -715,20 +733,28 @@ pub fn collision_rows(
     r_safe: f64,
     dt: f64,
     u_max: &[f64; 3],
+    n_c: usize,
     salt: usize,
-) -> (Vec<HalfPlane>, usize) {
+) -> (Vec<HalfPlane>, Vec<f64>) {
     let mut rows = vec![];
+    let mut weights = vec![];
     let mut n_slack = 0;
     for ob in obstacles {
-        for k in 1..=own_pred.len().min(ob.pred.len()) {
-            let (xi, xj) = (own_pred[k - 1], ob.pred[k - 1]);
+        let n_p = own_pred.len().min(ob.pred.len());
+        for k in 1..=n_p {
+            // A static plane (follower pair) is linear in X(k), and X(k) is piecewise linear in
+            // k with breaks at k = 1…N_c: the rows at k = 1…N_c and N_p imply the others.
+            if ob.shares_margin && k > n_c && k < n_p {
+                continue;
+            }
+            let (xi, xj) = if ob.shares_margin { (*s0, ob.pos) } else { (own_pred[k - 1], ob.pred[k - 1]) };
             let (mut dx, mut dy) = (xi[0] - xj[0], xi[1] - xj[1]);
             let mut d = (dx * dx + dy * dy).sqrt();
             if d < 1e-6 {
                 // Coincident predictions: fall back on the measured offset, then on a fixed
                 // direction that depends on the pair (deterministic).
-                dx = s0[0] - xj[0];
-                dy = s0[1] - xj[1];
+                dx = s0[0] - ob.pos[0];
+                dy = s0[1] - ob.pos[1];
                 d = (dx * dx + dy * dy).sqrt();
                 if d < 1e-6 {
                     let (lo, hi) = (salt.min(ob.id), salt.max(ob.id));
@@ -755,10 +781,11 @@ pub fn collision_rows(
                 n,
                 c,
             });
+            weights.push(if ob.shares_margin { 1.0 } else { LEADER_SLACK_WEIGHT });
             n_slack += 1;
         }
     }
-    (rows, n_slack)
+    (rows, weights)
 }
 
 #[cfg(test)]
@@ -780,6 +807,7 @@ mod tests {
             r: 0.4,
             norm_eps: DEFAULT_NORM_EPS,
             slack_penalty: 1e4,
+            slack_weight: vec![],
             weights: Weights {
                 w_p: 15.0,
                 w_z: 2.0,
@@ -852,13 +880,15 @@ mod tests {
         let own: Vec<[f64; 3]> = vec![p.s0; 5];
         let obs = [Obstacle {
             id: 1,
+            pos: other[0],
             pred: &other,
             shares_margin: true,
         }];
-        let (rows, ns) = collision_rows(&p.s0, &own, &obs, 2.0, p.dt, &p.u_max, 0);
+        let (rows, sw) = collision_rows(&p.s0, &own, &obs, 2.0, p.dt, &p.u_max, 2, 0);
         assert!(!rows.is_empty());
         p.collision = rows;
-        p.n_slack = ns;
+        p.n_slack = sw.len();
+        p.slack_weight = sw;
         let s = p
             .solve(&SolverSettings {
                 qp_iterations: 5,
@@ -879,6 +909,7 @@ mod tests {
     #[test]
     fn infeasible_half_planes_use_the_slack() {
         let mut p = base();
+        p.slack_weight = vec![1.0];
         p.collision = vec![HalfPlane {
             k: 1,
             slack: 0,
