@@ -75,11 +75,12 @@ impl From<&swarmcover::config::CostWeights> for Weights {
     }
 }
 
-/// One linearised collision row: nᵀX(k) ≥ c − σ_slack (k is 1-based, 1…N_p).
+/// One linearised collision row: nᵀX(k) ≥ c − σ_slack (k is 1-based, 1…N_p; σ = 0 for a hard row).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct HalfPlane {
     pub k: usize,
-    pub slack: usize,
+    /// The row's slack, or `None` for a hard row (one that U = 0 satisfies).
+    pub slack: Option<usize>,
     pub n: [f64; 2],
     pub c: f64,
 }
@@ -218,7 +219,7 @@ impl NmpcProblem {
         if self
             .collision
             .iter()
-            .any(|h| h.k < 1 || h.k > self.n_p || h.slack >= self.n_slack)
+            .any(|h| h.k < 1 || h.k > self.n_p || h.slack.is_some_and(|s| s >= self.n_slack))
         {
             return bad("collision row with k outside 1..=n_p or slack index out of range");
         }
@@ -504,9 +505,11 @@ impl NmpcProblem {
                     }
                 }
             }
-            ri.push(row);
-            ci.push(nu + h.slack);
-            vv.push(-1.0);
+            if let Some(sl) = h.slack {
+                ri.push(row);
+                ci.push(nu + sl);
+                vv.push(-1.0);
+            }
             b.push(h.n[0] * self.s0[0] + h.n[1] * self.s0[1] - h.c);
             row += 1;
         }
@@ -639,8 +642,10 @@ impl NmpcProblem {
         let mut s = vec![0.0f64; self.n_slack];
         for h in &self.collision {
             let x = self.predict(u, h.k);
-            let viol = h.c - (h.n[0] * x[0] + h.n[1] * x[1]);
-            s[h.slack] = s[h.slack].max(viol);
+            if let Some(sl) = h.slack {
+                let viol = h.c - (h.n[0] * x[0] + h.n[1] * x[1]);
+                s[sl] = s[sl].max(viol);
+            }
         }
         s
     }
@@ -723,9 +728,11 @@ pub struct Obstacle<'a> {
 /// for N = 10, measured.) Against the leader, which ignores (5), the follower takes the whole
 /// margin along the leader's predicted trajectory: n_k = (X̂_i(k) − X̂_1(k))/‖·‖ (own prediction
 /// `own_pred` = the linearisation point) and n_kᵀX_i(k) ≥ n_kᵀX̂_1(k) + 2R_safe. Rows that cannot become active within the input box from
-/// s(0) are dropped (exactly redundant). Every row has its own slack: with one slack per
+/// s(0) are dropped (exactly redundant). Every leader row has its own slack: with one slack per
 /// obstacle, a row at k = N_p that cannot be met would relax the k = 1 row for free (measured:
-/// follower pairs down to 1 m apart for N = 10). `salt` is drone i's index.
+/// follower pairs down to 1 m apart for N = 10). Follower planes are hard when the pair meets
+/// them now (U = 0 is then feasible for them), else they share one slack. `salt` is drone i's
+/// index.
 pub fn collision_rows(
     s0: &[f64; 3],
     own_pred: &[[f64; 3]],
@@ -740,6 +747,9 @@ pub fn collision_rows(
     let mut weights = vec![];
     let mut n_slack = 0;
     for ob in obstacles {
+        // Follower planes are static: U = 0 meets them iff the pair meets them now. Those get
+        // hard rows; a pair that is already too close shares one slack over its rows.
+        let mut pair_slack: Option<usize> = None;
         let n_p = own_pred.len().min(ob.pred.len());
         for k in 1..=n_p {
             // A static plane (follower pair) is linear in X(k), and X(k) is piecewise linear in
@@ -775,14 +785,22 @@ pub fn collision_rows(
             if n[0] * s0[0] + n[1] * s0[1] - reach >= c {
                 continue;
             }
-            rows.push(HalfPlane {
-                k,
-                slack: n_slack,
-                n,
-                c,
-            });
-            weights.push(if ob.shares_margin { 1.0 } else { LEADER_SLACK_WEIGHT });
-            n_slack += 1;
+            let slack = if ob.shares_margin {
+                if n[0] * s0[0] + n[1] * s0[1] >= c {
+                    None
+                } else {
+                    Some(*pair_slack.get_or_insert_with(|| {
+                        weights.push(1.0);
+                        n_slack += 1;
+                        n_slack - 1
+                    }))
+                }
+            } else {
+                weights.push(LEADER_SLACK_WEIGHT);
+                n_slack += 1;
+                Some(n_slack - 1)
+            };
+            rows.push(HalfPlane { k, slack, n, c });
         }
     }
     (rows, weights)
@@ -912,7 +930,7 @@ mod tests {
         p.slack_weight = vec![1.0];
         p.collision = vec![HalfPlane {
             k: 1,
-            slack: 0,
+            slack: Some(0),
             n: [1.0, 0.0],
             c: 20.0,
         }];
