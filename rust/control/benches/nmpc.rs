@@ -10,7 +10,10 @@ use swarmcover_control::nmpc::NmpcProblem;
 use swarmcover_control::{ReferenceController, Variant};
 
 fn run(n: usize, steps: usize) -> (World, ReferenceController) {
-    let cfg = ScenarioConfig { n_drones: n, ..Default::default() };
+    let cfg = ScenarioConfig {
+        n_drones: n,
+        ..Default::default()
+    };
     let mut w = World::new(cfg.clone()).unwrap();
     w.reset(Some(0));
     let mut c = ReferenceController::new(&cfg, Variant::BandwidthAware).unwrap();
@@ -27,7 +30,12 @@ fn record(w: &World, c: &mut ReferenceController) -> (NmpcProblem, NmpcProblem) 
     c.act(w).unwrap();
     let rec = c.recorded();
     let leader = rec[0].0.clone();
-    let follower = rec[1..].iter().max_by_key(|(p, _)| p.collision.len()).unwrap().0.clone();
+    let follower = rec[1..]
+        .iter()
+        .max_by_key(|(p, _)| p.collision.len())
+        .unwrap()
+        .0
+        .clone();
     c.set_recording(false);
     (leader, follower)
 }
@@ -39,10 +47,22 @@ fn bench_nmpc(cr: &mut Criterion) {
     let (ls, fs) = record(&w, &mut c);
     let settings = c.solver_settings();
     let mut g = cr.benchmark_group("nmpc_solve");
-    for (name, p) in [("leader_T", &lt), ("follower_T", &ft), ("leader_S", &ls), ("follower_S", &fs)] {
+    for (name, p) in [
+        ("leader_T", &lt),
+        ("follower_T", &ft),
+        ("leader_S", &ls),
+        ("follower_S", &fs),
+    ] {
         let s = p.solve(&settings).unwrap();
-        eprintln!("{name}: {} collision rows, status {:?}, clarabel calls {}", p.collision.len(), s.status, s.clarabel_calls);
-        g.bench_function(name, |b| b.iter(|| std::hint::black_box(p.solve(&settings).unwrap())));
+        eprintln!(
+            "{name}: {} collision rows, status {:?}, clarabel calls {}",
+            p.collision.len(),
+            s.status,
+            s.clarabel_calls
+        );
+        g.bench_function(name, |b| {
+            b.iter(|| std::hint::black_box(p.solve(&settings).unwrap()))
+        });
     }
     // The same follower problems forced through Clarabel (no shortcut), for the solver's own cost.
     g.finish();
@@ -50,10 +70,21 @@ fn bench_nmpc(cr: &mut Criterion) {
 
 fn bench_planner(cr: &mut Criterion) {
     let (w, c) = run(3, 9000);
-    eprintln!("planner late: explored {:.0} m², {} vertices, {} buffered shapes", c.planner().explored().area_m2(), c.explored_vertices(), c.planner().recent_len());
+    eprintln!(
+        "planner late: explored {:.0} m², {} vertices, {} buffered shapes",
+        c.planner().explored().area_m2(),
+        c.explored_vertices(),
+        c.planner().recent_len()
+    );
     let fps = w.footprints().to_vec();
     let planner = c.planner().clone();
-    cr.bench_function("planner_step_late", |b| b.iter_batched(|| planner.clone(), |mut p| std::hint::black_box(p.step(&fps, true)), BatchSize::SmallInput));
+    cr.bench_function("planner_step_late", |b| {
+        b.iter_batched(
+            || planner.clone(),
+            |mut p| std::hint::black_box(p.step(&fps, true)),
+            BatchSize::SmallInput,
+        )
+    });
 }
 
 criterion_group!(benches, bench_nmpc, bench_planner);

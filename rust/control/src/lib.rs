@@ -91,6 +91,30 @@ pub struct ControllerStats {
     /// used in a decision).
     pub planner_time_s: f64,
     pub nmpc_time_s: f64,
+    /// Smallest planar distance between two followers seen by `act` (∞ below two followers).
+    pub min_follower_distance_m: f64,
+    /// Smallest leader–follower distance seen (the leader ignores (5)).
+    pub min_leader_distance_m: f64,
+    /// Planner steps in Tracking outside the turning phase, and how many had L_p ≤ p ≤ H_p.
+    pub p_samples: u64,
+    pub p_in_band: u64,
+    /// Altitude tracking after each drone's initial climb (first |z − z̄| < 0.1 m): RMS of
+    /// z − z̄, and RMS of z − z*, where z* is the reference followed as fast as (6) allows
+    /// (z* ← z* + clip(z̄ − z*, ±u_z,max·T_s), from the start altitude): the part of the error
+    /// the controller is responsible for, since H(b) jumps by up to z_max − z_min between
+    /// bandwidth cells and u_z ≤ 0.1 m/s.
+    pub altitude_rmse_after_climb_m: f64,
+    pub altitude_rmse_vs_rate_limited_m: f64,
+    #[serde(skip)]
+    alt_sq: f64,
+    #[serde(skip)]
+    alt_rl_sq: f64,
+    #[serde(skip)]
+    alt_n: u64,
+    #[serde(skip)]
+    z_star: Vec<f64>,
+    #[serde(skip)]
+    climbed: Vec<bool>,
 }
 
 /// The paper's reference controller for one world.
@@ -266,7 +290,14 @@ impl ReferenceController {
         // State machine on the current geometry.
         let xy: Vec<[f64; 2]> = states.iter().map(|s| [s[0], s[1]]).collect();
         let half: Vec<f64> = fps.iter().map(|r| 0.5 * r.width()).collect();
-        let (rho, en, ex) = detachment_excess(&xy, &half, self.detachment, m.rho_enter, m.rho_exit, d.r_safe_m);
+        let (rho, en, ex) = detachment_excess(
+            &xy,
+            &half,
+            self.detachment,
+            m.rho_enter,
+            m.rho_exit,
+            d.r_safe_m,
+        );
         let st = match self.force_next.take() {
             Some(s) => {
                 self.machine.state = s;
@@ -404,6 +435,42 @@ impl ReferenceController {
             self.plans[i] = p;
         }
         let s = &mut self.stats;
+        // Figures of the state this step acted on.
+        if s.z_star.len() != self.n {
+            s.z_star = vec![d.z_start_m; self.n];
+            s.climbed = vec![false; self.n];
+            s.min_follower_distance_m = f64::INFINITY;
+            s.min_leader_distance_m = f64::INFINITY;
+        }
+        for i in 0..self.n {
+            for j in i + 1..self.n {
+                let dd = ((states[i][0] - states[j][0]).powi(2)
+                    + (states[i][1] - states[j][1]).powi(2))
+                .sqrt();
+                if i == 0 {
+                    s.min_leader_distance_m = s.min_leader_distance_m.min(dd);
+                } else {
+                    s.min_follower_distance_m = s.min_follower_distance_m.min(dd);
+                }
+            }
+            let e = states[i][2] - z_refs[i];
+            s.climbed[i] |= e.abs() < 0.1;
+            if s.climbed[i] {
+                s.alt_sq += e * e;
+                s.alt_rl_sq += (states[i][2] - s.z_star[i]).powi(2);
+                s.alt_n += 1;
+            }
+            let step = d.u_max_z_mps * cfg.dt_s;
+            s.z_star[i] += (z_refs[i] - s.z_star[i]).clamp(-step, step);
+        }
+        if s.alt_n > 0 {
+            s.altitude_rmse_after_climb_m = (s.alt_sq / s.alt_n as f64).sqrt();
+            s.altitude_rmse_vs_rate_limited_m = (s.alt_rl_sq / s.alt_n as f64).sqrt();
+        }
+        if tracking && !po.turning && po.p.is_finite() {
+            s.p_samples += 1;
+            s.p_in_band += (po.p >= cfg.planner.l_p_pct && po.p <= cfg.planner.h_p_pct) as u64;
+        }
         s.steps += 1;
         s.steps_in_recovery += (!tracking) as u64;
         s.recovery = !tracking;

@@ -86,7 +86,14 @@ pub fn pair_thresholds(rho_enter: f64, rho_exit: f64, r_safe: f64, r_sum: f64) -
 }
 
 /// Over the detachment pairs: (max ρ_ij, max (ρ_ij − enter_ij), max (ρ_ij − exit_ij)).
-pub fn detachment_excess(xy: &[[f64; 2]], half: &[f64], pairs: DetachmentPairs, rho_enter: f64, rho_exit: f64, r_safe: f64) -> (f64, f64, f64) {
+pub fn detachment_excess(
+    xy: &[[f64; 2]],
+    half: &[f64],
+    pairs: DetachmentPairs,
+    rho_enter: f64,
+    rho_exit: f64,
+    r_safe: f64,
+) -> (f64, f64, f64) {
     let n = xy.len();
     let (mut m, mut en, mut ex) = (0.0f64, f64::NEG_INFINITY, f64::NEG_INFINITY);
     let mut visit = |i: usize, j: usize| {
@@ -142,7 +149,13 @@ pub fn mst_bottleneck(n: usize, w: impl Fn(usize, usize) -> f64) -> f64 {
     bottleneck
 }
 
-fn spanning_tree_excess(xy: &[[f64; 2]], half: &[f64], rho_enter: f64, rho_exit: f64, r_safe: f64) -> (f64, f64, f64) {
+fn spanning_tree_excess(
+    xy: &[[f64; 2]],
+    half: &[f64],
+    rho_enter: f64,
+    rho_exit: f64,
+    r_safe: f64,
+) -> (f64, f64, f64) {
     let n = xy.len();
     let pair = |i: usize, j: usize| {
         let d = ((xy[i][0] - xy[j][0]).powi(2) + (xy[i][1] - xy[j][1]).powi(2)).sqrt();
@@ -159,7 +172,11 @@ fn spanning_tree_excess(xy: &[[f64; 2]], half: &[f64], rho_enter: f64, rho_exit:
         let (r, _, tx) = pair(i, j);
         r - tx
     });
-    (m.max(0.0), if n <= 1 { f64::NEG_INFINITY } else { en }, if n <= 1 { f64::NEG_INFINITY } else { ex })
+    (
+        m.max(0.0),
+        if n <= 1 { f64::NEG_INFINITY } else { en },
+        if n <= 1 { f64::NEG_INFINITY } else { ex },
+    )
 }
 
 #[cfg(test)]
@@ -206,7 +223,12 @@ impl StateMachine {
     }
     /// Updates the state from per-pair excesses over the thresholds (see [`detachment_excess`]):
     /// T→S when some pair exceeds its enter threshold, S→T when every pair is below its exit one.
-    pub fn update_excess(&mut self, max_rho: f64, enter_excess: f64, exit_excess: f64) -> SwarmState {
+    pub fn update_excess(
+        &mut self,
+        max_rho: f64,
+        enter_excess: f64,
+        exit_excess: f64,
+    ) -> SwarmState {
         self.last_rho = max_rho;
         self.state = match self.state {
             SwarmState::Tracking if enter_excess > 0.0 => SwarmState::Recovery,
@@ -248,7 +270,11 @@ mod tests {
         let (e, x) = pair_thresholds(0.8, 0.6, 2.0, 2.0 * 15.0 * tan);
         assert_eq!((e, x), (0.8, 0.6));
         let (e, x) = pair_thresholds(0.8, 0.6, 2.0, 2.0 * 6.0 * tan);
-        assert!((x - (4.0 / (12.0 * tan) + 0.1)).abs() < 1e-12 && (e - x - 0.2).abs() < 1e-12 && e < 1.0);
+        assert!(
+            (x - (4.0 / (12.0 * tan) + 0.1)).abs() < 1e-12
+                && (e - x - 0.2).abs() < 1e-12
+                && e < 1.0
+        );
         // Two drones 4.2 m apart at 6 m: gathered (exit), though ρ = 0.61 > 0.6.
         let xy = [[0.0, 0.0], [4.2, 0.0]];
         let half = [6.0 * tan; 2];

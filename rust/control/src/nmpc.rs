@@ -204,7 +204,12 @@ impl NmpcProblem {
         if self.u_lin.len() != 3 * self.n_c {
             return bad("u_lin must have 3*n_c entries");
         }
-        if self.slack_weight.len() != self.n_slack || self.slack_weight.iter().any(|&w| !(w > 0.0 && w.is_finite())) {
+        if self.slack_weight.len() != self.n_slack
+            || self
+                .slack_weight
+                .iter()
+                .any(|&w| !(w > 0.0 && w.is_finite()))
+        {
             return bad("slack_weight must have n_slack positive finite entries");
         }
         if self.weights.w_p > 0.0 && self.x_ref.len() != self.n_p {
@@ -300,7 +305,12 @@ impl NmpcProblem {
     pub fn cost(&self, u: &[f64], slack: &[f64]) -> f64 {
         let mut j = 0.0;
         self.for_each_residual(u, |w, r0, _| j += w * r0 * r0);
-        j + self.slack_penalty * slack.iter().zip(&self.slack_weight).map(|(s, w)| s * w).sum::<f64>()
+        j + self.slack_penalty
+            * slack
+                .iter()
+                .zip(&self.slack_weight)
+                .map(|(s, w)| s * w)
+                .sum::<f64>()
     }
 
     /// Visits every residual of the cost at `u` with its weight, value and gradient ∂r/∂U.
@@ -568,7 +578,10 @@ impl NmpcProblem {
                     sol.status = QpStatus::Unconstrained;
                 }
             }
-            if candidate.is_none() && self.collision.is_empty() && self.active_state_rows().is_empty() {
+            if candidate.is_none()
+                && self.collision.is_empty()
+                && self.active_state_rows().is_empty()
+            {
                 if let Some(x) = box_active_set(&p, &q, &self.u_max) {
                     candidate = Some((x, vec![]));
                     sol.status = QpStatus::BoxActiveSet;
@@ -670,7 +683,11 @@ pub fn box_active_set(p: &DMatrix<f64>, q: &DVector<f64>, u_max: &[f64; 3]) -> O
             let mut a = DMatrix::<f64>::zeros(nf, nf);
             let mut r = DVector::<f64>::zeros(nf);
             for (fi, &i) in free.iter().enumerate() {
-                r[fi] = -q[i] - (0..n).filter(|&j| side[j] != 0).map(|j| p[(i, j)] * x[j]).sum::<f64>();
+                r[fi] = -q[i]
+                    - (0..n)
+                        .filter(|&j| side[j] != 0)
+                        .map(|j| p[(i, j)] * x[j])
+                        .sum::<f64>();
                 for (fj, &j) in free.iter().enumerate() {
                     a[(fi, fj)] = p[(i, j)];
                 }
@@ -680,15 +697,25 @@ pub fn box_active_set(p: &DMatrix<f64>, q: &DVector<f64>, u_max: &[f64; 3]) -> O
                 x[i] = xf[fi];
             }
             // Most violated free variable joins the active set.
-            let worst = free.iter().map(|&i| (i, x[i].abs() - ub[i])).filter(|&(_, v)| v > 1e-12).max_by(|a, b| a.1.total_cmp(&b.1));
+            let worst = free
+                .iter()
+                .map(|&i| (i, x[i].abs() - ub[i]))
+                .filter(|&(_, v)| v > 1e-12)
+                .max_by(|a, b| a.1.total_cmp(&b.1));
             if let Some((i, _)) = worst {
                 side[i] = if x[i] > 0.0 { 1 } else { -1 };
                 continue;
             }
         }
         // Multipliers of the active bounds: λ_i = −side_i·(Px + q)_i ≥ 0.
-        let g: Vec<f64> = (0..n).map(|i| q[i] + (0..n).map(|j| p[(i, j)] * x[j]).sum::<f64>()).collect();
-        let worst = (0..n).filter(|&i| side[i] != 0).map(|i| (i, -(side[i] as f64) * g[i])).filter(|&(_, l)| l < -1e-10 * scale).min_by(|a, b| a.1.total_cmp(&b.1));
+        let g: Vec<f64> = (0..n)
+            .map(|i| q[i] + (0..n).map(|j| p[(i, j)] * x[j]).sum::<f64>())
+            .collect();
+        let worst = (0..n)
+            .filter(|&i| side[i] != 0)
+            .map(|i| (i, -(side[i] as f64) * g[i]))
+            .filter(|&(_, l)| l < -1e-10 * scale)
+            .min_by(|a, b| a.1.total_cmp(&b.1));
         match worst {
             Some((i, _)) => side[i] = 0,
             None => return Some(x),
@@ -757,7 +784,11 @@ pub fn collision_rows(
             if ob.shares_margin && k > n_c && k < n_p {
                 continue;
             }
-            let (xi, xj) = if ob.shares_margin { (*s0, ob.pos) } else { (own_pred[k - 1], ob.pred[k - 1]) };
+            let (xi, xj) = if ob.shares_margin {
+                (*s0, ob.pos)
+            } else {
+                (own_pred[k - 1], ob.pred[k - 1])
+            };
             let (mut dx, mut dy) = (xi[0] - xj[0], xi[1] - xj[1]);
             let mut d = (dx * dx + dy * dy).sqrt();
             if d < 1e-6 {
@@ -953,7 +984,17 @@ mod tests {
         let s = p.solve(&SolverSettings::default()).unwrap();
         assert_eq!(s.status, QpStatus::BoxActiveSet);
         let (pm, q) = p.gn_model(&p.u_lin);
-        let (x, st, _) = p.clarabel_qp(&pm, &q, &DefaultSettingsBuilder::default().verbose(false).presolve_enable(false).build().unwrap()).unwrap();
+        let (x, st, _) = p
+            .clarabel_qp(
+                &pm,
+                &q,
+                &DefaultSettingsBuilder::default()
+                    .verbose(false)
+                    .presolve_enable(false)
+                    .build()
+                    .unwrap(),
+            )
+            .unwrap();
         assert_eq!(st, SolverStatus::Solved);
         for i in 0..6 {
             assert!((x[i] - s.u[i]).abs() < 1e-6, "{i}: {} vs {}", x[i], s.u[i]);

@@ -174,6 +174,30 @@ impl ExploredTiles {
     }
 }
 
+/// p of Algorithm 1 against `explored` for `shape` projected by `dx` along x: the percentage of
+/// the projection inside the explored polygon or above the top border y = `height`.
+pub fn overlap_pct_on(
+    explored: &ExploredTiles,
+    height: f64,
+    shape: &MultiPolygon<f64>,
+    dx: f64,
+) -> f64 {
+    let proj = shape.translate(dx, 0.0);
+    let total = proj.unsigned_area();
+    if total <= 0.0 {
+        return 0.0;
+    }
+    let Some(b) = bbox(&proj) else { return 0.0 };
+    let above = if b[3] > height {
+        proj.intersection(&rect_poly(b[0] - 1.0, height, b[2] + 1.0, b[3] + 1.0))
+            .unsigned_area()
+    } else {
+        0.0
+    };
+    // The explored polygon lies inside the map, so the two parts are disjoint.
+    100.0 * ((explored.overlap_area_m2(&proj) + above) / total).min(1.0)
+}
+
 /// What the planner decided at one step.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PlannerOutput {
@@ -246,20 +270,7 @@ impl Planner {
     /// p of Algorithm 1 for the current union shape projected by `dx`: the percentage of it in
     /// the explored polygon or beyond the top border.
     pub fn overlap_pct(&self, shape: &MultiPolygon<f64>, dx: f64) -> f64 {
-        let proj = shape.translate(dx, 0.0);
-        let total = proj.unsigned_area();
-        if total <= 0.0 {
-            return 0.0;
-        }
-        let Some(b) = bbox(&proj) else { return 0.0 };
-        let above = if b[3] > self.h {
-            proj.intersection(&rect_poly(b[0] - 1.0, self.h, b[2] + 1.0, b[3] + 1.0))
-                .unsigned_area()
-        } else {
-            0.0
-        };
-        // Explored polygon lies inside the map, so the two parts are disjoint.
-        100.0 * ((self.explored.overlap_area_m2(&proj) + above) / total).min(1.0)
+        overlap_pct_on(&self.explored, self.h, shape, dx)
     }
 
     /// One step of Algorithm 1 for the current footprints. With `advance = false` (Recovery:

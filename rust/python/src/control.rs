@@ -73,6 +73,17 @@ impl PyReferenceController {
         }
     }
 
+    /// Forces `"tracking"` or `"recovery"` for the next `act` (tests, benchmarks).
+    fn set_state(&mut self, state: &str) -> PyResult<()> {
+        let s = match state {
+            "tracking" => swarmcover_control::machine::SwarmState::Tracking,
+            "recovery" => swarmcover_control::machine::SwarmState::Recovery,
+            other => return Err(to_py_err(swarmcover::Error::argument("state", format!("must be \"tracking\" or \"recovery\", got {other:?}")))),
+        };
+        self.inner.set_state(s);
+        Ok(())
+    }
+
     /// Forgets the episode (call after `world.reset`; `act` also detects a reset world).
     fn reset(&mut self) {
         self.inner.reset();
@@ -155,6 +166,33 @@ impl PyReferenceController {
         let s = SolverSettings { tol, max_iter, qp_iterations, step_tol: 1e-12 };
         let sol = py.detach(|| p.solve(&s)).map_err(ctl_err)?;
         json_loads(py, &serde_json::to_string(&sol).expect("solution serialises"))
+    }
+
+    /// Times `solve` natively: for each problem (dicts or JSON strings) the median wall time of
+    /// `repeats` solves with `qp_iterations` QPs, seconds. Parsing is outside the timing.
+    #[staticmethod]
+    #[pyo3(signature = (problems, qp_iterations = 1, repeats = 20, tol = 1e-7, max_iter = 50))]
+    fn time_solves(py: Python<'_>, problems: Vec<Bound<'_, PyAny>>, qp_iterations: usize, repeats: usize, tol: f64, max_iter: u32) -> PyResult<Vec<f64>> {
+        let ps: Vec<NmpcProblem> = problems.iter().map(|p| problem_from(py, p)).collect::<PyResult<_>>()?;
+        let s = SolverSettings { tol, max_iter, qp_iterations, step_tol: 1e-12 };
+        let reps = repeats.max(1);
+        py.detach(|| {
+            ps.iter()
+                .map(|p| {
+                    let mut t: Vec<f64> = (0..reps)
+                        .map(|_| {
+                            let t0 = std::time::Instant::now();
+                            let r = p.solve(&s);
+                            let dt = t0.elapsed().as_secs_f64();
+                            r.map(|_| dt)
+                        })
+                        .collect::<Result<_, _>>()?;
+                    t.sort_by(f64::total_cmp);
+                    Ok(t[t.len() / 2])
+                })
+                .collect::<Result<Vec<f64>, ControlError>>()
+        })
+        .map_err(ctl_err)
     }
 
     /// The exact cost of a recorded problem at inputs `u` (3·N_c) and slacks.
