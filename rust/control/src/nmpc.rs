@@ -31,9 +31,11 @@
 //! # Solving
 //! Gauss–Newton: the residuals are linearised at U_lin (the drone's previous solution, shifted),
 //! giving a convex QP with P = 2·Σ w·∇r∇rᵀ (PSD by construction). One QP per step is the
-//! real-time iteration; more iterations re-linearise at the new solution. Each QP is first solved
+//! real-time iteration (full step); more iterations re-linearise at the new solution, with a
+//! backtracking line search on the exact cost from the second QP on. Each QP is first solved
 //! without constraints (a 3N_c Cholesky); when that point satisfies every constraint it *is* the
-//! QP's optimum (convex QP), and Clarabel is skipped. Otherwise Clarabel's `DefaultSolver`
+//! QP's optimum (convex QP), and Clarabel is skipped; likewise the box-only QP's optimum
+//! ([`box_active_set`], KKT-certified) when it meets the other rows. Otherwise Clarabel's `DefaultSolver`
 //! (verbose off, presolve off, finite b) solves it. Solved/AlmostSolved are accepted; any other
 //! status makes the solver return the **fallback input**: U_lin clipped to the input box (the
 //! previous plan, continued), and the event is counted by the caller.
@@ -153,8 +155,9 @@ impl Default for SolverSettings {
 pub enum QpStatus {
     /// The unconstrained minimiser was feasible (Clarabel not called).
     Unconstrained,
-    /// Only the input box (6) constrains the QP and a small active-set iteration found a point
-    /// satisfying its KKT conditions (sufficient for a convex QP; Clarabel not called).
+    /// A small active-set iteration on the input box (6) alone found a KKT point (sufficient
+    /// for a convex QP) that also meets every other row with σ = 0, hence the QP's optimum
+    /// (Clarabel not called).
     BoxActiveSet,
     Solved,
     AlmostSolved,
@@ -578,13 +581,15 @@ impl NmpcProblem {
                     sol.status = QpStatus::Unconstrained;
                 }
             }
-            if candidate.is_none()
-                && self.collision.is_empty()
-                && self.active_state_rows().is_empty()
-            {
+            if candidate.is_none() {
+                // Relaxation: the box-only QP's optimum, when it meets every other row with
+                // σ = 0, is the optimum of the full QP (its feasible set is a subset and the
+                // slack penalty is positive).
                 if let Some(x) = box_active_set(&p, &q, &self.u_max) {
-                    candidate = Some((x, vec![]));
-                    sol.status = QpStatus::BoxActiveSet;
+                    if self.feasible(&x, 1e-12) {
+                        candidate = Some((x, vec![0.0; self.n_slack]));
+                        sol.status = QpStatus::BoxActiveSet;
+                    }
                 }
             }
             if candidate.is_none() {
@@ -617,7 +622,25 @@ impl NmpcProblem {
                 }
             }
             match candidate {
-                Some((x, s)) => {
+                Some((mut x, mut s)) => {
+                    // From the second QP on, the current point is feasible, so every point
+                    // between it and the QP solution is (the constraints are linear): backtrack
+                    // on the exact cost. A full Gauss–Newton step can overshoot when the
+                    // formation residual's curvature is large (measured: from 13.943 to 14.85
+                    // on a recorded follower problem whose first step was already at 13.943).
+                    if sol.qp_solves > 1 {
+                        let c0 = self.cost(&u, &slack);
+                        let mut lambda = 1.0;
+                        let (x_full, s_full) = (x.clone(), s.clone());
+                        while lambda > 1e-3 && self.cost(&x, &s) > c0 {
+                            lambda *= 0.5;
+                            x = u.iter().zip(&x_full).map(|(a, b)| a + lambda * (b - a)).collect();
+                            s = slack.iter().zip(&s_full).map(|(a, b)| a + lambda * (b - a)).collect();
+                        }
+                        if self.cost(&x, &s) > c0 {
+                            break;
+                        }
+                    }
                     let step = x
                         .iter()
                         .zip(&u)

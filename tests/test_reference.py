@@ -1,0 +1,177 @@
+"""Properties of the reference controller (issue 3, "What the reference must show").
+
+One bandwidth-aware mission per N ∈ {3, 4, 6, 8, 10} and two blind missions are run once per
+session (default config, the paper's bandwidth field, seed 0) inside Rust, two at a time
+(``run_episode(fast=True)`` releases the GIL). Figures the issue asks to *report* are printed
+(``pytest -s``); properties are asserted.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+from swarmcover import coverage_v0
+from swarmcover.reference import ReferencePolicy, run_episode
+from swarmcover.errors import ArgumentError, StateError
+
+NS = (3, 4, 6, 8, 10)
+SEED = 0
+#: Stated tolerance on the follower separation 2·R_safe (the linearised (5) holds exactly on the
+#: predictions; the tolerance covers the leader pushing into a pinned follower).
+SEPARATION_TOL_M = 0.25
+
+
+def _mission(n: int, variant: str) -> dict:
+    env = coverage_v0.parallel_env(n_drones=n)
+    env.reset(seed=SEED)
+    policy = ReferencePolicy(env, variant)
+    return run_episode(env, policy, SEED, fast=True)
+
+
+@pytest.fixture(scope="module")
+def missions():
+    jobs = [(n, "reference") for n in NS] + [(3, "blind"), (10, "blind")]
+    with ThreadPoolExecutor(max_workers=2) as ex:
+        results = list(ex.map(lambda j: _mission(*j), jobs))
+    out = {(r["n_drones"], r["variant"]): r for r in results}
+    print()
+    for (n, v), r in sorted(out.items()):
+        c = r["controller"]
+        print(
+            f"N={n:2d} {v:9s} coverage {r['coverage']:.4f} t99 {r['time_to_99_s']} s, quality {r['mean_quality']:.3f}, "
+            f"min follower distance {c['min_follower_distance_m']:.3f} m (leader {c['min_leader_distance_m']:.3f} m), "
+            f"alt RMSE after climb {c['altitude_rmse_after_climb_m']:.2f} m (vs rate-limited ref {c['altitude_rmse_vs_rate_limited_m']:.2f} m), "
+            f"p in band {c['p_in_band'] / max(c['p_samples'], 1):.2f}, recovery {c['steps_in_recovery'] / c['steps']:.3f}, "
+            f"QPs unc/box/clarabel {c['qp_unconstrained']}/{c['qp_box_active_set']}/{c['clarabel_calls']}, "
+            f"fallbacks {c['fallbacks']}, {r['realtime_factor']:.0f}x real time"
+        )
+    return out
+
+
+def test_coverage_reaches_99_percent_for_every_n(missions):
+    env = coverage_v0.parallel_env(n_drones=3)
+    max_cycles = env.unwrapped.config["max_cycles"]
+    for n in NS:
+        r = missions[(n, "reference")]
+        assert r["coverage"] >= 0.99, (n, r["coverage"])
+        assert r["time_to_99_s"] is not None and r["steps"] <= max_cycles, (n, r["steps"])
+
+
+def test_mission_time_falls_with_n(missions):
+    t = {n: missions[(n, "reference")]["time_to_99_s"] for n in NS}
+    assert t[10] < 0.85 * t[3], t  # N = 10 clearly faster than N = 3
+    # Larger swarms never slower than N = 3 (beyond 2 %: N = 4 sweeps with the same number of
+    # passes as N = 3, see the report).
+    assert all(t[n] <= 1.02 * t[3] for n in NS), t
+    assert t[6] < t[3] and t[8] < t[3], t
+
+
+def test_followers_keep_the_safety_distance(missions):
+    env = coverage_v0.parallel_env(n_drones=3)
+    r_safe = env.unwrapped.config["drones"]["r_safe_m"]
+    for n in NS:
+        c = missions[(n, "reference")]["controller"]
+        assert c["min_follower_distance_m"] >= 2 * r_safe - SEPARATION_TOL_M, (n, c["min_follower_distance_m"])
+
+
+def test_altitude_tracking_after_the_climb(missions):
+    for n in NS:
+        c = missions[(n, "reference")]["controller"]
+        # Against the reference followed as fast as u_z ≤ 0.1 m/s allows (H(b) jumps by up to 9 m
+        # between 10 m bandwidth cells): the controller's own share of the error.
+        assert c["altitude_rmse_vs_rate_limited_m"] < 2.0, (n, c)
+        assert math.isfinite(c["altitude_rmse_after_climb_m"])
+
+
+def test_overlap_between_passes_mostly_in_band(missions):
+    for n in NS:
+        c = missions[(n, "reference")]["controller"]
+        assert c["p_samples"] > 1000
+        assert c["p_in_band"] / c["p_samples"] > 0.5, (n, c["p_in_band"], c["p_samples"])
+
+
+def test_solver_outcomes_are_counted(missions):
+    for n in NS:
+        c = missions[(n, "reference")]["controller"]
+        assert c["solves"] == n * c["steps"]
+        assert c["qp_unconstrained"] + c["qp_box_active_set"] + c["qp_solved"] + c["qp_almost_solved"] + c["qp_failed"] == c["solves"]
+        assert c["fallbacks"] == c["qp_failed"]
+        assert c["fallbacks"] <= 1e-3 * c["solves"], (n, c["fallbacks"])
+        assert 0.0 <= c["steps_in_recovery"] / c["steps"] < 0.5
+
+
+def test_bandwidth_awareness_buys_quality(missions):
+    for n in (3, 10):
+        aware, blind = missions[(n, "reference")], missions[(n, "blind")]
+        assert blind["coverage"] >= 0.99
+        assert aware["mean_quality"] > blind["mean_quality"] + 0.05, (n, aware["mean_quality"], blind["mean_quality"])
+
+
+def test_policy_drives_the_pettingzoo_env_and_is_deterministic():
+    def run(steps):
+        env = coverage_v0.parallel_env(n_drones=4)
+        obs, _ = env.reset(seed=5)
+        pol = ReferencePolicy(env)
+        acts = []
+        for _ in range(steps):
+            a = pol.act(obs)
+            assert set(a) == set(env.agents)
+            assert all(v.dtype == np.float32 and v.shape == (3,) and np.all(np.abs(v) <= 1) for v in a.values())
+            acts.append(np.stack([a[ag] for ag in env.agents]))
+            obs, *_ = env.step(a)
+        return np.stack(acts), pol.stats, env.unwrapped.engine.states.copy()
+
+    a1, s1, x1 = run(150)
+    a2, s2, x2 = run(150)
+    assert np.array_equal(a1, a2) and np.array_equal(x1, x2)
+    assert s1["steps"] == 150 and s1["state"] in ("tracking", "recovery")
+    assert len(s1["reference_xy"]) == 2
+    # The leader moves right along the top first (Algorithm 1, flip = 0).
+    assert x1[0, 0] > 4.0 + 5.0
+
+
+def test_reset_is_detected_and_explicit_reset_works():
+    env = coverage_v0.parallel_env(n_drones=3)
+    obs, _ = env.reset(seed=1)
+    pol = ReferencePolicy(env)
+    first = pol.act(obs)
+    for _ in range(20):
+        obs, *_ = env.step(pol.act(obs))
+    obs, _ = env.reset(seed=1)
+    again = pol.act(obs)  # step counter went back: the controller starts over by itself
+    assert all(np.array_equal(first[a], again[a]) for a in first)
+    assert pol.stats["steps"] == 1
+    pol.reset()
+    assert pol.stats["steps"] == 0
+
+
+def test_bad_input_raises_not_panics():
+    env = coverage_v0.parallel_env(n_drones=3)
+    with pytest.raises(ValueError):
+        ReferencePolicy(env, "nonsense")
+    pol = ReferencePolicy(env)
+    with pytest.raises(StateError):
+        pol.act()  # the world was never reset
+    from swarmcover._engine import ReferenceController
+
+    other = coverage_v0.parallel_env(n_drones=4)
+    other.reset(seed=0)
+    with pytest.raises(StateError):
+        pol.controller.act(other.unwrapped.engine)  # wrong swarm size
+    with pytest.raises(ArgumentError):
+        ReferenceController(env.unwrapped.engine, "sideways")
+    with pytest.raises(ArgumentError):
+        ReferenceController.solve_problem(json.dumps({"dt": 0.1}))
+    env.reset(seed=0)
+    ctl = ReferenceController(env.unwrapped.engine)
+    ctl.set_recording(True)
+    ctl.act(env.unwrapped.engine)
+    prob = ctl.recorded()[1]["problem"]
+    prob["s0"] = [float("nan"), 0.0, 6.0]
+    with pytest.raises(ArgumentError):
+        ReferenceController.solve_problem(prob)
