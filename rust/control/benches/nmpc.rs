@@ -1,6 +1,6 @@
 //! One NMPC solve per drone (leader / follower × Tracking / Recovery) on problems recorded from
-//! a reference mission (N = 10, default config, seed 0, at step 1500), and one planner step late
-//! in a mission (N = 3, step 9000: the explored polygon holds most of the area).
+//! a reference mission (N = 10, default config, seed 0, at step 1500), and one planner step early
+//! and late in a mission (N = 3, steps 600 and 9000).
 //!
 //! `cargo bench -p swarmcover-control --bench nmpc`
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
@@ -69,22 +69,36 @@ fn bench_nmpc(cr: &mut Criterion) {
 }
 
 fn bench_planner(cr: &mut Criterion) {
-    let (w, c) = run(3, 9000);
-    eprintln!(
-        "planner late: explored {:.0} m², {} vertices, {} buffered shapes",
-        c.planner().explored().area_m2(),
-        c.explored_vertices(),
-        c.planner().recent_len()
-    );
-    let fps = w.footprints().to_vec();
-    let planner = c.planner().clone();
-    cr.bench_function("planner_step_late", |b| {
-        b.iter_batched(
-            || planner.clone(),
-            |mut p| std::hint::black_box(p.step(&fps, true)),
-            BatchSize::SmallInput,
-        )
-    });
+    // Early (step 600) and late (step 9000) in the same N = 3 mission: the cost must not grow
+    // with the explored polygon.
+    let cfg = ScenarioConfig {
+        n_drones: 3,
+        ..Default::default()
+    };
+    let mut w = World::new(cfg.clone()).unwrap();
+    w.reset(Some(0));
+    let mut c = ReferenceController::new(&cfg, Variant::BandwidthAware).unwrap();
+    for (name, until) in [("planner_step_early", 600u64), ("planner_step_late", 9000)] {
+        while w.step_count() < until {
+            let a = c.act(&w).unwrap();
+            w.step(&a).unwrap();
+        }
+        eprintln!(
+            "{name}: explored {:.0} m², {} vertices, {} buffered shapes",
+            c.planner().explored().area_m2(),
+            c.explored_vertices(),
+            c.planner().recent_len()
+        );
+        let fps = w.footprints().to_vec();
+        let planner = c.planner().clone();
+        cr.bench_function(name, |b| {
+            b.iter_batched(
+                || planner.clone(),
+                |mut p| std::hint::black_box(p.step(&fps, true)),
+                BatchSize::SmallInput,
+            )
+        });
+    }
 }
 
 criterion_group!(benches, bench_nmpc, bench_planner);

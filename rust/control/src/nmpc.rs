@@ -634,8 +634,16 @@ impl NmpcProblem {
                         let (x_full, s_full) = (x.clone(), s.clone());
                         while lambda > 1e-3 && self.cost(&x, &s) > c0 {
                             lambda *= 0.5;
-                            x = u.iter().zip(&x_full).map(|(a, b)| a + lambda * (b - a)).collect();
-                            s = slack.iter().zip(&s_full).map(|(a, b)| a + lambda * (b - a)).collect();
+                            x = u
+                                .iter()
+                                .zip(&x_full)
+                                .map(|(a, b)| a + lambda * (b - a))
+                                .collect();
+                            s = slack
+                                .iter()
+                                .zip(&s_full)
+                                .map(|(a, b)| a + lambda * (b - a))
+                                .collect();
                         }
                         if self.cost(&x, &s) > c0 {
                             break;
