@@ -8,7 +8,9 @@ docs, term by term:
 - decision U = [u(0); …; u(N_c−1)] and one slack per soft collision row;
 - s(k) = s(0) + T_s·Σ_{m<k} u(min(m, N_c−1));
 - cost w_p·Σ‖X−X̄‖² + w_z·Σ(z−z̄)² + w_u·Σ‖u‖² + w_Δu·Σ‖Δu‖² + w_l·Σ(ν(X−X_1) − r(R+R_1))²
-  + w_f·Σ_j Σ_k (ν(X−X_j) − r(R+R_j))² + c_σ·Σ w_s·σ_s, ν(d) = √(‖d‖²+ε²), R = z·tan(φ/2);
+  + w_f·Σ_j Σ_k (ν(X−X_j) − r(R+R_j))² + c_σ·Σ w_s·σ_s, ν(d) = √(‖d‖²+ε²), R = z·tan(φ/2)
+  with the own z from ``formation_z`` when given (the default, decoupled formation), else the
+  decision z(k);
 - |u| ≤ u_max, s_min ≤ s(k) ≤ s_max for every k, nᵀX(k) ≥ c − σ, σ ≥ 0.
 """
 
@@ -47,10 +49,13 @@ def build(problem: dict, tol: float = 1e-10):
                 s = s + c * u[m]
         return s
 
-    def formation(s, o):
+    fz = p.get("formation_z") or []
+
+    def formation(s, o, k):
         d = s[0:2] - ca.DM(o[0:2])
         nrm = ca.sqrt(ca.dot(d, d) + eps * eps)
-        return nrm - r * tan * (s[2] + o[2])
+        own_z = fz[k - 1] if fz else s[2]
+        return nrm - r * tan * (own_z + o[2])
 
     J = 0
     g, lbg, ubg = [], [], []
@@ -62,10 +67,10 @@ def build(problem: dict, tol: float = 1e-10):
         if w["w_z"] > 0:
             J += w["w_z"] * (s[2] - p["z_ref"]) ** 2
         if w["w_l"] > 0:
-            J += w["w_l"] * formation(s, p["leader"][k - 1]) ** 2
+            J += w["w_l"] * formation(s, p["leader"][k - 1], k) ** 2
         if w["w_f"] > 0:
             for nb in p["neighbours"]:
-                J += w["w_f"] * formation(s, nb[k - 1]) ** 2
+                J += w["w_f"] * formation(s, nb[k - 1], k) ** 2
         g.append(s)
         lbg += list(p["s_min"])
         ubg += list(p["s_max"])
@@ -90,7 +95,10 @@ def build(problem: dict, tol: float = 1e-10):
     lbx = [-v for v in umax] + [0.0] * ns
     ubx = umax + [ca.inf] * ns
     nlp = {"x": x, "f": J, "g": ca.vertcat(*g)}
-    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": tol, "ipopt.sb": "yes"}
+    # bound_relax_factor 0: IPOPT otherwise relaxes every bound by 1e-8·max(1, |bound|), i.e.
+    # 1e-6 m on the area border y ≤ 100, which bought it a 4e-4 lower cost on a recorded follower
+    # problem pressed against the top border (measured).
+    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": tol, "ipopt.sb": "yes", "ipopt.bound_relax_factor": 0.0}
     solver = ca.nlpsol("nmpc", "ipopt", nlp, opts)
     x0 = list(np.clip(p["u_lin"], -np.array(umax), np.array(umax))) + [0.0] * ns
     args = {"x0": x0, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
@@ -104,7 +112,7 @@ def solve(problem: dict, tol: float = 1e-10) -> tuple[float, np.ndarray, str]:
     return float(res["f"]), np.array(res["x"]).ravel()[:nu], solver.stats()["return_status"]
 
 
-def record_problems(n_drones: int, record_steps: list[int], seed: int = 0, recovery_steps: tuple[int, ...] = ()):
+def record_problems(n_drones: int, record_steps: list[int], seed: int = 0, recovery_steps: tuple[int, ...] = (), coupled: bool = False):
     """Runs the reference controller on ``n_drones`` and returns the per-drone problems (and our
     solutions) recorded at ``record_steps``; at ``recovery_steps`` the Recovery state is forced
     for that step so S problems are included."""
@@ -112,6 +120,8 @@ def record_problems(n_drones: int, record_steps: list[int], seed: int = 0, recov
     env.reset(seed=seed)
     engine = env.unwrapped.engine
     ctl = ReferenceController(engine)
+    if coupled:
+        ctl.set_formation_altitude("coupled")
     out = []
     last = max(record_steps)
     for t in range(last + 1):

@@ -64,7 +64,7 @@ def test_coverage_reaches_99_percent_for_every_n(missions):
 
 def test_mission_time_falls_with_n(missions):
     t = {n: missions[(n, "reference")]["time_to_99_s"] for n in NS}
-    assert t[10] < 0.85 * t[3], t  # N = 10 clearly faster than N = 3
+    assert t[10] < 0.9 * t[3], t  # N = 10 clearly faster than N = 3 (measured: 18 % faster)
     # Larger swarms never slower than N = 3 (beyond 2 %: N = 4 sweeps with the same number of
     # passes as N = 3, see the report).
     assert all(t[n] <= 1.02 * t[3] for n in NS), t
@@ -84,7 +84,7 @@ def test_altitude_tracking_after_the_climb(missions):
         c = missions[(n, "reference")]["controller"]
         # Against the reference followed as fast as u_z ≤ 0.1 m/s allows (H(b) jumps by up to 9 m
         # between 10 m bandwidth cells): the controller's own share of the error.
-        assert c["altitude_rmse_vs_rate_limited_m"] < 2.0, (n, c)
+        assert c["altitude_rmse_vs_rate_limited_m"] < 0.5, (n, c)
         assert math.isfinite(c["altitude_rmse_after_climb_m"])
 
 

@@ -13,6 +13,17 @@
 //! | [`machine`] | Tracking/Recovery hysteresis | §II-C, SPEC §2 |
 //! | [`graph`] | chain graph of J_f | §II-C, SPEC §2.3 |
 //!
+//! ## Departures from the paper / SPEC, each measured (default config, seed 0)
+//!
+//! | where | departure | why (measurement) |
+//! |---|---|---|
+//! | J_l, J_f (13), (16) | R_i from the predicted altitude, a parameter ([`FormationAltitude::Decoupled`]) | with R_i a function of the decision z, followers meet the formation distance by climbing: altitude RMSE against the rate-limited reference 2.0–3.1 m for N = 6–10 (0.12 m for N = 3), mean quality 0.904 (N = 10); decoupled: 0.000 m and 0.956, missions 12–25 % longer for N ≥ 6 (lower, narrower swaths) |
+//! | ‖·‖ in J_l, J_f | smooth ν(d) = √(‖d‖² + ε²), ε = 1 cm | differentiable at 0; |ν − ‖·‖| ≤ ε |
+//! | detachment | MST bottleneck of ρ over all pairs, thresholds raised above the safety floor | SPEC's pairs kept N = 10 in Recovery for 99.8 % of the mission (6 % coverage), the chain alone 99.9 % (4 %) |
+//! | (5) | follower pairs: static buffered-Voronoi planes from the measured positions; leader rows soft (weight 0.1) | planes from the predictions let pairs close to 1.5 m; equal slack weights let follower pairs close to 1.95 m |
+//! | state bounds | the area is a state constraint of the QP | the engine clamps positions; unmodelled clamps broke the collision guarantee |
+//! | γ | kept at the paper's 15 | γ = 6 (descent ≈ 0.6·V) was slower: N = 3 1720 s vs 1408 s, N = 10 1078 s vs 1028 s (coupled form) |
+//!
 //! The **bandwidth-blind** variant ([`Variant::Blind`]) is identical except that every drone's
 //! reference altitude is fixed (`nmpc.blind_altitude_m`, default z_max) instead of H(b) (17).
 //!
@@ -54,6 +65,17 @@ pub enum Variant {
     BandwidthAware,
     /// z̄_i fixed (`nmpc.blind_altitude_m`, default z_max).
     Blind,
+}
+
+/// How the own footprint radius R_i enters J_l (13) and J_f (16).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum FormationAltitude {
+    /// R_i(k) = z_i(k)·tan(φ/2) of the decision: the paper literally. The follower can then
+    /// meet the formation distance by changing altitude instead of position.
+    Coupled,
+    /// R_i(k) from the drone's predicted altitude (the linearisation point), a parameter: the
+    /// formation terms act on the position only and J_z alone sets the altitude (default).
+    Decoupled,
 }
 
 /// Counts and figures of the controller, for callers and reports.
@@ -137,6 +159,7 @@ pub struct ReferenceController {
     recorded: Vec<(NmpcProblem, NmpcSolution)>,
     detachment: DetachmentPairs,
     force_next: Option<SwarmState>,
+    formation_altitude: FormationAltitude,
 }
 
 impl ReferenceController {
@@ -170,6 +193,7 @@ impl ReferenceController {
             recorded: vec![],
             detachment: DetachmentPairs::SpanningTree,
             force_next: None,
+            formation_altitude: FormationAltitude::Decoupled,
             cfg: cfg.clone(),
         })
     }
@@ -177,6 +201,11 @@ impl ReferenceController {
     /// Chooses the pairs of the detachment rule (default [`DetachmentPairs::SpanningTree`]).
     pub fn set_detachment_pairs(&mut self, pairs: DetachmentPairs) {
         self.detachment = pairs;
+    }
+
+    /// Chooses how R_i enters the formation costs (default [`FormationAltitude::Decoupled`]).
+    pub fn set_formation_altitude(&mut self, f: FormationAltitude) {
+        self.formation_altitude = f;
     }
 
     pub fn variant(&self) -> Variant {
@@ -394,6 +423,14 @@ impl ReferenceController {
                     vec![]
                 },
                 neighbours,
+                formation_z: if !leader && self.formation_altitude == FormationAltitude::Decoupled {
+                    preds[i]
+                        .iter()
+                        .map(|p| p[2].clamp(d.z_min_m, d.z_max_m))
+                        .collect()
+                } else {
+                    vec![]
+                },
                 collision,
                 n_slack: slack_weight.len(),
                 slack_weight,

@@ -124,6 +124,10 @@ pub struct NmpcProblem {
     /// Linearised collision rows and the number of slacks they use.
     pub collision: Vec<HalfPlane>,
     pub n_slack: usize,
+    /// Own altitudes z(k) used for R in J_l/J_f, k = 1…N_p; empty: R follows the decision z(k)
+    /// (the paper's (13), (16) literally). See [`crate::FormationAltitude`].
+    #[serde(default)]
+    pub formation_z: Vec<f64>,
     /// Linearisation point of the first Gauss–Newton iteration, length 3·N_c.
     pub u_lin: Vec<f64>,
 }
@@ -215,6 +219,9 @@ impl NmpcProblem {
         {
             return bad("slack_weight must have n_slack positive finite entries");
         }
+        if !self.formation_z.is_empty() && self.formation_z.len() != self.n_p {
+            return bad("formation_z must be empty or have n_p entries");
+        }
         if self.weights.w_p > 0.0 && self.x_ref.len() != self.n_p {
             return bad("x_ref must have n_p entries");
         }
@@ -256,6 +263,7 @@ impl NmpcProblem {
                 .chain(&self.u_lin),
         );
         nums.extend(self.x_ref.iter().flatten());
+        nums.extend(self.formation_z.iter());
         nums.extend(self.leader.iter().flatten());
         nums.extend(self.neighbours.iter().flatten().flatten());
         nums.extend(self.collision.iter().flat_map(|h| [h.n[0], h.n[1], h.c]));
@@ -343,14 +351,24 @@ impl NmpcProblem {
             let mut formation = |wt: f64, o: &[f64; 3], g: &mut [f64; 12]| {
                 let (dx, dy) = (s[0] - o[0], s[1] - o[1]);
                 let nu = self.snorm(dx, dy);
-                let rr = self.r * self.tan_half_fov * (s[2] + o[2]);
+                let own_z = if self.formation_z.is_empty() {
+                    s[2]
+                } else {
+                    self.formation_z[k - 1]
+                };
+                let rr = self.r * self.tan_half_fov * (own_z + o[2]);
+                let dz = if self.formation_z.is_empty() {
+                    -self.r * self.tan_half_fov
+                } else {
+                    0.0
+                };
                 let (ex, ey) = (dx / nu, dy / nu);
                 g.fill(0.0);
                 for m in 0..n_c {
                     let c = dt * coef(k, m, n_c);
                     g[3 * m] = c * ex;
                     g[3 * m + 1] = c * ey;
-                    g[3 * m + 2] = -c * self.r * self.tan_half_fov;
+                    g[3 * m + 2] = c * dz;
                 }
                 f(wt, nu - rr, g);
             };
@@ -902,6 +920,7 @@ mod tests {
             collision: vec![],
             n_slack: 0,
             u_lin: vec![0.0; 6],
+            formation_z: vec![],
         }
     }
 

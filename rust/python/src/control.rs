@@ -145,6 +145,18 @@ impl PyReferenceController {
         self.inner.explored_vertices()
     }
 
+    /// `"decoupled"` (default: R_i in J_l/J_f from the predicted altitude, a parameter) or
+    /// `"coupled"` (the paper's (13)/(16) literally: R_i from the decision altitude).
+    fn set_formation_altitude(&mut self, mode: &str) -> PyResult<()> {
+        let f = match mode {
+            "decoupled" => swarmcover_control::FormationAltitude::Decoupled,
+            "coupled" => swarmcover_control::FormationAltitude::Coupled,
+            other => return Err(to_py_err(swarmcover::Error::argument("mode", format!("must be \"decoupled\" or \"coupled\", got {other:?}")))),
+        };
+        self.inner.set_formation_altitude(f);
+        Ok(())
+    }
+
     /// Keep the NMPC problems/solutions of the last `act` (see `recorded`).
     fn set_recording(&mut self, on: bool) {
         self.inner.set_recording(on);
