@@ -7,8 +7,9 @@ steps; leader and followers), then solved by both in one run:
   timed natively in Rust (``ReferenceController.time_solves``, median of 50 repeats);
 - ours, converged: Gauss–Newton iterated to a 1e-9 step (the solution the CasADi test compares);
 - CasADi + IPOPT: the same NLP (``tests/nmpc_casadi_model.py``), built once per problem and timed
-  per call (median of 5 calls, wall clock around ``solver(...)``; IPOPT's own
-  ``t_wall_total`` median printed too).
+  per call (median of 5 calls, wall clock around ``solver(...)``, which includes CasADi's call
+  overhead); the "IPOPT eval" column is the part spent in CasADi's function evaluations
+  (``t_wall_nlp_*``), a lower bound that excludes IPOPT's own linear algebra.
 
     python benchmarks/nmpc_vs_casadi.py            # prints the table and the ratio
 """
@@ -43,7 +44,8 @@ def main() -> None:
             t0 = time.perf_counter()
             solver(**args)
             walls.append(time.perf_counter() - t0)
-            internal.append(solver.stats()["t_wall_total"])
+            st = solver.stats()
+            internal.append(sum(v for k, v in st.items() if k.startswith("t_wall_nlp_")))
         ca_wall.append(statistics.median(walls))
         ca_ipopt.append(statistics.median(internal))
     groups: dict[str, list[int]] = {}
@@ -51,7 +53,7 @@ def main() -> None:
         key = f"{'leader' if r['drone'] == 0 else 'follower'} {r['state'][0].upper()}"
         groups.setdefault(key, []).append(i)
     print(f"{len(probs)} recorded problems (N = 6 and 10)\n")
-    print(f"{'kind':12s} {'n':>3s} {'ours RTI µs':>12s} {'ours conv µs':>13s} {'IPOPT wall µs':>14s} {'IPOPT int µs':>13s}")
+    print(f"{'kind':12s} {'n':>3s} {'ours RTI µs':>12s} {'ours conv µs':>13s} {'IPOPT wall µs':>14s} {'IPOPT eval µs':>13s}")
     for key in sorted(groups):
         ix = groups[key]
         med = lambda v: 1e6 * float(np.median([v[i] for i in ix]))  # noqa: E731
