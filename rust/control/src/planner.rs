@@ -39,6 +39,11 @@ use swarmcover::geometry::Rect as FRect;
 /// Side of the explored-polygon tiles, metres.
 pub const TILE_M: f64 = 10.0;
 
+/// Released shapes are merged and committed this many at a time (they are ≥ `recent_steps`
+/// old and behind the swarm, so the lag of ≤ 16 steps does not touch p). Committing one
+/// shape per step cost ~9 tile intersections and unions per step.
+pub const COMMIT_BATCH: usize = 16;
+
 fn rect_poly(x0: f64, y0: f64, x1: f64, y1: f64) -> Polygon<f64> {
     Rect::new(coord! { x: x0, y: y0 }, coord! { x: x1, y: y1 }).to_polygon()
 }
@@ -219,6 +224,8 @@ pub struct Planner {
     turn_left: u64,
     step: u64,
     recent: VecDeque<(u64, [f64; 4], MultiPolygon<f64>)>,
+    /// Shapes released from `recent`, merged and committed [`COMMIT_BATCH`] at a time.
+    pending: Vec<MultiPolygon<f64>>,
     explored: ExploredTiles,
     last: PlannerOutput,
 }
@@ -233,6 +240,7 @@ impl Planner {
             turn_left: 0,
             step: 0,
             recent: VecDeque::new(),
+            pending: vec![],
             explored: ExploredTiles::new(width_m, height_m),
             last: PlannerOutput {
                 dx: 0.0,
@@ -248,6 +256,7 @@ impl Planner {
         self.turn_left = 0;
         self.step = 0;
         self.recent.clear();
+        self.pending.clear();
         self.explored.clear();
         self.last = PlannerOutput {
             dx: 0.0,
@@ -257,6 +266,16 @@ impl Planner {
             flip: 0,
         };
     }
+    /// Merges the released shapes (one `unary_union`) and commits them to the tiles.
+    fn flush_pending(&mut self) {
+        if self.pending.is_empty() {
+            return;
+        }
+        let merged = geo::unary_union(self.pending.iter().flat_map(|m| m.0.iter()));
+        self.explored.commit(&merged);
+        self.pending.clear();
+    }
+
     pub fn explored(&self) -> &ExploredTiles {
         &self.explored
     }
@@ -294,12 +313,15 @@ impl Planner {
         let mut keep = VecDeque::with_capacity(self.recent.len());
         while let Some((s, rb, poly)) = self.recent.pop_front() {
             if self.step - s >= min_age && !boxes_meet(&rb, &b) {
-                self.explored.commit(&poly);
+                self.pending.push(poly);
             } else {
                 keep.push_back((s, rb, poly));
             }
         }
         self.recent = keep;
+        if self.pending.len() >= COMMIT_BATCH {
+            self.flush_pending();
+        }
 
         let dir = if self.flip % 2 == 0 { 1.0 } else { -1.0 };
         let c = &self.cfg;
