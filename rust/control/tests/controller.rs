@@ -1,0 +1,107 @@
+//! Controller-level checks: determinism, errors instead of panics, recorded problems.
+use proptest::prelude::*;
+use swarmcover::{ScenarioConfig, World};
+use swarmcover_control::machine::SwarmState;
+use swarmcover_control::nmpc::{collision_rows, Obstacle, QpStatus};
+use swarmcover_control::{ControlError, ReferenceController, Variant};
+
+fn actions(seed: u64, steps: usize, variant: Variant) -> Vec<Vec<[f64; 3]>> {
+    let cfg = ScenarioConfig {
+        n_drones: 5,
+        ..Default::default()
+    };
+    let mut w = World::new(cfg.clone()).unwrap();
+    w.reset(Some(seed));
+    let mut c = ReferenceController::new(&cfg, variant).unwrap();
+    (0..steps)
+        .map(|_| {
+            let a = c.act(&w).unwrap();
+            w.step(&a).unwrap();
+            a
+        })
+        .collect()
+}
+
+#[test]
+fn deterministic_bit_for_bit() {
+    let a = actions(4, 300, Variant::BandwidthAware);
+    let b = actions(4, 300, Variant::BandwidthAware);
+    assert_eq!(a, b);
+    assert!(a
+        .iter()
+        .flatten()
+        .flatten()
+        .all(|v| v.is_finite() && v.abs() <= 1.0 + 1e-12));
+    assert_ne!(a, actions(4, 300, Variant::Blind));
+}
+
+#[test]
+fn mismatched_or_unreset_world_is_an_error() {
+    let cfg = ScenarioConfig::default();
+    let mut c = ReferenceController::new(&cfg, Variant::BandwidthAware).unwrap();
+    let w = World::new(cfg.clone()).unwrap();
+    assert!(matches!(c.act(&w), Err(ControlError::World(_))));
+    let mut w4 = World::new(ScenarioConfig {
+        n_drones: 4,
+        ..Default::default()
+    })
+    .unwrap();
+    w4.reset(Some(0));
+    assert!(matches!(c.act(&w4), Err(ControlError::World(_))));
+    let mut bad = cfg.clone();
+    bad.nmpc.n_c = 7;
+    assert!(ReferenceController::new(&bad, Variant::BandwidthAware).is_err());
+}
+
+#[test]
+fn recovery_weights_are_table_one_and_followers_get_chain_neighbours() {
+    let cfg = ScenarioConfig {
+        n_drones: 4,
+        ..Default::default()
+    };
+    let mut w = World::new(cfg.clone()).unwrap();
+    w.reset(Some(0));
+    let mut c = ReferenceController::new(&cfg, Variant::BandwidthAware).unwrap();
+    for _ in 0..50 {
+        let a = c.act(&w).unwrap();
+        w.step(&a).unwrap();
+    }
+    c.set_recording(true);
+    c.set_state(SwarmState::Recovery);
+    c.act(&w).unwrap();
+    let rec = c.recorded();
+    assert_eq!(rec[0].0.weights.w_p, 0.0, "the leader waits in S (14)");
+    assert_eq!(rec[1].0.weights.w_f, 7.0);
+    assert_eq!(rec[1].0.weights.w_u, 0.0, "(15) has no input penalty");
+    assert_eq!(rec[1].0.neighbours.len(), 2); // drone 1: leader and drone 2
+    assert_eq!(rec[3].0.neighbours.len(), 1); // last drone: its predecessor
+    assert!(rec.iter().all(|(_, s)| s.status != QpStatus::Failed));
+    // Cost recorded = exact cost at the solution.
+    for (p, s) in rec {
+        assert!((p.cost(&s.u, &s.slack) - s.cost).abs() <= 1e-12 * (1.0 + s.cost));
+    }
+}
+
+proptest! {
+    /// Two followers that both satisfy their static planes (σ = 0) are 2·R_safe apart.
+    #[test]
+    fn follower_planes_imply_separation(ax in 0.0f64..20.0, ay in 0.0f64..20.0, ang in 0.0f64..6.28, d in 4.0f64..8.0,
+                                        ui in prop::array::uniform2(-1.0f64..1.0), uj in prop::array::uniform2(-1.0f64..1.0)) {
+        let si = [ax, ay, 8.0];
+        let sj = [ax + d * ang.cos(), ay + d * ang.sin(), 8.0];
+        let pi = vec![si; 5];
+        let pj = vec![sj; 5];
+        let (ri, _) = collision_rows(&si, &pi, &[Obstacle { id: 2, pos: sj, pred: &pj, shares_margin: true }], 2.0, 0.1, &[1.0, 1.0, 0.1], 2, 1);
+        let (rj, _) = collision_rows(&sj, &pj, &[Obstacle { id: 1, pos: si, pred: &pi, shares_margin: true }], 2.0, 0.1, &[1.0, 1.0, 0.1], 2, 2);
+        // One step with inputs ui, uj; if both rows of k = 1 hold (or were pruned), the pair is safe.
+        let xi = [si[0] + 0.1 * ui[0], si[1] + 0.1 * ui[1]];
+        let xj = [sj[0] + 0.1 * uj[0], sj[1] + 0.1 * uj[1]];
+        let ok_i = ri.iter().filter(|h| h.k == 1).all(|h| h.n[0] * xi[0] + h.n[1] * xi[1] >= h.c);
+        let ok_j = rj.iter().filter(|h| h.k == 1).all(|h| h.n[0] * xj[0] + h.n[1] * xj[1] >= h.c);
+        prop_assert!(ri.iter().chain(&rj).all(|h| h.slack.is_none()), "pairs 2R_safe apart get hard rows");
+        if ok_i && ok_j {
+            let dist = ((xi[0] - xj[0]).powi(2) + (xi[1] - xj[1]).powi(2)).sqrt();
+            prop_assert!(dist >= 4.0 - 1e-9, "{dist}");
+        }
+    }
+}
