@@ -809,6 +809,7 @@ pub struct Obstacle<'a> {
 /// follower pairs down to 1 m apart for N = 10). Follower planes are hard when the pair meets
 /// them now (U = 0 is then feasible for them), else they share one slack. `salt` is drone i's
 /// index.
+#[allow(clippy::too_many_arguments)]
 pub fn collision_rows(
     s0: &[f64; 3],
     own_pred: &[[f64; 3]],

@@ -323,7 +323,7 @@ impl Planner {
             self.flush_pending();
         }
 
-        let dir = if self.flip % 2 == 0 { 1.0 } else { -1.0 };
+        let dir = if self.flip.is_multiple_of(2) { 1.0 } else { -1.0 };
         let c = &self.cfg;
         let out = if !advance {
             PlannerOutput {
