@@ -106,7 +106,8 @@ pub struct ControllerStats {
     pub last_p_pct: f64,
     pub turning: bool,
     pub flip: u64,
-    /// Explored-polygon area and vertex count (planner cost indicators).
+    /// Explored-polygon area and vertex count (planner cost indicators; the count is refreshed
+    /// every 50 steps).
     pub explored_area_m2: f64,
     pub explored_vertices: u64,
     /// Wall time spent in the planner and in the NMPC solves, seconds (profiling only; never
@@ -216,7 +217,8 @@ impl ReferenceController {
     }
 
     /// Forgets everything of the episode (call after `World::reset`; `act` also does it when the
-    /// world's step counter went backwards).
+    /// world's step counter went backwards). A reset after fewer than one world step cannot be
+    /// detected: call this explicitly then.
     pub fn reset(&mut self) {
         self.planner.reset();
         self.machine.reset();
@@ -301,12 +303,12 @@ impl ReferenceController {
             ));
         }
         let ws = world.step_count();
+        // The world's step counter went back: a new episode (`World::reset`). Calling `act`
+        // twice on the same step is not a reset (the planner then simply steps twice).
         if let Some(last) = self.last_world_step {
-            if ws <= last {
+            if ws < last || (ws == 0 && last > 0) {
                 self.reset();
             }
-        } else if ws > 0 && self.stats.steps > 0 {
-            self.reset();
         }
         self.last_world_step = Some(ws);
         let cfg = &self.cfg;
@@ -517,6 +519,9 @@ impl ReferenceController {
         s.turning = po.turning;
         s.flip = po.flip;
         s.explored_area_m2 = self.planner.explored().area_m2();
+        if s.steps % 50 == 1 {
+            s.explored_vertices = self.planner.explored().vertex_count() as u64;
+        }
         Ok(actions)
     }
 
