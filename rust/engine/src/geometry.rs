@@ -88,3 +88,38 @@ impl Area {
         out
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// L = 2·z·tan(φ/2), and the footprint is the axis-aligned square of that side.
+        #[test]
+        fn footprint_formula(z in 6.0f64..15.0, fov_deg in 10.0f64..120.0, x in 0.0f64..100.0, y in 0.0f64..100.0) {
+            let fov = fov_deg.to_radians();
+            let l = footprint_side_m(z, fov);
+            prop_assert!((l - 2.0 * z * (fov / 2.0).tan()).abs() < 1e-12);
+            let r = footprint(&[x, y, z], fov);
+            prop_assert!((r.width() - l).abs() < 1e-9 && (r.height() - l).abs() < 1e-9);
+            prop_assert!((0.5 * (r.x0 + r.x1) - x).abs() < 1e-9 && (0.5 * (r.y0 + r.y1) - y).abs() < 1e-9);
+            prop_assert!((r.area_m2() - l * l).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn paper_footprint_at_the_altitude_limits() {
+        let fov = 60f64.to_radians();
+        assert!((footprint_side_m(6.0, fov) - 6.9282).abs() < 1e-4);
+        assert!((footprint_side_m(15.0, fov) - 17.3205).abs() < 1e-4);
+    }
+
+    #[test]
+    fn border_rule_clamps_into_the_area() {
+        let a = Area::Rectangle { width_m: 100.0, height_m: 50.0 };
+        let (mut x, mut y) = (-3.0, 70.0);
+        assert_eq!(a.clamp(&mut x, &mut y), (true, true));
+        assert_eq!((x, y), (0.0, 50.0));
+    }
+}
