@@ -313,6 +313,23 @@ impl World {
         STATE_DRONE_FEATURES * self.cfg.n_drones + PROGRESS_FEATURES + s * s
     }
 
+    /// Features shared by observations and `state()`: x/W, y/H, normalised z, velocity / u_max
+    /// (3 values) and normalised bandwidth, written to `f[0..7]`.
+    fn drone_features(&self, k: usize, f: &mut [f32]) {
+        let cfg = &self.cfg;
+        let d = &cfg.drones;
+        let b = self.area.bounds();
+        let s = self.states[k];
+        let c = |v: f64| v.clamp(-1.0, 1.0) as f32;
+        f[0] = c((s[0] - b.x0) / b.width());
+        f[1] = c((s[1] - b.y0) / b.height());
+        f[2] = c((s[2] - d.z_min_m) / (d.z_max_m - d.z_min_m));
+        for a in 0..3 {
+            f[3 + a] = c(self.velocities[k][a] / self.u_max[k][a]);
+        }
+        f[6] = ((self.bandwidth_kbps[k] - cfg.bandwidth.b_min_kbps) / (cfg.bandwidth.b_max_kbps - cfg.bandwidth.b_min_kbps)).clamp(0.0, 1.0) as f32;
+    }
+
     /// Writes agent `k`'s observation into `out` (length [`World::obs_dim`]); every value lies
     /// in [−1, 1]. Layout:
     ///
@@ -334,18 +351,15 @@ impl World {
         let cfg = &self.cfg;
         let d = &cfg.drones;
         let o = &cfg.observation;
-        let b = self.area.bounds();
         let z_span = d.z_max_m - d.z_min_m;
         let s = self.states[k];
         let c = |v: f64| v.clamp(-1.0, 1.0) as f32;
-        out[0] = c((s[0] - b.x0) / b.width());
-        out[1] = c((s[1] - b.y0) / b.height());
-        out[2] = c((s[2] - d.z_min_m) / z_span);
+        // Shared features land at 0, 1, 2 and 4..8; index 3 is the role flag.
+        let mut f = [0f32; STATE_DRONE_FEATURES];
+        self.drone_features(k, &mut f);
+        out[0..3].copy_from_slice(&f[0..3]);
         out[3] = if k == 0 { 1.0 } else { 0.0 };
-        for a in 0..3 {
-            out[4 + a] = c(self.velocities[k][a] / self.u_max[k][a]);
-        }
-        out[7] = ((self.bandwidth_kbps[k] - cfg.bandwidth.b_min_kbps) / (cfg.bandwidth.b_max_kbps - cfg.bandwidth.b_min_kbps)).clamp(0.0, 1.0) as f32;
+        out[4..8].copy_from_slice(&f[3..7]);
         out[8] = c((self.ref_alt_m[k] - d.z_min_m) / z_span);
         out[9] = c((s[2] - self.ref_alt_m[k]) / z_span);
         out[10] = c(self.footprints[k].width() / footprint_side_m(d.z_max_m, self.fov_rad));
@@ -399,19 +413,10 @@ impl World {
     /// fraction and step/max_cycles; then an S × S map of covered fractions (row 0 north).
     pub fn state_into(&self, out: &mut [f32]) {
         let cfg = &self.cfg;
-        let d = &cfg.drones;
         let b = self.area.bounds();
         let c = |v: f64| v.clamp(-1.0, 1.0) as f32;
         for k in 0..cfg.n_drones {
-            let s = self.states[k];
-            let f = &mut out[k * STATE_DRONE_FEATURES..(k + 1) * STATE_DRONE_FEATURES];
-            f[0] = c((s[0] - b.x0) / b.width());
-            f[1] = c((s[1] - b.y0) / b.height());
-            f[2] = c((s[2] - d.z_min_m) / (d.z_max_m - d.z_min_m));
-            for a in 0..3 {
-                f[3 + a] = c(self.velocities[k][a] / self.u_max[k][a]);
-            }
-            f[6] = ((self.bandwidth_kbps[k] - cfg.bandwidth.b_min_kbps) / (cfg.bandwidth.b_max_kbps - cfg.bandwidth.b_min_kbps)).clamp(0.0, 1.0) as f32;
+            self.drone_features(k, &mut out[k * STATE_DRONE_FEATURES..(k + 1) * STATE_DRONE_FEATURES]);
         }
         let p0 = STATE_DRONE_FEATURES * cfg.n_drones;
         out[p0] = c(self.raster.covered_fraction());
