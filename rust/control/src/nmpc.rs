@@ -777,7 +777,9 @@ pub fn box_active_set(p: &DMatrix<f64>, q: &DVector<f64>, u_max: &[f64; 3]) -> O
 /// caught between the leader and other followers cannot meet every row; with equal penalties
 /// the QP gave way on follower pairs as readily as on the leader (measured: follower pairs down
 /// to 1.95 m for N = 10). (5) binds follower pairs; against the leader it is the follower's
-/// courtesy, so those rows yield first.
+/// courtesy, so those rows yield first. With the follower planes hard (current code), weight
+/// 1.0 was measured too: N = 10 min follower distance 3.85 m (0.1: 4.00 m), min leader distance
+/// 1.06 m (0.1: 1.05 m); N = 8 leader 1.39 m (0.1: 0.61 m). 0.1 keeps the asserted property.
 pub const LEADER_SLACK_WEIGHT: f64 = 0.1;
 
 /// Another drone, as an obstacle for (5): its predicted planar positions X̂_j(k), k = 1…N_p, and
