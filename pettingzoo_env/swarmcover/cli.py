@@ -1,0 +1,283 @@
+"""The ``swarmcover`` console command.
+
+``swarmcover bench`` runs policies on the paper's scenarios (N ∈ {3, 4, 6, 8, 10}, SPEC
+defaults, one seed each), prints the SPEC §4 metrics table, writes ``results.json`` (atomically)
+and ``table.md``, and draws the paper's Figs. 4–7 as PNGs into ``--out`` (``bench_out/``)::
+
+    swarmcover bench                                   # reference policy, N = 3,4,6,8,10, seed 0
+    swarmcover bench --policy reference,blind --seeds 3
+    swarmcover bench --drones 3 --policy random --max-cycles 3000 --config small.toml
+
+Exit codes: 0 success, 1 a run failed, 2 bad arguments or an invalid configuration (the
+message names the field), 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+__all__ = ["main", "build_parser"]
+
+PROG = "swarmcover"
+
+
+class _UsageError(Exception):
+    """A bad command-line value (exit code 2)."""
+
+
+def _int_list(text: str, what: str) -> list[int]:
+    try:
+        values = [int(part) for part in text.replace(" ", "").split(",") if part != ""]
+    except ValueError:
+        raise _UsageError(f"{what} must be integers separated by commas, got {text!r}") from None
+    if not values:
+        raise _UsageError(f"{what} must not be empty")
+    return values
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"3"`` → seeds 0, 1, 2 (a count); ``"0,5,7"`` or ``"5,"`` → those seeds; ``"2:5"`` → 2, 3, 4."""
+    text = text.strip()
+    if ":" in text:
+        lo, _, hi = text.partition(":")
+        try:
+            lo_i, hi_i = int(lo), int(hi)
+        except ValueError:
+            raise _UsageError(f"--seeds range must be START:STOP, got {text!r}") from None
+        if hi_i <= lo_i:
+            raise _UsageError(f"--seeds range {text!r} is empty")
+        seeds = list(range(lo_i, hi_i))
+    elif "," in text:
+        seeds = _int_list(text, "--seeds")
+    else:
+        count = _int_list(text, "--seeds")[0]
+        if count < 1:
+            raise _UsageError(f"--seeds count must be at least 1, got {count}")
+        seeds = list(range(count))
+    if any(s < 0 for s in seeds):
+        raise _UsageError(f"seeds must be non-negative, got {seeds}")
+    if len(set(seeds)) != len(seeds):
+        raise _UsageError(f"--seeds lists a seed twice: {text!r}")
+    return seeds
+
+
+def parse_drones(text: str) -> list[int]:
+    drones = _int_list(text, "--drones")
+    if any(n < 1 for n in drones):
+        raise _UsageError(f"--drones must be positive, got {text!r}")
+    return list(dict.fromkeys(drones))
+
+
+def parse_policies(values: Sequence[str] | None) -> list[str]:
+    from .bench import POLICIES
+
+    names: list[str] = []
+    for v in values or ["reference"]:
+        names += [p.strip() for p in v.split(",") if p.strip()]
+    if not names:
+        raise _UsageError("--policy must name at least one policy")
+    for p in names:
+        if p not in POLICIES:
+            raise _UsageError(f"unknown policy {p!r}; choose from {', '.join(sorted(POLICIES))}")
+    return list(dict.fromkeys(names))
+
+
+def parse_set(values: Sequence[str] | None) -> dict[str, Any]:
+    """``--set FIELD=VALUE`` overrides; VALUE is read as a TOML value (number, bool, "string")."""
+    import tomllib
+
+    out: dict[str, Any] = {}
+    for item in values or []:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise _UsageError(f"--set needs FIELD=VALUE, got {item!r}")
+        raw = raw.strip()
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw  # a bare word, e.g. bandwidth_field=smooth
+        out[key] = value
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=PROG, description="swarmcover: camera-drone swarm coverage benchmark.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    b = sub.add_parser(
+        "bench",
+        help="run the benchmark: metrics table, results.json and the paper's figures",
+        description=(
+            "Run policies on the paper's scenarios and report the SPEC §4 metrics. Prints the table, "
+            "writes OUT/results.json (atomically), OUT/table.md and the figures "
+            "(Fig. 4/5 trajectories for N = 3 and 10, Fig. 6 coverage over time, Fig. 7 altitude error for N = 6)."
+        ),
+    )
+    b.add_argument("--policy", action="append", metavar="NAME",
+                   help="reference | blind | random; repeat or separate by commas (default: reference)")
+    b.add_argument("--drones", default="3,4,6,8,10", metavar="N[,N...]", help="swarm sizes (default: 3,4,6,8,10)")
+    b.add_argument("--seeds", default="1", metavar="K|S,S...|A:B",
+                   help="a count K (seeds 0..K-1), a comma list, or a range A:B (default: 1, i.e. seed 0)")
+    b.add_argument("--config", metavar="FILE", help="scenario file (.toml or .json) over the SPEC defaults")
+    b.add_argument("--set", action="append", metavar="FIELD=VALUE", dest="overrides",
+                   help="override one scenario field, e.g. --set raster_cell_m=0.2 (repeatable)")
+    b.add_argument("--max-cycles", type=int, metavar="STEPS", help="episode length cap in steps (default: the config's)")
+    b.add_argument("--out", default="bench_out", metavar="DIR", help="output directory (default: bench_out/)")
+    b.add_argument("--no-figures", action="store_true", help="skip the PNG figures (no matplotlib needed)")
+    b.add_argument("--no-progress", action="store_true", help="no progress bar")
+    b.add_argument("--markdown", action="store_true", help="print the table as Markdown")
+    b.set_defaults(func=_bench)
+    return parser
+
+
+def _err(msg: str) -> None:
+    print(f"{PROG} bench: error: {msg}", file=sys.stderr)
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from . import bench
+    from .coverage_v0 import CoverageEnv
+    from .errors import ConfigError, SwarmcoverError
+
+    drones = parse_drones(args.drones)
+    seeds = parse_seeds(args.seeds)
+    policies = parse_policies(args.policy)
+    overrides = parse_set(args.overrides)
+    if args.max_cycles is not None and args.max_cycles < 1:
+        raise _UsageError(f"--max-cycles must be at least 1, got {args.max_cycles}")
+    if args.config is not None and not os.path.isfile(args.config):
+        raise _UsageError(f"--config: no such file: {args.config}")
+    if not args.no_figures:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            raise _UsageError('figures need matplotlib: pip install "swarmcover[bench]" (or pass --no-figures)') from None
+
+    # Validate every scenario before running anything.
+    try:
+        for n in drones:
+            CoverageEnv(n_drones=n, config=args.config, max_cycles=args.max_cycles, **overrides).close()
+    except ConfigError as e:
+        field = getattr(e, "field", None)
+        _err(f"invalid configuration{f' (field `{field}`)' if field else ''}: {e}")
+        return 2
+    for p in policies:
+        if p in ("reference", "blind"):
+            try:
+                from .reference import ReferencePolicy  # noqa: F401
+            except ImportError as e:
+                _err(f"policy {p!r} needs swarmcover.ReferencePolicy, which this build does not provide: {e}")
+                return 2
+
+    out_dir = args.out
+    try:
+        os.makedirs(out_dir, exist_ok=True)
+    except OSError as e:
+        _err(f"cannot create output directory {out_dir!r}: {e}")
+        return 2
+
+    traj_ns, alt_n = bench.figure_runs(drones)
+    first_seed = seeds[0]
+
+    def record(_policy: str, n: int, seed: int) -> bool:
+        return not args.no_figures and seed == first_seed and (n in traj_ns or n == alt_n)
+
+    t0 = time.perf_counter()
+    try:
+        results = bench.run_suite(
+            drones=drones,
+            policies=policies,
+            seeds=seeds,
+            config=args.config,
+            max_cycles=args.max_cycles,
+            record=record,
+            progress=not args.no_progress,
+            env_overrides=overrides,
+        )
+    except ConfigError as e:
+        field = getattr(e, "field", None)
+        _err(f"invalid configuration{f' (field `{field}`)' if field else ''}: {e}")
+        return 2
+    except (SwarmcoverError, RuntimeError, ValueError) as e:
+        _err(f"a run failed: {type(e).__name__}: {e}")
+        return 1
+    wall = time.perf_counter() - t0
+
+    rows = list(results)
+    summary = bench.summarise(results) if len(seeds) > 1 else []
+    table = bench.format_table(rows, markdown=args.markdown)
+    print(table)
+    if summary:
+        print()
+        print(bench.format_table(summary, markdown=args.markdown))
+    sim_total = sum(r["metrics"]["sim_time_s"] for r in results)
+    print(f"\n{len(results)} runs, {sim_total:.0f} simulated s in {wall:.1f} wall s "
+          f"({sim_total / wall if wall > 0 else float('nan'):.0f} sim s per wall s overall)")
+
+    doc = bench.results_document(
+        results,
+        command=" ".join([PROG, *args._argv]),
+        drones=drones,
+        policies=policies,
+        seeds=seeds,
+        config_file=os.path.abspath(args.config) if args.config else None,
+        overrides=overrides,
+        max_cycles=args.max_cycles,
+        total_wall_time_s=wall,
+        scenario_config=_scenario_config(args, overrides, drones[0]),
+    )
+    json_path = os.path.join(out_dir, "results.json")
+    md_path = os.path.join(out_dir, "table.md")
+    try:
+        bench.write_json_atomic(json_path, doc)
+        md = bench.format_table(rows, markdown=True) + ("\n\n" + bench.format_table(summary, markdown=True) if summary else "")
+        bench.write_text_atomic(md_path, md + "\n")
+    except (OSError, ValueError, TypeError) as e:
+        _err(f"cannot write results: {e}")
+        return 1
+    print(f"wrote {json_path}, {md_path}")
+    if not args.no_figures:
+        try:
+            paths = bench.write_figures(results, out_dir)
+        except Exception as e:  # a plotting failure must not hide the results already written
+            _err(f"figures failed ({type(e).__name__}: {e}); results.json is complete")
+            return 1
+        for p in paths:
+            print(f"wrote {p}")
+    return 0
+
+
+def _scenario_config(args: argparse.Namespace, overrides: dict[str, Any], n: int) -> dict[str, Any]:
+    """The resolved scenario (first N) for the record, so a run can be reproduced."""
+    from .coverage_v0 import CoverageEnv
+
+    env = CoverageEnv(n_drones=n, config=args.config, max_cycles=args.max_cycles, **overrides)
+    cfg = dict(env.config)
+    env.close()
+    cfg.pop("n_drones", None)
+    return cfg
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``swarmcover`` console script; returns the exit code."""
+    parser = build_parser()
+    argv_list = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(argv_list)
+    args._argv = argv_list
+    try:
+        return int(args.func(args))
+    except _UsageError as e:
+        parser.exit(2, f"{PROG} bench: error: {e}\n")
+    except KeyboardInterrupt:
+        print(f"\n{PROG}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
