@@ -269,3 +269,37 @@ def test_format_table_marks_missing_values():
     assert row[:4] == ["p", "3", "0", "50.0"] and row[5] == "–" and row[-1] == "123"
     md = bench.format_table([res], markdown=True).splitlines()
     assert md[0].startswith("| policy | N | seed | cov % |") and len(md) == 3
+
+
+def test_record_reads_planner_reference_and_recovery_from_stats(small_config, tmp_path):
+    """A policy exposing the reference controller's stats keys gets them recorded and drawn."""
+
+    class Eastward:
+        def __init__(self, env):
+            self.env = env
+            self.k = 0
+
+        def act(self, observations):
+            self.k += 1
+            return {a: np.array([1.0, -0.2, 0.5], np.float32) for a in observations}
+
+        @property
+        def stats(self):
+            x, y, _ = self.env.engine.states[0]
+            return {"steps": self.k, "steps_in_recovery": self.k // 2, "recovery": 40 <= self.k < 80,
+                    "fallbacks": 0, "reference_xy": [x + 0.1, y]}
+
+    res = [bench.run_episode({"n_drones": n, "config": small_config, "max_cycles": 120}, Eastward, 0, record=True)
+           for n in (3, 6)]
+    rec = res[0]["record"]
+    assert rec["reference_point"].shape == (121, 2)
+    np.testing.assert_allclose(rec["reference_point"][1:, 0], rec["positions"][1:, 0, 0] + 0.1, atol=1e-4)
+    assert rec["recovery"].sum() == 40 and rec["recovery"][40] and not rec["recovery"][39]
+    assert res[0]["recovery_share"] == pytest.approx(60 / 120) and res[0]["solver_fallbacks"] == 0
+    paths = bench.write_figures(res, tmp_path)
+    names = sorted(os.path.basename(p) for p in paths)
+    assert names == ["fig4_trajectories_N3_Eastward.png", "fig5_trajectories_N6_Eastward.png", "fig6_coverage.png",
+                     "fig7_altitude_error_N6_Eastward.png"]
+    for p in paths:
+        with open(p, "rb") as f:
+            assert f.read(8) == PNG_MAGIC

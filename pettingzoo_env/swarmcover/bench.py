@@ -220,12 +220,11 @@ def _first(stats: Mapping[str, Any], *keys: str) -> Any:
     return None
 
 
-def _reference_point(policy: Any) -> np.ndarray | None:
-    """The planner's current reference point X̄ (x, y[, z]) if the policy exposes one."""
-    stats = _stats_of(policy)
+def _reference_point(stats: Mapping[str, Any] | None) -> np.ndarray | None:
+    """The planner's current reference point X̄ (x, y[, z]) if the policy's stats expose one."""
     if not stats:
         return None
-    ref = _first(stats, "reference_point", "planner_reference", "reference", "x_bar")
+    ref = _first(stats, "reference_xy", "reference_point", "planner_reference", "x_bar")
     if ref is None:
         return None
     arr = np.asarray(ref, dtype=np.float64).ravel()
@@ -272,7 +271,7 @@ def run_episode(
       them);
     * ``record`` (only with ``record=True``): numpy arrays for the figures: ``t_s`` (T+1,),
       ``positions`` (T+1, N, 3), ``reference_altitudes_m`` (T+1, N), ``reference_point``
-      (T+1, 2) or ``None``, ``quality_image`` (uint8, row 0 north), ``covered_fraction_image``
+      (T+1, 2) or ``None``, ``recovery`` (T+1,) bool or ``None``, ``quality_image`` (uint8, row 0 north), ``covered_fraction_image``
       and the footprints at the end.
 
     ``progress(k)`` is called with the number of steps done since the last call.
@@ -297,13 +296,19 @@ def _play(env: CoverageEnv, policy_name, seed: int, record: bool, progress, prog
     positions: list[np.ndarray] = []
     z_ref: list[np.ndarray] = []
     ref_points: list[np.ndarray | None] = []
-    track_ref = record
+    recovery: list[bool | None] = []
+    has_stats = getattr(policy, "stats", None) is not None
 
     def snapshot() -> None:
         positions.append(np.asarray(engine.states, dtype=np.float32).copy())
         z_ref.append(np.asarray(engine.reference_altitudes_m, dtype=np.float32).copy())
-        if track_ref:
-            ref_points.append(_reference_point(policy))
+        if has_stats:
+            st = _stats_of(policy)
+            ref_points.append(_reference_point(st))
+            flag = _first(st, "recovery", "in_recovery") if st else None
+            if flag is None and st and isinstance(st.get("state"), str):
+                flag = st["state"].lower().startswith("rec")
+            recovery.append(None if flag is None else bool(flag))
 
     coverage0 = float(engine.coverage)
     if record:
@@ -360,9 +365,13 @@ def _play(env: CoverageEnv, policy_name, seed: int, record: bool, progress, prog
     }
     if record:
         pts = None
-        if ref_points and all(p is not None for p in ref_points[1:]):
-            first = ref_points[1] if len(ref_points) > 1 else None
-            pts = np.array([p if p is not None else first for p in ref_points], dtype=np.float32)
+        if len(ref_points) > 1 and all(p is not None for p in ref_points[1:]):
+            # ref_points[k] is X̄ planned after step k (for step k + 1); the first, before any
+            # step, may be unset.
+            pts = np.array([p if p is not None else ref_points[1] for p in ref_points], dtype=np.float32)
+        rec_flags = None
+        if recovery and all(f is not None for f in recovery):
+            rec_flags = np.array(recovery, dtype=bool)
         full = np.asarray(curve, dtype=np.float32)
         side_px = 600
         ratio = height_m / width_m if width_m > 0 else 1.0
@@ -373,6 +382,7 @@ def _play(env: CoverageEnv, policy_name, seed: int, record: bool, progress, prog
             "positions": np.stack(positions),
             "reference_altitudes_m": np.stack(z_ref),
             "reference_point": pts,
+            "recovery": rec_flags,
             "coverage_curve_full": np.concatenate([[coverage0], full]),
             "quality_image": np.asarray(engine.quality_image(w_px, h_px)),
             "covered_mask": _block_mean(best > 0, h_px, w_px),
@@ -697,6 +707,13 @@ def _save(fig, path: str | os.PathLike) -> str:
     return path
 
 
+def _intervals(flags: np.ndarray) -> list[tuple[int, int]]:
+    """[start, stop) index ranges where ``flags`` is true."""
+    f = np.concatenate([[False], np.asarray(flags, dtype=bool), [False]])
+    d = np.diff(f.astype(np.int8))
+    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
+
+
 def plot_trajectories(result: dict[str, Any], path: str | os.PathLike, title: str | None = None) -> str:
     """Figs. 4/5: the planner's reference path, the drones' (x, y) trajectories and the covered area.
 
@@ -724,6 +741,11 @@ def plot_trajectories(result: dict[str, Any], path: str | os.PathLike, title: st
     ref = rec.get("reference_point")
     if ref is not None:
         ax.plot(ref[:, 0], ref[:, 1], ls="--", color="#f28e2b", lw=1.2, zorder=4, label="reference path")
+    flags = rec.get("recovery")
+    if flags is not None and flags.any():
+        for k, (a, b) in enumerate(_intervals(flags)):
+            ax.plot(pos[a:b + 1, 0, 0], pos[a:b + 1, 0, 1], color="#d62728", lw=2.2, zorder=4, solid_capstyle="round",
+                    label="leader in Recovery" if k == 0 else None)
     ax.plot(pos[0, 0, 0], pos[0, 0, 1], "o", color="#1f5fbf", ms=8, mec="black", zorder=5, label="start")
     ax.plot(pos[-1, 0, 0], pos[-1, 0, 1], "*", color="#1f5fbf", ms=14, mec="black", zorder=5, label="end")
     ax.plot(pos[0, 1:, 0], pos[0, 1:, 1], "o", color="#8a8a8a", ms=5, mec="black", zorder=5)
@@ -736,7 +758,8 @@ def plot_trajectories(result: dict[str, Any], path: str | os.PathLike, title: st
     m = result["metrics"]
     ax.set_title(f"trajectories and covered area (coverage {100 * m['coverage']:.1f} %, t = {m['sim_time_s']:.0f} s)")
     handles, labels = ax.get_legend_handles_labels()
-    order = [labels.index(k) for k in ("leader", "followers", "reference path", "start", "end") if k in labels]
+    order = [labels.index(k) for k in ("leader", "followers", "reference path", "leader in Recovery", "start", "end")
+             if k in labels]
     ax.legend([handles[i] for i in order], [labels[i] for i in order], loc="lower left", fontsize=8, framealpha=0.9)
 
     axq.set_facecolor("#e6e6e6")  # uncovered
@@ -747,8 +770,8 @@ def plot_trajectories(result: dict[str, Any], path: str | os.PathLike, title: st
     axq.set_ylim(0, h)
     axq.set_aspect("equal")
     axq.set_xlabel("x [m]")
-    axq.set_title(f"best video quality per covered cell (mean {m['mean_quality']:.3f}; grey: not covered)")
-    fig.colorbar(im, ax=axq, shrink=0.85, label="quality q")
+    axq.set_title(f"best video quality per covered cell (mean {m['mean_quality']:.3f})")
+    fig.colorbar(im, ax=axq, shrink=0.85, label="quality q (grey: not covered)")
     fig.suptitle(title or f"{result['policy']} policy, N = {result['n_drones']}, seed {result['seed']}")
     return _save(fig, path)
 
@@ -792,7 +815,8 @@ def plot_coverage(results: Sequence[dict[str, Any]], path: str | os.PathLike, ti
 
 
 def plot_altitude_error(result: dict[str, Any], path: str | os.PathLike, title: str | None = None) -> str:
-    """Fig. 7: altitude tracking error z_i − H(b_i) over time for every drone."""
+    """Fig. 7: altitude tracking error z_i − H(b_i) over time for every drone (top) and the
+    altitudes (bottom); steps in Recovery are shaded when the policy reports its state."""
     rec = result["record"]
     plt = _plt()
     t = rec["t_s"]
@@ -805,6 +829,12 @@ def plot_altitude_error(result: dict[str, Any], path: str | os.PathLike, title: 
         ax.plot(t, err[:, i], color=cmap(i % 10), lw=0.9, label=f"drone {i}" + (" (leader)" if i == 0 else ""))
         axz.plot(t, rec["positions"][:, i, 2], color=cmap(i % 10), lw=0.8)
     ax.axhline(0, color="black", lw=0.6)
+    flags = rec.get("recovery")
+    if flags is not None and flags.any():
+        for k, (a, b) in enumerate(_intervals(flags)):
+            for axis in (ax, axz):
+                axis.axvspan(t[a], t[min(b, len(t) - 1)], color="#d62728", alpha=0.12, lw=0,
+                             label="Recovery" if k == 0 and axis is ax else None)
     after = float(result["metrics"].get("altitude_rmse_after_s") or 20.0)
     ax.axvline(after, color="0.5", lw=0.7, ls=":")
     rmse = result["metrics"].get("altitude_rmse_m")
@@ -823,13 +853,15 @@ def plot_altitude_error(result: dict[str, Any], path: str | os.PathLike, title: 
 def figure_runs(drones: Sequence[int]) -> tuple[list[int], int | None]:
     """Which N get Figs. 4/5 (trajectories) and Fig. 7 (altitude error).
 
-    The paper's N = 3 and 10 and N = 6 when they were run; otherwise the smallest and largest N
-    and the middle one.
+    Figs. 4/5: N = 3 (else the smallest N run) and N = 10 (else the largest); Fig. 7: N = 6
+    (else the middle one).
     """
     ns = sorted(set(int(n) for n in drones))
     if not ns:
         return [], None
-    traj = [n for n in (3, 10) if n in ns] or sorted({ns[0], ns[-1]})
+    small = 3 if 3 in ns else ns[0]
+    large = 10 if 10 in ns else ns[-1]
+    traj = sorted({small, large})
     alt = 6 if 6 in ns else ns[len(ns) // 2]
     return traj, alt
 
