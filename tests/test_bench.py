@@ -303,3 +303,15 @@ def test_record_reads_planner_reference_and_recovery_from_stats(small_config, tm
     for p in paths:
         with open(p, "rb") as f:
             assert f.read(8) == PNG_MAGIC
+
+
+def test_run_suite_parallel_matches_serial(small_config):
+    kw = dict(drones=[3, 4], policies=["random"], seeds=[0, 1], config=small_config, max_cycles=150, progress=False,
+              record=lambda p, n, s: n == 3 and s == 0)
+    serial = bench.run_suite(**kw)
+    parallel = bench.run_suite(**kw, jobs=2)
+    assert [(r["n_drones"], r["seed"]) for r in parallel] == [(3, 0), (3, 1), (4, 0), (4, 1)]
+    for a, b in zip(serial, parallel):
+        assert a["metrics"] == b["metrics"] and a["coverage_curve"] == b["coverage_curve"]
+        assert ("record" in a) == ("record" in b) == (a["n_drones"] == 3 and a["seed"] == 0)
+    np.testing.assert_array_equal(serial[0]["record"]["positions"], parallel[0]["record"]["positions"])

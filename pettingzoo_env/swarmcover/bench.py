@@ -421,41 +421,108 @@ def run_suite(
     progress: bool = True,
     env_overrides: Mapping[str, Any] | None = None,
     on_result: Callable[[dict[str, Any]], None] | None = None,
+    jobs: int = 1,
 ) -> list[dict[str, Any]]:
-    """Runs every (policy, N, seed) episode in that order; returns the results of :func:`run_episode`.
+    """Runs every (policy, N, seed) episode; returns the results of :func:`run_episode` in
+    (policy, N, seed) order.
 
     ``record`` may be a predicate ``record(policy_label, n_drones, seed)`` so only the runs a
     figure needs keep their trajectories. ``progress`` shows a tqdm bar over simulation steps (a
-    plain counter on stderr without tqdm). ``on_result`` is called after each run.
+    plain counter on stderr without tqdm). ``on_result`` is called after each run (in completion
+    order when ``jobs > 1``). ``jobs > 1`` runs episodes in that many worker processes; the
+    results are identical to a serial run (each episode is seeded on its own). Policies given as
+    callables must then be picklable (module-level).
     """
     drones = [int(n) for n in drones]
     policies = list(policies)
     seeds = [int(s) for s in seeds]
     overrides = dict(env_overrides or {})
-    jobs = [(p, n, s) for p in policies for n in drones for s in seeds]
+    todo = [(p, n, s) for p in policies for n in drones for s in seeds]
     horizons = {}
     for n in drones:
         probe = CoverageEnv(n_drones=n, config=config, max_cycles=max_cycles, **overrides)
         horizons[n] = probe.max_cycles
         probe.close()
-    total = sum(horizons[n] for _, n, _ in jobs)
+    total = sum(horizons[n] for _, n, _ in todo)
+    specs = []
+    for p, n, s in todo:
+        label = policy_label(p)
+        keep = record(label, n, s) if callable(record) else bool(record)
+        env_kwargs = {"n_drones": n, "config": config, "max_cycles": max_cycles, **overrides}
+        specs.append((env_kwargs, p, s, keep, label))
     bar = _ProgressBar(total, enabled=progress)
-    results: list[dict[str, Any]] = []
     try:
-        for p, n, s in jobs:
-            label = policy_label(p)
-            bar.describe(f"{label} N={n} seed={s}")
-            keep = record(label, n, s) if callable(record) else bool(record)
-            env_kwargs = {"n_drones": n, "config": config, "max_cycles": max_cycles, **overrides}
+        if jobs > 1 and len(specs) > 1:
+            return _run_parallel(specs, horizons, bar, on_result, min(int(jobs), len(specs)))
+        results: list[dict[str, Any]] = []
+        for env_kwargs, p, s, keep, label in specs:
+            bar.describe(f"{label} N={env_kwargs['n_drones']} seed={s}")
             res = run_episode(env_kwargs, p, s, record=keep, progress=bar.update)
             # An episode that ends early (coverage target reached) skips its remaining steps.
-            bar.update(horizons[n] - res["metrics"]["steps"])
+            bar.update(horizons[env_kwargs["n_drones"]] - res["metrics"]["steps"])
             results.append(res)
             if on_result is not None:
                 on_result(res)
+        return results
     finally:
         bar.close()
-    return results
+
+
+_WORKER_QUEUE: Any = None
+
+
+def _worker_init(queue: Any) -> None:
+    global _WORKER_QUEUE
+    _WORKER_QUEUE = queue
+
+
+def _worker_progress(k: int) -> None:
+    _WORKER_QUEUE.put(k)
+
+
+def _worker_run(env_kwargs: dict[str, Any], policy: Any, seed: int, keep: bool) -> dict[str, Any]:
+    return run_episode(env_kwargs, policy, seed, record=keep, progress=_worker_progress, progress_every=500)
+
+
+def _run_parallel(specs, horizons, bar: "_ProgressBar", on_result, jobs: int) -> list[dict[str, Any]]:
+    import multiprocessing
+    import queue as queue_mod
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    ctx = multiprocessing.get_context("spawn")  # no fork after threads (tqdm's monitor)
+    q = ctx.Queue()
+    results: list[dict[str, Any] | None] = [None] * len(specs)
+    bar.describe(f"{len(specs)} runs on {jobs} processes")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init, initargs=(q,)) as pool:
+        futures = {pool.submit(_worker_run, env_kwargs, p, s, keep): i for i, (env_kwargs, p, s, keep, _) in enumerate(specs)}
+        pending = set(futures)
+        try:
+            while pending:
+                done, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+                while True:
+                    try:
+                        bar.update(q.get_nowait())
+                    except queue_mod.Empty:
+                        break
+                for fut in done:
+                    i = futures[fut]
+                    res = fut.result()  # re-raises a worker's exception
+                    results[i] = res
+                    n = specs[i][0]["n_drones"]
+                    bar.update(horizons[n] - res["metrics"]["steps"])
+                    if on_result is not None:
+                        on_result(res)
+        except BaseException:
+            for fut in pending:
+                fut.cancel()
+            raise
+    while True:  # progress sent just before the last results
+        try:
+            bar.update(q.get_nowait())
+        except queue_mod.Empty:
+            break
+    bar.update(bar.total - bar.done)  # messages still in the queue's pipe at shutdown
+    return [r for r in results if r is not None]
 
 
 class _ProgressBar:

@@ -129,6 +129,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override one scenario field, e.g. --set raster_cell_m=0.2 (repeatable)")
     b.add_argument("--max-cycles", type=int, metavar="STEPS", help="episode length cap in steps (default: the config's)")
     b.add_argument("--out", default="bench_out", metavar="DIR", help="output directory (default: bench_out/)")
+    b.add_argument("--jobs", type=int, default=1, metavar="K",
+                   help="run episodes in K worker processes (default: 1; results do not depend on K)")
     b.add_argument("--no-figures", action="store_true", help="skip the PNG figures (no matplotlib needed)")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
     b.add_argument("--markdown", action="store_true", help="print the table as Markdown")
@@ -151,6 +153,8 @@ def _bench(args: argparse.Namespace) -> int:
     overrides = parse_set(args.overrides)
     if args.max_cycles is not None and args.max_cycles < 1:
         raise _UsageError(f"--max-cycles must be at least 1, got {args.max_cycles}")
+    if args.jobs < 1:
+        raise _UsageError(f"--jobs must be at least 1, got {args.jobs}")
     if args.config is not None and not os.path.isfile(args.config):
         raise _UsageError(f"--config: no such file: {args.config}")
     if not args.no_figures:
@@ -199,6 +203,7 @@ def _bench(args: argparse.Namespace) -> int:
             record=record,
             progress=not args.no_progress,
             env_overrides=overrides,
+            jobs=args.jobs,
         )
     except ConfigError as e:
         field = getattr(e, "field", None)
@@ -229,6 +234,7 @@ def _bench(args: argparse.Namespace) -> int:
         config_file=os.path.abspath(args.config) if args.config else None,
         overrides=overrides,
         max_cycles=args.max_cycles,
+        jobs=args.jobs,
         total_wall_time_s=wall,
         scenario_config=_scenario_config(args, overrides, drones[0]),
     )
