@@ -315,3 +315,29 @@ def test_run_suite_parallel_matches_serial(small_config):
         assert a["metrics"] == b["metrics"] and a["coverage_curve"] == b["coverage_curve"]
         assert ("record" in a) == ("record" in b) == (a["n_drones"] == 3 and a["seed"] == 0)
     np.testing.assert_array_equal(serial[0]["record"]["positions"], parallel[0]["record"]["positions"])
+
+
+class _CrashAfter:
+    """Raises in act() after 20 steps: a policy bug in the middle of a suite."""
+
+    def __init__(self, env, seed=None):
+        self.agents = env.possible_agents
+        self.k = 0
+
+    def act(self, observations):
+        self.k += 1
+        if self.k > 20:
+            raise RuntimeError("policy blew up")
+        return {a: np.zeros(3, np.float32) for a in observations}
+
+
+def test_cli_failed_run_keeps_finished_runs(tmp_path, small_config, capsys, monkeypatch):
+    monkeypatch.setitem(bench.POLICIES, "crashy", _CrashAfter)
+    out_dir = tmp_path / "o"
+    code, out, err = _run_cli(["bench", "--drones", "3", "--policy", "random,crashy", "--max-cycles", "100", "--config",
+                               small_config, "--out", str(out_dir), "--no-progress"], capsys)
+    assert code == 1
+    assert "policy blew up" in err and "Traceback" not in err and "1 finished run" in err
+    doc = json.loads((out_dir / "results.json").read_text())
+    assert doc["complete"] is False and [r["policy"] for r in doc["runs"]] == ["random"]
+    assert sorted(os.listdir(out_dir)) == ["results.json"]

@@ -843,8 +843,20 @@ def plot_trajectories(result: dict[str, Any], path: str | os.PathLike, title: st
     return _save(fig, path)
 
 
+def _curve(r: dict[str, Any], full: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """(time s, covered fraction) of a result, from t = 0: every step if recorded (``full``),
+    else the 1 s curve of the JSON."""
+    rec = r.get("record")
+    if full and rec is not None and rec.get("coverage_curve_full") is not None and len(rec["coverage_curve_full"]):
+        y = np.asarray(rec["coverage_curve_full"], dtype=np.float64)
+        return np.arange(y.size) * r["dt_s"], y
+    y = np.concatenate([[r.get("coverage_start", 0.0)], np.asarray(r["coverage_curve"], dtype=np.float64)])
+    return np.arange(y.size) * r["coverage_curve_dt_s"], y
+
+
 def plot_coverage(results: Sequence[dict[str, Any]], path: str | os.PathLike, title: str | None = None) -> str:
-    """Fig. 6: covered percentage of the area over time, one curve per N (and line style per policy)."""
+    """Fig. 6: covered percentage of the area over time, one curve per N (and line style per
+    policy); with several seeds the mean over seeds and a min–max band."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.5, 4.6), constrained_layout=True)
     policies = list(dict.fromkeys(r["policy"] for r in results))
@@ -852,24 +864,27 @@ def plot_coverage(results: Sequence[dict[str, Any]], path: str | os.PathLike, ti
     cmap = plt.get_cmap("viridis")
     colours = {n: cmap(0.05 + 0.8 * i / max(1, len(ns) - 1)) for i, n in enumerate(ns)}
     styles = ["-", "--", ":", "-."]
-    seen: set[tuple[str, int]] = set()
-    t_end = 0.0
+    groups: dict[tuple[str, int], list[dict[str, Any]]] = {}
     for r in results:
-        key = (r["policy"], r["n_drones"])
-        if key in seen:  # the first seed of each (policy, N) only
-            continue
-        seen.add(key)
-        if "record" in r and r["record"].get("coverage_curve_full") is not None and len(r["record"]["coverage_curve_full"]):
-            y = np.asarray(r["record"]["coverage_curve_full"], dtype=np.float64)
-            t = np.arange(y.size) * r["dt_s"]
+        groups.setdefault((r["policy"], r["n_drones"]), []).append(r)
+    t_end = 0.0
+    for (policy, n), rs in sorted(groups.items(), key=lambda kv: (policies.index(kv[0][0]), kv[0][1])):
+        colour, ls = colours[n], styles[policies.index(policy) % len(styles)]
+        label = f"N = {n}" + (f" ({policy})" if len(policies) > 1 else "")
+        if len(rs) == 1:
+            t, y = _curve(rs[0])
+            ax.plot(t, 100.0 * y, color=colour, ls=ls, lw=1.6, label=label)
         else:
-            y = np.concatenate([[r.get("coverage_start", 0.0)], np.asarray(r["coverage_curve"], dtype=np.float64)])
-            t = np.arange(y.size) * r["coverage_curve_dt_s"]
-            t[-1] = r["metrics"]["sim_time_s"]
+            # Several seeds: the mean and the min–max band on a 1 s grid; an episode that ended
+            # early holds its final coverage.
+            curves = [_curve(r, full=False) for r in rs]
+            dt = rs[0]["coverage_curve_dt_s"]
+            k = max(len(y) for _, y in curves)
+            ys = np.array([np.pad(y, (0, k - len(y)), mode="edge") for _, y in curves])
+            t = np.arange(k) * dt
+            ax.fill_between(t, 100.0 * ys.min(axis=0), 100.0 * ys.max(axis=0), color=colour, alpha=0.15, lw=0)
+            ax.plot(t, 100.0 * ys.mean(axis=0), color=colour, ls=ls, lw=1.6, label=f"{label}, mean of {len(rs)} seeds")
         t_end = max(t_end, float(t[-1]))
-        label = f"N = {r['n_drones']}" + (f" ({r['policy']})" if len(policies) > 1 else "")
-        ax.plot(t, 100.0 * y, color=colours[r["n_drones"]], ls=styles[policies.index(r["policy"]) % len(styles)], lw=1.6,
-                label=label)
     ax.set_xlim(0, t_end if t_end > 0 else 1)
     ax.set_ylim(0, 100)
     ax.axhline(99, color="0.6", lw=0.7, ls=":", zorder=0)

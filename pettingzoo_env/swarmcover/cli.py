@@ -192,6 +192,26 @@ def _bench(args: argparse.Namespace) -> int:
     def record(_policy: str, n: int, seed: int) -> bool:
         return not args.no_figures and seed == first_seed and (n in traj_ns or n == alt_n)
 
+    json_path = os.path.join(out_dir, "results.json")
+    md_path = os.path.join(out_dir, "table.md")
+    meta = dict(
+        command=" ".join([PROG, *args._argv]),
+        drones=drones,
+        policies=policies,
+        seeds=seeds,
+        config_file=os.path.abspath(args.config) if args.config else None,
+        overrides=overrides,
+        max_cycles=args.max_cycles,
+        jobs=args.jobs,
+        scenario_config=_scenario_config(args, overrides, drones[0]),
+    )
+    finished: list[dict[str, Any]] = []
+
+    def checkpoint(res: dict[str, Any]) -> None:
+        # After every run: the finished runs so far, so a crash or Ctrl-C keeps them.
+        finished.append(res)
+        bench.write_json_atomic(json_path, bench.results_document(finished, complete=False, **meta))
+
     t0 = time.perf_counter()
     try:
         results = bench.run_suite(
@@ -203,15 +223,19 @@ def _bench(args: argparse.Namespace) -> int:
             record=record,
             progress=not args.no_progress,
             env_overrides=overrides,
+            on_result=checkpoint,
             jobs=args.jobs,
         )
     except ConfigError as e:
         field = getattr(e, "field", None)
         _err(f"invalid configuration{f' (field `{field}`)' if field else ''}: {e}")
         return 2
-    except (SwarmcoverError, RuntimeError, ValueError) as e:
-        _err(f"a run failed: {type(e).__name__}: {e}")
+    except (SwarmcoverError, RuntimeError, ValueError, OSError) as e:
+        _err(f"a run failed: {type(e).__name__}: {e}" + _partial_note(finished, json_path))
         return 1
+    except KeyboardInterrupt:
+        print(f"\n{PROG} bench: interrupted" + _partial_note(finished, json_path), file=sys.stderr)
+        return 130
     wall = time.perf_counter() - t0
 
     rows = list(results)
@@ -225,21 +249,7 @@ def _bench(args: argparse.Namespace) -> int:
     print(f"\n{len(results)} runs, {sim_total:.0f} simulated s in {wall:.1f} wall s "
           f"({sim_total / wall if wall > 0 else float('nan'):.0f} sim s per wall s overall)")
 
-    doc = bench.results_document(
-        results,
-        command=" ".join([PROG, *args._argv]),
-        drones=drones,
-        policies=policies,
-        seeds=seeds,
-        config_file=os.path.abspath(args.config) if args.config else None,
-        overrides=overrides,
-        max_cycles=args.max_cycles,
-        jobs=args.jobs,
-        total_wall_time_s=wall,
-        scenario_config=_scenario_config(args, overrides, drones[0]),
-    )
-    json_path = os.path.join(out_dir, "results.json")
-    md_path = os.path.join(out_dir, "table.md")
+    doc = bench.results_document(results, complete=True, **meta, total_wall_time_s=wall)
     try:
         bench.write_json_atomic(json_path, doc)
         md = bench.format_table(rows, markdown=True) + ("\n\n" + bench.format_table(summary, markdown=True) if summary else "")
@@ -257,6 +267,12 @@ def _bench(args: argparse.Namespace) -> int:
         for p in paths:
             print(f"wrote {p}")
     return 0
+
+
+def _partial_note(finished: list[dict[str, Any]], json_path: str) -> str:
+    if not finished:
+        return ""
+    return f"; the {len(finished)} finished run(s) are in {json_path} (\"complete\": false)"
 
 
 def _scenario_config(args: argparse.Namespace, overrides: dict[str, Any], n: int) -> dict[str, Any]:
