@@ -59,7 +59,7 @@ def _check_metrics(m, max_cycles):
 
 def test_cli_bench_end_to_end(tmp_path, small_config, capsys):
     out_dir = tmp_path / "out"
-    argv = ["bench", "--drones", "3", "--policy", "random", "--max-cycles", "300", "--config", small_config,
+    argv = ["bench", "--drones", "3", "--policy", "random", "--max-cycles", "800", "--config", small_config,
             "--out", str(out_dir), "--no-progress"]
     code, out, err = _run_cli(argv, capsys)
     assert code == 0, err
@@ -82,11 +82,11 @@ def test_cli_bench_end_to_end(tmp_path, small_config, capsys):
     (run,) = doc["runs"]
     assert run["policy"] == "random" and run["n_drones"] == 3 and run["seed"] == 0
     m = run["metrics"]
-    _check_metrics(m, 300)
-    assert m["steps"] == 300 and m["sim_time_s"] == pytest.approx(30.0)
-    assert run["wall_time_s"] > 0 and run["sim_s_per_wall_s"] == pytest.approx(30.0 / run["wall_time_s"])
+    _check_metrics(m, 800)
+    assert m["steps"] == 800 and m["sim_time_s"] == pytest.approx(80.0)
+    assert run["wall_time_s"] > 0 and run["sim_s_per_wall_s"] == pytest.approx(80.0 / run["wall_time_s"])
     curve = run["coverage_curve"]
-    assert len(curve) == 30 and curve[-1] == pytest.approx(m["coverage"], abs=1e-6)
+    assert len(curve) == 80 and curve[-1] == pytest.approx(m["coverage"], abs=1e-6)
     assert all(a <= b + 1e-9 for a, b in zip(curve, curve[1:]))
     assert "record" not in run
     # The printed row shows the same coverage as the JSON.

@@ -173,8 +173,13 @@ def policy_label(name: str | Callable[..., Any]) -> str:
 # --------------------------------------------------------------------------------------------
 
 
-def _jsonable(value: Any, depth: int = 0) -> Any:
-    """A JSON-safe copy of ``value`` (numpy → Python; non-finite floats → None; big arrays dropped)."""
+def _jsonable(value: Any, max_len: int | None = None, _depth: int = 0) -> Any:
+    """A JSON-safe copy of ``value``: numpy → Python, non-finite floats → None.
+
+    With ``max_len`` (used for policy stats), sequences longer than that become None, so a
+    policy exposing big arrays does not bloat the results file; nesting deeper than 16 levels
+    becomes None.
+    """
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
     if isinstance(value, (int, np.integer)):
@@ -184,18 +189,18 @@ def _jsonable(value: Any, depth: int = 0) -> Any:
         return v if math.isfinite(v) else None
     if isinstance(value, str) or value is None:
         return value
-    if depth > 4:
+    if _depth > 16:
         return None
     if isinstance(value, Mapping):
-        return {str(k): _jsonable(v, depth + 1) for k, v in value.items()}
+        return {str(k): _jsonable(v, max_len, _depth + 1) for k, v in value.items()}
     if isinstance(value, np.ndarray):
-        if value.size > 64:
+        if max_len is not None and value.size > max_len:
             return None
-        return _jsonable(value.tolist(), depth + 1)
+        return _jsonable(value.tolist(), max_len, _depth + 1)
     if isinstance(value, (list, tuple)):
-        if len(value) > 64:
+        if max_len is not None and len(value) > max_len:
             return None
-        return [_jsonable(v, depth + 1) for v in value]
+        return [_jsonable(v, max_len, _depth + 1) for v in value]
     return str(value)
 
 
@@ -361,7 +366,7 @@ def _play(env: CoverageEnv, policy_name, seed: int, record: bool, progress, prog
         "steps_per_s": steps / wall if wall > 0 else None,
         "recovery_share": _jsonable(recovery_share),
         "solver_fallbacks": _jsonable(solver_fallbacks),
-        "policy_stats": _jsonable(stats) if stats is not None else None,
+        "policy_stats": _jsonable(stats, max_len=64) if stats is not None else None,
     }
     if record:
         pts = None
@@ -688,8 +693,8 @@ def results_document(results: Sequence[dict[str, Any]], **meta: Any) -> dict[str
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         **_jsonable(meta),
         "metric_definitions": "SPEC §4; see swarmcover.coverage_v0.CoverageEnv.metrics",
-        "runs": _jsonable(runs, depth=-10),
-        "summary": _jsonable(summarise(results), depth=-10),
+        "runs": _jsonable(runs),
+        "summary": _jsonable(summarise(results)),
     }
 
 
