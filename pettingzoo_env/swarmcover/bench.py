@@ -371,9 +371,9 @@ def _play(env: CoverageEnv, policy_name, seed: int, record: bool, progress, prog
     if record:
         pts = None
         if len(ref_points) > 1 and all(p is not None for p in ref_points[1:]):
-            # ref_points[k] is X̄ planned after step k (for step k + 1); the first, before any
-            # step, may be unset.
-            pts = np.array([p if p is not None else ref_points[1] for p in ref_points], dtype=np.float32)
+            # ref_points[k] is X̄ as planned by the k-th act; before the first act it is not
+            # set yet (or a placeholder), so the path starts at the first plan.
+            pts = np.array([ref_points[1], *ref_points[1:]], dtype=np.float32)
         rec_flags = None
         if recovery and all(f is not None for f in recovery):
             rec_flags = np.array(recovery, dtype=bool)
@@ -832,7 +832,8 @@ def plot_trajectories(result: dict[str, Any], path: str | os.PathLike, title: st
     handles, labels = ax.get_legend_handles_labels()
     order = [labels.index(k) for k in ("leader", "followers", "reference path", "leader in Recovery", "start", "end")
              if k in labels]
-    ax.legend([handles[i] for i in order], [labels[i] for i in order], loc="lower left", fontsize=8, framealpha=0.9)
+    ax.legend([handles[i] for i in order], [labels[i] for i in order], loc="upper center", bbox_to_anchor=(0.5, -0.09),
+              ncol=len(order), fontsize=8, frameon=False, handlelength=1.6, columnspacing=1.0)
 
     axq.set_facecolor("#e6e6e6")  # uncovered
     q = np.ma.masked_where(rec["covered_mask"] <= 0, rec["best_quality"])
