@@ -341,3 +341,26 @@ def test_cli_failed_run_keeps_finished_runs(tmp_path, small_config, capsys, monk
     doc = json.loads((out_dir / "results.json").read_text())
     assert doc["complete"] is False and [r["policy"] for r in doc["runs"]] == ["random"]
     assert sorted(os.listdir(out_dir)) == ["results.json"]
+
+
+def test_cli_reference_and_blind_policies(tmp_path, small_config, capsys):
+    """The paper's controller through the CLI: its Recovery share and fallback count reach the table and JSON."""
+    pytest.importorskip("swarmcover.reference")
+    out_dir = tmp_path / "o"
+    code, out, err = _run_cli(["bench", "--drones", "3", "--policy", "reference", "--policy", "blind", "--max-cycles",
+                               "400", "--config", small_config, "--out", str(out_dir), "--no-progress"], capsys)
+    assert code == 0, err
+    doc = json.loads((out_dir / "results.json").read_text())
+    assert doc["complete"] is True
+    runs = {r["policy"]: r for r in doc["runs"]}
+    assert set(runs) == {"reference", "blind"}
+    for name, r in runs.items():
+        _check_metrics(r["metrics"], 400)
+        assert 0.0 <= r["recovery_share"] <= 1.0
+        assert isinstance(r["solver_fallbacks"], int) and r["solver_fallbacks"] >= 0
+        assert r["policy_stats"]["steps"] == r["metrics"]["steps"]
+        row = next(line for line in out.splitlines() if line.startswith(name + " "))
+        assert row.split()[-2] == str(r["solver_fallbacks"])
+    # The reference controller flies a formation: it moves and keeps the footprints overlapping.
+    assert runs["reference"]["metrics"]["coverage"] > 0.2
+    assert {"fig4_trajectories_N3_reference.png", "fig4_trajectories_N3_blind.png"} <= set(os.listdir(out_dir))
