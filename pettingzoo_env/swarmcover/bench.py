@@ -861,25 +861,27 @@ def _curve(r: dict[str, Any], full: bool = True) -> tuple[np.ndarray, np.ndarray
 
 
 def plot_coverage(results: Sequence[dict[str, Any]], path: str | os.PathLike, title: str | None = None) -> str:
-    """Fig. 6: covered percentage of the area over time, one curve per N (and line style per
-    policy); with several seeds the mean over seeds and a min–max band."""
+    """Fig. 6: covered percentage of the area over time, one curve per N; one panel per policy
+    (shared axes); with several seeds the mean over seeds and a min–max band."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7.5, 4.6), constrained_layout=True)
     policies = list(dict.fromkeys(r["policy"] for r in results))
     ns = sorted({r["n_drones"] for r in results})
+    k_pol = len(policies)
+    fig, axes = plt.subplots(1, k_pol, figsize=(7.5 if k_pol == 1 else 5.2 * k_pol, 4.6), sharex=True, sharey=True,
+                             constrained_layout=True, squeeze=False)
+    axes = axes[0]
     cmap = plt.get_cmap("viridis")
     colours = {n: cmap(0.05 + 0.8 * i / max(1, len(ns) - 1)) for i, n in enumerate(ns)}
-    styles = ["-", "--", ":", "-."]
     groups: dict[tuple[str, int], list[dict[str, Any]]] = {}
     for r in results:
         groups.setdefault((r["policy"], r["n_drones"]), []).append(r)
     t_end = 0.0
     for (policy, n), rs in sorted(groups.items(), key=lambda kv: (policies.index(kv[0][0]), kv[0][1])):
-        colour, ls = colours[n], styles[policies.index(policy) % len(styles)]
-        label = f"N = {n}" + (f" ({policy})" if len(policies) > 1 else "")
+        ax = axes[policies.index(policy)]
+        colour = colours[n]
         if len(rs) == 1:
             t, y = _curve(rs[0])
-            ax.plot(t, 100.0 * y, color=colour, ls=ls, lw=1.6, label=label)
+            ax.plot(t, 100.0 * y, color=colour, lw=1.6, label=f"N = {n}")
         else:
             # Several seeds: the mean and the min–max band on a 1 s grid; an episode that ended
             # early holds its final coverage.
@@ -889,16 +891,20 @@ def plot_coverage(results: Sequence[dict[str, Any]], path: str | os.PathLike, ti
             ys = np.array([np.pad(y, (0, k - len(y)), mode="edge") for _, y in curves])
             t = np.arange(k) * dt
             ax.fill_between(t, 100.0 * ys.min(axis=0), 100.0 * ys.max(axis=0), color=colour, alpha=0.15, lw=0)
-            ax.plot(t, 100.0 * ys.mean(axis=0), color=colour, ls=ls, lw=1.6, label=f"{label}, mean of {len(rs)} seeds")
+            ax.plot(t, 100.0 * ys.mean(axis=0), color=colour, lw=1.6, label=f"N = {n}, mean of {len(rs)} seeds")
         t_end = max(t_end, float(t[-1]))
-    ax.set_xlim(0, t_end if t_end > 0 else 1)
-    ax.set_ylim(0, 100)
-    ax.axhline(99, color="0.6", lw=0.7, ls=":", zorder=0)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("covered area [%]")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=9)
-    ax.set_title(title or "coverage over time")
+    for i, (ax, policy) in enumerate(zip(axes, policies)):
+        ax.set_xlim(0, t_end if t_end > 0 else 1)
+        ax.set_ylim(0, 100)
+        ax.axhline(99, color="0.6", lw=0.7, ls=":", zorder=0)
+        ax.set_xlabel("time [s]")
+        if i == 0:
+            ax.set_ylabel("covered area [%]")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=9)
+        ax.set_title(f"{policy} policy" if k_pol > 1 else (title or f"coverage over time, {policy} policy"))
+    if k_pol > 1:
+        fig.suptitle(title or "coverage over time")
     return _save(fig, path)
 
 
