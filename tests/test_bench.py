@@ -364,3 +364,17 @@ def test_cli_reference_and_blind_policies(tmp_path, small_config, capsys):
     # The reference controller flies a formation: it moves and keeps the footprints overlapping.
     assert runs["reference"]["metrics"]["coverage"] > 0.2
     assert {"fig4_trajectories_N3_reference.png", "fig4_trajectories_N3_blind.png"} <= set(os.listdir(out_dir))
+
+
+def test_reference_policy_runs_are_deterministic(small_config):
+    pytest.importorskip("swarmcover.reference")
+    kw = {"n_drones": 4, "config": small_config, "max_cycles": 300}
+    a = bench.run_episode(kw, "reference", 3, record=True)
+    b = bench.run_episode(kw, "reference", 3, record=True)
+    assert a["metrics"] == b["metrics"]
+    np.testing.assert_array_equal(a["record"]["positions"], b["record"]["positions"])
+    ref = a["record"]["reference_point"]
+    assert ref is not None and ref.shape == (301, 2)
+    # Algorithm 1: X̄ = X_1 + (d_x, d_y) with |d| ≤ d_max = 0.1 m per axis, X_1 the leader before the step.
+    lead = a["record"]["positions"][:, 0, :2]
+    assert np.abs(ref[1:] - lead[:-1]).max() <= 0.1 + 1e-4
