@@ -75,11 +75,12 @@ impl From<&swarmcover::config::CostWeights> for Weights {
     }
 }
 
-/// One linearised collision row: nᵀX(k) ≥ c − σ_slack (k is 1-based, 1…N_p).
+/// One linearised collision row: nᵀX(k) ≥ c − σ_slack (k is 1-based, 1…N_p; σ = 0 for a hard row).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct HalfPlane {
     pub k: usize,
-    pub slack: usize,
+    /// The row's slack, or `None` for a hard row (one that U = 0 satisfies).
+    pub slack: Option<usize>,
     pub n: [f64; 2],
     pub c: f64,
 }
@@ -203,7 +204,12 @@ impl NmpcProblem {
         if self.u_lin.len() != 3 * self.n_c {
             return bad("u_lin must have 3*n_c entries");
         }
-        if self.slack_weight.len() != self.n_slack || self.slack_weight.iter().any(|&w| !(w > 0.0 && w.is_finite())) {
+        if self.slack_weight.len() != self.n_slack
+            || self
+                .slack_weight
+                .iter()
+                .any(|&w| !(w > 0.0 && w.is_finite()))
+        {
             return bad("slack_weight must have n_slack positive finite entries");
         }
         if self.weights.w_p > 0.0 && self.x_ref.len() != self.n_p {
@@ -218,7 +224,7 @@ impl NmpcProblem {
         if self
             .collision
             .iter()
-            .any(|h| h.k < 1 || h.k > self.n_p || h.slack >= self.n_slack)
+            .any(|h| h.k < 1 || h.k > self.n_p || h.slack.is_some_and(|s| s >= self.n_slack))
         {
             return bad("collision row with k outside 1..=n_p or slack index out of range");
         }
@@ -299,7 +305,12 @@ impl NmpcProblem {
     pub fn cost(&self, u: &[f64], slack: &[f64]) -> f64 {
         let mut j = 0.0;
         self.for_each_residual(u, |w, r0, _| j += w * r0 * r0);
-        j + self.slack_penalty * slack.iter().zip(&self.slack_weight).map(|(s, w)| s * w).sum::<f64>()
+        j + self.slack_penalty
+            * slack
+                .iter()
+                .zip(&self.slack_weight)
+                .map(|(s, w)| s * w)
+                .sum::<f64>()
     }
 
     /// Visits every residual of the cost at `u` with its weight, value and gradient ∂r/∂U.
@@ -504,9 +515,11 @@ impl NmpcProblem {
                     }
                 }
             }
-            ri.push(row);
-            ci.push(nu + h.slack);
-            vv.push(-1.0);
+            if let Some(sl) = h.slack {
+                ri.push(row);
+                ci.push(nu + sl);
+                vv.push(-1.0);
+            }
             b.push(h.n[0] * self.s0[0] + h.n[1] * self.s0[1] - h.c);
             row += 1;
         }
@@ -565,7 +578,10 @@ impl NmpcProblem {
                     sol.status = QpStatus::Unconstrained;
                 }
             }
-            if candidate.is_none() && self.collision.is_empty() && self.active_state_rows().is_empty() {
+            if candidate.is_none()
+                && self.collision.is_empty()
+                && self.active_state_rows().is_empty()
+            {
                 if let Some(x) = box_active_set(&p, &q, &self.u_max) {
                     candidate = Some((x, vec![]));
                     sol.status = QpStatus::BoxActiveSet;
@@ -639,8 +655,10 @@ impl NmpcProblem {
         let mut s = vec![0.0f64; self.n_slack];
         for h in &self.collision {
             let x = self.predict(u, h.k);
-            let viol = h.c - (h.n[0] * x[0] + h.n[1] * x[1]);
-            s[h.slack] = s[h.slack].max(viol);
+            if let Some(sl) = h.slack {
+                let viol = h.c - (h.n[0] * x[0] + h.n[1] * x[1]);
+                s[sl] = s[sl].max(viol);
+            }
         }
         s
     }
@@ -665,7 +683,11 @@ pub fn box_active_set(p: &DMatrix<f64>, q: &DVector<f64>, u_max: &[f64; 3]) -> O
             let mut a = DMatrix::<f64>::zeros(nf, nf);
             let mut r = DVector::<f64>::zeros(nf);
             for (fi, &i) in free.iter().enumerate() {
-                r[fi] = -q[i] - (0..n).filter(|&j| side[j] != 0).map(|j| p[(i, j)] * x[j]).sum::<f64>();
+                r[fi] = -q[i]
+                    - (0..n)
+                        .filter(|&j| side[j] != 0)
+                        .map(|j| p[(i, j)] * x[j])
+                        .sum::<f64>();
                 for (fj, &j) in free.iter().enumerate() {
                     a[(fi, fj)] = p[(i, j)];
                 }
@@ -675,15 +697,25 @@ pub fn box_active_set(p: &DMatrix<f64>, q: &DVector<f64>, u_max: &[f64; 3]) -> O
                 x[i] = xf[fi];
             }
             // Most violated free variable joins the active set.
-            let worst = free.iter().map(|&i| (i, x[i].abs() - ub[i])).filter(|&(_, v)| v > 1e-12).max_by(|a, b| a.1.total_cmp(&b.1));
+            let worst = free
+                .iter()
+                .map(|&i| (i, x[i].abs() - ub[i]))
+                .filter(|&(_, v)| v > 1e-12)
+                .max_by(|a, b| a.1.total_cmp(&b.1));
             if let Some((i, _)) = worst {
                 side[i] = if x[i] > 0.0 { 1 } else { -1 };
                 continue;
             }
         }
         // Multipliers of the active bounds: λ_i = −side_i·(Px + q)_i ≥ 0.
-        let g: Vec<f64> = (0..n).map(|i| q[i] + (0..n).map(|j| p[(i, j)] * x[j]).sum::<f64>()).collect();
-        let worst = (0..n).filter(|&i| side[i] != 0).map(|i| (i, -(side[i] as f64) * g[i])).filter(|&(_, l)| l < -1e-10 * scale).min_by(|a, b| a.1.total_cmp(&b.1));
+        let g: Vec<f64> = (0..n)
+            .map(|i| q[i] + (0..n).map(|j| p[(i, j)] * x[j]).sum::<f64>())
+            .collect();
+        let worst = (0..n)
+            .filter(|&i| side[i] != 0)
+            .map(|i| (i, -(side[i] as f64) * g[i]))
+            .filter(|&(_, l)| l < -1e-10 * scale)
+            .min_by(|a, b| a.1.total_cmp(&b.1));
         match worst {
             Some((i, _)) => side[i] = 0,
             None => return Some(x),
@@ -723,9 +755,11 @@ pub struct Obstacle<'a> {
 /// for N = 10, measured.) Against the leader, which ignores (5), the follower takes the whole
 /// margin along the leader's predicted trajectory: n_k = (X̂_i(k) − X̂_1(k))/‖·‖ (own prediction
 /// `own_pred` = the linearisation point) and n_kᵀX_i(k) ≥ n_kᵀX̂_1(k) + 2R_safe. Rows that cannot become active within the input box from
-/// s(0) are dropped (exactly redundant). Every row has its own slack: with one slack per
+/// s(0) are dropped (exactly redundant). Every leader row has its own slack: with one slack per
 /// obstacle, a row at k = N_p that cannot be met would relax the k = 1 row for free (measured:
-/// follower pairs down to 1 m apart for N = 10). `salt` is drone i's index.
+/// follower pairs down to 1 m apart for N = 10). Follower planes are hard when the pair meets
+/// them now (U = 0 is then feasible for them), else they share one slack. `salt` is drone i's
+/// index.
 pub fn collision_rows(
     s0: &[f64; 3],
     own_pred: &[[f64; 3]],
@@ -740,6 +774,9 @@ pub fn collision_rows(
     let mut weights = vec![];
     let mut n_slack = 0;
     for ob in obstacles {
+        // Follower planes are static: U = 0 meets them iff the pair meets them now. Those get
+        // hard rows; a pair that is already too close shares one slack over its rows.
+        let mut pair_slack: Option<usize> = None;
         let n_p = own_pred.len().min(ob.pred.len());
         for k in 1..=n_p {
             // A static plane (follower pair) is linear in X(k), and X(k) is piecewise linear in
@@ -747,7 +784,11 @@ pub fn collision_rows(
             if ob.shares_margin && k > n_c && k < n_p {
                 continue;
             }
-            let (xi, xj) = if ob.shares_margin { (*s0, ob.pos) } else { (own_pred[k - 1], ob.pred[k - 1]) };
+            let (xi, xj) = if ob.shares_margin {
+                (*s0, ob.pos)
+            } else {
+                (own_pred[k - 1], ob.pred[k - 1])
+            };
             let (mut dx, mut dy) = (xi[0] - xj[0], xi[1] - xj[1]);
             let mut d = (dx * dx + dy * dy).sqrt();
             if d < 1e-6 {
@@ -775,14 +816,22 @@ pub fn collision_rows(
             if n[0] * s0[0] + n[1] * s0[1] - reach >= c {
                 continue;
             }
-            rows.push(HalfPlane {
-                k,
-                slack: n_slack,
-                n,
-                c,
-            });
-            weights.push(if ob.shares_margin { 1.0 } else { LEADER_SLACK_WEIGHT });
-            n_slack += 1;
+            let slack = if ob.shares_margin {
+                if n[0] * s0[0] + n[1] * s0[1] >= c {
+                    None
+                } else {
+                    Some(*pair_slack.get_or_insert_with(|| {
+                        weights.push(1.0);
+                        n_slack += 1;
+                        n_slack - 1
+                    }))
+                }
+            } else {
+                weights.push(LEADER_SLACK_WEIGHT);
+                n_slack += 1;
+                Some(n_slack - 1)
+            };
+            rows.push(HalfPlane { k, slack, n, c });
         }
     }
     (rows, weights)
@@ -912,7 +961,7 @@ mod tests {
         p.slack_weight = vec![1.0];
         p.collision = vec![HalfPlane {
             k: 1,
-            slack: 0,
+            slack: Some(0),
             n: [1.0, 0.0],
             c: 20.0,
         }];
@@ -935,7 +984,17 @@ mod tests {
         let s = p.solve(&SolverSettings::default()).unwrap();
         assert_eq!(s.status, QpStatus::BoxActiveSet);
         let (pm, q) = p.gn_model(&p.u_lin);
-        let (x, st, _) = p.clarabel_qp(&pm, &q, &DefaultSettingsBuilder::default().verbose(false).presolve_enable(false).build().unwrap()).unwrap();
+        let (x, st, _) = p
+            .clarabel_qp(
+                &pm,
+                &q,
+                &DefaultSettingsBuilder::default()
+                    .verbose(false)
+                    .presolve_enable(false)
+                    .build()
+                    .unwrap(),
+            )
+            .unwrap();
         assert_eq!(st, SolverStatus::Solved);
         for i in 0..6 {
             assert!((x[i] - s.u[i]).abs() < 1e-6, "{i}: {} vs {}", x[i], s.u[i]);
