@@ -67,7 +67,7 @@ def test_cli_bench_end_to_end(tmp_path, small_config, capsys):
     # The table: a header with the SPEC §4 columns and one row for the run.
     lines = out.splitlines()
     header = next(line for line in lines if line.startswith("policy"))
-    for col in ("cov %", "AUC", "t90 s", "quality", "alt RMSE m", "stitch %", "overlap", "min d m", "unsafe",
+    for col in ("cov %", "AUC", "t90 s", "quality", "alt RMSE m", "stitch %", "overlap", "min d m", "unsafe", "min dF m", "p band %",
                 "path/drone m", "eff", "recov %", "fallbk", "sim s/wall s"):
         assert col in header
     rows = [line for line in lines if line.startswith("random")]
@@ -360,7 +360,8 @@ def test_cli_reference_and_blind_policies(tmp_path, small_config, capsys):
         assert isinstance(r["solver_fallbacks"], int) and r["solver_fallbacks"] >= 0
         assert r["policy_stats"]["steps"] == r["metrics"]["steps"]
         row = next(line for line in out.splitlines() if line.startswith(name + " "))
-        assert row.split()[-2] == str(r["solver_fallbacks"])
+        assert row.split()[-3] == str(r["solver_fallbacks"])
+        assert r["min_follower_distance_m"] is not None and 0.0 < r["p_in_band_fraction"] <= 1.0
     # The reference controller flies a formation: it moves and keeps the footprints overlapping.
     assert runs["reference"]["metrics"]["coverage"] > 0.2
     assert {"fig4_trajectories_N3_reference.png", "fig4_trajectories_N3_blind.png"} <= set(os.listdir(out_dir))

@@ -273,7 +273,8 @@ def run_episode(
     * ``wall_time_s``, ``sim_s_per_wall_s``, ``steps_per_s``;
     * ``policy_stats``: the policy's ``stats`` at the end (if any), and from them
       ``recovery_share`` and ``solver_fallbacks`` (``None`` when the policy does not report
-      them);
+      them), ``min_follower_distance_m`` (the pairs constraint (5) protects) and
+      ``p_in_band_fraction`` (share of planner steps with L_p ≤ p ≤ H_p) when reported;
     * ``record`` (only with ``record=True``): numpy arrays for the figures: ``t_s`` (T+1,),
       ``positions`` (T+1, N, 3), ``reference_altitudes_m`` (T+1, N), ``reference_point``
       (T+1, 2) or ``None``, ``recovery`` (T+1,) bool or ``None``, ``quality_image`` (uint8, row 0 north), ``covered_fraction_image``
@@ -348,6 +349,10 @@ def _play(env: CoverageEnv, policy_name, seed: int, record: bool, progress, prog
             if rec_steps is not None and total:
                 recovery_share = float(rec_steps) / float(total)
         solver_fallbacks = _first(stats, "fallbacks", "solver_fallbacks", "fallback_count", "n_fallbacks")
+    min_follower = _first(stats, "min_follower_distance_m") if stats else None
+    p_in_band = None
+    if stats and stats.get("p_samples"):
+        p_in_band = float(stats.get("p_in_band") or 0) / float(stats["p_samples"])
     sim_time = float(metrics.get("sim_time_s", steps * dt_s))
     width_m, height_m = engine.area_size_m
     result: dict[str, Any] = {
@@ -366,6 +371,8 @@ def _play(env: CoverageEnv, policy_name, seed: int, record: bool, progress, prog
         "steps_per_s": steps / wall if wall > 0 else None,
         "recovery_share": _jsonable(recovery_share),
         "solver_fallbacks": _jsonable(solver_fallbacks),
+        "min_follower_distance_m": _jsonable(min_follower),
+        "p_in_band_fraction": p_in_band,
         "policy_stats": _jsonable(stats, max_len=64) if stats is not None else None,
     }
     if record:
@@ -598,10 +605,12 @@ _COLUMNS: list[tuple[str, Callable[[dict[str, Any]], Any], str]] = [
     ("overlap", lambda r: r["metrics"].get("mean_neighbour_overlap"), ".3f"),
     ("min d m", lambda r: r["metrics"].get("min_distance_m"), ".2f"),
     ("unsafe", lambda r: r["metrics"].get("unsafe_steps"), "d"),
+    ("min dF m", lambda r: r.get("min_follower_distance_m"), ".2f"),
     ("path/drone m", lambda r: r["metrics"].get("path_length_per_drone_m"), ".0f"),
     ("eff", lambda r: r["metrics"].get("efficiency"), ".3f"),
     ("recov %", lambda r: _pct(r.get("recovery_share")), ".1f"),
     ("fallbk", lambda r: r.get("solver_fallbacks"), "d"),
+    ("p band %", lambda r: _pct(r.get("p_in_band_fraction")), ".0f"),
     ("sim s/wall s", lambda r: r.get("sim_s_per_wall_s"), ".0f"),
 ]
 
@@ -644,6 +653,8 @@ def summarise(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                 "metrics": metrics,
                 "recovery_share": _mean([r.get("recovery_share") for r in rs]),
                 "solver_fallbacks": _mean([r.get("solver_fallbacks") for r in rs]),
+                "min_follower_distance_m": _min([r.get("min_follower_distance_m") for r in rs]),
+                "p_in_band_fraction": _mean([r.get("p_in_band_fraction") for r in rs]),
                 "sim_s_per_wall_s": _mean([r.get("sim_s_per_wall_s") for r in rs]),
                 "wall_time_s": float(sum(r.get("wall_time_s") or 0.0 for r in rs)),
             }
@@ -660,12 +671,18 @@ def _mean(values: Sequence[Any]) -> float | None:
         return None
 
 
+def _min(values: Sequence[Any]) -> float | None:
+    vals = [float(v) for v in values if v is not None]
+    return min(vals) if vals and len(vals) == len(values) else None
+
+
 def format_table(results: Sequence[dict[str, Any]], markdown: bool = False) -> str:
     """The benchmark table: one row per result (per run or per :func:`summarise` group).
 
     Columns: coverage %, coverage AUC, time to 90/95/99 % (s), mean quality, altitude RMSE after
-    20 s (m), stitchable %, mean neighbour overlap, minimum distance (m), unsafe steps, path
-    length per drone (m), efficiency T_LB/T, Recovery share %, solver fallbacks, simulated
+    20 s (m), stitchable %, mean neighbour overlap, minimum distance over all pairs (m), unsafe
+    steps, minimum follower–follower distance (m, policy-reported), path length per drone (m),
+    efficiency T_LB/T, Recovery share %, solver fallbacks, planner p in [L_p, H_p] %, simulated
     seconds per wall second. "–" = not reached / not reported. ``markdown=True`` gives a
     GitHub table.
     """
