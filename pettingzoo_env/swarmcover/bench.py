@@ -937,8 +937,15 @@ def plot_altitude_error(result: dict[str, Any], path: str | os.PathLike, title: 
                                   gridspec_kw={"height_ratios": [3, 2]})
     cmap = plt.get_cmap("tab10")
     for i in range(n):
-        ax.plot(t, err[:, i], color=cmap(i % 10), lw=0.9, label=f"drone {i}" + (" (leader)" if i == 0 else ""))
+        ax.plot(t, err[:, i], color=cmap(i % 10), lw=0.7, alpha=0.65, label=f"drone {i}" + (" (leader)" if i == 0 else ""))
         axz.plot(t, rec["positions"][:, i, 2], color=cmap(i % 10), lw=0.8)
+    # The swarm's RMS error over a sliding 10 s window: the trend under the per-cell jumps of H(b).
+    win = max(1, int(round(10.0 / result["dt_s"])))
+    sq = np.mean(err**2, axis=1)
+    csum = np.concatenate([[0.0], np.cumsum(sq)])
+    lo = np.maximum(0, np.arange(sq.size) - win + 1)
+    rms = np.sqrt((csum[1:] - csum[lo]) / (np.arange(sq.size) - lo + 1))
+    ax.plot(t, rms, color="black", lw=1.8, label="swarm RMS (10 s window)")
     ax.axhline(0, color="black", lw=0.6)
     flags = rec.get("recovery")
     if flags is not None and flags.any():
@@ -951,7 +958,7 @@ def plot_altitude_error(result: dict[str, Any], path: str | os.PathLike, title: 
     rmse = result["metrics"].get("altitude_rmse_m")
     ax.set_ylabel("z − H(b) [m]")
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8, ncol=2)
+    ax.legend(loc="lower right", fontsize=8, ncol=3)
     ax.set_title(title or (f"altitude tracking error, {result['policy']} policy, N = {n}"
                            + (f" (RMSE after {after:.0f} s: {rmse:.2f} m)" if rmse is not None else "")))
     axz.set_ylabel("altitude z [m]")
