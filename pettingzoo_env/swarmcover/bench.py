@@ -277,8 +277,10 @@ def run_episode(
       ``p_in_band_fraction`` (share of planner steps with L_p ≤ p ≤ H_p) when reported;
     * ``record`` (only with ``record=True``): numpy arrays for the figures: ``t_s`` (T+1,),
       ``positions`` (T+1, N, 3), ``reference_altitudes_m`` (T+1, N), ``reference_point``
-      (T+1, 2) or ``None``, ``recovery`` (T+1,) bool or ``None``, ``quality_image`` (uint8, row 0 north), ``covered_fraction_image``
-      and the footprints at the end.
+      (T+1, 2) or ``None``, ``recovery`` (T+1,) bool or ``None``, ``coverage_curve_full``
+      (T+1,), and at the end: ``quality_image`` (uint8, row 0 north), ``covered_mask`` and
+      ``best_quality`` (block-averaged raster, ~600 px, row 0 at y = 0), ``footprints`` (N, 4)
+      and ``bandwidth_grid`` (kbit/s on a ~100-cell grid).
 
     ``progress(k)`` is called with the number of steps done since the last call.
     """
