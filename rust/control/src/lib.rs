@@ -369,10 +369,10 @@ impl ReferenceController {
         for i in 0..self.n {
             let leader = i == 0;
             let w: Weights = match (leader, tracking) {
-                (true, true) => (&m.leader_tracking).into(),
-                (true, false) => (&m.leader_recovery).into(),
-                (false, true) => (&m.follower_tracking).into(),
-                (false, false) => (&m.follower_recovery).into(),
+                (true, true) => m.leader_tracking,
+                (true, false) => m.leader_recovery,
+                (false, true) => m.follower_tracking,
+                (false, false) => m.follower_recovery,
             };
             let u_lin = self.shifted(&self.plans[i]);
             let (collision, slack_weight) = if leader || d.r_safe_m <= 0.0 {

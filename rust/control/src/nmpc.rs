@@ -53,29 +53,9 @@ use crate::error::ControlError;
 /// ε of the smooth norm ν(d) = √(‖d‖² + ε²) in J_l and J_f, metres.
 pub const DEFAULT_NORM_EPS: f64 = 0.01;
 
-/// The weights of one cost (7), (12), (14) or (15); a zero weight removes the term.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Weights {
-    pub w_l: f64,
-    pub w_p: f64,
-    pub w_f: f64,
-    pub w_z: f64,
-    pub w_u: f64,
-    pub w_du: f64,
-}
-
-impl From<&swarmcover::config::CostWeights> for Weights {
-    fn from(c: &swarmcover::config::CostWeights) -> Self {
-        Weights {
-            w_l: c.w_l,
-            w_p: c.w_p,
-            w_f: c.w_f,
-            w_z: c.w_z,
-            w_u: c.w_u,
-            w_du: c.w_du,
-        }
-    }
-}
+/// The weights of one cost (7), (12), (14) or (15) (the config's Table I rows); a zero weight
+/// removes the term.
+pub use swarmcover::config::CostWeights as Weights;
 
 /// One linearised collision row: nᵀX(k) ≥ c − σ_slack (k is 1-based, 1…N_p; σ = 0 for a hard row).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

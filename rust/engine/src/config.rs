@@ -308,8 +308,9 @@ impl Default for PlannerConfig {
     }
 }
 
-/// Weights of one NMPC cost (Table I). A weight the cost does not use is ignored.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// Weights of one NMPC cost (Table I). A weight the cost does not use is ignored; the default
+/// is all zeros.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CostWeights {
     pub w_l: f64,
@@ -318,12 +319,6 @@ pub struct CostWeights {
     pub w_z: f64,
     pub w_u: f64,
     pub w_du: f64,
-}
-
-impl Default for CostWeights {
-    fn default() -> Self {
-        CostWeights { w_l: 0.0, w_p: 0.0, w_f: 0.0, w_z: 0.0, w_u: 0.0, w_du: 0.0 }
-    }
 }
 
 /// The per-drone NMPC (2)–(16) and the Tracking/Recovery machine (SPEC §2).
