@@ -1,1 +1,470 @@
 //! Batched stepping of many environments (issue 4).
+//!
+//! A [`BatchWorld`] owns M independent [`World`]s with the same config (N drones each) and steps
+//! them all in one call, writing observations, rewards and done flags into caller-provided
+//! slices (the Python binding hands it numpy buffers, so nothing is copied on the way).
+//!
+//! **Auto-reset.** When environment `e` terminates or truncates, its final observation is written
+//! to `terminal_obs[e]`, and it is reset at once with the next seed of *its own* seed stream;
+//! `obs[e]` then holds the first observation of the new episode (SB3's convention).
+//!
+//! **Seeds.** `reset(Some(s))` starts environment `e` with episode seed `s + e`, exactly like
+//! `CoverageEnv.reset(seed=s + e)`, and seeds its stream with [`stream_seed`]`(s + e)`; every later
+//! episode of `e` takes the next value of that stream (see [`BatchWorld::episode_seed`]). A batch
+//! is therefore lock-step identical to M single worlds reset with the same episode seeds.
+//!
+//! **Threads.** With at least [`PARALLEL_MIN_ENVS`] environments and `threads > 1` the batch is
+//! split into contiguous chunks stepped on scoped threads. Environments never share state and
+//! every output slot is written by exactly one thread, so results do not depend on the thread
+//! count (tested).
+//!
+//! ```
+//! use swarmcover::{batch::{BatchWorld, StepBuffers}, ScenarioConfig};
+//! let cfg = ScenarioConfig { coverage: swarmcover::config::CoverageConfig { cell_m: 0.5, map_cell_m: 1.0 }, ..Default::default() };
+//! let mut b = BatchWorld::new(cfg, 4, 2).unwrap();
+//! let (m, n, d) = (b.num_envs(), b.n_drones(), b.obs_dim());
+//! let mut obs = vec![0f32; m * n * d];
+//! b.reset(Some(1), &mut obs).unwrap();
+//! let actions = vec![0.5f32; m * n * 3];
+//! let (mut rew, mut term, mut trunc) = (vec![0f32; m], vec![0u8; m], vec![0u8; m]);
+//! let (mut tobs, mut cov) = (vec![0f32; m * n * d], vec![0f32; m]);
+//! b.step(&actions, StepBuffers { obs: &mut obs, reward: &mut rew, terminated: &mut term,
+//!     truncated: &mut trunc, terminal_obs: &mut tobs, coverage: &mut cov }).unwrap();
+//! assert!(cov.iter().all(|&c| c > 0.0));
+//! ```
+
+use crate::config::ScenarioConfig;
+use crate::error::{Error, Result};
+use crate::metrics::MetricsReport;
+use crate::rng::SimRng;
+use crate::world::{Phase, World};
+
+/// Below this many environments the batch is stepped on the calling thread only.
+pub const PARALLEL_MIN_ENVS: usize = 8;
+
+/// The seed of an environment's episode-seed stream, derived from its first episode seed
+/// (SplitMix64 finaliser, so streams of neighbouring seeds are unrelated).
+pub fn stream_seed(episode_seed: u64) -> u64 {
+    let mut z = episode_seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Output slices of one [`BatchWorld::step`]; M environments, N drones, D = obs_dim.
+pub struct StepBuffers<'a> {
+    /// M·N·D: observations after the step (after the auto-reset for finished environments).
+    pub obs: &'a mut [f32],
+    /// M: the shared team reward of each environment.
+    pub reward: &'a mut [f32],
+    /// M: 1 where the episode terminated (coverage target reached).
+    pub terminated: &'a mut [u8],
+    /// M: 1 where the episode was truncated (max_cycles).
+    pub truncated: &'a mut [u8],
+    /// M·N·D: the final observation of finished environments (other rows are left untouched).
+    pub terminal_obs: &'a mut [f32],
+    /// M: covered fraction after the step (of the finished episode for finished environments).
+    pub coverage: &'a mut [f32],
+}
+
+/// Per-environment bookkeeping besides the world.
+#[derive(Clone, Debug)]
+struct Slot {
+    stream: SimRng,
+    episode_seed: u64,
+    episodes: u64,
+    /// Metrics of the last finished episode of this environment.
+    last_metrics: Option<MetricsReport>,
+}
+
+/// M worlds stepped together. See the module docs.
+#[derive(Debug)]
+pub struct BatchWorld {
+    worlds: Vec<World>,
+    slots: Vec<Slot>,
+    n: usize,
+    obs_dim: usize,
+    threads: usize,
+    keep_metrics: bool,
+}
+
+impl BatchWorld {
+    /// `num_envs` worlds of `cfg` (validated once); `threads` ≥ 1 caps the worker threads.
+    pub fn new(cfg: ScenarioConfig, num_envs: usize, threads: usize) -> Result<BatchWorld> {
+        if num_envs == 0 {
+            return Err(Error::argument("num_envs", "must be at least 1"));
+        }
+        if threads == 0 {
+            return Err(Error::argument("threads", "must be at least 1"));
+        }
+        cfg.validate()?;
+        let mut worlds = Vec::with_capacity(num_envs);
+        for _ in 0..num_envs {
+            worlds.push(World::new(cfg.clone())?);
+        }
+        let n = worlds[0].n_drones();
+        let obs_dim = worlds[0].obs_dim();
+        let slots = (0..num_envs)
+            .map(|e| Slot { stream: SimRng::seed_from_u64(stream_seed(e as u64)), episode_seed: e as u64, episodes: 0, last_metrics: None })
+            .collect();
+        Ok(BatchWorld { worlds, slots, n, obs_dim, threads, keep_metrics: false })
+    }
+
+    pub fn num_envs(&self) -> usize {
+        self.worlds.len()
+    }
+    pub fn n_drones(&self) -> usize {
+        self.n
+    }
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+    pub fn set_threads(&mut self, threads: usize) -> Result<()> {
+        if threads == 0 {
+            return Err(Error::argument("threads", "must be at least 1"));
+        }
+        self.threads = threads;
+        Ok(())
+    }
+    /// Keep the SPEC §4 metrics of every finished episode (costs one report per episode end).
+    pub fn set_keep_metrics(&mut self, keep: bool) {
+        self.keep_metrics = keep;
+    }
+    pub fn keep_metrics(&self) -> bool {
+        self.keep_metrics
+    }
+    pub fn world(&self, e: usize) -> Result<&World> {
+        self.worlds.get(e).ok_or_else(|| Error::argument("env_index", format!("{e} out of range 0..{}", self.worlds.len())))
+    }
+    /// The seed the current episode of environment `e` was reset with.
+    pub fn episode_seed(&self, e: usize) -> Result<u64> {
+        self.world(e)?;
+        Ok(self.slots[e].episode_seed)
+    }
+    /// Episodes of environment `e` finished since the last seeded reset.
+    pub fn episodes_done(&self, e: usize) -> Result<u64> {
+        self.world(e)?;
+        Ok(self.slots[e].episodes)
+    }
+    /// Metrics of the last finished episode of `e` (only with [`BatchWorld::set_keep_metrics`]).
+    pub fn last_episode_metrics(&self, e: usize) -> Result<Option<&MetricsReport>> {
+        self.world(e)?;
+        Ok(self.slots[e].last_metrics.as_ref())
+    }
+    /// Truncation step of every environment, from the next reset on (running episodes too).
+    pub fn set_max_cycles(&mut self, max_cycles: u64) -> Result<()> {
+        for w in &mut self.worlds {
+            w.set_max_cycles(max_cycles)?;
+        }
+        Ok(())
+    }
+
+    fn check_len(name: &str, got: usize, want: usize) -> Result<()> {
+        if got != want {
+            return Err(Error::argument(name, format!("expected {want} values, got {got}")));
+        }
+        Ok(())
+    }
+
+    /// Resets every environment. With `Some(s)`, environment `e` gets episode seed `s + e` and
+    /// a fresh stream; with `None` each environment takes the next seed of its own stream.
+    /// Writes the first observations (M·N·D) into `obs`.
+    pub fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<()> {
+        let (n, d) = (self.n, self.obs_dim);
+        Self::check_len("obs", obs.len(), self.worlds.len() * n * d)?;
+        for (e, (w, slot)) in self.worlds.iter_mut().zip(&mut self.slots).enumerate() {
+            let es = match seed {
+                Some(s) => {
+                    let es = s.wrapping_add(e as u64);
+                    slot.stream = SimRng::seed_from_u64(stream_seed(es));
+                    slot.episodes = 0;
+                    slot.last_metrics = None;
+                    es
+                }
+                None => next_episode_seed(&mut slot.stream),
+            };
+            slot.episode_seed = es;
+            w.reset(Some(es));
+            w.observe_all(&mut obs[e * n * d..(e + 1) * n * d]);
+        }
+        Ok(())
+    }
+
+    /// Validates a whole action batch (M·N·3, finite) before anything moves; the error names
+    /// the environment, the drone and the flat sub-env index `e·N + k`.
+    pub fn check_actions(&self, actions: &[f32]) -> Result<()> {
+        let n = self.n;
+        Self::check_len("actions", actions.len(), self.worlds.len() * n * 3)?;
+        if let Some(i) = actions.iter().position(|v| !v.is_finite()) {
+            let (flat, c) = (i / 3, i % 3);
+            return Err(Error::Action {
+                agent: flat,
+                message: format!("env {} drone {} (sub-env {flat}): component {c} is {} (actions must be finite)", flat / n, flat % n, actions[i]),
+            });
+        }
+        for (e, w) in self.worlds.iter().enumerate() {
+            if w.phase() != Phase::Running {
+                return Err(Error::State(format!("env {e}: step() called before reset()")));
+            }
+        }
+        Ok(())
+    }
+
+    /// Steps all M environments with normalised actions (M·N·3, env-major then drone), with
+    /// auto-reset. On error nothing has moved.
+    pub fn step(&mut self, actions: &[f32], out: StepBuffers<'_>) -> Result<()> {
+        let m = self.worlds.len();
+        let (n, d) = (self.n, self.obs_dim);
+        self.check_actions(actions)?;
+        Self::check_len("obs", out.obs.len(), m * n * d)?;
+        Self::check_len("terminal_obs", out.terminal_obs.len(), m * n * d)?;
+        Self::check_len("reward", out.reward.len(), m)?;
+        Self::check_len("terminated", out.terminated.len(), m)?;
+        Self::check_len("truncated", out.truncated.len(), m)?;
+        Self::check_len("coverage", out.coverage.len(), m)?;
+        let chunks = if m >= PARALLEL_MIN_ENVS { self.threads.min(m) } else { 1 };
+        let keep = self.keep_metrics;
+        if chunks <= 1 {
+            return step_range(&mut self.worlds, &mut self.slots, actions, out, n, d, keep);
+        }
+        // Contiguous chunks of environments, one per thread; each owns disjoint output slices.
+        let per = m.div_ceil(chunks);
+        let StepBuffers { obs, reward, terminated, truncated, terminal_obs, coverage } = out;
+        std::thread::scope(|scope| {
+            let mut handles = Vec::with_capacity(chunks);
+            let mut rest = (
+                &mut self.worlds[..],
+                &mut self.slots[..],
+                actions,
+                obs,
+                reward,
+                terminated,
+                truncated,
+                terminal_obs,
+                coverage,
+            );
+            while !rest.0.is_empty() {
+                let k = per.min(rest.0.len());
+                let (w, w2) = std::mem::take(&mut rest.0).split_at_mut(k);
+                let (s, s2) = std::mem::take(&mut rest.1).split_at_mut(k);
+                let (a, a2) = rest.2.split_at(k * n * 3);
+                let (o, o2) = std::mem::take(&mut rest.3).split_at_mut(k * n * d);
+                let (r, r2) = std::mem::take(&mut rest.4).split_at_mut(k);
+                let (te, te2) = std::mem::take(&mut rest.5).split_at_mut(k);
+                let (tr, tr2) = std::mem::take(&mut rest.6).split_at_mut(k);
+                let (to, to2) = std::mem::take(&mut rest.7).split_at_mut(k * n * d);
+                let (c, c2) = std::mem::take(&mut rest.8).split_at_mut(k);
+                rest = (w2, s2, a2, o2, r2, te2, tr2, to2, c2);
+                let buf = StepBuffers { obs: o, reward: r, terminated: te, truncated: tr, terminal_obs: to, coverage: c };
+                if rest.0.is_empty() {
+                    // The last chunk runs on the calling thread.
+                    handles.push(Err(step_range(w, s, a, buf, n, d, keep)));
+                } else {
+                    handles.push(Ok(scope.spawn(move || step_range(w, s, a, buf, n, d, keep))));
+                }
+            }
+            let mut result = Ok(());
+            for h in handles {
+                let r = match h {
+                    Ok(h) => h.join().unwrap_or_else(|_| Err(Error::State("a batch worker thread panicked".into()))),
+                    Err(r) => r,
+                };
+                if result.is_ok() {
+                    result = r;
+                }
+            }
+            result
+        })
+    }
+}
+
+fn next_episode_seed(stream: &mut SimRng) -> u64 {
+    // Kept below 2^63 so it round-trips through signed 64-bit integers (numpy int64).
+    stream.next_u64() >> 1
+}
+
+/// Steps a contiguous range of environments; the slices start at the range's first env.
+fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: StepBuffers<'_>, n: usize, d: usize, keep: bool) -> Result<()> {
+    let mut a = vec![[0.0f64; 3]; n];
+    for (e, (w, slot)) in worlds.iter_mut().zip(slots.iter_mut()).enumerate() {
+        for (k, ak) in a.iter_mut().enumerate() {
+            let i = (e * n + k) * 3;
+            *ak = [actions[i] as f64, actions[i + 1] as f64, actions[i + 2] as f64];
+        }
+        let info = w.step(&a)?;
+        let (rew, term, trunc, cov) = (info.reward, info.terminated, info.truncated, info.coverage_fraction);
+        out.reward[e] = rew as f32;
+        out.terminated[e] = term as u8;
+        out.truncated[e] = trunc as u8;
+        out.coverage[e] = cov as f32;
+        let rows = e * n * d..(e + 1) * n * d;
+        if term || trunc {
+            w.observe_all(&mut out.terminal_obs[rows.clone()]);
+            slot.episodes += 1;
+            if keep {
+                slot.last_metrics = Some(w.metrics());
+            }
+            let es = next_episode_seed(&mut slot.stream);
+            slot.episode_seed = es;
+            w.reset(Some(es));
+        }
+        w.observe_all(&mut out.obs[rows]);
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::CoverageConfig;
+
+    fn cfg(max_cycles: u64) -> ScenarioConfig {
+        ScenarioConfig { max_cycles, coverage: CoverageConfig { cell_m: 0.5, map_cell_m: 1.0 }, ..Default::default() }
+    }
+
+    struct Out {
+        obs: Vec<f32>,
+        rew: Vec<f32>,
+        term: Vec<u8>,
+        trunc: Vec<u8>,
+        tobs: Vec<f32>,
+        cov: Vec<f32>,
+    }
+
+    impl Out {
+        fn new(b: &BatchWorld) -> Out {
+            let (m, n, d) = (b.num_envs(), b.n_drones(), b.obs_dim());
+            Out { obs: vec![0.0; m * n * d], rew: vec![0.0; m], term: vec![0; m], trunc: vec![0; m], tobs: vec![0.0; m * n * d], cov: vec![0.0; m] }
+        }
+        fn step(&mut self, b: &mut BatchWorld, a: &[f32]) -> Result<()> {
+            b.step(a, StepBuffers { obs: &mut self.obs, reward: &mut self.rew, terminated: &mut self.term, truncated: &mut self.trunc, terminal_obs: &mut self.tobs, coverage: &mut self.cov })
+        }
+    }
+
+    fn actions(rng: &mut SimRng, len: usize) -> Vec<f32> {
+        (0..len).map(|_| rng.uniform_in(-1.2, 1.2) as f32).collect()
+    }
+
+    /// A batch equals M single worlds driven with the same episode seeds, step by step,
+    /// including the auto-reset into the next seed of each env's stream.
+    #[test]
+    fn lock_step_with_single_worlds_across_auto_reset() {
+        let (m, steps) = (5, 37);
+        let mut b = BatchWorld::new(cfg(15), m, 2).unwrap();
+        let (n, d) = (b.n_drones(), b.obs_dim());
+        let mut out = Out::new(&b);
+        b.reset(Some(100), &mut out.obs).unwrap();
+        let mut singles: Vec<World> = (0..m).map(|_| World::new(cfg(15)).unwrap()).collect();
+        let mut streams: Vec<SimRng> = (0..m).map(|e| SimRng::seed_from_u64(stream_seed(100 + e as u64))).collect();
+        for (e, w) in singles.iter_mut().enumerate() {
+            w.reset(Some(100 + e as u64));
+        }
+        let mut rng = SimRng::seed_from_u64(3);
+        let mut o = vec![0f32; n * d];
+        let mut resets = 0;
+        for _ in 0..steps {
+            let a = actions(&mut rng, m * n * 3);
+            out.step(&mut b, &a).unwrap();
+            for (e, w) in singles.iter_mut().enumerate() {
+                let i = w.step_flat(&a[e * n * 3..(e + 1) * n * 3]).unwrap().clone();
+                assert_eq!(out.rew[e], i.reward as f32);
+                assert_eq!(out.trunc[e] == 1, i.truncated);
+                assert_eq!(out.term[e] == 1, i.terminated);
+                if i.truncated || i.terminated {
+                    w.observe_all(&mut o);
+                    assert_eq!(&out.tobs[e * n * d..(e + 1) * n * d], &o[..]);
+                    let s = next_episode_seed(&mut streams[e]);
+                    assert_eq!(b.episode_seed(e).unwrap(), s);
+                    w.reset(Some(s));
+                    resets += 1;
+                }
+                w.observe_all(&mut o);
+                assert_eq!(&out.obs[e * n * d..(e + 1) * n * d], &o[..], "env {e}");
+            }
+        }
+        assert_eq!(resets, m * 2);
+        assert_eq!(b.episodes_done(0).unwrap(), 2);
+    }
+
+    #[test]
+    fn results_do_not_depend_on_thread_count() {
+        let run = |threads: usize| {
+            let mut b = BatchWorld::new(cfg(20), 13, threads).unwrap();
+            let mut out = Out::new(&b);
+            b.reset(Some(9), &mut out.obs).unwrap();
+            let mut rng = SimRng::seed_from_u64(4);
+            let mut acc = (Vec::new(), Vec::new());
+            for _ in 0..45 {
+                let a = actions(&mut rng, 13 * 3 * 3);
+                out.step(&mut b, &a).unwrap();
+                acc.0.extend_from_slice(&out.rew);
+                acc.1.extend_from_slice(&out.obs);
+            }
+            acc
+        };
+        let one = run(1);
+        assert_eq!(one, run(2));
+        assert_eq!(one, run(3));
+        assert_eq!(one, run(64));
+    }
+
+    #[test]
+    fn unseeded_reset_continues_each_stream_and_seeds_differ_per_env() {
+        let mut b = BatchWorld::new(cfg(10), 3, 1).unwrap();
+        let mut obs = vec![0f32; 3 * b.n_drones() * b.obs_dim()];
+        b.reset(Some(7), &mut obs).unwrap();
+        assert_eq!((0..3).map(|e| b.episode_seed(e).unwrap()).collect::<Vec<_>>(), vec![7, 8, 9]);
+        b.reset(None, &mut obs).unwrap();
+        let s: Vec<u64> = (0..3).map(|e| b.episode_seed(e).unwrap()).collect();
+        assert_eq!(s[0], SimRng::seed_from_u64(stream_seed(7)).next_u64() >> 1);
+        assert!(s[0] != s[1] && s[1] != s[2]);
+    }
+
+    #[test]
+    fn bad_input_is_an_error_naming_env_and_drone_and_moves_nothing() {
+        let mut b = BatchWorld::new(cfg(10), 4, 2).unwrap();
+        let mut out = Out::new(&b);
+        let good = vec![0.1f32; 4 * 3 * 3];
+        assert!(matches!(out.step(&mut b, &good), Err(Error::State(_))));
+        b.reset(Some(1), &mut out.obs).unwrap();
+        let before = out.obs.clone();
+        let mut bad = good.clone();
+        bad[(2 * 3 + 1) * 3 + 2] = f32::NAN;
+        match out.step(&mut b, &bad) {
+            Err(Error::Action { agent, message }) => {
+                assert_eq!(agent, 7);
+                assert!(message.contains("env 2 drone 1"), "{message}");
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(out.obs, before);
+        assert_eq!(b.world(2).unwrap().step_count(), 0);
+        assert!(matches!(out.step(&mut b, &good[1..]), Err(Error::Argument { .. })));
+        let mut short = vec![0f32; 3];
+        assert!(matches!(b.reset(Some(0), &mut short), Err(Error::Argument { .. })));
+        assert!(BatchWorld::new(cfg(10), 0, 1).is_err());
+        assert!(BatchWorld::new(cfg(10), 1, 0).is_err());
+        assert!(b.world(4).is_err());
+        out.step(&mut b, &good).unwrap();
+    }
+
+    #[test]
+    fn keeps_metrics_of_finished_episodes() {
+        let mut b = BatchWorld::new(cfg(6), 2, 1).unwrap();
+        b.set_keep_metrics(true);
+        let mut out = Out::new(&b);
+        b.reset(Some(0), &mut out.obs).unwrap();
+        let a = vec![1.0f32; 2 * 3 * 3];
+        for _ in 0..6 {
+            out.step(&mut b, &a).unwrap();
+        }
+        assert_eq!(out.trunc, vec![1, 1]);
+        let m = b.last_episode_metrics(1).unwrap().unwrap();
+        assert_eq!(m.steps, 6);
+        assert!(m.coverage > 0.0 && (m.coverage as f32 - out.cov[1]).abs() < 1e-6);
+        assert_eq!(b.world(1).unwrap().step_count(), 0, "auto-reset");
+    }
+}

@@ -1,6 +1,237 @@
-//! Binding of the batched engine (owned by the vector-env work; see rust/engine/src/batch.rs).
-use pyo3::prelude::*;
+//! `_engine.BatchWorld`: M environments stepped in one call (see `swarmcover::batch`).
+//!
+//! The output buffers are numpy arrays allocated once, owned by this object and exposed as
+//! attributes (`obs`, `reward`, `terminated`, `truncated`, `terminal_obs`, `coverage`): every
+//! `step` / `reset` writes into them in place, so Python reads the results without a copy. The
+//! GIL is released while the engine steps.
 
-pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use swarmcover::batch::{BatchWorld, StepBuffers};
+use swarmcover::config::ScenarioConfig;
+
+use crate::errors::{to_py_err, IntoPyResult};
+
+/// M swarmcover environments of one config, N drones each, stepped together with auto-reset.
+#[pyclass(name = "BatchWorld", module = "swarmcover._engine")]
+pub struct PyBatchWorld {
+    inner: BatchWorld,
+    config_json: String,
+    /// (M, N, D) float32
+    #[pyo3(get)]
+    obs: Py<PyArray3<f32>>,
+    /// (M, N, D) float32; rows of finished environments hold their final observation.
+    #[pyo3(get)]
+    terminal_obs: Py<PyArray3<f32>>,
+    /// (M,) float32
+    #[pyo3(get)]
+    reward: Py<PyArray1<f32>>,
+    /// (M,) bool
+    #[pyo3(get)]
+    terminated: Py<PyArray1<bool>>,
+    /// (M,) bool
+    #[pyo3(get)]
+    truncated: Py<PyArray1<bool>>,
+    /// (M,) float32: covered fraction after the step (before the auto-reset).
+    #[pyo3(get)]
+    coverage: Py<PyArray1<f32>>,
+    /// Contiguous copy of the actions when the caller's array is not C-contiguous float32.
+    scratch: Vec<f32>,
+}
+
+fn bool_as_u8(s: &mut [bool]) -> &mut [u8] {
+    // SAFETY: bool has size and alignment 1; the engine writes only 0 or 1 into these bytes.
+    unsafe { std::slice::from_raw_parts_mut(s.as_mut_ptr() as *mut u8, s.len()) }
+}
+
+#[pymethods]
+impl PyBatchWorld {
+    /// `BatchWorld(config_json, num_envs, threads=2)`; raises `ConfigError` / `ArgumentError`.
+    #[new]
+    #[pyo3(signature = (config_json, num_envs, threads = 2))]
+    fn new(py: Python<'_>, config_json: &str, num_envs: usize, threads: usize) -> PyResult<Self> {
+        let cfg = ScenarioConfig::from_json_str(config_json).py()?;
+        let config_json = cfg.to_json_string();
+        let inner = py.detach(|| BatchWorld::new(cfg, num_envs, threads)).py()?;
+        let (m, n, d) = (inner.num_envs(), inner.n_drones(), inner.obs_dim());
+        Ok(PyBatchWorld {
+            obs: PyArray3::zeros(py, [m, n, d], false).unbind(),
+            terminal_obs: PyArray3::zeros(py, [m, n, d], false).unbind(),
+            reward: PyArray1::zeros(py, m, false).unbind(),
+            terminated: PyArray1::from_vec(py, vec![false; m]).unbind(),
+            truncated: PyArray1::from_vec(py, vec![false; m]).unbind(),
+            coverage: PyArray1::zeros(py, m, false).unbind(),
+            scratch: Vec::new(),
+            inner,
+            config_json,
+        })
+    }
+
+    /// Resets all environments (env e gets episode seed `seed + e`; `None` continues each env's
+    /// own seed stream) and writes the first observations into `obs`.
+    #[pyo3(signature = (seed = None))]
+    fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
+        let mut obs = self.obs.bind(py).readwrite();
+        let o = obs.as_slice_mut().expect("own buffer is contiguous");
+        let inner = &mut self.inner;
+        py.detach(|| inner.reset(seed, o)).py()
+    }
+
+    /// One step of every environment. `actions`: float32, shape (M, N, 3) or (M·N, 3), values
+    /// in [−1, 1] (finite values outside are clipped). Results land in the buffers; an invalid
+    /// batch raises `ActionError` (`agent_index` = flat sub-env index e·N + k) and moves nothing.
+    fn step(&mut self, py: Python<'_>, actions: PyReadonlyArrayDyn<'_, f32>) -> PyResult<()> {
+        let (m, n) = (self.inner.num_envs(), self.inner.n_drones());
+        let shape = actions.shape().to_vec();
+        if shape != [m, n, 3] && shape != [m * n, 3] {
+            return Err(to_py_err(swarmcover::Error::argument("actions", format!("expected shape ({m}, {n}, 3) or ({}, 3), got {shape:?}", m * n))));
+        }
+        let a: &[f32] = match actions.as_slice() {
+            Ok(s) => s,
+            Err(_) => {
+                self.scratch.clear();
+                self.scratch.extend(actions.as_array().iter().copied());
+                &self.scratch
+            }
+        };
+        let mut obs = self.obs.bind(py).readwrite();
+        let mut tobs = self.terminal_obs.bind(py).readwrite();
+        let mut rew = self.reward.bind(py).readwrite();
+        let mut term = self.terminated.bind(py).readwrite();
+        let mut trunc = self.truncated.bind(py).readwrite();
+        let mut cov = self.coverage.bind(py).readwrite();
+        let buf = StepBuffers {
+            obs: obs.as_slice_mut().expect("contiguous"),
+            terminal_obs: tobs.as_slice_mut().expect("contiguous"),
+            reward: rew.as_slice_mut().expect("contiguous"),
+            terminated: bool_as_u8(term.as_slice_mut().expect("contiguous")),
+            truncated: bool_as_u8(trunc.as_slice_mut().expect("contiguous")),
+            coverage: cov.as_slice_mut().expect("contiguous"),
+        };
+        let inner = &mut self.inner;
+        py.detach(|| inner.step(a, buf)).py()
+    }
+
+    /// Observation of env `env_index` as a new (N, D) array (for checks; `obs` is the fast path).
+    fn observe<'py>(&self, py: Python<'py>, env_index: usize) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let w = self.inner.world(env_index).py()?;
+        let (n, d) = (w.n_drones(), w.obs_dim());
+        let mut buf = vec![0f32; n * d];
+        w.observe_all(&mut buf);
+        Ok(PyArray1::from_vec(py, buf).reshape([n, d]).expect("shape matches"))
+    }
+
+    /// Global state of env `env_index`, (state_dim,) float32.
+    fn state<'py>(&self, py: Python<'py>, env_index: usize) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let w = self.inner.world(env_index).py()?;
+        let mut buf = vec![0f32; w.state_dim()];
+        w.state_into(&mut buf);
+        Ok(PyArray1::from_vec(py, buf))
+    }
+
+    /// SPEC §4 metrics of the running episode of env `env_index`, as JSON.
+    fn metrics_json(&self, env_index: usize) -> PyResult<String> {
+        let w = self.inner.world(env_index).py()?;
+        Ok(serde_json::to_string(&w.metrics()).expect("metrics serialise"))
+    }
+
+    /// SPEC §4 metrics of the last finished episode of env `env_index` as JSON, or None
+    /// (needs `keep_metrics = True`).
+    fn last_episode_metrics_json(&self, env_index: usize) -> PyResult<Option<String>> {
+        Ok(self.inner.last_episode_metrics(env_index).py()?.map(|m| serde_json::to_string(m).expect("metrics serialise")))
+    }
+
+    /// Seed the running episode of env `env_index` was reset with.
+    fn episode_seed(&self, env_index: usize) -> PyResult<u64> {
+        self.inner.episode_seed(env_index).py()
+    }
+
+    /// Episode seeds of all envs, (M,) uint64.
+    fn episode_seeds<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
+        let v: Vec<u64> = (0..self.inner.num_envs()).map(|e| self.inner.episode_seed(e).expect("in range")).collect();
+        PyArray1::from_vec(py, v)
+    }
+
+    /// Episodes finished by each env since the last seeded reset, (M,) uint64.
+    fn episodes_done<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
+        let v: Vec<u64> = (0..self.inner.num_envs()).map(|e| self.inner.episodes_done(e).expect("in range")).collect();
+        PyArray1::from_vec(py, v)
+    }
+
+    /// Step count of each env's running episode, (M,) uint64.
+    fn step_counts<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
+        let v: Vec<u64> = (0..self.inner.num_envs()).map(|e| self.inner.world(e).expect("in range").step_count()).collect();
+        PyArray1::from_vec(py, v)
+    }
+
+    /// Positions of env `env_index`'s drones, (N, 3) metres.
+    fn states<'py>(&self, py: Python<'py>, env_index: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let w = self.inner.world(env_index).py()?;
+        let flat: Vec<f64> = w.states().iter().flatten().copied().collect();
+        Ok(PyArray1::from_vec(py, flat).reshape([w.n_drones(), 3]).expect("shape matches"))
+    }
+
+    /// A (height_px, width_px) uint8 image of env `env_index`'s best-quality raster (row 0 north).
+    fn quality_image<'py>(&self, py: Python<'py>, env_index: usize, width_px: usize, height_px: usize) -> PyResult<Bound<'py, PyArray2<u8>>> {
+        if width_px == 0 || height_px == 0 || width_px > 8192 || height_px > 8192 {
+            return Err(to_py_err(swarmcover::Error::argument("width_px/height_px", "must lie in [1, 8192]")));
+        }
+        let img = self.inner.world(env_index).py()?.raster().quality_image(width_px, height_px);
+        Ok(PyArray1::from_vec(py, img).reshape([height_px, width_px]).expect("shape matches"))
+    }
+
+    /// Sets max_cycles of every env (running episodes included).
+    fn set_max_cycles(&mut self, max_cycles: u64) -> PyResult<()> {
+        self.inner.set_max_cycles(max_cycles).py()
+    }
+
+    fn config_json(&self) -> String {
+        self.config_json.clone()
+    }
+
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.num_envs()
+    }
+    #[getter]
+    fn n_drones(&self) -> usize {
+        self.inner.n_drones()
+    }
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.inner.obs_dim()
+    }
+    #[getter]
+    fn state_dim(&self) -> usize {
+        self.inner.world(0).expect("at least one env").state_dim()
+    }
+    #[getter]
+    fn threads(&self) -> usize {
+        self.inner.threads()
+    }
+    #[setter]
+    fn set_threads(&mut self, threads: usize) -> PyResult<()> {
+        self.inner.set_threads(threads).py()
+    }
+    #[getter]
+    fn max_cycles(&self) -> u64 {
+        self.inner.world(0).expect("at least one env").max_cycles()
+    }
+    #[getter]
+    fn keep_metrics(&self) -> bool {
+        self.inner.keep_metrics()
+    }
+    #[setter]
+    fn set_keep_metrics(&mut self, keep: bool) {
+        self.inner.set_keep_metrics(keep);
+    }
+    #[getter]
+    fn raster_cell_m(&self) -> f64 {
+        self.inner.world(0).expect("at least one env").raster().cell_m()
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyBatchWorld>()?;
     Ok(())
 }
