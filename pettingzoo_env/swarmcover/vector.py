@@ -1,0 +1,486 @@
+"""Batched vector environments over the Rust engine (``swarmcover._engine.BatchWorld``).
+
+M environments with N drones each are stepped in one Rust call (both cores when M ≥ 8); every
+drone of every environment is one *sub-env*, with index ``e·N + k`` (environment ``e``, drone
+``k``), the layout of SuperSuit's ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``: one
+policy is shared by all drones (parameter sharing), and the team reward of environment ``e`` is
+the reward of each of its drones.
+
+* :class:`BatchCoverageEnv`: the raw batch, numpy in and out, no copies (fastest; the arrays it
+  returns are overwritten by the next call).
+* :func:`make_sb3_vec_env` / :class:`SB3VecEnv`: a Stable-Baselines3 ``VecEnv`` (imports
+  ``stable_baselines3`` only when used: ``pip install "swarmcover[train]"``). ``PPO(..., seed=s)``
+  works: environment ``e`` then starts with episode seed ``s + e``.
+* :class:`GymVectorEnv`: a Gymnasium ``VectorEnv`` of the same batch (same-step autoreset).
+* :func:`supersuit_vec_env`: the SuperSuit path over :class:`swarmcover.CoverageEnv`, for
+  comparison and for users who already use it (its limits are listed in its docstring).
+
+**Seeds and auto-reset.** ``reset(seed=s)`` gives environment ``e`` episode seed ``s + e``, the
+same episode as ``CoverageEnv().reset(seed=s + e)``. When an episode ends the environment is
+reset at once with the next seed of its own stream (``episode_seeds()`` tells which); the final
+observation is kept (SB3: ``infos[i]["terminal_observation"]``; Gymnasium: ``infos["final_obs"]``).
+With the same seeds the batch is lock-step identical to the single ``ParallelEnv`` (tested).
+
+**Bad input.** A wrong action shape or a NaN/inf raises :class:`swarmcover.ActionError` /
+:class:`swarmcover.ArgumentError` naming the environment, the drone and the sub-env index; nothing
+moves.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from ._engine import BatchWorld
+from .config import resolve_config
+from .errors import ArgumentError, StateError
+
+def _arg_error(message: str, name: str) -> ArgumentError:
+    e = ArgumentError(message)
+    e.name = name
+    return e
+
+
+__all__ = [
+    "BatchCoverageEnv",
+    "GymVectorEnv",
+    "SB3VecEnv",
+    "make_sb3_vec_env",
+    "supersuit_vec_env",
+]
+
+
+class BatchCoverageEnv:
+    """M coverage environments of one config stepped together (numpy in, numpy out).
+
+    Arguments: ``num_envs`` (M), ``n_drones``, ``max_cycles``, ``config`` and any scenario keyword
+    as for :class:`swarmcover.CoverageEnv` (e.g. ``raster_cell_m=0.5``), ``threads`` (worker
+    threads, default 2; results do not depend on it), ``keep_metrics`` (keep the SPEC §4 metrics
+    of each finished episode, see :meth:`last_episode_metrics`).
+
+    ``step(actions)`` takes float32 ``(M, N, 3)`` or ``(M·N, 3)`` and returns
+    ``(obs (M, N, D), reward (M,), terminated (M,), truncated (M,))``; these are the engine's own
+    buffers (zero-copy), overwritten by the next call. ``terminal_obs`` holds the final
+    observation of environments that finished in the last step.
+    """
+
+    def __init__(self, num_envs: int = 64, n_drones: int | None = None, max_cycles: int | None = None, config: Any = None,
+                 threads: int = 2, keep_metrics: bool = False, **fields: Any):
+        if int(num_envs) < 1:
+            raise _arg_error(f"num_envs must be at least 1, got {num_envs}", "num_envs")
+        self._init_kwargs = dict(num_envs=num_envs, n_drones=n_drones, max_cycles=max_cycles, config=config, threads=threads,
+                                 keep_metrics=keep_metrics, **fields)
+        self.engine = BatchWorld(resolve_config(config, n_drones=n_drones, max_cycles=max_cycles, **fields), int(num_envs), int(threads))
+        self.engine.keep_metrics = bool(keep_metrics)
+        self.config: dict[str, Any] = json.loads(self.engine.config_json())
+        self.num_envs = self.engine.num_envs
+        self.n_drones = self.engine.n_drones
+        self.obs_dim = self.engine.obs_dim
+        self.single_observation_space = spaces.Box(-1.0, 1.0, (self.obs_dim,), np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
+        self.possible_agents = [f"drone_{i}" for i in range(self.n_drones)]
+        self._seed_stream: np.random.Generator | None = None
+        self._needs_reset = True
+        # Zero-copy views of the engine's buffers (the same memory at every step).
+        self.obs: np.ndarray = self.engine.obs
+        self.terminal_obs: np.ndarray = self.engine.terminal_obs
+        self.reward: np.ndarray = self.engine.reward
+        self.terminated: np.ndarray = self.engine.terminated
+        self.truncated: np.ndarray = self.engine.truncated
+        self.coverage: np.ndarray = self.engine.coverage
+
+    def __reduce__(self):
+        # Rebuilt from the constructor arguments (the native handle is not picklable).
+        return (_rebuild_batch, (self._init_kwargs,))
+
+    @property
+    def num_agents_total(self) -> int:
+        """M·N, the number of sub-envs."""
+        return self.num_envs * self.n_drones
+
+    @property
+    def max_cycles(self) -> int:
+        return int(self.engine.max_cycles)
+
+    @max_cycles.setter
+    def max_cycles(self, value: int) -> None:
+        self.engine.set_max_cycles(int(value))
+        self.config["max_cycles"] = int(value)
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        """Resets every environment (env ``e`` gets episode seed ``seed + e``); returns ``obs``.
+
+        Without a seed: the first call draws one from OS entropy, later calls continue each
+        environment's own seed stream.
+        """
+        if seed is not None:
+            seed = int(seed)
+            if seed < 0:
+                raise _arg_error(f"seed must be non-negative, got {seed}", "seed")
+            self.engine.reset(seed)
+        elif self._needs_reset and self._seed_stream is None:
+            self._seed_stream = np.random.default_rng()
+            self.engine.reset(int(self._seed_stream.integers(0, 2**62)))
+        else:
+            self.engine.reset(None)
+        self._needs_reset = False
+        return self.obs
+
+    def step(self, actions: np.ndarray):
+        """Steps all environments; see the class docs. Raises before anything moves on bad input."""
+        if self._needs_reset:
+            raise StateError("step() called before reset()")
+        a = np.asarray(actions)
+        if a.dtype != np.float32:
+            if a.dtype.kind not in "fiu":
+                raise _arg_error(f"actions must be real numbers, got dtype {a.dtype}", "actions")
+            a = a.astype(np.float32)
+        self.engine.step(a)
+        return self.obs, self.reward, self.terminated, self.truncated
+
+    def episode_seeds(self) -> np.ndarray:
+        """Episode seed of each environment's running episode, (M,) uint64."""
+        return self.engine.episode_seeds()
+
+    def metrics(self, env_index: int) -> dict[str, Any]:
+        """SPEC §4 metrics of environment ``env_index``'s running episode."""
+        return json.loads(self.engine.metrics_json(int(env_index)))
+
+    def last_episode_metrics(self, env_index: int) -> dict[str, Any] | None:
+        """SPEC §4 metrics of the last finished episode of ``env_index`` (``keep_metrics=True``)."""
+        s = self.engine.last_episode_metrics_json(int(env_index))
+        return None if s is None else json.loads(s)
+
+    def state(self, env_index: int) -> np.ndarray:
+        return self.engine.state(int(env_index))
+
+    def quality_rgb(self, env_index: int, width_px: int = 128, height_px: int = 128) -> np.ndarray:
+        """An (H, W, 3) uint8 image of env ``env_index``'s best-quality raster (row 0 north)."""
+        g = self.engine.quality_image(int(env_index), int(width_px), int(height_px))
+        return np.repeat(g[:, :, None], 3, axis=2)
+
+    def close(self) -> None:
+        pass
+
+
+def _rebuild_batch(kwargs: dict[str, Any]) -> BatchCoverageEnv:
+    return BatchCoverageEnv(**kwargs)
+
+
+def _indices(indices: None | int | Sequence[int], n: int) -> list[int]:
+    if indices is None:
+        return list(range(n))
+    if isinstance(indices, (int, np.integer)):
+        indices = [int(indices)]
+    out = [int(i) for i in indices]
+    for i in out:
+        if not 0 <= i < n:
+            raise _arg_error(f"sub-env index {i} out of range 0..{n}", "indices")
+    return out
+
+
+class _SubEnv:
+    """What ``get_attr`` / ``set_attr`` / ``env_method`` see for one sub-env (drone ``k`` of env ``e``)."""
+
+    def __init__(self, batch: BatchCoverageEnv, index: int, render_mode: str | None):
+        self._batch = batch
+        self.index = index
+        self.env_index, self.drone_index = divmod(index, batch.n_drones)
+        self.agent = f"drone_{self.drone_index}"
+        self.render_mode = render_mode
+        self.metadata = {"render_modes": ["rgb_array"], "name": "swarmcover_coverage_v0"}
+        self.observation_space = batch.single_observation_space
+        self.action_space = batch.single_action_space
+
+    @property
+    def config(self) -> dict[str, Any]:
+        return self._batch.config
+
+    @property
+    def n_drones(self) -> int:
+        return self._batch.n_drones
+
+    @property
+    def max_cycles(self) -> int:
+        return self._batch.max_cycles
+
+    @property
+    def episode_seed(self) -> int:
+        return int(self._batch.engine.episode_seed(self.env_index))
+
+    def metrics(self) -> dict[str, Any]:
+        return self._batch.metrics(self.env_index)
+
+    def last_episode_metrics(self) -> dict[str, Any] | None:
+        return self._batch.last_episode_metrics(self.env_index)
+
+    def state(self) -> np.ndarray:
+        return self._batch.state(self.env_index)
+
+    def render(self) -> np.ndarray:
+        return self._batch.quality_rgb(self.env_index)
+
+
+#: Attributes that ``set_attr`` may change, and how (they apply to the whole batch).
+_SETTABLE = ("max_cycles", "render_mode")
+
+
+class _VecCore:
+    """The parts the SB3 and Gymnasium adapters share: sub-env views, actions, seeds."""
+
+    def _init_core(self, batch: BatchCoverageEnv, render_mode: str | None, copy_obs: bool):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.batch = batch
+        self.copy_obs = bool(copy_obs)
+        self._subs = [_SubEnv(batch, i, render_mode) for i in range(batch.num_agents_total)]
+        self._n_sub = batch.num_agents_total
+        self._actions: np.ndarray | None = None
+
+    def _flat_obs(self, obs3: np.ndarray) -> np.ndarray:
+        flat = obs3.reshape(self._n_sub, self.batch.obs_dim)
+        return flat.copy() if self.copy_obs else flat
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        a = np.asarray(actions)
+        if a.dtype.kind not in "fiu":
+            raise _arg_error(f"actions must be real numbers, got dtype {a.dtype}", "actions")
+        if a.shape != (self._n_sub, 3):
+            raise _arg_error(f"actions must have shape ({self._n_sub}, 3) (num_envs × action dim), got {a.shape}", "actions")
+        return a.astype(np.float32, copy=False)
+
+    def _get_attr(self, attr_name: str, indices) -> list[Any]:
+        return [getattr(self._subs[i], attr_name) for i in _indices(indices, self._n_sub)]
+
+    def _set_attr(self, attr_name: str, value: Any, indices) -> None:
+        idx = _indices(indices, self._n_sub)
+        if attr_name not in _SETTABLE:
+            raise AttributeError(f"sub-env attribute {attr_name!r} cannot be set (settable: {', '.join(_SETTABLE)})")
+        if attr_name == "max_cycles":
+            if len(idx) != self._n_sub:
+                raise _arg_error("max_cycles is shared by the whole batch: set it for all sub-envs (indices=None)", "indices")
+            self.batch.max_cycles = int(value)
+        else:
+            for i in idx:
+                self._subs[i].render_mode = value
+
+    def _env_method(self, method_name: str, args, kwargs, indices) -> list[Any]:
+        return [getattr(self._subs[i], method_name)(*args, **kwargs) for i in _indices(indices, self._n_sub)]
+
+    def episode_seeds(self) -> np.ndarray:
+        """Episode seed of each environment's running episode, (M,)."""
+        return self.batch.episode_seeds()
+
+
+class GymVectorEnv(_VecCore, gymnasium.vector.VectorEnv):
+    """A Gymnasium ``VectorEnv`` with one sub-env per drone (``num_envs = M·N``).
+
+    Same-step autoreset (``metadata["autoreset_mode"] = AutoresetMode.SAME_STEP``): a finished
+    sub-env's returned observation is already the first of the next episode, the final one is in
+    ``infos["final_obs"]`` (masked by ``infos["_final_obs"]``). Infos also carry ``coverage``
+    (covered fraction of each sub-env's environment after the step, before any reset).
+    ``copy_obs=False`` returns the engine buffer itself (overwritten by the next step).
+    """
+
+    def __init__(self, num_envs: int = 64, render_mode: str | None = None, copy_obs: bool = True, **kwargs: Any):
+        from gymnasium.vector import AutoresetMode
+        from gymnasium.vector.utils import batch_space
+
+        batch = BatchCoverageEnv(num_envs=num_envs, **kwargs)
+        self._init_core(batch, render_mode, copy_obs)
+        self.num_envs = self._n_sub
+        self.single_observation_space = batch.single_observation_space
+        self.single_action_space = batch.single_action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.render_mode = render_mode
+        self.metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": ["rgb_array"]}
+        self.closed = False
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if options is not None and not isinstance(options, dict):
+            raise _arg_error(f"options must be a dict or None, got {type(options).__name__}", "options")
+        if seed is not None:
+            self._np_random, _ = gymnasium.utils.seeding.np_random(int(seed))
+            self._np_random_seed = int(seed)
+        obs = self.batch.reset(seed)
+        return self._flat_obs(obs), {}
+
+    def step(self, actions):
+        a = self._check_actions(actions)
+        obs, rew, term, trunc = self.batch.step(a)
+        n = self.batch.n_drones
+        r = np.repeat(rew, n).astype(np.float64)
+        te = np.repeat(term, n)
+        tr = np.repeat(trunc, n)
+        infos: dict[str, Any] = {"coverage": np.repeat(self.batch.coverage, n).astype(np.float64)}
+        done = te | tr
+        if done.any():
+            final = np.empty(self._n_sub, dtype=object)
+            tflat = self.batch.terminal_obs.reshape(self._n_sub, -1)
+            for i in np.flatnonzero(done):
+                final[i] = tflat[i].copy()
+            infos["final_obs"] = final
+            infos["_final_obs"] = done
+            infos["final_info"] = {}
+        return self._flat_obs(obs), r, te, tr, infos
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        return self._subs[0].render()
+
+    def call(self, name: str, *args, **kwargs) -> tuple:
+        return tuple(self._env_method(name, args, kwargs, None)) if callable(getattr(self._subs[0], name)) else tuple(self._get_attr(name, None))
+
+    def get_attr(self, name: str) -> tuple:
+        return tuple(self._get_attr(name, None))
+
+    def set_attr(self, name: str, values) -> None:
+        self._set_attr(name, values, None)
+
+    def close_extras(self, **kwargs) -> None:
+        self.batch.close()
+
+
+_SB3_CLASS = None
+
+
+def _sb3_class():
+    """Builds the SB3 VecEnv class on first use (stable_baselines3 is an optional extra)."""
+    global _SB3_CLASS
+    if _SB3_CLASS is not None:
+        return _SB3_CLASS
+    try:
+        from stable_baselines3.common.vec_env import VecEnv
+    except ImportError as e:  # pragma: no cover - depends on the extra
+        raise ImportError('SB3VecEnv needs stable-baselines3: pip install "swarmcover[train]"') from e
+
+    class SB3VecEnv(_VecCore, VecEnv):
+        """A Stable-Baselines3 ``VecEnv``: one sub-env per drone (``num_envs = M·N``), shared policy.
+
+        * ``seed(s)`` (what ``PPO(..., seed=s)`` calls) applies at the next ``reset()``: env ``e``
+          gets episode seed ``s + e``; returns the episode seed of every sub-env's environment.
+        * Auto-reset with ``infos[i]["terminal_observation"]`` and ``infos[i]["TimeLimit.truncated"]``.
+        * ``get_attr`` / ``env_method`` reach a per-sub-env view: attributes ``agent``,
+          ``env_index``, ``drone_index``, ``episode_seed``, ``config``, ``n_drones``,
+          ``max_cycles``, ``render_mode``, ``metadata``, spaces; methods ``metrics()``,
+          ``last_episode_metrics()``, ``state()``, ``render()``. ``set_attr`` can change
+          ``max_cycles`` (whole batch) and ``render_mode``.
+        * ``set_options`` is accepted like SB3's (per sub-env dicts, used at the next reset); the
+          coverage env has no reset options, so they are recorded and passed nowhere, as
+          ``CoverageEnv.reset(options=...)`` ignores them.
+        * ``copy_obs=False`` hands out the engine buffer itself (faster, but SB3's PPO keeps the
+          previous observation across a step, so keep the default for training).
+        """
+
+        def __init__(self, num_envs: int = 64, render_mode: str | None = None, copy_obs: bool = True, **kwargs: Any):
+            batch = BatchCoverageEnv(num_envs=num_envs, **kwargs)
+            self._init_core(batch, render_mode, copy_obs)
+            self._pending_seed: int | None = None
+            VecEnv.__init__(self, self._n_sub, batch.single_observation_space, batch.single_action_space)
+
+        def reset(self):
+            seed = self._pending_seed
+            self._pending_seed = None
+            obs = self.batch.reset(seed)
+            self._reset_seeds()
+            self._reset_options()
+            seeds = self.batch.episode_seeds()
+            n = self.batch.n_drones
+            self.reset_infos = [{"episode_seed": int(seeds[i // n])} for i in range(self._n_sub)]
+            return self._flat_obs(obs)
+
+        def seed(self, seed: int | None = None) -> list[int | None]:
+            if seed is None:
+                self._pending_seed = None
+                return [None] * self._n_sub
+            seed = int(seed)
+            if seed < 0:
+                raise _arg_error(f"seed must be non-negative, got {seed}", "seed")
+            self._pending_seed = seed
+            n = self.batch.n_drones
+            return [seed + i // n for i in range(self._n_sub)]
+
+        def step_async(self, actions: np.ndarray) -> None:
+            self._actions = self._check_actions(actions)
+
+        def step_wait(self):
+            if self._actions is None:
+                raise StateError("step_wait() called without step_async()")
+            a, self._actions = self._actions, None
+            obs, rew, term, trunc = self.batch.step(a)
+            n = self.batch.n_drones
+            rewards = np.repeat(rew, n)
+            done_env = term | trunc
+            dones = np.repeat(done_env, n)
+            infos: list[dict[str, Any]] = [{} for _ in range(self._n_sub)]
+            if done_env.any():
+                tflat = self.batch.terminal_obs.reshape(self._n_sub, -1)
+                for e in np.flatnonzero(done_env):
+                    for i in range(e * n, (e + 1) * n):
+                        infos[i]["terminal_observation"] = tflat[i].copy()
+                        infos[i]["TimeLimit.truncated"] = bool(trunc[e] and not term[e])
+                        infos[i]["coverage"] = float(self.batch.coverage[e])
+            return self._flat_obs(obs), rewards, dones, infos
+
+        def close(self) -> None:
+            self.batch.close()
+
+        def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+            return self._get_attr(attr_name, indices)
+
+        def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+            self._set_attr(attr_name, value, indices)
+
+        def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+            return self._env_method(method_name, method_args, method_kwargs, indices)
+
+        def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+            # Sub-envs are views into the Rust batch: no gymnasium wrapper sits on any of them.
+            return [False for _ in _indices(indices, self._n_sub)]
+
+        def get_images(self) -> Sequence[np.ndarray | None]:
+            return [s.render() if s.render_mode == "rgb_array" else None for s in self._subs]
+
+    SB3VecEnv.__module__ = __name__
+    _SB3_CLASS = SB3VecEnv
+    return SB3VecEnv
+
+
+def make_sb3_vec_env(num_envs: int = 64, **kwargs: Any):
+    """The Stable-Baselines3 ``VecEnv`` over ``num_envs`` environments (see ``SB3VecEnv``)."""
+    return _sb3_class()(num_envs=num_envs, **kwargs)
+
+
+def supersuit_vec_env(num_envs: int = 8, base_class: str = "stable_baselines3", num_cpus: int = 0, **env_kwargs: Any):
+    """SuperSuit's usual path: ``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(CoverageEnv(**env_kwargs)), num_envs)``.
+
+    Known limits (SuperSuit 3.11, measured in ``tests/test_sb3.py`` and
+    ``benchmarks/vector_throughput.py``):
+
+    * ``PPO(..., seed=s)`` fails: SB3 calls ``env.seed(s)`` and SuperSuit's ``ConcatVecEnv`` has no
+      ``seed``; seed through ``env.reset(seed=s)`` (then copy ``c`` gets ``s + c``) and call
+      ``stable_baselines3.common.utils.set_random_seed`` yourself.
+    * Every step goes through the per-agent dict API of the ParallelEnv in Python, one env at a
+      time: tens of times slower than :func:`make_sb3_vec_env`.
+    * ``num_cpus > 1`` forks processes with shared memory (``ProcConcatVec``); it works with this
+      env (EzPickle rebuilds the engine) but pays inter-process overhead on 2 cores.
+    """
+    import supersuit as ss
+
+    from .coverage_v0 import CoverageEnv
+
+    vec = ss.pettingzoo_env_to_vec_env_v1(CoverageEnv(**env_kwargs))
+    return ss.concat_vec_envs_v1(vec, num_envs, num_cpus=num_cpus, base_class=base_class)
+
+
+def __getattr__(name: str):
+    if name == "SB3VecEnv":
+        return _sb3_class()
+    raise AttributeError(f"module 'swarmcover.vector' has no attribute {name!r}")
