@@ -1,0 +1,184 @@
+"""The native batch (``swarmcover.vector``): lock-step identity with the single ParallelEnv across
+auto-resets, thread-count and cross-process determinism, zero-copy buffers, bad input, the
+Gymnasium VectorEnv adapter. (SB3 and SuperSuit are in test_sb3.py.)"""
+
+import hashlib
+import pickle
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import swarmcover
+from swarmcover import ActionError, ArgumentError, StateError, vector
+from swarmcover.coverage_v0 import CoverageEnv
+
+KW = dict(n_drones=3, raster_cell_m=0.5, max_cycles=12)
+
+
+def _random_actions(rng, m, n):
+    return rng.uniform(-1.3, 1.3, (m, n, 3)).astype(np.float32)
+
+
+@pytest.mark.parametrize("field", ["uniform_grid", "smooth"])
+def test_batch_is_lock_step_identical_to_parallel_env_across_auto_reset(field):
+    m, steps = 4, 30  # 30 steps with max_cycles=12: two auto-resets per env
+    batch = vector.BatchCoverageEnv(m, bandwidth_field=field, **KW)
+    obs = batch.reset(seed=50)
+    singles = [CoverageEnv(bandwidth_field=field, **KW) for _ in range(m)]
+    agents = singles[0].possible_agents
+    for e, env in enumerate(singles):
+        o, _ = env.reset(seed=50 + e)
+        np.testing.assert_array_equal(obs[e], np.stack([o[a] for a in agents]))
+    rng = np.random.default_rng(0)
+    resets = 0
+    for t in range(steps):
+        acts = _random_actions(rng, m, 3)
+        obs, rew, term, trunc = batch.step(acts)
+        for e, env in enumerate(singles):
+            o, r, te, tr, _ = env.step({a: acts[e, k] for k, a in enumerate(agents)})
+            assert rew[e] == np.float32(r[agents[0]]), (t, e)
+            assert bool(term[e]) == te[agents[0]] and bool(trunc[e]) == tr[agents[0]]
+            single_obs = np.stack([o[a] for a in agents])
+            if te[agents[0]] or tr[agents[0]]:
+                np.testing.assert_array_equal(batch.terminal_obs[e], single_obs)
+                o, _ = env.reset(seed=int(batch.episode_seeds()[e]))
+                single_obs = np.stack([o[a] for a in agents])
+                resets += 1
+            np.testing.assert_array_equal(obs[e], single_obs, err_msg=f"step {t} env {e}")
+            assert batch.metrics(e)["steps"] == env.metrics()["steps"]
+    assert resets == 2 * m
+    # Each env's episodes were seeded from its own stream: all distinct.
+    assert len(set(batch.episode_seeds().tolist())) == m
+
+
+def _trajectory(threads, m=11):
+    b = vector.BatchCoverageEnv(m, threads=threads, **KW)
+    b.reset(seed=3)
+    rng = np.random.default_rng(1)
+    h = hashlib.sha256()
+    for _ in range(40):
+        obs, rew, term, trunc = b.step(_random_actions(rng, m, 3))
+        for x in (obs, rew, term, trunc, b.terminal_obs):
+            h.update(x.tobytes())
+    return h.hexdigest()
+
+
+def test_results_do_not_depend_on_thread_count():
+    ref = _trajectory(1)
+    assert _trajectory(2) == ref
+    assert _trajectory(5) == ref
+
+
+def test_bit_identical_across_processes():
+    code = "import sys; sys.path.insert(0, sys.argv[1]); import test_vector as t; print(t._trajectory(2))"
+    out = subprocess.run([sys.executable, "-c", code, str(__import__("pathlib").Path(__file__).parent)], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == _trajectory(2)
+
+
+def test_buffers_are_zero_copy_and_shaped():
+    b = vector.BatchCoverageEnv(5, **KW)
+    obs = b.reset(seed=0)
+    assert obs.shape == (5, 3, b.obs_dim) and obs.dtype == np.float32
+    assert obs is b.engine.obs
+    o2, rew, term, trunc = b.step(np.zeros((15, 3), np.float32))  # flat (M·N, 3) accepted too
+    assert o2 is obs and np.shares_memory(o2, b.engine.obs)
+    assert rew.shape == (5,) and rew.dtype == np.float32
+    assert term.dtype == np.bool_ and trunc.dtype == np.bool_
+    assert b.single_observation_space.contains(obs[0, 0])
+    # float64 and Fortran-ordered actions are accepted (converted, values rounded to float32).
+    b.step(np.asfortranarray(np.full((5, 3, 3), 0.25)))
+    assert (b.coverage > 0).all()
+
+
+def test_bad_input_names_env_and_drone_and_moves_nothing():
+    b = vector.BatchCoverageEnv(4, **KW)
+    with pytest.raises(StateError):
+        b.step(np.zeros((4, 3, 3), np.float32))
+    b.reset(seed=1)
+    before = b.obs.copy()
+    steps_before = b.engine.step_counts().copy()
+    a = np.zeros((4, 3, 3), np.float32)
+    a[2, 1, 0] = np.nan
+    with pytest.raises(ActionError, match="env 2 drone 1") as ei:
+        b.step(a)
+    assert ei.value.agent_index == 7
+    a[2, 1, 0] = np.inf
+    with pytest.raises(ActionError, match="sub-env 7"):
+        b.step(a)
+    with pytest.raises(ArgumentError, match=r"expected shape \(4, 3, 3\)"):
+        b.step(np.zeros((4, 3, 2), np.float32))
+    with pytest.raises(ArgumentError, match="real numbers"):
+        b.step(np.full((4, 3, 3), "x"))
+    np.testing.assert_array_equal(b.obs, before)
+    np.testing.assert_array_equal(b.engine.step_counts(), steps_before)
+    with pytest.raises(ArgumentError):
+        b.metrics(4)
+    with pytest.raises(ArgumentError):
+        b.reset(seed=-1)
+    with pytest.raises(ArgumentError):
+        vector.BatchCoverageEnv(0, **KW)
+    with pytest.raises(swarmcover.ConfigError):
+        vector.BatchCoverageEnv(2, n_drones=0)
+    b.step(np.zeros((4, 3, 3), np.float32))  # still usable
+
+
+def test_unseeded_resets_differ_and_continue_streams():
+    b = vector.BatchCoverageEnv(3, **KW)
+    b.reset(seed=9)
+    assert b.episode_seeds().tolist() == [9, 10, 11]
+    b.reset()
+    s1 = b.episode_seeds().tolist()
+    b.reset()
+    s2 = b.episode_seeds().tolist()
+    assert len(set(s1 + s2)) == 6
+    b2 = vector.BatchCoverageEnv(3, **KW)
+    b2.reset(seed=9)
+    b2.reset()
+    assert b2.episode_seeds().tolist() == s1
+
+
+def test_keep_metrics_and_max_cycles_and_pickle():
+    b = vector.BatchCoverageEnv(2, keep_metrics=True, **KW)
+    b.max_cycles = 5
+    b.reset(seed=0)
+    for _ in range(5):
+        _, _, _, trunc = b.step(np.ones((2, 3, 3), np.float32))
+    assert trunc.all()
+    m = b.last_episode_metrics(0)
+    assert m["steps"] == 5 and 0 < m["coverage"] < 1
+    assert b.metrics(0)["steps"] == 0  # auto-reset happened
+    c = pickle.loads(pickle.dumps(b))
+    assert isinstance(c, vector.BatchCoverageEnv) and c.num_envs == 2 and c.engine is not b.engine
+    assert c.quality_rgb(0, 16, 8).shape == (8, 16, 3)
+
+
+def test_gymnasium_vector_env_same_step_autoreset():
+    import gymnasium
+    from gymnasium.vector import AutoresetMode
+
+    env = vector.GymVectorEnv(3, **KW)
+    assert isinstance(env, gymnasium.vector.VectorEnv)
+    assert env.num_envs == 9 and env.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    assert env.observation_space.shape == (9, env.single_observation_space.shape[0])
+    obs, info = env.reset(seed=4)
+    assert env.observation_space.contains(obs)
+    single = CoverageEnv(**KW)
+    o, _ = single.reset(seed=5)  # env 1 = sub-envs 3..5
+    np.testing.assert_array_equal(obs[3:6], np.stack([o[a] for a in single.possible_agents]))
+    rng = np.random.default_rng(2)
+    for t in range(12):
+        a = env.action_space.sample() if t else rng.uniform(-1, 1, (9, 3)).astype(np.float32)
+        obs, rew, term, trunc, info = env.step(a)
+        o, r, te, tr, _ = single.step({f"drone_{k}": a[3 + k] for k in range(3)})
+        assert rew.shape == (9,) and rew[3] == np.float32(r["drone_0"]) and (rew[3:6] == rew[3]).all()
+        assert info["coverage"].shape == (9,)
+    assert trunc.all() and not term.any()
+    assert info["_final_obs"].all()
+    np.testing.assert_array_equal(info["final_obs"][4], o["drone_1"])
+    assert env.get_attr("agent")[:4] == ("drone_0", "drone_1", "drone_2", "drone_0")
+    assert env.call("metrics")[0]["steps"] == 0
+    with pytest.raises(ArgumentError, match=r"shape \(9, 3\)"):
+        env.step(np.zeros((3, 3), np.float32))
+    env.close()
