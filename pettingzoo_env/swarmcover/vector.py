@@ -464,9 +464,10 @@ def supersuit_vec_env(num_envs: int = 8, base_class: str = "stable_baselines3", 
     Known limits (SuperSuit 3.11, measured in ``tests/test_sb3.py`` and
     ``benchmarks/vector_throughput.py``):
 
-    * ``PPO(..., seed=s)`` fails: SB3 calls ``env.seed(s)`` and SuperSuit's ``ConcatVecEnv`` has no
-      ``seed``; seed through ``env.reset(seed=s)`` (then copy ``c`` gets ``s + c``) and call
-      ``stable_baselines3.common.utils.set_random_seed`` yourself.
+    * ``PPO(..., seed=s)`` fails with ``AttributeError: 'ConcatVecEnv' object has no attribute
+      'seed'`` (SB3 calls ``env.seed(s)``), and so does ``env.reset(seed=s)`` on the SB3 wrapper.
+      Workaround: seed the inner env, ``env.venv.reset(seed=s)`` (copy ``c`` gets ``s + c``), call
+      ``stable_baselines3.common.utils.set_random_seed(s)`` yourself and build PPO without ``seed``.
     * Every step goes through the per-agent dict API of the ParallelEnv in Python, one env at a
       time: tens of times slower than :func:`make_sb3_vec_env`.
     * ``num_cpus > 1`` forks processes with shared memory (``ProcConcatVec``); it works with this
