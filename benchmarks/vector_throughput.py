@@ -1,0 +1,205 @@
+"""Agent-steps/s of the native batched VecEnv vs SuperSuit over our ParallelEnv vs VMAS on CPU.
+
+    python benchmarks/vector_throughput.py                  # N=3, M=64 and 256, both raster cells
+    python benchmarks/vector_throughput.py --ppo            # + PPO training env-steps/s (learner included)
+    python benchmarks/vector_throughput.py --json out.json
+
+All rows of one run are measured in the same process, on the same machine state, with random
+actions in [−1, 1] (a pool drawn before timing, so the RNG is not timed). An *agent-step* is one
+drone advancing one step; M environments × N drones = M·N agent-steps per vector step.
+
+Rows:
+* ``native raw``: ``swarmcover.vector.BatchCoverageEnv`` (engine buffers, zero-copy).
+* ``native SB3``: ``swarmcover.vector.make_sb3_vec_env`` (SB3 VecEnv, observations copied,
+  per-sub-env info dicts), what ``train_ppo.py`` uses.
+* ``supersuit``: ``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(CoverageEnv), M,
+  base_class="stable_baselines3")``, in-process (``num_cpus=0``).
+* ``vmas``: VMAS ``simple_spread`` with N agents, M envs, ``device="cpu"``, continuous actions.
+
+The raster cell matters for memory (2 B quality + 4 B first-step per cell): the default 0.1 m is
+1e6 cells = 6 MB per env; 0.5 m is 4e4 cells = 0.24 MB per env. Both are measured.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import numpy as np
+
+
+def _timeit(step, agent_steps_per_call: int, seconds: float, warmup: int = 3) -> float:
+    for _ in range(warmup):
+        step()
+    t0 = time.perf_counter()
+    calls = 0
+    while True:
+        step()
+        calls += 1
+        dt = time.perf_counter() - t0
+        if dt >= seconds:
+            return calls * agent_steps_per_call / dt
+
+
+def _raster_mb(cell):
+    from swarmcover import default_config
+
+    area = default_config()["area"]
+    return 6 * area["width_m"] * area["height_m"] / cell**2 / 1e6
+
+
+def _pool(shape, k=16, seed=0):
+    rng = np.random.default_rng(seed)
+    return [rng.uniform(-1, 1, shape).astype(np.float32) for _ in range(k)]
+
+
+def bench_native_raw(m, n, cell, seconds, threads=2):
+    from swarmcover import vector
+
+    env = vector.BatchCoverageEnv(m, n_drones=n, raster_cell_m=cell, threads=threads)
+    env.reset(seed=0)
+    pool = _pool((m, n, 3))
+    i = [0]
+
+    def step():
+        i[0] = (i[0] + 1) % len(pool)
+        env.step(pool[i[0]])
+
+    return _timeit(step, m * n, seconds)
+
+
+def bench_native_sb3(m, n, cell, seconds):
+    from swarmcover import vector
+
+    env = vector.make_sb3_vec_env(m, n_drones=n, raster_cell_m=cell)
+    env.seed(0)
+    env.reset()
+    pool = _pool((m * n, 3))
+    i = [0]
+
+    def step():
+        i[0] = (i[0] + 1) % len(pool)
+        env.step(pool[i[0]])
+
+    return _timeit(step, m * n, seconds)
+
+
+def bench_supersuit(m, n, cell, seconds):
+    from swarmcover import vector
+
+    env = vector.supersuit_vec_env(m, n_drones=n, raster_cell_m=cell)
+    env.venv.reset(seed=0)
+    pool = _pool((m * n, 3))
+    i = [0]
+
+    def step():
+        i[0] = (i[0] + 1) % len(pool)
+        env.step(pool[i[0]])
+
+    return _timeit(step, m * n, seconds, warmup=1)
+
+
+def bench_vmas(m, n, seconds):
+    import torch
+    import vmas
+
+    env = vmas.make_env("simple_spread", num_envs=m, device="cpu", continuous_actions=True, n_agents=n, seed=0)
+    env.reset()
+    g = torch.Generator().manual_seed(0)
+    pool = [[torch.rand((m, 2), generator=g) * 2 - 1 for _ in range(n)] for _ in range(16)]
+    i = [0]
+
+    def step():
+        i[0] = (i[0] + 1) % len(pool)
+        env.step(pool[i[0]])
+
+    return _timeit(step, m * n, seconds, warmup=30)  # torch's first calls are slow
+
+
+def bench_ppo(kind, m, n, cell, timesteps):
+    """PPO env-steps/s (agent-steps, i.e. SB3 timesteps) including rollouts and updates."""
+    import stable_baselines3 as sb3
+    import torch
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from swarmcover import vector
+
+    torch.set_num_threads(2)
+    if kind == "native":
+        env = vector.make_sb3_vec_env(m, n_drones=n, raster_cell_m=cell)
+        seed = 0
+    else:
+        env = vector.supersuit_vec_env(m, n_drones=n, raster_cell_m=cell)
+        env.venv.reset(seed=0)
+        seed = None
+    model = sb3.PPO("MlpPolicy", VecMonitor(env), n_steps=64, batch_size=1024, n_epochs=4, device="cpu", seed=seed, verbose=0)
+    model.learn(m * n * 64)  # warm-up: one rollout + update
+    t0 = time.perf_counter()
+    model.learn(timesteps, reset_num_timesteps=False)
+    return timesteps / (time.perf_counter() - t0)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=int, default=3, help="drones per env")
+    ap.add_argument("--m", type=int, nargs="+", default=[64, 256], help="env counts")
+    ap.add_argument("--cells", type=float, nargs="+", default=[0.5, 0.1], help="raster cells (m)")
+    ap.add_argument("--seconds", type=float, default=3.0, help="timing window per row")
+    ap.add_argument("--no-vmas", action="store_true")
+    ap.add_argument("--no-supersuit", action="store_true")
+    ap.add_argument("--ppo", action="store_true", help="also measure PPO training throughput (M=64)")
+    ap.add_argument("--ppo-timesteps", type=int, default=49152)
+    ap.add_argument("--json", help="write the results here")
+    a = ap.parse_args(argv)
+
+    print(f"# vector_throughput  N={a.n}  cpus={os.cpu_count()}  {platform.processor() or platform.machine()}  load={os.getloadavg()[0]:.2f}")
+    rows = []
+
+    def row(name, m, cell, v):
+        rows.append({"impl": name, "M": m, "N": a.n, "cell_m": cell, "agent_steps_per_s": v})
+        print(f"{name:<18} M={m:<4} cell={'-' if cell is None else cell:<4} {v:>13,.0f} agent-steps/s", flush=True)
+
+    for m in a.m:
+        for cell in a.cells:
+            row("native raw 2thr", m, cell, bench_native_raw(m, a.n, cell, a.seconds, threads=2))
+            row("native raw 1thr", m, cell, bench_native_raw(m, a.n, cell, a.seconds, threads=1))
+            row("native SB3", m, cell, bench_native_sb3(m, a.n, cell, a.seconds))
+        if not a.no_supersuit:
+            row("supersuit", m, a.cells[0], bench_supersuit(m, a.n, a.cells[0], a.seconds))
+        if not a.no_vmas:
+            row("vmas simple_spread", m, None, bench_vmas(m, a.n, a.seconds))
+
+    print("\n# ratios (same run)")
+    ratios = []
+    for m in a.m:
+        get = lambda impl, cell=None: next((r["agent_steps_per_s"] for r in rows if r["impl"] == impl and r["M"] == m and (cell is None or r["cell_m"] == cell)), None)
+        c0 = a.cells[0]
+        for nat in ("native raw 2thr", "native SB3"):
+            for peer in ("supersuit", "vmas simple_spread"):
+                x, y = get(nat, c0), get(peer)
+                if x and y:
+                    ratios.append({"M": m, "num": nat, "den": peer, "cell_m": c0, "ratio": x / y})
+                    print(f"M={m:<4} {nat} / {peer} (cell {c0} m): {x / y:7.1f}x")
+        for cell in a.cells[1:]:
+            x, y = get("native raw 2thr", cell), get("native raw 2thr", c0)
+            if x and y:
+                print(f"M={m:<4} native raw 2thr cell {cell} m / cell {c0} m: {x / y:5.2f}x  (raster {_raster_mb(cell) * m:.0f} vs {_raster_mb(c0) * m:.0f} MB for the batch)")
+
+    ppo = []
+    if a.ppo:
+        print("\n# PPO training throughput (SB3 timesteps = agent-steps per second, rollouts + updates), M=64")
+        for kind in ("native", "supersuit"):
+            v = bench_ppo(kind, 64, a.n, a.cells[0], a.ppo_timesteps)
+            ppo.append({"impl": kind, "M": 64, "N": a.n, "cell_m": a.cells[0], "timesteps_per_s": v})
+            print(f"PPO on {kind:<10} {v:>10,.0f} steps/s", flush=True)
+        print(f"PPO native / supersuit: {ppo[0]['timesteps_per_s'] / ppo[1]['timesteps_per_s']:.1f}x")
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump({"rows": rows, "ratios": ratios, "ppo": ppo, "load": os.getloadavg()[0]}, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
