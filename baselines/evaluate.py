@@ -1,0 +1,241 @@
+"""Score policies on a fixed benchmark suite with the SPEC §4 metrics; write the leaderboard.
+
+    python baselines/evaluate.py --policies reference blind random baselines/models/ppo_n3_seed*/model.zip \
+        --jobs 2 --out baselines/results
+
+Policies: ``reference`` and ``blind`` (``swarmcover.ReferencePolicy(env, variant=...)``),
+``random`` (the seeded random-waypoint baseline of ``swarmcover.bench``), or a path to a saved
+SB3 PPO ``model.zip`` (shared MLP, deterministic actions). Several PPO models whose directory
+names differ only in ``seedK`` are also aggregated into one row per scenario, ``mean ± std``
+over their training seeds (each model's own score being its mean over the suite's seeds).
+
+The suite (``SUITE``): the paper's scenarios (100 m × 100 m, uniform-grid bandwidth, N = 3, 4,
+6, 8, 10) and scenarios none of the policies was tuned on: other area sizes and aspect ratios
+(150 × 60 m, 60 × 60 m), N = 5 and N = 12, and the smooth bandwidth field. Every scenario runs
+the same episode seeds for every policy. Episodes are run by ``swarmcover.bench.run_suite``
+(the runner of ``swarmcover bench``), at the default raster (0.1 m) unless ``--raster-cell``.
+
+Writes ``<out>/leaderboard.md`` (one table per scenario group, then the overall ranking) and
+``<out>/leaderboard.json`` (every run's metrics and the aggregates).
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import re
+import sys
+import time
+from collections import defaultdict
+from typing import Any
+
+import numpy as np
+
+#: name, group, env overrides, drone counts
+SUITE: list[tuple[str, str, dict[str, Any], tuple[int, ...]]] = [
+    ("paper 100x100", "paper", {}, (3, 4, 6, 8, 10)),
+    ("area 150x60", "unseen", {"area_width_m": 150.0, "area_height_m": 60.0}, (3, 6)),
+    ("area 60x60", "unseen", {"area_width_m": 60.0, "area_height_m": 60.0}, (3,)),
+    ("100x100 unseen N", "unseen", {}, (5, 12)),
+    ("smooth field", "unseen", {"bandwidth_field": "smooth"}, (3, 6)),
+]
+
+#: leaderboard columns: header, metric key, scale, format
+COLUMNS = [
+    ("coverage %", "coverage", 100.0, ".1f"),
+    ("AUC", "coverage_auc", 1.0, ".3f"),
+    ("t90 s", "time_to_90_s", 1.0, ".0f"),
+    ("mean quality", "mean_quality", 1.0, ".3f"),
+    ("alt RMSE m", "altitude_rmse_m", 1.0, ".2f"),
+    ("stitchable %", "stitchable_fraction", 100.0, ".1f"),
+    ("min dist m", "min_distance_m", 1.0, ".2f"),
+    ("unsafe steps", "unsafe_steps", 1.0, ".0f"),
+    ("path/drone m", "path_length_per_drone_m", 1.0, ".0f"),
+    ("efficiency", "efficiency", 1.0, ".3f"),
+]
+
+
+class PPOPolicy:
+    """A saved SB3 PPO model acting for every drone of a CoverageEnv (shared policy)."""
+
+    def __init__(self, env, path: str):
+        from stable_baselines3 import PPO
+
+        self.model = PPO.load(path, device="cpu")
+        self.agents = list(env.possible_agents)
+        if self.model.observation_space.shape != env.observation_space(self.agents[0]).shape:
+            raise ValueError(f"{path}: model observations {self.model.observation_space.shape} do not fit the env's")
+
+    def act(self, observations):
+        agents = [a for a in self.agents if a in observations]
+        obs = np.stack([observations[a] for a in agents])
+        act, _ = self.model.predict(obs, deterministic=True)
+        return {a: act[i] for i, a in enumerate(agents)}
+
+
+class PPOFactory:
+    """Picklable ``factory(env, seed)`` for ``bench.run_suite`` (also in worker processes)."""
+
+    def __init__(self, path: str, label: str):
+        self.path = path
+        self.__name__ = label
+
+    def __call__(self, env, seed=None):
+        import torch
+
+        torch.set_num_threads(1)
+        return PPOPolicy(env, self.path)
+
+
+def ppo_label(path: str) -> str:
+    d = os.path.basename(os.path.dirname(os.path.abspath(path)))
+    return d if d else os.path.splitext(os.path.basename(path))[0]
+
+
+def _stats(values):
+    v = [float(x) for x in values if x is not None]
+    if not v:
+        return None, None, 0
+    return float(np.mean(v)), float(np.std(v)), len(v)
+
+
+def _cell(mean, std, scale, fmt, n_missing=0):
+    if mean is None:
+        return "–"
+    s = format(mean * scale, fmt)
+    if std is not None and std > 0:
+        s += " ± " + format(std * scale, fmt)
+    if n_missing:
+        s += f" ({n_missing}✗)"
+    return s
+
+
+def aggregate(runs: list[dict[str, Any]], ppo_groups: dict[str, list[str]]) -> list[dict[str, Any]]:
+    """Rows (scenario, policy): mean ± std of each column over episodes; PPO groups: over training seeds."""
+    by = defaultdict(list)
+    for r in runs:
+        by[(r["scenario"], r["policy"])].append(r)
+    rows = []
+    for (scen, pol), rs in by.items():
+        row = {"scenario": scen, "policy": pol, "episodes": len(rs), "over": "episodes", "metrics": {}}
+        for _, key, _, _ in COLUMNS:
+            vals = [r["metrics"].get(key) for r in rs]
+            m, s, k = _stats(vals)
+            row["metrics"][key] = {"mean": m, "std": s, "n": k, "missing": len(vals) - k}
+        rows.append(row)
+    for group, members in ppo_groups.items():
+        for scen in {r["scenario"] for r in runs}:
+            per_model = [by[(scen, p)] for p in members if (scen, p) in by]
+            if len(per_model) < 2:
+                continue
+            row = {"scenario": scen, "policy": group, "episodes": sum(len(x) for x in per_model), "over": f"{len(per_model)} training seeds", "metrics": {}}
+            for _, key, _, _ in COLUMNS:
+                means = [_stats([r["metrics"].get(key) for r in rs])[0] for rs in per_model]
+                m, s, k = _stats(means)
+                row["metrics"][key] = {"mean": m, "std": s, "n": k, "missing": len(means) - k}
+            rows.append(row)
+    return rows
+
+
+def markdown(rows: list[dict[str, Any]], policies_order: list[str], meta: dict[str, Any]) -> str:
+    out = ["# Leaderboard", ""]
+    out.append(
+        f"Generated by `{meta['command']}` on {meta['created_utc']} (swarmcover {meta['swarmcover_version']}). "
+        f"Episode seeds {meta['seeds']}; raster cell {meta['raster_cell_m']} m; max_cycles {meta['max_cycles']}. "
+        "Metrics: SPEC §4 (time to 90 % and efficiency are means over the episodes that reached the mark; "
+        "`(k✗)` = k episodes did not). `±` is the std over episodes, and for the `ppo (k seeds)` rows the std "
+        "over k independently trained models (each scored by its mean over the suite's seeds)."
+    )
+    out.append("")
+    scenarios = []
+    for r in rows:
+        if r["scenario"] not in scenarios:
+            scenarios.append(r["scenario"])
+    order = {p: i for i, p in enumerate(policies_order)}
+    for scen in scenarios:
+        out += [f"## {scen}", ""]
+        out.append("| policy | over | " + " | ".join(c[0] for c in COLUMNS) + " |")
+        out.append("|---|---|" + "---:|" * len(COLUMNS))
+        for r in sorted((r for r in rows if r["scenario"] == scen), key=lambda r: order.get(r["policy"], 99)):
+            cells = [_cell(r["metrics"][k]["mean"], r["metrics"][k]["std"], sc, f, r["metrics"][k]["missing"]) for _, k, sc, f in COLUMNS]
+            out.append(f"| {r['policy']} | {r['over']} | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--policies", nargs="+", default=["reference", "blind", "random"])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="episode seeds (same for every policy)")
+    ap.add_argument("--scenarios", nargs="*", default=None, help="subset of scenario names (default: all)")
+    ap.add_argument("--drones", type=int, nargs="*", default=None, help="restrict every scenario to these N")
+    ap.add_argument("--max-cycles", type=int, default=None, help="cap episode length (default: the scenario's 20000)")
+    ap.add_argument("--raster-cell", type=float, default=None, help="raster cell (default: the scenario's 0.1 m)")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes")
+    ap.add_argument("--out", default="baselines/results")
+    a = ap.parse_args(argv)
+
+    from swarmcover import __version__, bench
+
+    policies: list[Any] = []
+    labels: list[str] = []
+    ppo_members: dict[str, list[str]] = defaultdict(list)
+    for p in a.policies:
+        if p.endswith(".zip") or os.path.isdir(p):
+            path = os.path.join(p, "model.zip") if os.path.isdir(p) else p
+            label = ppo_label(path)
+            policies.append(PPOFactory(path, label))
+            labels.append(label)
+            base = re.sub(r"seed\d+", "", label).strip("_-")
+            ppo_members[base].append(label)
+        else:
+            policies.append(p)
+            labels.append(p)
+    groups = {}
+    for base, members in ppo_members.items():
+        if len(members) >= 2:
+            groups[f"{base} ({len(members)} seeds)"] = members
+    overrides_common = {}
+    if a.raster_cell is not None:
+        overrides_common["raster_cell_m"] = a.raster_cell
+    suite = [s for s in SUITE if a.scenarios is None or s[0] in a.scenarios]
+    runs = []
+    t0 = time.time()
+    for name, group, overrides, drones in suite:
+        if a.drones:
+            drones = tuple(n for n in drones if n in a.drones) or ()
+        if not drones:
+            continue
+        print(f"== {name}: N={list(drones)}, {len(policies)} policies, seeds {a.seeds}", file=sys.stderr, flush=True)
+        res = bench.run_suite(drones=drones, policies=policies, seeds=a.seeds, max_cycles=a.max_cycles,
+                              env_overrides={**overrides, **overrides_common}, jobs=a.jobs, progress=False)
+        for r in res:
+            r = {k: v for k, v in r.items() if k not in ("record", "coverage_curve")}
+            r["scenario"] = f"{name}, N={r['n_drones']}"
+            r["scenario_group"] = group
+            runs.append(r)
+    rows = aggregate(runs, groups)
+    order = labels + list(groups)
+    meta = {
+        "command": "python " + " ".join([os.path.relpath(__file__)] + (argv if argv is not None else sys.argv[1:])),
+        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "swarmcover_version": __version__,
+        "seeds": a.seeds,
+        "raster_cell_m": a.raster_cell or 0.1,
+        "max_cycles": a.max_cycles or "scenario default (20000)",
+        "wall_time_s": time.time() - t0,
+        "suite": [{"name": n, "group": g, "overrides": o, "drones": list(d)} for n, g, o, d in suite],
+    }
+    os.makedirs(a.out, exist_ok=True)
+    with open(os.path.join(a.out, "leaderboard.json"), "w") as f:
+        json.dump({**meta, "rows": rows, "runs": bench._jsonable(runs)}, f, indent=1)
+    md = markdown(rows, order, meta)
+    with open(os.path.join(a.out, "leaderboard.md"), "w") as f:
+        f.write(md + "\n")
+    print(md)
+
+
+if __name__ == "__main__":
+    main()
