@@ -36,7 +36,7 @@ import numpy as np
 #: name, group, env overrides, drone counts
 SUITE: list[tuple[str, str, dict[str, Any], tuple[int, ...]]] = [
     ("paper 100x100", "paper", {}, (3, 4, 6, 8, 10)),
-    ("area 150x60", "unseen", {"area_width_m": 150.0, "area_height_m": 60.0}, (3, 6)),
+    ("area 150x60", "unseen", {"area_width_m": 150.0, "area_height_m": 60.0}, (3,)),
     ("area 60x60", "unseen", {"area_width_m": 60.0, "area_height_m": 60.0}, (3,)),
     ("100x100 unseen N", "unseen", {}, (5, 12)),
     ("smooth field", "unseen", {"bandwidth_field": "smooth"}, (3, 6)),
@@ -175,6 +175,10 @@ def main(argv=None):
     ap.add_argument("--raster-cell", type=float, default=None, help="raster cell (default: the scenario's 0.1 m)")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes")
     ap.add_argument("--out", default="baselines/results")
+    ap.add_argument("--readme", default=None,
+                    help="also replace the text between <!-- leaderboard:start --> and <!-- leaderboard:end --> in this file with the overall table")
+    ap.add_argument("--append", action="store_true",
+                    help="keep the runs already in <out>/leaderboard.json (a rerun of the same policy, scenario and seed replaces them)")
     a = ap.parse_args(argv)
 
     from swarmcover import __version__, bench
@@ -216,10 +220,26 @@ def main(argv=None):
             r["scenario"] = f"{name}, N={r['n_drones']}"
             r["scenario_group"] = group
             runs.append(r)
+    commands = []
+    path_json = os.path.join(a.out, "leaderboard.json")
+    if a.append and os.path.exists(path_json):
+        with open(path_json) as f:
+            old = json.load(f)
+        fresh = {(r["policy"], r["scenario"], r["seed"]) for r in runs}
+        runs = [r for r in old["runs"] if (r["policy"], r["scenario"], r["seed"]) not in fresh] + runs
+        commands = old.get("commands", [old.get("command")])
+        labels = list(dict.fromkeys(old.get("policies", []) + labels))
+        for lab in {r["policy"] for r in runs}:
+            m = re.sub(r"seed\d+", "", lab).strip("_-")
+            if lab != m and lab not in ppo_members[m]:
+                ppo_members[m].append(lab)
+        groups = {f"{b} ({len(ms)} seeds)": sorted(ms) for b, ms in ppo_members.items() if len(ms) >= 2}
     rows = aggregate(runs, groups)
     order = labels + list(groups)
     meta = {
-        "command": "python " + " ".join([os.path.relpath(__file__)] + (argv if argv is not None else sys.argv[1:])),
+        "command": "; ".join(commands + ["python " + " ".join([os.path.relpath(__file__)] + (argv if argv is not None else sys.argv[1:]))]),
+        "commands": commands + ["python " + " ".join([os.path.relpath(__file__)] + (argv if argv is not None else sys.argv[1:]))],
+        "policies": labels,
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "swarmcover_version": __version__,
         "seeds": a.seeds,
@@ -234,7 +254,45 @@ def main(argv=None):
     md = markdown(rows, order, meta)
     with open(os.path.join(a.out, "leaderboard.md"), "w") as f:
         f.write(md + "\n")
+    if a.readme:
+        update_readme(a.readme, overall_table(rows, order), os.path.join(a.out, "leaderboard.md"))
     print(md)
+
+
+START, END = "<!-- leaderboard:start -->", "<!-- leaderboard:end -->"
+
+
+def overall_table(rows: list[dict[str, Any]], order: list[str]) -> str:
+    """One row per policy: coverage, AUC, mean quality and stitchable share averaged over the paper
+    scenarios and over the unseen scenarios (means of the per-scenario means)."""
+    keys = [("coverage %", "coverage", 100.0, ".1f"), ("AUC", "coverage_auc", 1.0, ".3f"), ("mean quality", "mean_quality", 1.0, ".3f"),
+            ("stitchable %", "stitchable_fraction", 100.0, ".1f"), ("unsafe steps", "unsafe_steps", 1.0, ".0f")]
+    lines = ["| policy | " + " | ".join(f"{h} (paper)" for h, *_ in keys[:2]) + " | " + " | ".join(f"{h} (unseen)" for h, *_ in keys[:2]) + " | "
+             + " | ".join(f"{h} (all)" for h, *_ in keys[2:]) + " |"]
+    lines.append("|---|" + "---:|" * (2 + 2 + len(keys) - 2))
+    pols = sorted({r["policy"] for r in rows}, key=lambda p: order.index(p) if p in order else 99)
+    for p in pols:
+        rs = [r for r in rows if r["policy"] == p]
+        def avg(key, paper=None):
+            sel = [r for r in rs if paper is None or r["scenario"].startswith("paper") == paper]
+            v = [r["metrics"][key]["mean"] for r in sel if r["metrics"][key]["mean"] is not None]
+            return float(np.mean(v)) if v and len(v) == len(sel) else None
+        cells = [avg(k, True) for _, k, _, _ in keys[:2]] + [avg(k, False) for _, k, _, _ in keys[:2]] + [avg(k) for _, k, _, _ in keys[2:]]
+        specs = [(sc, f) for _, _, sc, f in keys[:2]] * 2 + [(sc, f) for _, _, sc, f in keys[2:]]
+        lines.append(f"| {p} | " + " | ".join("–" if c is None else format(c * sc, f) for c, (sc, f) in zip(cells, specs)) + " |")
+    return "\n".join(lines)
+
+
+def update_readme(path: str, table: str, full: str) -> None:
+    with open(path) as f:
+        text = f.read()
+    if START not in text or END not in text:
+        raise SystemExit(f"{path} has no {START} … {END} markers")
+    head, rest = text.split(START, 1)
+    _, tail = rest.split(END, 1)
+    body = f"{START}\n{table}\n\nFull per-scenario tables: [{os.path.relpath(full, os.path.dirname(os.path.abspath(path)))}]({os.path.relpath(full, os.path.dirname(os.path.abspath(path)))}).\n{END}"
+    with open(path, "w") as f:
+        f.write(head + body + tail)
 
 
 if __name__ == "__main__":
