@@ -37,6 +37,8 @@ def parse(argv=None):
     ap.add_argument("--raster-cell", type=float, default=0.5, help="coverage raster cell (m) during training")
     ap.add_argument("--max-cycles", type=int, default=None, help="episode length (default: the scenario's)")
     ap.add_argument("--threads", type=int, default=2, help="engine threads")
+    ap.add_argument("--torch-threads", type=int, default=1,
+                    help="torch intra-op threads (1: on a shared 2-core machine more threads spin and slow the learner down)")
     ap.add_argument("--n-steps", type=int, default=512, help="PPO rollout length per sub-env")
     ap.add_argument("--batch-size", type=int, default=2048)
     ap.add_argument("--n-epochs", type=int, default=5)
@@ -46,6 +48,8 @@ def parse(argv=None):
     ap.add_argument("--ent-coef", type=float, default=0.0)
     ap.add_argument("--net", type=int, nargs="+", default=[64, 64], help="hidden layer sizes (policy and value)")
     ap.add_argument("--config", default=None, help="scenario config file (TOML/JSON) as for CoverageEnv")
+    ap.add_argument("--env", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="scenario keywords as for CoverageEnv, e.g. reward_scale=1000 (values parsed as JSON, else strings)")
     return ap.parse_args(argv)
 
 
@@ -59,10 +63,17 @@ def main(argv=None):
     import swarmcover
     from swarmcover import vector
 
-    torch.set_num_threads(2)
+    torch.set_num_threads(a.torch_threads)
     os.makedirs(a.out, exist_ok=True)
+    extra = {}
+    for kv in a.env:
+        k, _, v = kv.partition("=")
+        try:
+            extra[k] = json.loads(v)
+        except ValueError:
+            extra[k] = v
     env = vector.make_sb3_vec_env(
-        a.num_envs, n_drones=a.drones, raster_cell_m=a.raster_cell, max_cycles=a.max_cycles, threads=a.threads, config=a.config
+        a.num_envs, n_drones=a.drones, raster_cell_m=a.raster_cell, max_cycles=a.max_cycles, threads=a.threads, config=a.config, **extra
     )
     batch = env.batch
     venv = VecMonitor(env)

@@ -150,3 +150,40 @@ def test_supersuit_path_ppo_smoke_and_its_known_seed_limit():
     model = sb3.PPO("MlpPolicy", VecMonitor(env), n_steps=128, batch_size=256, n_epochs=2, device="cpu", verbose=0)
     model.learn(2048)
     assert model.num_timesteps >= 2048
+
+
+def test_train_and_evaluate_scripts_end_to_end(tmp_path):
+    """baselines/train_ppo.py saves a loadable model + exact config; evaluate.py scores it next to
+    `random` and writes leaderboard.md / .json (tiny budgets: this checks the plumbing only)."""
+    import importlib.util
+    import json
+    import pathlib
+
+    root = pathlib.Path(__file__).resolve().parents[1] / "baselines"
+
+    def load(name):
+        spec = importlib.util.spec_from_file_location(name, root / f"{name}.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod
+
+    train, evaluate = load("train_ppo"), load("evaluate")
+    for s in (0, 1):
+        train.main(["--steps", "1024", "--seed", str(s), "--num-envs", "2", "--n-steps", "128", "--batch-size", "256",
+                    "--n-epochs", "1", "--max-cycles", "300", "--out", str(tmp_path / f"ppo_t_seed{s}"), "--env", "reward_scale=1000"])
+    cfg = json.loads((tmp_path / "ppo_t_seed0" / "config.json").read_text())
+    assert cfg["seed"] == 0 and cfg["scenario"]["reward"]["scale"] == 1000 and cfg["scenario"]["max_cycles"] == 300
+    assert cfg["agent_steps"] >= 1024 and "train_ppo.py" in cfg["command"]
+    assert any((tmp_path / "ppo_t_seed0" / "tb").rglob("events.out.tfevents.*"))
+    out = tmp_path / "results"
+    readme = tmp_path / "README.md"
+    readme.write_text("a\n<!-- leaderboard:start -->\n<!-- leaderboard:end -->\nb\n")
+    evaluate.main(["--policies", "random", str(tmp_path / "ppo_t_seed0" / "model.zip"), str(tmp_path / "ppo_t_seed1"),
+                   "--seeds", "0", "1", "--scenarios", "area 60x60", "--max-cycles", "40", "--out", str(out), "--readme", str(readme)])
+    doc = json.loads((out / "leaderboard.json").read_text())
+    pols = {r["policy"] for r in doc["rows"]}
+    assert {"random", "ppo_t_seed0", "ppo_t_seed1", "ppo_t (2 seeds)"} <= pols
+    assert len(doc["runs"]) == 3 * 2 and all(r["metrics"]["steps"] == 40 for r in doc["runs"])
+    md = (out / "leaderboard.md").read_text()
+    assert "| ppo_t (2 seeds) | 2 training seeds |" in md
+    assert "| random |" in readme.read_text() and readme.read_text().endswith("b\n")
