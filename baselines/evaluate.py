@@ -167,7 +167,7 @@ def markdown(rows: list[dict[str, Any]], policies_order: list[str], meta: dict[s
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--policies", nargs="+", default=["reference", "blind", "random"])
+    ap.add_argument("--policies", nargs="*", default=["reference", "blind", "random"])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="episode seeds (same for every policy)")
     ap.add_argument("--scenarios", nargs="*", default=None, help="subset of scenario names (default: all)")
     ap.add_argument("--drones", type=int, nargs="*", default=None, help="restrict every scenario to these N")
@@ -177,6 +177,8 @@ def main(argv=None):
     ap.add_argument("--out", default="baselines/results")
     ap.add_argument("--readme", default=None,
                     help="also replace the text between <!-- leaderboard:start --> and <!-- leaderboard:end --> in this file with the overall table")
+    ap.add_argument("--merge", nargs="*", default=[], metavar="JSON",
+                    help="also take the runs of these leaderboard.json files (e.g. PPO scored in another process)")
     ap.add_argument("--append", action="store_true",
                     help="keep the runs already in <out>/leaderboard.json (a rerun of the same policy, scenario and seed replaces them)")
     a = ap.parse_args(argv)
@@ -210,7 +212,7 @@ def main(argv=None):
     for name, group, overrides, drones in suite:
         if a.drones:
             drones = tuple(n for n in drones if n in a.drones) or ()
-        if not drones:
+        if not drones or not policies:
             continue
         print(f"== {name}: N={list(drones)}, {len(policies)} policies, seeds {a.seeds}", file=sys.stderr, flush=True)
         res = bench.run_suite(drones=drones, policies=policies, seeds=a.seeds, max_cycles=a.max_cycles,
@@ -220,15 +222,21 @@ def main(argv=None):
             r["scenario"] = f"{name}, N={r['n_drones']}"
             r["scenario_group"] = group
             runs.append(r)
+        # Checkpoint, so an interrupted evaluation keeps its finished scenarios (usable with --merge).
+        os.makedirs(a.out, exist_ok=True)
+        with open(os.path.join(a.out, "leaderboard.partial.json"), "w") as f:
+            json.dump({"policies": labels, "commands": [], "runs": bench._jsonable(runs)}, f)
     commands = []
     path_json = os.path.join(a.out, "leaderboard.json")
-    if a.append and os.path.exists(path_json):
-        with open(path_json) as f:
+    sources = ([path_json] if a.append and os.path.exists(path_json) else []) + list(a.merge)
+    for src in sources:
+        with open(src) as f:
             old = json.load(f)
         fresh = {(r["policy"], r["scenario"], r["seed"]) for r in runs}
         runs = [r for r in old["runs"] if (r["policy"], r["scenario"], r["seed"]) not in fresh] + runs
-        commands = old.get("commands", [old.get("command")])
+        commands = old.get("commands", [old.get("command")]) + commands
         labels = list(dict.fromkeys(old.get("policies", []) + labels))
+    if sources:
         for lab in {r["policy"] for r in runs}:
             m = re.sub(r"seed\d+", "", lab).strip("_-")
             if lab != m and lab not in ppo_members[m]:
