@@ -305,6 +305,8 @@ class GymVectorEnv(_VecCore, gymnasium.vector.VectorEnv):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if options is not None and not isinstance(options, dict):
             raise _arg_error(f"options must be a dict or None, got {type(options).__name__}", "options")
+        if seed is not None and not isinstance(seed, (int, np.integer)):
+            raise _arg_error(f"seed must be an int (env e then gets seed + e), got {type(seed).__name__}", "seed")
         if seed is not None:
             self._np_random, _ = gymnasium.utils.seeding.np_random(int(seed))
             self._np_random_seed = int(seed)
