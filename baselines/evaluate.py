@@ -4,7 +4,8 @@
         --jobs 2 --out baselines/results
 
 Policies: ``reference`` and ``blind`` (``swarmcover.ReferencePolicy(env, variant=...)``),
-``random`` (the seeded random-waypoint baseline of ``swarmcover.bench``), or a path to a saved
+``random`` (the seeded random-waypoint baseline of ``swarmcover.bench``), ``iid_random``
+(uniform i.i.d. actions every step, a floor), or a path to a saved
 SB3 PPO ``model.zip`` (shared MLP, deterministic actions). Several PPO models whose directory
 names differ only in ``seedK`` are also aggregated into one row per scenario, ``mean ± std``
 over their training seeds (each model's own score being its mean over the suite's seeds).
@@ -55,6 +56,25 @@ COLUMNS = [
     ("path/drone m", "path_length_per_drone_m", 1.0, ".0f"),
     ("efficiency", "efficiency", 1.0, ".3f"),
 ]
+
+
+class IIDRandomPolicy:
+    """Uniform i.i.d. actions in [−1, 1]³ every step (``action_space.sample()``-style, seeded):
+    the "random actions" of the throughput benchmarks. Its drones barely move (a random walk of
+    0.1 s steps), so it is a floor, unlike ``random`` (random waypoints held 2–20 s)."""
+
+    def __init__(self, env, seed=None):
+        self.rng = np.random.default_rng(None if seed is None else [int(seed), 0x11D])
+        self.agents = list(env.possible_agents)
+
+    def act(self, observations):
+        agents = [a for a in self.agents if a in observations]
+        a = self.rng.uniform(-1.0, 1.0, (len(agents), 3)).astype(np.float32)
+        return {ag: a[i] for i, ag in enumerate(agents)}
+
+
+def iid_random(env, seed=None):
+    return IIDRandomPolicy(env, seed)
 
 
 class PPOPolicy:
@@ -196,6 +216,9 @@ def main(argv=None):
             labels.append(label)
             base = re.sub(r"seed\d+", "", label).strip("_-")
             ppo_members[base].append(label)
+        elif p == "iid_random":
+            policies.append(iid_random)
+            labels.append(p)
         else:
             policies.append(p)
             labels.append(p)
