@@ -182,3 +182,10 @@ def test_gymnasium_vector_env_same_step_autoreset():
     with pytest.raises(ArgumentError, match=r"shape \(9, 3\)"):
         env.step(np.zeros((3, 3), np.float32))
     env.close()
+
+
+def test_vector_module_does_not_import_sb3_or_torch():
+    code = "import sys, swarmcover; swarmcover.vector.BatchCoverageEnv(2, n_drones=3); swarmcover.vector.GymVectorEnv(2); " \
+           "print('stable_baselines3' in sys.modules, 'torch' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
