@@ -252,13 +252,15 @@ def main(argv=None):
     commands = []
     path_json = os.path.join(a.out, "leaderboard.json")
     sources = ([path_json] if a.append and os.path.exists(path_json) else []) + list(a.merge)
+    source_labels: list[str] = []
     for src in sources:
         with open(src) as f:
             old = json.load(f)
         fresh = {(r["policy"], r["scenario"], r["seed"]) for r in runs}
         runs = [r for r in old["runs"] if (r["policy"], r["scenario"], r["seed"]) not in fresh] + runs
-        commands = old.get("commands", [old.get("command")]) + commands
-        labels = list(dict.fromkeys(old.get("policies", []) + labels))
+        commands = list(dict.fromkeys(old.get("commands", [old.get("command")]) + commands))
+        source_labels += old.get("policies", [])
+    labels = list(dict.fromkeys(source_labels + labels))
     if sources:
         for lab in {r["policy"] for r in runs}:
             m = re.sub(r"seed\d+", "", lab).strip("_-")
@@ -266,7 +268,9 @@ def main(argv=None):
                 ppo_members[m].append(lab)
         groups = {f"{b} ({len(ms)} seeds)": sorted(ms) for b, ms in ppo_members.items() if len(ms) >= 2}
     rows = aggregate(runs, groups)
-    order = labels + list(groups)
+    # Table order: the baselines, then the PPO aggregates, then the single models.
+    fixed = [p for p in ("reference", "blind", "random", "iid_random") if p in labels]
+    order = fixed + list(groups) + [p for p in labels if p not in fixed]
     meta = {
         "command": "; ".join(commands + ["python " + " ".join([os.path.relpath(__file__)] + (argv if argv is not None else sys.argv[1:]))]),
         "commands": commands + ["python " + " ".join([os.path.relpath(__file__)] + (argv if argv is not None else sys.argv[1:]))],

@@ -36,7 +36,7 @@ def parse(argv=None):
     ap.add_argument("--num-envs", type=int, default=8, help="environments in the batch (M); sub-envs = M·N")
     ap.add_argument("--raster-cell", type=float, default=0.5, help="coverage raster cell (m) during training")
     ap.add_argument("--max-cycles", type=int, default=None, help="episode length (default: the scenario's)")
-    ap.add_argument("--threads", type=int, default=2, help="engine threads")
+    ap.add_argument("--threads", type=int, default=1, help="engine threads (see swarmcover.vector.BatchCoverageEnv)")
     ap.add_argument("--torch-threads", type=int, default=1,
                     help="torch intra-op threads (1: on a shared 2-core machine more threads spin and slow the learner down)")
     ap.add_argument("--n-steps", type=int, default=512, help="PPO rollout length per sub-env")

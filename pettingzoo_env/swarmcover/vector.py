@@ -1,6 +1,6 @@
 """Batched vector environments over the Rust engine (``swarmcover._engine.BatchWorld``).
 
-M environments with N drones each are stepped in one Rust call (both cores when M ≥ 8); every
+M environments with N drones each are stepped in one Rust call (on ``threads`` cores when M ≥ 8); every
 drone of every environment is one *sub-env*, with index ``e·N + k`` (environment ``e``, drone
 ``k``), the layout of SuperSuit's ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``: one
 policy is shared by all drones (parameter sharing), and the team reward of environment ``e`` is
@@ -59,8 +59,11 @@ class BatchCoverageEnv:
     """M coverage environments of one config stepped together (numpy in, numpy out).
 
     Arguments: ``num_envs`` (M), ``n_drones``, ``max_cycles``, ``config`` and any scenario keyword
-    as for :class:`swarmcover.CoverageEnv` (e.g. ``raster_cell_m=0.5``), ``threads`` (worker
-    threads, default 2; results do not depend on it), ``keep_metrics`` (keep the SPEC §4 metrics
+    as for :class:`swarmcover.CoverageEnv` (e.g. ``raster_cell_m=0.5``), ``threads`` (engine
+    threads; results do not depend on it). The default is 1: on the shared 2-core development
+    machine, where other processes hold the second core, ``threads=2`` measured *slower*
+    (``benchmarks/vector_throughput.py``: every step joins the second thread, which waits for the
+    scheduler); on a dedicated multi-core machine pass ``threads=2`` or more. ``keep_metrics`` (keep the SPEC §4 metrics
     of each finished episode, see :meth:`last_episode_metrics`).
 
     ``step(actions)`` takes float32 ``(M, N, 3)`` or ``(M·N, 3)`` and returns
@@ -70,7 +73,7 @@ class BatchCoverageEnv:
     """
 
     def __init__(self, num_envs: int = 64, n_drones: int | None = None, max_cycles: int | None = None, config: Any = None,
-                 threads: int = 2, keep_metrics: bool = False, **fields: Any):
+                 threads: int = 1, keep_metrics: bool = False, **fields: Any):
         if int(num_envs) < 1:
             raise _arg_error(f"num_envs must be at least 1, got {num_envs}", "num_envs")
         self._init_kwargs = dict(num_envs=num_envs, n_drones=n_drones, max_cycles=max_cycles, config=config, threads=threads,

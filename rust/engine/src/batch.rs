@@ -14,9 +14,10 @@
 //! is therefore lock-step identical to M single worlds reset with the same episode seeds.
 //!
 //! **Threads.** With at least [`PARALLEL_MIN_ENVS`] environments and `threads > 1` the batch is
-//! split into contiguous chunks stepped on scoped threads. Environments never share state and
-//! every output slot is written by exactly one thread, so results do not depend on the thread
-//! count (tested).
+//! split into contiguous work items that scoped threads pop from a shared queue (so a thread
+//! slowed by other load on the machine does not hold the step up). Environments never share
+//! state and every output slot is written by exactly one thread, so results do not depend on the
+//! thread count (tested).
 //!
 //! ```
 //! use swarmcover::{batch::{BatchWorld, StepBuffers}, ScenarioConfig};
@@ -41,6 +42,9 @@ use crate::world::{Phase, World};
 
 /// Below this many environments the batch is stepped on the calling thread only.
 pub const PARALLEL_MIN_ENVS: usize = 8;
+
+/// The batch is cut into about this many work items per thread (dynamic load balancing).
+const WORK_ITEMS_PER_THREAD: usize = 4;
 
 /// The seed of an environment's episode-seed stream, derived from its first episode seed
 /// (SplitMix64 finaliser, so streams of neighbouring seeds are unrelated).
@@ -230,48 +234,49 @@ impl BatchWorld {
         if chunks <= 1 {
             return step_range(&mut self.worlds, &mut self.slots, actions, out, n, d, keep);
         }
-        // Contiguous chunks of environments, one per thread; each owns disjoint output slices.
-        let per = m.div_ceil(chunks);
+        // Contiguous work items of `per` environments, each owning disjoint output slices, in a
+        // shared queue: `chunks` threads (the caller included) pop items until none is left, so a
+        // thread descheduled by other load does not hold the step up. Which thread steps an env
+        // never changes its result.
+        let per = m.div_ceil(chunks * WORK_ITEMS_PER_THREAD).max(1);
         let StepBuffers { obs, reward, terminated, truncated, terminal_obs, coverage } = out;
-        std::thread::scope(|scope| {
-            let mut handles = Vec::with_capacity(chunks);
-            let mut rest = (
-                &mut self.worlds[..],
-                &mut self.slots[..],
-                actions,
-                obs,
-                reward,
-                terminated,
-                truncated,
-                terminal_obs,
-                coverage,
-            );
-            while !rest.0.is_empty() {
-                let k = per.min(rest.0.len());
-                let (w, w2) = std::mem::take(&mut rest.0).split_at_mut(k);
-                let (s, s2) = std::mem::take(&mut rest.1).split_at_mut(k);
-                let (a, a2) = rest.2.split_at(k * n * 3);
-                let (o, o2) = std::mem::take(&mut rest.3).split_at_mut(k * n * d);
-                let (r, r2) = std::mem::take(&mut rest.4).split_at_mut(k);
-                let (te, te2) = std::mem::take(&mut rest.5).split_at_mut(k);
-                let (tr, tr2) = std::mem::take(&mut rest.6).split_at_mut(k);
-                let (to, to2) = std::mem::take(&mut rest.7).split_at_mut(k * n * d);
-                let (c, c2) = std::mem::take(&mut rest.8).split_at_mut(k);
-                rest = (w2, s2, a2, o2, r2, te2, tr2, to2, c2);
-                let buf = StepBuffers { obs: o, reward: r, terminated: te, truncated: tr, terminal_obs: to, coverage: c };
-                if rest.0.is_empty() {
-                    // The last chunk runs on the calling thread.
-                    handles.push(Err(step_range(w, s, a, buf, n, d, keep)));
-                } else {
-                    handles.push(Ok(scope.spawn(move || step_range(w, s, a, buf, n, d, keep))));
+        let mut items = Vec::with_capacity(m.div_ceil(per));
+        let mut rest = (&mut self.worlds[..], &mut self.slots[..], actions, obs, reward, terminated, truncated, terminal_obs, coverage);
+        while !rest.0.is_empty() {
+            let k = per.min(rest.0.len());
+            let (w, w2) = std::mem::take(&mut rest.0).split_at_mut(k);
+            let (s, s2) = std::mem::take(&mut rest.1).split_at_mut(k);
+            let (a, a2) = rest.2.split_at(k * n * 3);
+            let (o, o2) = std::mem::take(&mut rest.3).split_at_mut(k * n * d);
+            let (r, r2) = std::mem::take(&mut rest.4).split_at_mut(k);
+            let (te, te2) = std::mem::take(&mut rest.5).split_at_mut(k);
+            let (tr, tr2) = std::mem::take(&mut rest.6).split_at_mut(k);
+            let (to, to2) = std::mem::take(&mut rest.7).split_at_mut(k * n * d);
+            let (c, c2) = std::mem::take(&mut rest.8).split_at_mut(k);
+            rest = (w2, s2, a2, o2, r2, te2, tr2, to2, c2);
+            items.push((w, s, a, StepBuffers { obs: o, reward: r, terminated: te, truncated: tr, terminal_obs: to, coverage: c }));
+        }
+        items.reverse(); // popped from the back: lowest envs first
+        let queue = std::sync::Mutex::new(items);
+        let work = || -> Result<()> {
+            let mut result = Ok(());
+            loop {
+                let item = match queue.lock() {
+                    Ok(mut q) => q.pop(),
+                    Err(_) => return Err(Error::State("a batch worker thread panicked".into())),
+                };
+                let Some((w, s, a, buf)) = item else { return result };
+                let r = step_range(w, s, a, buf, n, d, keep);
+                if result.is_ok() {
+                    result = r;
                 }
             }
-            let mut result = Ok(());
+        };
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = (1..chunks).map(|_| scope.spawn(work)).collect();
+            let mut result = work();
             for h in handles {
-                let r = match h {
-                    Ok(h) => h.join().unwrap_or_else(|_| Err(Error::State("a batch worker thread panicked".into()))),
-                    Err(r) => r,
-                };
+                let r = h.join().unwrap_or_else(|_| Err(Error::State("a batch worker thread panicked".into())));
                 if result.is_ok() {
                     result = r;
                 }

@@ -46,9 +46,9 @@ fn bool_as_u8(s: &mut [bool]) -> &mut [u8] {
 
 #[pymethods]
 impl PyBatchWorld {
-    /// `BatchWorld(config_json, num_envs, threads=2)`; raises `ConfigError` / `ArgumentError`.
+    /// `BatchWorld(config_json, num_envs, threads=1)`; raises `ConfigError` / `ArgumentError`.
     #[new]
-    #[pyo3(signature = (config_json, num_envs, threads = 2))]
+    #[pyo3(signature = (config_json, num_envs, threads = 1))]
     fn new(py: Python<'_>, config_json: &str, num_envs: usize, threads: usize) -> PyResult<Self> {
         let cfg = ScenarioConfig::from_json_str(config_json).py()?;
         let config_json = cfg.to_json_string();
