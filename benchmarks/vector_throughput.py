@@ -10,7 +10,8 @@ drone advancing one step; M environments × N drones = M·N agent-steps per vect
 
 Rows:
 * ``native raw``: ``swarmcover.vector.BatchCoverageEnv`` (engine buffers, zero-copy).
-* ``native SB3``: ``swarmcover.vector.make_sb3_vec_env`` (SB3 VecEnv, observations copied,
+* ``native raw 1thr`` / ``2thr``: the same with ``threads=1`` (the default) / ``threads=2``.
+* ``native SB3``: ``swarmcover.vector.make_sb3_vec_env`` (SB3 VecEnv, default threads=1, observations copied,
   per-sub-env info dicts), what ``train_ppo.py`` uses.
 * ``supersuit``: ``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(CoverageEnv), M,
   base_class="stable_baselines3")``, in-process (``num_cpus=0``).
@@ -177,16 +178,16 @@ def main(argv=None):
     for m in a.m:
         get = lambda impl, cell=None: next((r["agent_steps_per_s"] for r in rows if r["impl"] == impl and r["M"] == m and (cell is None or r["cell_m"] == cell)), None)
         c0 = a.cells[0]
-        for nat in ("native raw 2thr", "native SB3"):
+        for nat in ("native raw 1thr", "native raw 2thr", "native SB3"):
             for peer in ("supersuit", "vmas simple_spread"):
                 x, y = get(nat, c0), get(peer)
                 if x and y:
                     ratios.append({"M": m, "num": nat, "den": peer, "cell_m": c0, "ratio": x / y})
                     print(f"M={m:<4} {nat} / {peer} (cell {c0} m): {x / y:7.1f}x")
         for cell in a.cells[1:]:
-            x, y = get("native raw 2thr", cell), get("native raw 2thr", c0)
+            x, y = get("native raw 1thr", cell), get("native raw 1thr", c0)
             if x and y:
-                print(f"M={m:<4} native raw 2thr cell {cell} m / cell {c0} m: {x / y:5.2f}x  (raster {_raster_mb(cell) * m:.0f} vs {_raster_mb(c0) * m:.0f} MB for the batch)")
+                print(f"M={m:<4} native raw 1thr cell {cell} m / cell {c0} m: {x / y:5.2f}x  (raster {_raster_mb(cell) * m:.0f} vs {_raster_mb(c0) * m:.0f} MB for the batch)")
 
     ppo = []
     if a.ppo:
