@@ -53,7 +53,7 @@ def test_batch_is_lock_step_identical_to_parallel_env_across_auto_reset(field):
     assert len(set(batch.episode_seeds().tolist())) == m
 
 
-def _trajectory(threads, m=11):
+def _trajectory(threads, m=131):  # above the engine's 128-env threshold for threading
     b = vector.BatchCoverageEnv(m, threads=threads, **KW)
     b.reset(seed=3)
     rng = np.random.default_rng(1)

@@ -1,6 +1,6 @@
 """Batched vector environments over the Rust engine (``swarmcover._engine.BatchWorld``).
 
-M environments with N drones each are stepped in one Rust call (on ``threads`` cores when M ≥ 8); every
+M environments with N drones each are stepped in one Rust call (on ``threads`` cores when M ≥ 128); every
 drone of every environment is one *sub-env*, with index ``e·N + k`` (environment ``e``, drone
 ``k``), the layout of SuperSuit's ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``: one
 policy is shared by all drones (parameter sharing), and the team reward of environment ``e`` is

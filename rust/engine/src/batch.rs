@@ -40,8 +40,11 @@ use crate::metrics::MetricsReport;
 use crate::rng::SimRng;
 use crate::world::{Phase, World};
 
-/// Below this many environments the batch is stepped on the calling thread only.
-pub const PARALLEL_MIN_ENVS: usize = 8;
+/// Below this many environments the batch is stepped on the calling thread only: a step of a
+/// smaller batch is too short (M = 64, N = 3: ~0.2 ms) for a second thread to pay for its
+/// wake-up and join (`benches/batch_step.rs`: M = 64 ran ~7x slower on 2 threads, M = 256 ~1.4x
+/// faster).
+pub const PARALLEL_MIN_ENVS: usize = 128;
 
 /// The batch is cut into about this many work items per thread (dynamic load balancing).
 const WORK_ITEMS_PER_THREAD: usize = 4;
@@ -397,13 +400,14 @@ mod tests {
     #[test]
     fn results_do_not_depend_on_thread_count() {
         let run = |threads: usize| {
-            let mut b = BatchWorld::new(cfg(20), 13, threads).unwrap();
+            let m = PARALLEL_MIN_ENVS + 3;
+            let mut b = BatchWorld::new(cfg(20), m, threads).unwrap();
             let mut out = Out::new(&b);
             b.reset(Some(9), &mut out.obs).unwrap();
             let mut rng = SimRng::seed_from_u64(4);
             let mut acc = (Vec::new(), Vec::new());
             for _ in 0..45 {
-                let a = actions(&mut rng, 13 * 3 * 3);
+                let a = actions(&mut rng, m * 3 * 3);
                 out.step(&mut b, &a).unwrap();
                 acc.0.extend_from_slice(&out.rew);
                 acc.1.extend_from_slice(&out.obs);
