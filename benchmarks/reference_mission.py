@@ -2,7 +2,7 @@
 
     python benchmarks/reference_mission.py [N ...]      # default: 3 10
 
-Each mission runs inside Rust (``run_episode(fast=True)``: controller + engine, no per-step
+Each mission runs inside Rust (``run_episode``: controller + engine, no per-step
 Python) from ``reset(seed=0)`` to termination (99 % coverage) or truncation; the controller's
 own planner / NMPC time is printed as well.
 """
@@ -21,7 +21,7 @@ def main() -> None:
         env = coverage_v0.parallel_env(n_drones=n)
         env.reset(seed=0)
         policy = ReferencePolicy(env)
-        m = run_episode(env, policy, 0, fast=True)
+        m = run_episode(env, policy, 0)
         c = m["controller"]
         print(
             f"N={n:2d}: {m['steps']} steps = {m['sim_time_s']:.0f} s simulated in {m['wall_s']:.2f} s wall "

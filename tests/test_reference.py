@@ -2,7 +2,7 @@
 
 One bandwidth-aware mission per N ∈ {3, 4, 6, 8, 10} and two blind missions are run once per
 session (default config, the paper's bandwidth field, seed 0) inside Rust, two at a time
-(``run_episode(fast=True)`` releases the GIL). Figures the issue asks to *report* are printed
+(``run_episode`` releases the GIL). Figures the issue asks to *report* are printed
 (``pytest -s``); properties are asserted.
 """
 
@@ -30,7 +30,7 @@ def _mission(n: int, variant: str) -> dict:
     env = coverage_v0.parallel_env(n_drones=n)
     env.reset(seed=SEED)
     policy = ReferencePolicy(env, variant)
-    return run_episode(env, policy, SEED, fast=True)
+    return run_episode(env, policy, SEED)
 
 
 @pytest.fixture(scope="module")

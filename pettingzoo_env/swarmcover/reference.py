@@ -83,64 +83,23 @@ class ReferencePolicy:
         return self.controller.stats()
 
 
-def run_episode(env: Any, policy: ReferencePolicy, seed: int, *, fast: bool = False) -> dict[str, Any]:
-    """Runs one episode with ``policy`` from ``env.reset(seed=seed)`` and returns its metrics.
+def run_episode(env: Any, policy: ReferencePolicy, seed: int) -> dict[str, Any]:
+    """Flies one whole episode from ``seed`` inside Rust (controller + engine, no per-step Python,
+    the GIL released) and returns the env's SPEC §4 metrics (``env.metrics()``, without the
+    coverage curve), the controller's ``stats`` (under ``"controller"``; they include the minimum
+    follower distance, the altitude error after the climb and the share of planner steps with p
+    in [L_p, H_p]), ``wall_s`` and ``realtime_factor`` (simulated seconds per wall second).
 
-    The dict holds the env's SPEC §4 metrics (``env.metrics()``), the controller's ``stats``
-    (under ``"controller"``), ``wall_s`` and ``realtime_factor`` (simulated seconds per wall
-    second), and — unless ``fast`` — figures measured along the way:
-
-    - ``min_follower_distance_m``: smallest planar distance between two followers;
-    - ``altitude_abs_error_p95_m`` / ``altitude_rmse_after_climb_m``: |z − z̄| after every drone
-      first reached its reference (the initial climb at u_z ≤ 0.1 m/s excluded);
-    - ``p_in_band_fraction``: share of non-turning planner steps with L_p ≤ p ≤ H_p.
-
-    ``fast=True`` runs the whole episode inside Rust (no per-step Python); the env's PettingZoo
-    bookkeeping is then stale, so reset the env before using it again.
+    The env's PettingZoo bookkeeping is stale afterwards: reset the env before using it again.
+    For per-step control from Python, and for the benchmark suite, use
+    :func:`swarmcover.bench.run_episode`.
     """
     engine = policy.engine
-    cfg = env.unwrapped.config
     t0 = time.perf_counter()
-    extra: dict[str, Any] = {}
-    if fast:
-        policy.controller.run_episode(engine, int(seed))
-    else:
-        obs, _ = env.reset(seed=int(seed))
-        policy.reset()
-        n = engine.n_drones
-        lp, hp = cfg["planner"]["l_p_pct"], cfg["planner"]["h_p_pct"]
-        z_ref_fixed = cfg["nmpc"].get("blind_altitude_m") or cfg["drones"]["z_max_m"]
-        min_ff = np.inf
-        climbed = np.zeros(n, dtype=bool)
-        alt_err: list[float] = []
-        p_total = p_in = 0
-        while env.agents:
-            actions = policy.act(obs)
-            obs, _, _, _, _ = env.step(actions)
-            s = engine.states
-            if n > 2:
-                d = np.linalg.norm(s[1:, None, :2] - s[None, 1:, :2], axis=-1)
-                d[np.diag_indices(n - 1)] = np.inf
-                min_ff = min(min_ff, float(d.min()))
-            z_ref = engine.reference_altitudes_m if policy.variant == "reference" else np.full(n, z_ref_fixed)
-            err = np.abs(s[:, 2] - z_ref)
-            climbed |= err < 0.1
-            if climbed.all():
-                alt_err.extend(err.tolist())
-            st = policy.controller.stats()
-            if not st["turning"] and st["last_p_pct"] is not None and st["state"] == "tracking":
-                p_total += 1
-                p_in += lp <= st["last_p_pct"] <= hp
-        extra = {
-            "min_follower_distance_m": None if not np.isfinite(min_ff) else min_ff,
-            "altitude_abs_error_p95_m": float(np.percentile(alt_err, 95)) if alt_err else None,
-            "altitude_rmse_after_climb_m": float(np.sqrt(np.mean(np.square(alt_err)))) if alt_err else None,
-            "p_in_band_fraction": p_in / p_total if p_total else None,
-        }
+    policy.controller.run_episode(engine, int(seed))
     wall = time.perf_counter() - t0
     metrics = dict(env.unwrapped.metrics())
     metrics.pop("coverage_curve", None)
-    metrics.update(extra)
     metrics["controller"] = policy.stats
     metrics["variant"] = policy.variant
     metrics["n_drones"] = engine.n_drones
