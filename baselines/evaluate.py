@@ -253,13 +253,22 @@ def main(argv=None):
     path_json = os.path.join(a.out, "leaderboard.json")
     sources = ([path_json] if a.append and os.path.exists(path_json) else []) + list(a.merge)
     source_labels: list[str] = []
+
+    def key(r):
+        return (r["policy"], r["scenario"], r["seed"])
+
+    # Later sources replace the same (policy, scenario, seed) runs of earlier ones; the runs of
+    # this invocation replace them all.
+    merged: list[dict[str, Any]] = []
     for src in sources:
         with open(src) as f:
             old = json.load(f)
-        fresh = {(r["policy"], r["scenario"], r["seed"]) for r in runs}
-        runs = [r for r in old["runs"] if (r["policy"], r["scenario"], r["seed"]) not in fresh] + runs
-        commands = list(dict.fromkeys(old.get("commands", [old.get("command")]) + commands))
+        replaced = {key(r) for r in old["runs"]}
+        merged = [r for r in merged if key(r) not in replaced] + old["runs"]
+        commands = list(dict.fromkeys(commands + old.get("commands", [old.get("command")])))
         source_labels += old.get("policies", [])
+    fresh = {key(r) for r in runs}
+    runs = [r for r in merged if key(r) not in fresh] + runs
     labels = list(dict.fromkeys(source_labels + labels))
     if sources:
         for lab in {r["policy"] for r in runs}:
