@@ -123,16 +123,12 @@ impl PyBatchWorld {
 
     /// Global state of env `env_index`, (state_dim,) float32.
     fn state<'py>(&self, py: Python<'py>, env_index: usize) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        let w = self.inner.world(env_index).py()?;
-        let mut buf = vec![0f32; w.state_dim()];
-        w.state_into(&mut buf);
-        Ok(PyArray1::from_vec(py, buf))
+        Ok(crate::world::state_array(py, self.inner.world(env_index).py()?))
     }
 
     /// SPEC §4 metrics of the running episode of env `env_index`, as JSON.
     fn metrics_json(&self, env_index: usize) -> PyResult<String> {
-        let w = self.inner.world(env_index).py()?;
-        Ok(serde_json::to_string(&w.metrics()).expect("metrics serialise"))
+        Ok(crate::world::metrics_json(self.inner.world(env_index).py()?))
     }
 
     /// SPEC §4 metrics of the last finished episode of env `env_index` as JSON, or None
@@ -166,18 +162,12 @@ impl PyBatchWorld {
 
     /// Positions of env `env_index`'s drones, (N, 3) metres.
     fn states<'py>(&self, py: Python<'py>, env_index: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let w = self.inner.world(env_index).py()?;
-        let flat: Vec<f64> = w.states().iter().flatten().copied().collect();
-        Ok(PyArray1::from_vec(py, flat).reshape([w.n_drones(), 3]).expect("shape matches"))
+        Ok(crate::world::states_array(py, self.inner.world(env_index).py()?))
     }
 
     /// A (height_px, width_px) uint8 image of env `env_index`'s best-quality raster (row 0 north).
     fn quality_image<'py>(&self, py: Python<'py>, env_index: usize, width_px: usize, height_px: usize) -> PyResult<Bound<'py, PyArray2<u8>>> {
-        if width_px == 0 || height_px == 0 || width_px > 8192 || height_px > 8192 {
-            return Err(to_py_err(swarmcover::Error::argument("width_px/height_px", "must lie in [1, 8192]")));
-        }
-        let img = self.inner.world(env_index).py()?.raster().quality_image(width_px, height_px);
-        Ok(PyArray1::from_vec(py, img).reshape([height_px, width_px]).expect("shape matches"))
+        crate::world::quality_image_array(py, self.inner.world(env_index).py()?, width_px, height_px)
     }
 
     /// Sets max_cycles of every env (running episodes included).

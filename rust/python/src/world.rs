@@ -32,6 +32,34 @@ pub(crate) fn read_actions(actions: &PyArrayLike2<'_, f64, AllowTypeChange>, n: 
     Ok((0..n).map(|k| [a[[k, 0]], a[[k, 1]], a[[k, 2]]]).collect())
 }
 
+// ----- conversions shared by `World` and `BatchWorld` (one engine world → numpy/JSON) -----
+
+/// `state()` of one world as a new (state_dim,) float32 array.
+pub(crate) fn state_array<'py>(py: Python<'py>, w: &World) -> Bound<'py, PyArray1<f32>> {
+    let mut buf = vec![0f32; w.state_dim()];
+    w.state_into(&mut buf);
+    PyArray1::from_vec(py, buf)
+}
+
+/// The SPEC §4 metrics of one world as JSON.
+pub(crate) fn metrics_json(w: &World) -> String {
+    serde_json::to_string(&w.metrics()).expect("metrics serialise")
+}
+
+/// Positions of one world's drones, (N, 3) metres.
+pub(crate) fn states_array<'py>(py: Python<'py>, w: &World) -> Bound<'py, PyArray2<f64>> {
+    rows_f64(py, w.states())
+}
+
+/// A (height_px, width_px) uint8 image of one world's best-quality raster (row 0 north).
+pub(crate) fn quality_image_array<'py>(py: Python<'py>, w: &World, width_px: usize, height_px: usize) -> PyResult<Bound<'py, PyArray2<u8>>> {
+    if width_px == 0 || height_px == 0 || width_px > 8192 || height_px > 8192 {
+        return Err(crate::errors::to_py_err(swarmcover::Error::argument("width_px/height_px", "must lie in [1, 8192]")));
+    }
+    let img = w.raster().quality_image(width_px, height_px);
+    Ok(PyArray1::from_vec(py, img).reshape([height_px, width_px]).expect("shape matches"))
+}
+
 #[pymethods]
 impl PyWorld {
     /// `World(config_json)`: validates the config; raises `ConfigError` naming the field.
@@ -88,9 +116,7 @@ impl PyWorld {
 
     /// Global state for centralised critics, shape (state_dim,), float32.
     fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        let mut buf = vec![0f32; self.inner.state_dim()];
-        self.inner.state_into(&mut buf);
-        PyArray1::from_vec(py, buf)
+        state_array(py, &self.inner)
     }
 
     /// Team figures of the last step (reward, new area, quality gained, coverage, safety).
@@ -129,7 +155,7 @@ impl PyWorld {
 
     /// The SPEC §4 metrics so far, as JSON.
     fn metrics_json(&self) -> String {
-        serde_json::to_string(&self.inner.metrics()).expect("metrics serialise")
+        metrics_json(&self.inner)
     }
 
     #[getter]
@@ -176,7 +202,7 @@ impl PyWorld {
     /// Positions (N, 3): x, y, z in metres.
     #[getter]
     fn states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        rows_f64(py, self.inner.states())
+        states_array(py, &self.inner)
     }
     /// Velocities applied in the last step (N, 3), m/s.
     #[getter]
@@ -245,11 +271,7 @@ impl PyWorld {
 
     /// A (height_px, width_px) uint8 image of the best quality (row 0 = north).
     fn quality_image<'py>(&self, py: Python<'py>, width_px: usize, height_px: usize) -> PyResult<Bound<'py, PyArray2<u8>>> {
-        if width_px == 0 || height_px == 0 || width_px > 8192 || height_px > 8192 {
-            return Err(crate::errors::to_py_err(swarmcover::Error::argument("width_px/height_px", "must lie in [1, 8192]")));
-        }
-        let img = self.inner.raster().quality_image(width_px, height_px);
-        Ok(PyArray1::from_vec(py, img).reshape([height_px, width_px]).expect("shape matches"))
+        quality_image_array(py, &self.inner, width_px, height_px)
     }
 
     /// Bandwidth sampled at the centres of an (ny, nx) grid over the area (row 0 at y = 0), kbit/s.
