@@ -57,19 +57,24 @@ def _pool(shape, k=16, seed=0):
     return [rng.uniform(-1, 1, shape).astype(np.float32) for _ in range(k)]
 
 
-def bench_native_raw(m, n, cell, seconds, threads=2):
-    from swarmcover import vector
-
-    env = vector.BatchCoverageEnv(m, n_drones=n, raster_cell_m=cell, threads=threads)
-    env.reset(seed=0)
-    pool = _pool((m, n, 3))
+def _time_random_steps(env, shape, agents_per_step, seconds, **kw):
+    """Times ``env.step`` over a pool of random action arrays of ``shape``."""
+    pool = _pool(shape)
     i = [0]
 
     def step():
         i[0] = (i[0] + 1) % len(pool)
         env.step(pool[i[0]])
 
-    return _timeit(step, m * n, seconds)
+    return _timeit(step, agents_per_step, seconds, **kw)
+
+
+def bench_native_raw(m, n, cell, seconds, threads=2):
+    from swarmcover import vector
+
+    env = vector.BatchCoverageEnv(m, n_drones=n, raster_cell_m=cell, threads=threads)
+    env.reset(seed=0)
+    return _time_random_steps(env, (m, n, 3), m * n, seconds)
 
 
 def bench_native_sb3(m, n, cell, seconds):
@@ -78,14 +83,7 @@ def bench_native_sb3(m, n, cell, seconds):
     env = vector.make_sb3_vec_env(m, n_drones=n, raster_cell_m=cell)
     env.seed(0)
     env.reset()
-    pool = _pool((m * n, 3))
-    i = [0]
-
-    def step():
-        i[0] = (i[0] + 1) % len(pool)
-        env.step(pool[i[0]])
-
-    return _timeit(step, m * n, seconds)
+    return _time_random_steps(env, (m * n, 3), m * n, seconds)
 
 
 def bench_supersuit(m, n, cell, seconds):
@@ -93,14 +91,7 @@ def bench_supersuit(m, n, cell, seconds):
 
     env = vector.supersuit_vec_env(m, n_drones=n, raster_cell_m=cell)
     env.venv.reset(seed=0)
-    pool = _pool((m * n, 3))
-    i = [0]
-
-    def step():
-        i[0] = (i[0] + 1) % len(pool)
-        env.step(pool[i[0]])
-
-    return _timeit(step, m * n, seconds, warmup=1)
+    return _time_random_steps(env, (m * n, 3), m * n, seconds, warmup=1)
 
 
 def bench_vmas(m, n, seconds):
