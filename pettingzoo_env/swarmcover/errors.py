@@ -53,5 +53,10 @@ class ArgumentError(SwarmcoverError, ValueError):
 
     name: str | None = None
 
+    def __init__(self, message: str, name: str | None = None):
+        super().__init__(message)
+        if name is not None:
+            self.name = name
+
 
 __all__ = ["SwarmcoverError", "ConfigError", "ActionError", "StateError", "ArgumentError"]

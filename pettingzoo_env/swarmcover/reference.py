@@ -69,9 +69,7 @@ class ReferencePolicy:
         episode runs) get an action.
         """
         a = self.controller.act(self.engine)
-        agents = self.agents if observations is None else [ag for ag in self.agents if ag in observations]
-        index = {ag: i for i, ag in enumerate(self.agents)}
-        return {ag: a[index[ag]] for ag in agents}
+        return {ag: a[i] for i, ag in enumerate(self.agents) if observations is None or ag in observations}
 
     @property
     def stats(self) -> dict[str, Any]:

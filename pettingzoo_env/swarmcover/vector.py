@@ -40,12 +40,6 @@ from ._engine import BatchWorld
 from .config import resolve_config
 from .errors import ArgumentError, StateError
 
-def _arg_error(message: str, name: str) -> ArgumentError:
-    e = ArgumentError(message)
-    e.name = name
-    return e
-
-
 __all__ = [
     "BatchCoverageEnv",
     "GymVectorEnv",
@@ -75,7 +69,7 @@ class BatchCoverageEnv:
     def __init__(self, num_envs: int = 64, n_drones: int | None = None, max_cycles: int | None = None, config: Any = None,
                  threads: int = 1, keep_metrics: bool = False, **fields: Any):
         if int(num_envs) < 1:
-            raise _arg_error(f"num_envs must be at least 1, got {num_envs}", "num_envs")
+            raise ArgumentError(f"num_envs must be at least 1, got {num_envs}", name="num_envs")
         self._init_kwargs = dict(num_envs=num_envs, n_drones=n_drones, max_cycles=max_cycles, config=config, threads=threads,
                                  keep_metrics=keep_metrics, **fields)
         self.engine = BatchWorld(resolve_config(config, n_drones=n_drones, max_cycles=max_cycles, **fields), int(num_envs), int(threads))
@@ -124,7 +118,7 @@ class BatchCoverageEnv:
         if seed is not None:
             seed = int(seed)
             if seed < 0:
-                raise _arg_error(f"seed must be non-negative, got {seed}", "seed")
+                raise ArgumentError(f"seed must be non-negative, got {seed}", name="seed")
             self.engine.reset(seed)
         elif self._needs_reset and self._seed_stream is None:
             self._seed_stream = np.random.default_rng()
@@ -141,7 +135,7 @@ class BatchCoverageEnv:
         a = np.asarray(actions)
         if a.dtype != np.float32:
             if a.dtype.kind not in "fiu":
-                raise _arg_error(f"actions must be real numbers, got dtype {a.dtype}", "actions")
+                raise ArgumentError(f"actions must be real numbers, got dtype {a.dtype}", name="actions")
             a = a.astype(np.float32)
         self.engine.step(a)
         return self.obs, self.reward, self.terminated, self.truncated
@@ -183,7 +177,7 @@ def _indices(indices: None | int | Sequence[int], n: int) -> list[int]:
     out = [int(i) for i in indices]
     for i in out:
         if not 0 <= i < n:
-            raise _arg_error(f"sub-env index {i} out of range 0..{n}", "indices")
+            raise ArgumentError(f"sub-env index {i} out of range 0..{n}", name="indices")
     return out
 
 
@@ -252,9 +246,9 @@ class _VecCore:
     def _check_actions(self, actions: Any) -> np.ndarray:
         a = np.asarray(actions)
         if a.dtype.kind not in "fiu":
-            raise _arg_error(f"actions must be real numbers, got dtype {a.dtype}", "actions")
+            raise ArgumentError(f"actions must be real numbers, got dtype {a.dtype}", name="actions")
         if a.shape != (self._n_sub, 3):
-            raise _arg_error(f"actions must have shape ({self._n_sub}, 3) (num_envs × action dim), got {a.shape}", "actions")
+            raise ArgumentError(f"actions must have shape ({self._n_sub}, 3) (num_envs × action dim), got {a.shape}", name="actions")
         return a.astype(np.float32, copy=False)
 
     def _get_attr(self, attr_name: str, indices) -> list[Any]:
@@ -266,7 +260,7 @@ class _VecCore:
             raise AttributeError(f"sub-env attribute {attr_name!r} cannot be set (settable: {', '.join(_SETTABLE)})")
         if attr_name == "max_cycles":
             if len(idx) != self._n_sub:
-                raise _arg_error("max_cycles is shared by the whole batch: set it for all sub-envs (indices=None)", "indices")
+                raise ArgumentError("max_cycles is shared by the whole batch: set it for all sub-envs (indices=None)", name="indices")
             self.batch.max_cycles = int(value)
         else:
             for i in idx:
@@ -307,9 +301,9 @@ class GymVectorEnv(_VecCore, gymnasium.vector.VectorEnv):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if options is not None and not isinstance(options, dict):
-            raise _arg_error(f"options must be a dict or None, got {type(options).__name__}", "options")
+            raise ArgumentError(f"options must be a dict or None, got {type(options).__name__}", name="options")
         if seed is not None and not isinstance(seed, (int, np.integer)):
-            raise _arg_error(f"seed must be an int (env e then gets seed + e), got {type(seed).__name__}", "seed")
+            raise ArgumentError(f"seed must be an int (env e then gets seed + e), got {type(seed).__name__}", name="seed")
         if seed is not None:
             self._np_random, _ = gymnasium.utils.seeding.np_random(int(seed))
             self._np_random_seed = int(seed)
@@ -407,7 +401,7 @@ def _sb3_class():
                 return [None] * self._n_sub
             seed = int(seed)
             if seed < 0:
-                raise _arg_error(f"seed must be non-negative, got {seed}", "seed")
+                raise ArgumentError(f"seed must be non-negative, got {seed}", name="seed")
             self._pending_seed = seed
             n = self.batch.n_drones
             return [seed + i // n for i in range(self._n_sub)]

@@ -296,13 +296,8 @@ fn next_episode_seed(stream: &mut SimRng) -> u64 {
 
 /// Steps a contiguous range of environments; the slices start at the range's first env.
 fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: StepBuffers<'_>, n: usize, d: usize, keep: bool) -> Result<()> {
-    let mut a = vec![[0.0f64; 3]; n];
     for (e, (w, slot)) in worlds.iter_mut().zip(slots.iter_mut()).enumerate() {
-        for (k, ak) in a.iter_mut().enumerate() {
-            let i = (e * n + k) * 3;
-            *ak = [actions[i] as f64, actions[i + 1] as f64, actions[i + 2] as f64];
-        }
-        let info = w.step(&a)?;
+        let info = w.step_flat(&actions[e * n * 3..(e + 1) * n * 3])?;
         let (rew, term, trunc, cov) = (info.reward, info.terminated, info.truncated, info.coverage_fraction);
         out.reward[e] = rew as f32;
         out.terminated[e] = term as u8;
