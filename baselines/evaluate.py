@@ -5,7 +5,9 @@
 
 Policies: ``reference`` and ``blind`` (``swarmcover.ReferencePolicy(env, variant=...)``),
 ``random`` (the seeded random-waypoint baseline of ``swarmcover.bench``), ``iid_random``
-(uniform i.i.d. actions every step, a floor), or a path to a saved
+(uniform i.i.d. actions every step, a floor), ``frontier`` (a scripted heuristic that follows
+the observation's frontier direction and the reference altitude, :class:`FrontierPolicy`), or a
+path to a saved
 SB3 PPO ``model.zip`` (shared MLP, deterministic actions). Several PPO models whose directory
 names differ only in ``seedK`` are also aggregated into one row per scenario, ``mean ± std``
 over their training seeds (each model's own score being its mean over the suite's seeds).
@@ -77,8 +79,41 @@ def iid_random(env, seed=None):
     return IIDRandomPolicy(env, seed)
 
 
+def frontier_index(env) -> int:
+    """Index of the frontier features (valid, u_x, u_y, distance) in an observation."""
+    return 12 + 6 * int(env.unwrapped.config["observation"]["n_neighbours"]) + 2
+
+
+class FrontierPolicy:
+    """A scripted heuristic on the observation alone: fly at full speed along the observation's
+    frontier direction (the nearest unfinished block of the drone's Voronoi cell, see
+    ``rust/engine/src/frontier.rs``) and climb or sink toward the reference altitude H(b) (17)
+    with a proportional law on the observed altitude error. It shows what the observation makes
+    possible without learning; it ignores neighbours, stitching and separation."""
+
+    def __init__(self, env, seed=None):
+        self.agents = list(env.possible_agents)
+        self.f0 = frontier_index(env)
+
+    def act(self, observations):
+        out = {}
+        for a in self.agents:
+            if a in observations:
+                o = observations[a]
+                out[a] = np.array([o[self.f0 + 1], o[self.f0 + 2], np.clip(-10.0 * o[9], -1.0, 1.0)], np.float32)
+        return out
+
+
+def frontier(env, seed=None):
+    return FrontierPolicy(env, seed)
+
+
 class PPOPolicy:
-    """A saved SB3 PPO model acting for every drone of a CoverageEnv (shared policy)."""
+    """A saved SB3 PPO model acting for every drone of a CoverageEnv (shared policy).
+
+    A model trained with ``action_repeat = k`` (``config.json`` beside ``model.zip``; 1 when
+    absent) decides every k-th step and its action is held in between, exactly as in training
+    (``swarmcover.vector.BatchCoverageEnv``)."""
 
     def __init__(self, env, path: str):
         from stable_baselines3 import PPO
@@ -87,12 +122,22 @@ class PPOPolicy:
         self.agents = list(env.possible_agents)
         if self.model.observation_space.shape != env.observation_space(self.agents[0]).shape:
             raise ValueError(f"{path}: model observations {self.model.observation_space.shape} do not fit the env's")
+        cfg = os.path.join(os.path.dirname(os.path.abspath(path)), "config.json")
+        self.action_repeat = 1
+        if os.path.exists(cfg):
+            with open(cfg) as f:
+                self.action_repeat = int(json.load(f).get("action_repeat", 1))
+        self._held: dict[str, np.ndarray] = {}
+        self._t = 0
 
     def act(self, observations):
         agents = [a for a in self.agents if a in observations]
-        obs = np.stack([observations[a] for a in agents])
-        act, _ = self.model.predict(obs, deterministic=True)
-        return {a: act[i] for i, a in enumerate(agents)}
+        if self._t % self.action_repeat == 0 or any(a not in self._held for a in agents):
+            obs = np.stack([observations[a] for a in agents])
+            act, _ = self.model.predict(obs, deterministic=True)
+            self._held = {a: act[i] for i, a in enumerate(agents)}
+        self._t += 1
+        return {a: self._held[a] for a in agents}
 
 
 class PPOFactory:
@@ -216,8 +261,8 @@ def main(argv=None):
             labels.append(label)
             base = re.sub(r"seed\d+", "", label).strip("_-")
             ppo_members[base].append(label)
-        elif p == "iid_random":
-            policies.append(iid_random)
+        elif p in ("iid_random", "frontier"):
+            policies.append({"iid_random": iid_random, "frontier": frontier}[p])
             labels.append(p)
         else:
             policies.append(p)
@@ -278,7 +323,7 @@ def main(argv=None):
         groups = {f"{b} ({len(ms)} seeds)": sorted(ms) for b, ms in ppo_members.items() if len(ms) >= 2}
     rows = aggregate(runs, groups)
     # Table order: the baselines, then the PPO aggregates, then the single models.
-    fixed = [p for p in ("reference", "blind", "random", "iid_random") if p in labels]
+    fixed = [p for p in ("reference", "blind", "frontier", "random", "iid_random") if p in labels]
     order = fixed + list(groups) + [p for p in labels if p not in fixed]
     meta = {
         "command": "; ".join(commands + ["python " + " ".join([os.path.relpath(__file__)] + (argv if argv is not None else sys.argv[1:]))]),

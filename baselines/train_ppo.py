@@ -3,7 +3,10 @@
     python baselines/train_ppo.py --drones 3 --steps 2000000 --seed 0 --out baselines/models/ppo_n3_seed0
 
 Every drone of every environment is one SB3 sub-env (parameter sharing); ``--steps`` counts
-agent-steps (SB3 timesteps). Writes into ``--out``:
+agent-steps (SB3 timesteps, i.e. decisions). Each action is held for ``--action-repeat`` engine
+steps (default 10: one decision per simulated second; see
+:class:`swarmcover.vector.BatchCoverageEnv`), and ``evaluate.py`` holds a model's actions the
+same way (it reads ``action_repeat`` from ``config.json``). Writes into ``--out``:
 
 * ``model.zip``: the SB3 PPO model (``PPO.load``), policy only (no optimiser state) to stay small;
 * ``config.json``: the exact scenario config (all fields), PPO hyper-parameters, the command
@@ -36,6 +39,8 @@ def parse(argv=None):
     ap.add_argument("--num-envs", type=int, default=8, help="environments in the batch (M); sub-envs = M·N")
     ap.add_argument("--raster-cell", type=float, default=0.5, help="coverage raster cell (m) during training")
     ap.add_argument("--max-cycles", type=int, default=None, help="episode length (default: the scenario's)")
+    ap.add_argument("--action-repeat", type=int, default=10,
+                    help="engine steps (dt_s = 0.1 s) each action is held for; 10 = one decision per second")
     ap.add_argument("--threads", type=int, default=1, help="engine threads (see swarmcover.vector.BatchCoverageEnv)")
     ap.add_argument("--torch-threads", type=int, default=1,
                     help="torch intra-op threads (1: on a shared 2-core machine more threads spin and slow the learner down)")
@@ -43,9 +48,9 @@ def parse(argv=None):
     ap.add_argument("--batch-size", type=int, default=2048)
     ap.add_argument("--n-epochs", type=int, default=5)
     ap.add_argument("--lr", type=float, default=3e-4)
-    ap.add_argument("--gamma", type=float, default=0.995)
+    ap.add_argument("--gamma", type=float, default=0.99)
     ap.add_argument("--gae-lambda", type=float, default=0.95)
-    ap.add_argument("--ent-coef", type=float, default=0.0)
+    ap.add_argument("--ent-coef", type=float, default=0.01)
     ap.add_argument("--net", type=int, nargs="+", default=[64, 64], help="hidden layer sizes (policy and value)")
     ap.add_argument("--config", default=None, help="scenario config file (TOML/JSON) as for CoverageEnv")
     ap.add_argument("--env", nargs="*", default=[], metavar="KEY=VALUE",
@@ -73,7 +78,8 @@ def main(argv=None):
         except ValueError:
             extra[k] = v
     env = vector.make_sb3_vec_env(
-        a.num_envs, n_drones=a.drones, raster_cell_m=a.raster_cell, max_cycles=a.max_cycles, threads=a.threads, config=a.config, **extra
+        a.num_envs, n_drones=a.drones, raster_cell_m=a.raster_cell, max_cycles=a.max_cycles, threads=a.threads, config=a.config,
+        action_repeat=a.action_repeat, **extra
     )
     batch = env.batch
     venv = VecMonitor(env)
@@ -103,6 +109,7 @@ def main(argv=None):
         "num_envs": a.num_envs,
         "sub_envs": env.num_envs,
         "engine_threads": a.threads,
+        "action_repeat": a.action_repeat,
         "ppo": {**hp, "policy": "MlpPolicy (shared by all drones)"},
         "scenario": batch.config,
         "training": {

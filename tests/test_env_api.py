@@ -143,3 +143,26 @@ def test_raster_coverage_agrees_with_exact_union_oracle():
     w, h = env.engine.area_size_m
     raster = env.engine.coverage * w * h
     assert abs(raster - exact) / exact < 0.005
+
+
+def test_frontier_features_lead_to_uncovered_ground():
+    """Obs 14+6K … 17+6K (valid, u_x, u_y, distance): following the direction covers ground
+    far faster than standing still, the direction is a unit vector, and the target is in the
+    drone's own Voronoi share (two drones at opposite corners head different ways)."""
+    from swarmcover.coverage_v0 import parallel_env
+
+    env = parallel_env(n_drones=3, raster_cell_m=0.5)
+    obs, _ = env.reset(seed=4)
+    f0 = 12 + 6 * env.config["observation"]["n_neighbours"] + 2
+    for o in obs.values():
+        assert o[f0] == 1.0
+        assert abs(np.hypot(o[f0 + 1], o[f0 + 2]) - 1.0) < 1e-5 or o[f0 + 3] == 0.0
+    for _ in range(1500):
+        obs, _, _, _, info = env.step({a: np.array([o[f0 + 1], o[f0 + 2], 0.0], np.float32) for a, o in obs.items()})
+    # 150 s at full speed: ~0.27 (the heuristic reaches 99 % near 600 s); standing still keeps
+    # the start footprints (~1.5 %).
+    assert info["drone_0"]["coverage"] > 0.2
+    # The three drones were sent to different places: they spread out.
+    xy = np.asarray(env.unwrapped.engine.states)[:, :2]
+    spread = max(np.hypot(*(xy[i] - xy[j])) for i in range(3) for j in range(i))
+    assert spread > 20.0, xy

@@ -174,16 +174,31 @@ def test_train_and_evaluate_scripts_end_to_end(tmp_path):
     cfg = json.loads((tmp_path / "ppo_t_seed0" / "config.json").read_text())
     assert cfg["seed"] == 0 and cfg["scenario"]["reward"]["scale"] == 1000 and cfg["scenario"]["max_cycles"] == 300
     assert cfg["agent_steps"] >= 1024 and "train_ppo.py" in cfg["command"]
+    assert cfg["action_repeat"] == 10  # train_ppo's default: one decision per simulated second
+    # evaluate.py's adapter decides every 10th step and holds the action in between, as in training.
+    from swarmcover.coverage_v0 import CoverageEnv
+
+    env = CoverageEnv(n_drones=3, raster_cell_m=0.5)
+    obs, _ = env.reset(seed=0)
+    pol = evaluate.PPOPolicy(env, str(tmp_path / "ppo_t_seed0" / "model.zip"))
+    calls, predict = [], pol.model.predict
+    pol.model.predict = lambda o, **kw: (calls.append(len(o)), predict(o, **kw))[1]
+    acts = []
+    for _ in range(25):
+        a = pol.act(obs)
+        acts.append(a)
+        obs, *_ = env.step(a)
+    assert calls == [3, 3, 3] and all(np.array_equal(acts[i]["drone_1"], acts[0]["drone_1"]) for i in range(10))
     assert any((tmp_path / "ppo_t_seed0" / "tb").rglob("events.out.tfevents.*"))
     out = tmp_path / "results"
     readme = tmp_path / "README.md"
     readme.write_text("a\n<!-- leaderboard:start -->\n<!-- leaderboard:end -->\nb\n")
-    evaluate.main(["--policies", "random", str(tmp_path / "ppo_t_seed0" / "model.zip"), str(tmp_path / "ppo_t_seed1"),
+    evaluate.main(["--policies", "random", "frontier", str(tmp_path / "ppo_t_seed0" / "model.zip"), str(tmp_path / "ppo_t_seed1"),
                    "--seeds", "0", "1", "--scenarios", "area 60x60", "--max-cycles", "40", "--out", str(out), "--readme", str(readme)])
     doc = json.loads((out / "leaderboard.json").read_text())
     pols = {r["policy"] for r in doc["rows"]}
-    assert {"random", "ppo_t_seed0", "ppo_t_seed1", "ppo_t (2 seeds)"} <= pols
-    assert len(doc["runs"]) == 3 * 2 and all(r["metrics"]["steps"] == 40 for r in doc["runs"])
+    assert {"random", "frontier", "ppo_t_seed0", "ppo_t_seed1", "ppo_t (2 seeds)"} <= pols
+    assert len(doc["runs"]) == 4 * 2 and all(r["metrics"]["steps"] == 40 for r in doc["runs"])
     md = (out / "leaderboard.md").read_text()
     assert "| ppo_t (2 seeds) | 2 training seeds |" in md
     assert "| random |" in readme.read_text() and readme.read_text().endswith("b\n")

@@ -53,6 +53,43 @@ def test_batch_is_lock_step_identical_to_parallel_env_across_auto_reset(field):
     assert len(set(batch.episode_seeds().tolist())) == m
 
 
+def test_action_repeat_equals_held_actions_in_the_parallel_env():
+    """``action_repeat=k``: one batch step = k ParallelEnv steps with the same action (reward
+    summed in float64, then float32), stopping where an episode ends (12 is not a multiple of 5)."""
+    m, k = 3, 5
+    with pytest.raises(ArgumentError, match="action_repeat"):
+        vector.BatchCoverageEnv(m, action_repeat=0, **KW)
+    batch = vector.BatchCoverageEnv(m, action_repeat=k, **KW)
+    assert batch.engine.action_repeat == k
+    obs = batch.reset(seed=9)
+    singles = [CoverageEnv(**KW) for _ in range(m)]
+    agents = singles[0].possible_agents
+    for e, env in enumerate(singles):
+        env.reset(seed=9 + e)
+    rng = np.random.default_rng(2)
+    ends = 0
+    for t in range(8):
+        acts = _random_actions(rng, m, 3)
+        obs, rew, term, trunc = batch.step(acts)
+        for e, env in enumerate(singles):
+            total, done = 0.0, False
+            for _ in range(k):
+                o, r, te, tr, _ = env.step({a: acts[e, i] for i, a in enumerate(agents)})
+                total += float(r[agents[0]])
+                done = te[agents[0]] or tr[agents[0]]
+                if done:
+                    break
+            assert rew[e] == np.float32(total), (t, e)
+            assert bool(term[e] or trunc[e]) == done
+            if done:
+                assert env.metrics()["steps"] == 12
+                np.testing.assert_array_equal(batch.terminal_obs[e], np.stack([o[a] for a in agents]))
+                o, _ = env.reset(seed=int(batch.episode_seeds()[e]))
+                ends += 1
+            np.testing.assert_array_equal(obs[e], np.stack([o[a] for a in agents]), err_msg=f"step {t} env {e}")
+    assert ends == 2 * m  # 12 steps = decisions of 5, 5, 2
+
+
 def _trajectory(threads, m=131):  # above the engine's 128-env threshold for threading
     b = vector.BatchCoverageEnv(m, threads=threads, **KW)
     b.reset(seed=3)

@@ -54,8 +54,8 @@ class CoverageEnv(ParallelEnv, EzPickle):
     taken (the env stays usable). Altitude is held within [z_min, z_max] = [6, 15] m and the
     drone's (x, y) is clamped to the area.
 
-    **Observation** (per agent): ``Box(-1, 1, (12 + 6K + 2 + P²,), float32)``, K = 4
-    neighbours, P = 11 (159 values by default); every value lies in [−1, 1].
+    **Observation** (per agent): ``Box(-1, 1, (12 + 6K + 2 + 4 + P²,), float32)``, K = 4
+    neighbours, P = 11 (163 values by default); every value lies in [−1, 1].
 
     ==========================  ===========================================================
     index                       feature
@@ -74,7 +74,14 @@ class CoverageEnv(ParallelEnv, EzPickle):
                                 fraction of the smaller footprint, is-leader flag
                                 (zeros when N − 1 < K)
     12+6K, 13+6K                covered fraction of the area, step / max_cycles
-    14+6K …                     P × P egocentric coverage patch (2 m cells, row 0 north):
+    14+6K … 17+6K               frontier target: valid flag, unit direction (x, y), distance /
+                                area diagonal (zeros once nothing is open). The target is the
+                                nearest unfinished 1 m cell of the nearest unfinished 5 m block
+                                this drone owns (its Voronoi cell among the drones; the nearest
+                                one overall if it owns none); "unfinished" = covered fraction
+                                below 0.95 (``observation_frontier_cell_m``,
+                                ``observation_frontier_open_below``)
+    18+6K …                     P × P egocentric coverage patch (2 m cells, row 0 north):
                                 covered fraction per cell, −1 outside the area
     ==========================  ===========================================================
 

@@ -58,7 +58,12 @@ class BatchCoverageEnv:
     machine, where other processes hold the second core, ``threads=2`` measured *slower*
     (``benchmarks/vector_throughput.py``: every step joins the second thread, which waits for the
     scheduler); on a dedicated multi-core machine pass ``threads=2`` or more. ``keep_metrics`` (keep the SPEC §4 metrics
-    of each finished episode, see :meth:`last_episode_metrics`).
+    of each finished episode, see :meth:`last_episode_metrics`). ``action_repeat`` (k ≥ 1,
+    default 1): every action is held for k engine steps of ``dt_s`` (frame skip); the reward is
+    their sum, the observation the one after the last, and an episode that ends part-way stops
+    there. ``max_cycles`` still counts engine steps, so an episode has ⌈max_cycles / k⌉ decisions.
+    A batch step with ``action_repeat=k`` equals k :class:`~swarmcover.CoverageEnv` steps with the
+    same action (tested); the learned baselines train with k = 10 (one decision per second).
 
     ``step(actions)`` takes float32 ``(M, N, 3)`` or ``(M·N, 3)`` and returns
     ``(obs (M, N, D), reward (M,), terminated (M,), truncated (M,))``; these are the engine's own
@@ -67,13 +72,17 @@ class BatchCoverageEnv:
     """
 
     def __init__(self, num_envs: int = 64, n_drones: int | None = None, max_cycles: int | None = None, config: Any = None,
-                 threads: int = 1, keep_metrics: bool = False, **fields: Any):
+                 threads: int = 1, keep_metrics: bool = False, action_repeat: int = 1, **fields: Any):
         if int(num_envs) < 1:
             raise ArgumentError(f"num_envs must be at least 1, got {num_envs}", name="num_envs")
+        if int(action_repeat) < 1:
+            raise ArgumentError(f"action_repeat must be at least 1, got {action_repeat}", name="action_repeat")
         self._init_kwargs = dict(num_envs=num_envs, n_drones=n_drones, max_cycles=max_cycles, config=config, threads=threads,
-                                 keep_metrics=keep_metrics, **fields)
+                                 keep_metrics=keep_metrics, action_repeat=action_repeat, **fields)
         self.engine = BatchWorld(resolve_config(config, n_drones=n_drones, max_cycles=max_cycles, **fields), int(num_envs), int(threads))
         self.engine.keep_metrics = bool(keep_metrics)
+        self.engine.action_repeat = int(action_repeat)
+        self.action_repeat = int(action_repeat)
         self.config: dict[str, Any] = json.loads(self.engine.config_json())
         self.num_envs = self.engine.num_envs
         self.n_drones = self.engine.n_drones

@@ -93,6 +93,7 @@ pub struct BatchWorld {
     obs_dim: usize,
     threads: usize,
     keep_metrics: bool,
+    action_repeat: usize,
 }
 
 impl BatchWorld {
@@ -114,7 +115,7 @@ impl BatchWorld {
         let slots = (0..num_envs)
             .map(|e| Slot { stream: SimRng::seed_from_u64(stream_seed(e as u64)), episode_seed: e as u64, episodes: 0, last_metrics: None })
             .collect();
-        Ok(BatchWorld { worlds, slots, n, obs_dim, threads, keep_metrics: false })
+        Ok(BatchWorld { worlds, slots, n, obs_dim, threads, keep_metrics: false, action_repeat: 1 })
     }
 
     pub fn num_envs(&self) -> usize {
@@ -137,6 +138,20 @@ impl BatchWorld {
         Ok(())
     }
     /// Keep the SPEC §4 metrics of every finished episode (costs one report per episode end).
+    /// Holds every action for `repeat` ≥ 1 engine steps (frame skip) in each [`BatchWorld::step`]:
+    /// the reward is the sum over those steps, observations are those after the last one, and an
+    /// episode that ends part-way stops there (its remaining repeats are not taken). With
+    /// `repeat = k` a step equals k steps of a single [`World`] with the same action.
+    pub fn set_action_repeat(&mut self, repeat: usize) -> Result<()> {
+        if repeat == 0 || repeat > 10_000 {
+            return Err(Error::argument("action_repeat", format!("must lie in [1, 10000], got {repeat}")));
+        }
+        self.action_repeat = repeat;
+        Ok(())
+    }
+    pub fn action_repeat(&self) -> usize {
+        self.action_repeat
+    }
     pub fn set_keep_metrics(&mut self, keep: bool) {
         self.keep_metrics = keep;
     }
@@ -233,7 +248,7 @@ impl BatchWorld {
         Self::check_len("truncated", out.truncated.len(), m)?;
         Self::check_len("coverage", out.coverage.len(), m)?;
         let chunks = if m >= PARALLEL_MIN_ENVS { self.threads.min(m) } else { 1 };
-        let keep = self.keep_metrics;
+        let keep = Keep { metrics: self.keep_metrics, repeat: self.action_repeat };
         if chunks <= 1 {
             return step_range(&mut self.worlds, &mut self.slots, actions, out, n, d, keep);
         }
@@ -294,11 +309,27 @@ fn next_episode_seed(stream: &mut SimRng) -> u64 {
     stream.next_u64() >> 1
 }
 
+/// Per-step settings handed to the workers.
+#[derive(Clone, Copy)]
+struct Keep {
+    metrics: bool,
+    repeat: usize,
+}
+
 /// Steps a contiguous range of environments; the slices start at the range's first env.
-fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: StepBuffers<'_>, n: usize, d: usize, keep: bool) -> Result<()> {
+fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: StepBuffers<'_>, n: usize, d: usize, keep: Keep) -> Result<()> {
     for (e, (w, slot)) in worlds.iter_mut().zip(slots.iter_mut()).enumerate() {
-        let info = w.step_flat(&actions[e * n * 3..(e + 1) * n * 3])?;
-        let (rew, term, trunc, cov) = (info.reward, info.terminated, info.truncated, info.coverage_fraction);
+        let a = &actions[e * n * 3..(e + 1) * n * 3];
+        let mut rew = 0.0;
+        let (mut term, mut trunc, mut cov) = (false, false, 0.0);
+        for _ in 0..keep.repeat {
+            let info = w.step_flat(a)?;
+            rew += info.reward;
+            (term, trunc, cov) = (info.terminated, info.truncated, info.coverage_fraction);
+            if term || trunc {
+                break;
+            }
+        }
         out.reward[e] = rew as f32;
         out.terminated[e] = term as u8;
         out.truncated[e] = trunc as u8;
@@ -307,7 +338,7 @@ fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: St
         if term || trunc {
             w.observe_all(&mut out.terminal_obs[rows.clone()]);
             slot.episodes += 1;
-            if keep {
+            if keep.metrics {
                 slot.last_metrics = Some(w.metrics());
             }
             let es = next_episode_seed(&mut slot.stream);
@@ -390,6 +421,52 @@ mod tests {
         }
         assert_eq!(resets, m * 2);
         assert_eq!(b.episodes_done(0).unwrap(), 2);
+    }
+
+    /// With `action_repeat = k` a batch step is k single-world steps with the same action
+    /// (reward summed), and an episode ending part-way stops there.
+    #[test]
+    fn action_repeat_equals_held_actions_on_single_worlds() {
+        let (m, k) = (3, 4);
+        let mut b = BatchWorld::new(cfg(15), m, 1).unwrap();
+        assert!(b.set_action_repeat(0).is_err());
+        b.set_action_repeat(k).unwrap();
+        let (n, d) = (b.n_drones(), b.obs_dim());
+        let mut out = Out::new(&b);
+        b.reset(Some(7), &mut out.obs).unwrap();
+        let mut singles: Vec<World> = (0..m).map(|_| World::new(cfg(15)).unwrap()).collect();
+        let mut streams: Vec<SimRng> = (0..m).map(|e| SimRng::seed_from_u64(stream_seed(7 + e as u64))).collect();
+        for (e, w) in singles.iter_mut().enumerate() {
+            w.reset(Some(7 + e as u64));
+        }
+        let mut rng = SimRng::seed_from_u64(5);
+        let mut o = vec![0f32; n * d];
+        let mut resets = 0;
+        for _ in 0..10 {
+            let a = actions(&mut rng, m * n * 3);
+            out.step(&mut b, &a).unwrap();
+            for (e, w) in singles.iter_mut().enumerate() {
+                let (mut r, mut done) = (0.0, false);
+                for _ in 0..k {
+                    let i = w.step_flat(&a[e * n * 3..(e + 1) * n * 3]).unwrap();
+                    r += i.reward;
+                    done = i.truncated || i.terminated;
+                    if done {
+                        break;
+                    }
+                }
+                assert_eq!(out.rew[e], r as f32);
+                assert_eq!(out.trunc[e] == 1 || out.term[e] == 1, done);
+                if done {
+                    assert_eq!(w.step_count(), 15);
+                    w.reset(Some(next_episode_seed(&mut streams[e])));
+                    resets += 1;
+                }
+                w.observe_all(&mut o);
+                assert_eq!(&out.obs[e * n * d..(e + 1) * n * d], &o[..], "env {e}");
+            }
+        }
+        assert!(resets >= m);
     }
 
     #[test]

@@ -264,6 +264,11 @@ pub struct ObservationConfig {
     pub patch_cell_m: f64,
     /// `state()` carries a `state_map_cells` × `state_map_cells` coverage map of the area.
     pub state_map_cells: usize,
+    /// Side of the blocks the frontier target is chosen among (see `frontier.rs`), metres; a
+    /// whole multiple of `coverage.map_cell_m`.
+    pub frontier_cell_m: f64,
+    /// A block (and a map cell inside it) is open while its covered fraction is below this.
+    pub frontier_open_below: f64,
 }
 
 impl Default for ObservationConfig {
@@ -274,6 +279,8 @@ impl Default for ObservationConfig {
             patch_cells: 11,
             patch_cell_m: 2.0,
             state_map_cells: 16,
+            frontier_cell_m: 5.0,
+            frontier_open_below: 0.95,
         }
     }
 }
@@ -518,8 +525,23 @@ impl ScenarioConfig {
             return Err(Error::config("observation.patch_cells", "must be odd and at most 63"));
         }
         positive("observation.patch_cell_m", o.patch_cell_m)?;
+        if o.patch_cells as f64 * o.patch_cell_m / self.coverage.map_cell_m > crate::coverage::MAX_PATCH_SPAN_MAP_CELLS as f64 {
+            return Err(Error::config(
+                "observation.patch_cell_m",
+                format!("the patch spans more than {} map cells (patch_cells · patch_cell_m / coverage.map_cell_m)", crate::coverage::MAX_PATCH_SPAN_MAP_CELLS),
+            ));
+        }
         if o.state_map_cells < 1 || o.state_map_cells > 256 {
             return Err(Error::config("observation.state_map_cells", "must lie in [1, 256]"));
+        }
+        positive("observation.frontier_cell_m", o.frontier_cell_m)?;
+        let k = o.frontier_cell_m / self.coverage.map_cell_m;
+        if (k - k.round()).abs() > 1e-6 || k.round() < 1.0 {
+            return Err(Error::config("observation.frontier_cell_m", "must be a whole multiple of coverage.map_cell_m"));
+        }
+        finite("observation.frontier_open_below", o.frontier_open_below)?;
+        if !(o.frontier_open_below > 0.0 && o.frontier_open_below <= 1.0) {
+            return Err(Error::config("observation.frontier_open_below", "must lie in (0, 1]"));
         }
 
         let p = &self.planner;

@@ -13,9 +13,15 @@
 //! never decrease.
 //!
 //! A coarse grid (cell `map_cell_m`, default 1 m) keeps covered-cell counts for the observation
-//! patches and `state()` maps, updated with the newly covered cells only.
+//! patches and `state()` maps, updated with the newly covered cells only. A second, coarser
+//! grid of *blocks* (cell `observation.frontier_cell_m`, default 5 m; see [`crate::frontier`])
+//! is kept the same way.
 
 use crate::geometry::{Area, Rect};
+
+/// The widest observation patch, in map cells (`observation.patch_cells · patch_cell_m /
+/// coverage.map_cell_m`, checked by `ScenarioConfig::validate`).
+pub const MAX_PATCH_SPAN_MAP_CELLS: usize = 1000;
 
 /// Full-scale value of the quantised quality.
 pub const Q_FULL: f64 = 65535.0;
@@ -77,7 +83,84 @@ pub struct CoverageRaster {
     map_nx: usize,
     map_ny: usize,
     map_counts: Vec<u32>,
+    blocks: BlockGrid,
     prev: Vec<Option<(CellRange, u16)>>,
+}
+
+/// Covered-cell counts over square blocks of `k` × `k` raster cells (the last row and column
+/// may be smaller). Kept up to date by [`CoverageRaster::update`].
+#[derive(Clone, Debug, Default)]
+pub struct BlockGrid {
+    /// Raster cells per block side.
+    pub k: usize,
+    pub nx: usize,
+    pub ny: usize,
+    /// Side of a block, metres.
+    pub cell_m: f64,
+    /// Covered raster cells per block, row-major from the south-west (row 0 south).
+    pub counts: Vec<u32>,
+    /// Raster cells per block.
+    pub full: Vec<u32>,
+    /// A block is *open* while `counts < close_at` (the first whole count ≥ `open_below · full`).
+    pub close_at: Vec<u32>,
+    /// The open blocks, in no particular order (a block leaves when it closes; it never reopens
+    /// within an episode).
+    pub open: Vec<u32>,
+    /// Position of each block in `open` (`u32::MAX` once closed).
+    pos: Vec<u32>,
+    /// Block column of each raster column (a lookup instead of a division per cell).
+    col: Vec<u32>,
+}
+
+impl BlockGrid {
+    fn new(nx: usize, ny: usize, k: usize, raster_cell_m: f64, open_below: f64) -> BlockGrid {
+        let (bnx, bny) = (nx.div_ceil(k), ny.div_ceil(k));
+        let side = |b: usize, n: usize| (n - b * k).min(k) as u32;
+        let full: Vec<u32> = (0..bny).flat_map(|bj| (0..bnx).map(move |bi| side(bi, nx) * side(bj, ny))).collect();
+        let close_at = full.iter().map(|&f| ((open_below * f as f64).ceil() as u32).max(1)).collect();
+        let mut g = BlockGrid {
+            k,
+            nx: bnx,
+            ny: bny,
+            cell_m: k as f64 * raster_cell_m,
+            counts: vec![0; bnx * bny],
+            full,
+            close_at,
+            open: Vec::with_capacity(bnx * bny),
+            pos: vec![u32::MAX; bnx * bny],
+            col: (0..nx).map(|i| (i / k) as u32).collect(),
+        };
+        g.clear();
+        g
+    }
+
+    fn clear(&mut self) {
+        self.counts.fill(0);
+        self.open.clear();
+        self.open.extend(0..(self.nx * self.ny) as u32);
+        self.pos.iter_mut().enumerate().for_each(|(b, p)| *p = b as u32);
+    }
+
+    /// Whether block `b` is open.
+    #[inline]
+    pub fn is_open(&self, b: usize) -> bool {
+        self.counts[b] < self.close_at[b]
+    }
+
+    /// One more covered raster cell in block `b`.
+    #[inline]
+    fn add(&mut self, b: usize) {
+        self.counts[b] += 1;
+        if self.counts[b] == self.close_at[b] {
+            let p = self.pos[b] as usize;
+            let last = self.open.pop().expect("an open block is listed");
+            if last as usize != b {
+                self.open[p] = last;
+                self.pos[last as usize] = p as u32;
+            }
+            self.pos[b] = u32::MAX;
+        }
+    }
 }
 
 /// `first_step` of a cell that was never covered.
@@ -105,8 +188,32 @@ impl CoverageRaster {
             map_nx,
             map_ny,
             map_counts: vec![0; map_nx * map_ny],
+            blocks: BlockGrid::new(nx, ny, map_k, cell_m, 1.0),
             prev: vec![None; n_drones],
         }
+    }
+
+    /// Keeps block counts over blocks of side `block_cell_m` (rounded to whole raster cells, at
+    /// least one), a block being open while its covered fraction is below `open_below`; builds
+    /// them from the raster, so it may be called at any time.
+    pub fn with_blocks(mut self, block_cell_m: f64, open_below: f64) -> Self {
+        let k = ((block_cell_m / self.cell_m).round() as usize).max(1);
+        self.blocks = BlockGrid::new(self.nx, self.ny, k, self.cell_m, open_below);
+        for j in 0..self.ny {
+            let brow = (j / k) * self.blocks.nx;
+            for i in 0..self.nx {
+                if self.best_q[j * self.nx + i] != 0 {
+                    let b = brow + self.blocks.col[i] as usize;
+                    self.blocks.add(b);
+                }
+            }
+        }
+        self
+    }
+
+    /// The block grid (see [`BlockGrid`]).
+    pub fn blocks(&self) -> &BlockGrid {
+        &self.blocks
     }
 
     /// Clears everything (new episode).
@@ -114,6 +221,7 @@ impl CoverageRaster {
         self.best_q.fill(0);
         self.first_step.fill(NEVER);
         self.map_counts.fill(0);
+        self.blocks.clear();
         self.covered_cells = 0;
         self.quality_sum = 0;
         self.prev.iter_mut().for_each(|p| *p = None);
@@ -224,12 +332,15 @@ impl CoverageRaster {
         for j in r.j0..r.j1 {
             let row = j * nx;
             let mrow = (j / k) * mnx;
+            let brow = (j / self.blocks.k) * self.blocks.nx;
             for i in r.i0..r.i1 {
                 let idx = row + i;
                 let old = self.best_q[idx];
                 if old == 0 {
                     self.first_step[idx] = step;
                     self.map_counts[mrow + i / k] += 1;
+                    let b = brow + self.blocks.col[i] as usize;
+                    self.blocks.add(b);
                     d.new_cells += 1;
                 }
                 if old < q {
@@ -287,10 +398,13 @@ impl CoverageRaster {
     /// Fills a `p × p` egocentric patch centred on `(cx, cy)` with cells of side `cell_m`
     /// (row 0 north): the covered fraction of the map cells whose centres lie in each patch cell
     /// (the one holding the cell's centre when none does), −1 where the cell's centre lies
-    /// outside the raster. Same values as [`CoverageRaster::map_fraction`], cheaper: the map
-    /// index ranges are computed once per row and column.
+    /// outside the raster. The values of [`CoverageRaster::map_fraction`] (to f32 rounding),
+    /// cheaper: the map index ranges are computed once per row and column, each patch row first
+    /// sums its map rows column by column (one contiguous, vectorisable pass), and the division
+    /// is a multiplication by per-row and per-column reciprocals.
     pub fn patch_into(&self, cx: f64, cy: f64, p: usize, cell_m: f64, out: &mut [f32]) {
         const MAXP: usize = 64;
+        const MAX_SPAN: usize = MAX_PATCH_SPAN_MAP_CELLS + 2;
         debug_assert!(p <= MAXP && out.len() >= p * p);
         let mh = self.map_cell_m();
         let half = (p / 2) as f64;
@@ -318,18 +432,42 @@ impl CoverageRaster {
         // Row 0 is north: its centre is at cy + half·cell_m, i.e. step −cell_m.
         ranges(cy, -cell_m, h, self.map_ny, &mut rows);
         let full = (self.map_k * self.map_k) as f64;
+        // The map columns any patch column reads, and per column 1 / (full · width).
+        let (mut c_lo, mut c_hi) = (usize::MAX, 0);
+        let mut inv_c = [0f64; MAXP];
+        for c in 0..p {
+            if let Some((i0, i1)) = cols[c] {
+                c_lo = c_lo.min(i0);
+                c_hi = c_hi.max(i1);
+                inv_c[c] = 1.0 / (full * (i1 - i0) as f64);
+            }
+        }
+        let span = c_hi.saturating_sub(c_lo);
+        let mut colsum = [0u32; MAX_SPAN];
         for r in 0..p {
+            let row_out = &mut out[r * p..(r + 1) * p];
+            let (Some((j0, j1)), true) = (rows[r], span > 0) else {
+                row_out.fill(-1.0);
+                continue;
+            };
+            let inv_r = 1.0 / (j1 - j0) as f64;
+            // `ScenarioConfig::validate` keeps p · cell_m within MAX_PATCH_SPAN_MAP_CELLS map cells.
+            let span = span.min(MAX_SPAN);
+            let sums = &mut colsum[..span];
+            sums.fill(0);
+            for j in j0..j1 {
+                let base = j * self.map_nx + c_lo;
+                for (s, &v) in sums.iter_mut().zip(&self.map_counts[base..base + span]) {
+                    *s += v;
+                }
+            }
             for c in 0..p {
-                out[r * p + c] = match (rows[r], cols[c]) {
-                    (Some((j0, j1)), Some((i0, i1))) => {
-                        let mut s = 0u64;
-                        for j in j0..j1 {
-                            let row = &self.map_counts[j * self.map_nx + i0..j * self.map_nx + i1];
-                            s += row.iter().map(|&v| v as u64).sum::<u64>();
-                        }
-                        (s as f64 / (full * ((i1 - i0) * (j1 - j0)) as f64)) as f32
+                row_out[c] = match cols[c] {
+                    Some((i0, i1)) => {
+                        let s: u64 = sums[i0 - c_lo..i1 - c_lo].iter().map(|&v| v as u64).sum();
+                        (s as f64 * inv_c[c] * inv_r) as f32
                     }
-                    _ => -1.0,
+                    None => -1.0,
                 };
             }
         }
@@ -470,7 +608,7 @@ mod tests {
         r.update(0, &Rect::square(10.0, 10.0, 9.0), 0.3, 0);
         r.update(1, &Rect::square(95.0, 93.0, 12.0), 0.6, 0);
         r.update(2, &Rect::square(50.3, 49.1, 15.0), 0.6, 0);
-        for &(cx, cy, s) in &[(10.2, 11.7, 2.0), (97.0, 96.5, 2.0), (50.0, 50.0, 0.7), (3.3, 1.1, 3.0), (50.0, 50.0, 1.0)] {
+        for &(cx, cy, s) in &[(10.2, 11.7, 2.0), (97.0, 96.5, 2.0), (50.0, 50.0, 0.7), (3.3, 1.1, 3.0), (50.0, 50.0, 1.0), (50.0, 50.0, 120.0), (-30.0, 50.0, 2.0)] {
             let mut out = vec![0f32; 121];
             r.patch_into(cx, cy, 11, s, &mut out);
             for row in 0..11 {
@@ -480,7 +618,12 @@ mod tests {
                         Some(f) if area.contains(x, y) => f as f32,
                         _ => -1.0,
                     };
-                    assert_eq!(out[row * 11 + col], want, "({cx},{cy},{s}) r{row} c{col}");
+                    let got = out[row * 11 + col];
+                    assert!((got - want).abs() <= 1e-6, "({cx},{cy},{s}) r{row} c{col}: {got} vs {want}");
+                    // Fully covered and empty cells are exact.
+                    if want == 1.0 || want == 0.0 || want == -1.0 {
+                        assert_eq!(got, want);
+                    }
                 }
             }
         }

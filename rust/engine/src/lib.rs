@@ -13,6 +13,7 @@
 //! | [`bandwidth`] | bandwidth fields, H mapping | (17), §IV |
 //! | [`quality`] | video quality model | SPEC §1 |
 //! | [`coverage`] | coverage raster (covered / best quality / first time) | SPEC §1 |
+//! | [`frontier`] | frontier targets (nearest unfinished block per drone) for observations | — |
 //! | [`union_area`] | exact union-area oracle of axis-aligned squares | — |
 //! | [`overlap`] | pairwise overlap, stitchability, separation | (5) |
 //! | [`metrics`] | SPEC §4 benchmark metrics | SPEC §4 |
@@ -25,6 +26,7 @@ pub mod config;
 pub mod coverage;
 pub mod dynamics;
 pub mod error;
+pub mod frontier;
 pub mod geometry;
 pub mod metrics;
 pub mod overlap;

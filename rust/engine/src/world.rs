@@ -30,6 +30,8 @@ pub const OWN_FEATURES: usize = 12;
 pub const NEIGHBOUR_FEATURES: usize = 6;
 /// Progress features (coverage, time).
 pub const PROGRESS_FEATURES: usize = 2;
+/// Frontier features: valid flag, unit direction (2), distance / area diagonal.
+pub const FRONTIER_FEATURES: usize = 4;
 /// Per-drone features in `state()`.
 pub const STATE_DRONE_FEATURES: usize = 7;
 
@@ -96,7 +98,7 @@ impl World {
         let area = Area::from_config(&cfg.area);
         let mut rng = SimRng::seed_from_u64(0);
         let field = make_field(&cfg.bandwidth, &area, &mut rng);
-        let raster = CoverageRaster::new(&area, cfg.coverage.cell_m, cfg.coverage.map_cell_m, n);
+        let raster = CoverageRaster::new(&area, cfg.coverage.cell_m, cfg.coverage.map_cell_m, n).with_blocks(cfg.observation.frontier_cell_m, cfg.observation.frontier_open_below);
         let u_max = (0..n).map(|i| input_bounds(&cfg.drones, Role::of(i))).collect();
         Ok(World {
             fov_rad: cfg.drones.fov_deg.to_radians(),
@@ -304,7 +306,7 @@ impl World {
     /// Length of one agent's observation vector.
     pub fn obs_dim(&self) -> usize {
         let o = &self.cfg.observation;
-        OWN_FEATURES + NEIGHBOUR_FEATURES * o.n_neighbours + PROGRESS_FEATURES + o.patch_cells * o.patch_cells
+        OWN_FEATURES + NEIGHBOUR_FEATURES * o.n_neighbours + PROGRESS_FEATURES + FRONTIER_FEATURES + o.patch_cells * o.patch_cells
     }
 
     /// Length of the global state vector.
@@ -346,8 +348,22 @@ impl World {
     /// | 11 | largest overlap fraction with another footprint |
     /// | 12 … 12+6K−1 | K nearest neighbours: valid, Δx/range, Δy/range, Δz/(z_max − z_min), overlap fraction, is-leader |
     /// | then 2 | covered fraction of the area, step/max_cycles |
+    /// | then 4 | frontier target ([`crate::frontier`]): valid flag, unit direction (x, y), distance / area diagonal; zeros when nothing is open |
     /// | then P² | egocentric coverage patch, row-major from the top-left (north-west), covered fraction per cell, −1 outside the area |
     pub fn observe(&self, k: usize, out: &mut [f32]) {
+        let targets = self.frontier_targets();
+        self.observe_with(k, targets[k], out);
+    }
+
+    /// Every drone's frontier target (x, y) in metres, `None` when no block is open; see
+    /// [`crate::frontier`].
+    pub fn frontier_targets(&self) -> Vec<Option<[f64; 2]>> {
+        let mut t = vec![None; self.cfg.n_drones];
+        crate::frontier::targets_into(&self.raster, &self.xy, &self.active, self.cfg.observation.frontier_open_below, &mut t);
+        t
+    }
+
+    fn observe_with(&self, k: usize, target: Option<[f64; 2]>, out: &mut [f32]) {
         let cfg = &self.cfg;
         let d = &cfg.drones;
         let o = &cfg.observation;
@@ -395,7 +411,18 @@ impl World {
         let p0 = base + o.n_neighbours * NEIGHBOUR_FEATURES;
         out[p0] = c(self.raster.covered_fraction());
         out[p0 + 1] = c(self.step_count as f64 / self.max_cycles as f64);
-        let patch0 = p0 + PROGRESS_FEATURES;
+        let f0 = p0 + PROGRESS_FEATURES;
+        match target {
+            Some([tx, ty]) => {
+                let b = self.area.bounds();
+                let (dx, dy) = (tx - s[0], ty - s[1]);
+                let dist = (dx * dx + dy * dy).sqrt();
+                let (ux, uy) = if dist > 1e-9 { (dx / dist, dy / dist) } else { (0.0, 0.0) };
+                out[f0..f0 + FRONTIER_FEATURES].copy_from_slice(&[1.0, c(ux), c(uy), c(dist / b.width().hypot(b.height()))]);
+            }
+            None => out[f0..f0 + FRONTIER_FEATURES].fill(0.0),
+        }
+        let patch0 = f0 + FRONTIER_FEATURES;
         let pc = o.patch_cells;
         self.raster.patch_into(s[0], s[1], pc, o.patch_cell_m, &mut out[patch0..patch0 + pc * pc]);
     }
@@ -403,8 +430,11 @@ impl World {
     /// Observations of all agents, agent-major, into `out` (length N·obs_dim).
     pub fn observe_all(&self, out: &mut [f32]) {
         let d = self.obs_dim();
-        for k in 0..self.cfg.n_drones {
-            self.observe(k, &mut out[k * d..(k + 1) * d]);
+        let mut targets = [None; 256];
+        let n = self.cfg.n_drones;
+        crate::frontier::targets_into(&self.raster, &self.xy, &self.active, self.cfg.observation.frontier_open_below, &mut targets[..n]);
+        for k in 0..n {
+            self.observe_with(k, targets[k], &mut out[k * d..(k + 1) * d]);
         }
     }
 

@@ -208,6 +208,16 @@ impl PyBatchWorld {
         self.inner.world(0).expect("at least one env").max_cycles()
     }
     #[getter]
+    fn action_repeat(&self) -> usize {
+        self.inner.action_repeat()
+    }
+
+    #[setter]
+    fn set_action_repeat(&mut self, repeat: usize) -> PyResult<()> {
+        self.inner.set_action_repeat(repeat).map_err(to_py_err)
+    }
+
+    #[getter]
     fn keep_metrics(&self) -> bool {
         self.inner.keep_metrics()
     }

@@ -1,0 +1,316 @@
+//! Frontier targets: where each drone's nearest unfinished ground is (observation features).
+//!
+//! Not in the paper: the paper's controller plans a lawnmower path on the explored polygon; a
+//! learned policy only sees what its observation holds, and an 11 × 11 egocentric patch (22 m)
+//! says nothing about the rest of a 100 m area. So every observation also carries the
+//! direction and distance to a *frontier target*, a classic multi-robot exploration cue
+//! (nearest frontier within the drone's Voronoi cell):
+//!
+//! 1. The area is cut into blocks of side `observation.frontier_cell_m` (default 5 m). A block
+//!    is **open** while its covered fraction is below `observation.frontier_open_below`
+//!    (default 0.95).
+//! 2. Every open block belongs to the active drone nearest to its centre (ties: lowest index).
+//!    A drone's target block is the nearest open block it owns; a drone owning none (or an
+//!    inactive one) takes the nearest open block overall (ties: lowest block index).
+//! 3. Inside the target block, the target is the centre of the nearest map cell
+//!    (`coverage.map_cell_m`, default 1 m) whose covered fraction is below the same threshold:
+//!    a footprint (≥ 6.9 m at z_min) over that point covers it, so no drone can park on a
+//!    block centre that its footprint never finishes.
+//!
+//! Cost: one pass over the open blocks with N distances each, plus one block of map cells per
+//! drone (≈ 1 µs for N = 3 on a 100 m × 100 m area). The result depends only on the positions
+//! and the raster, so it is bit-for-bit deterministic.
+//!
+//! ```
+//! use swarmcover::{config::ScenarioConfig, world::World};
+//! let mut w = World::new(ScenarioConfig::default()).unwrap();
+//! w.reset(Some(1));
+//! let t = w.frontier_targets();
+//! // At the start everything but the start corner is open: every drone has a target.
+//! assert!(t.iter().all(|t| t.is_some()));
+//! ```
+
+use crate::coverage::CoverageRaster;
+
+/// Below this many (open block, drone) pairs the open-block list is scanned directly.
+const LIST_SCAN_MAX_PAIRS: usize = 512;
+
+/// How [`targets_into`] searches; both give the same result.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Search {
+    Auto,
+    List,
+    Rings,
+}
+
+/// Writes each drone's frontier target `(x, y)` in metres into `out` (length N), `None` when
+/// no block is open. See the module docs for the rule; which blocks are open is kept by the
+/// raster ([`crate::coverage::BlockGrid`]); `open_below` is the threshold for map cells.
+///
+/// Two searches give the same result (tested against a brute-force scan, ties included): with
+/// few open blocks left, the list of open blocks is scanned; otherwise each drone looks at the
+/// blocks in Chebyshev rings around its own and stops once no block of the next ring can be
+/// nearer than the best one found (ring r lies at least (r − ½)·block away), so early in an
+/// episode it looks at a few blocks only.
+pub fn targets_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], open_below: f64, out: &mut [Option<[f64; 2]>]) {
+    search_into(raster, xy, active, open_below, out, Search::Auto)
+}
+
+fn search_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], open_below: f64, out: &mut [Option<[f64; 2]>], how: Search) {
+    let n = xy.len();
+    debug_assert!(active.len() == n && out.len() == n);
+    let g = raster.blocks();
+    let centre = |b: usize| [((b % g.nx) as f64 + 0.5) * g.cell_m, ((b / g.nx) as f64 + 0.5) * g.cell_m];
+    let d2 = |c: [f64; 2], p: [f64; 2]| (c[0] - p[0]) * (c[0] - p[0]) + (c[1] - p[1]) * (c[1] - p[1]);
+    // (squared distance, block) pairs compare lexicographically: ties go to the lower block.
+    let better = |a: (f64, usize), b: (f64, usize)| a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
+    // The owner of a block: the active drone nearest to its centre, ties to the lowest index.
+    let owner = |c: [f64; 2]| {
+        let mut best = (f64::INFINITY, usize::MAX);
+        for k in (0..n).filter(|&k| active[k]) {
+            let d = d2(c, xy[k]);
+            if d < best.0 {
+                best = (d, k);
+            }
+        }
+        best.1
+    };
+    let none = (f64::INFINITY, usize::MAX);
+    let mut own = [none; 256];
+    let mut any = [none; 256];
+    let list = match how {
+        Search::Auto => g.open.len() * n <= LIST_SCAN_MAX_PAIRS,
+        Search::List => true,
+        Search::Rings => false,
+    };
+    if list {
+        for &b in &g.open {
+            let b = b as usize;
+            let c = centre(b);
+            let mut o = (f64::INFINITY, usize::MAX);
+            for k in 0..n {
+                let cand = (d2(c, xy[k]), b);
+                if better(cand, any[k]) {
+                    any[k] = cand;
+                }
+                if active[k] && cand.0 < o.0 {
+                    o = (cand.0, k);
+                }
+            }
+            if o.1 != usize::MAX && better((o.0, b), own[o.1]) {
+                own[o.1] = (o.0, b);
+            }
+        }
+    } else {
+        for k in 0..n {
+            let p = xy[k];
+            let bi = ((p[0] / g.cell_m).floor().max(0.0) as usize).min(g.nx - 1);
+            let bj = ((p[1] / g.cell_m).floor().max(0.0) as usize).min(g.ny - 1);
+            let r_max = bi.max(g.nx - 1 - bi).max(bj).max(g.ny - 1 - bj);
+            for r in 0..=r_max {
+                let bound = ((r as f64 - 0.5).max(0.0) * g.cell_m).powi(2);
+                if bound > if active[k] { own[k].0 } else { any[k].0 } {
+                    break;
+                }
+                let (i0, i1) = (bi as isize - r as isize, bi as isize + r as isize);
+                let (j0, j1) = (bj as isize - r as isize, bj as isize + r as isize);
+                for j in j0.max(0)..=j1.min(g.ny as isize - 1) {
+                    // Whole first and last rows of the ring, only its two ends in between.
+                    let step = if j == j0 || j == j1 { 1 } else { (i1 - i0).max(1) };
+                    let mut i = i0;
+                    while i <= i1 {
+                        if i >= 0 && (i as usize) < g.nx {
+                            let b = j as usize * g.nx + i as usize;
+                            if g.is_open(b) {
+                                let c = centre(b);
+                                let cand = (d2(c, p), b);
+                                if better(cand, any[k]) {
+                                    any[k] = cand;
+                                }
+                                if active[k] && better(cand, own[k]) && owner(c) == k {
+                                    own[k] = cand;
+                                }
+                            }
+                        }
+                        i += step;
+                    }
+                }
+            }
+        }
+    }
+    for k in 0..n {
+        let b = if own[k].1 != usize::MAX { own[k].1 } else { any[k].1 };
+        out[k] = (b != usize::MAX).then(|| open_map_cell_in_block(raster, b, xy[k], open_below));
+    }
+}
+
+/// Centre of the map cell of block `b` nearest to `p` whose covered fraction is below
+/// `open_below` (the block's centre if rounding left none, which an open block cannot).
+fn open_map_cell_in_block(raster: &CoverageRaster, b: usize, p: [f64; 2], open_below: f64) -> [f64; 2] {
+    let g = raster.blocks();
+    let (counts, mnx, mny, mk) = raster.map_counts();
+    let (nx, ny) = raster.dims();
+    let h = raster.cell_m();
+    let (bi, bj) = (b % g.nx, b / g.nx);
+    // Raster-cell extent of the block, then the map cells whose first raster cell lies in it.
+    let (i0, i1) = (bi * g.k, ((bi + 1) * g.k).min(nx));
+    let (j0, j1) = (bj * g.k, ((bj + 1) * g.k).min(ny));
+    let (mi0, mi1) = (i0 / mk, i1.div_ceil(mk).min(mnx));
+    let (mj0, mj1) = (j0 / mk, j1.div_ceil(mk).min(mny));
+    let mut best = (f64::INFINITY, [(bi as f64 + 0.5) * g.cell_m, (bj as f64 + 0.5) * g.cell_m]);
+    for mj in mj0..mj1 {
+        // Raster cells of this map cell that lie inside the block (blocks need not align).
+        let (rj0, rj1) = ((mj * mk).max(j0), ((mj + 1) * mk).min(j1));
+        for mi in mi0..mi1 {
+            let (ri0, ri1) = ((mi * mk).max(i0), ((mi + 1) * mk).min(i1));
+            if ri0 >= ri1 || rj0 >= rj1 {
+                continue;
+            }
+            let full = (((mi + 1) * mk).min(nx) - mi * mk) * (((mj + 1) * mk).min(ny) - mj * mk);
+            if counts[mj * mnx + mi] as f64 >= open_below * full as f64 {
+                continue;
+            }
+            let c = [0.5 * (ri0 + ri1) as f64 * h, 0.5 * (rj0 + rj1) as f64 * h];
+            let (dx, dy) = (c[0] - p[0], c[1] - p[1]);
+            let d2 = dx * dx + dy * dy;
+            if d2 < best.0 {
+                best = (d2, c);
+            }
+        }
+    }
+    best.1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{Area, Rect};
+
+    fn raster_with(open_below: f64) -> CoverageRaster {
+        let area = Area::Rectangle { width_m: 40.0, height_m: 20.0 };
+        CoverageRaster::new(&area, 0.5, 1.0, 2).with_blocks(5.0, open_below)
+    }
+
+    fn raster() -> CoverageRaster {
+        raster_with(0.95)
+    }
+
+    /// The rule of the module docs by brute force over all blocks.
+    fn full_scan(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], open_below: f64) -> Vec<Option<[f64; 2]>> {
+        let n = xy.len();
+        let g = raster.blocks();
+        let mut own = vec![(f64::INFINITY, usize::MAX); n];
+        let mut any = vec![(f64::INFINITY, usize::MAX); n];
+        for b in 0..g.nx * g.ny {
+            if g.counts[b] as f64 >= open_below * g.full[b] as f64 {
+                assert!(!g.is_open(b) && !g.open.contains(&(b as u32)));
+                continue;
+            }
+            assert!(g.is_open(b) && g.open.contains(&(b as u32)));
+            let (cx, cy) = (((b % g.nx) as f64 + 0.5) * g.cell_m, ((b / g.nx) as f64 + 0.5) * g.cell_m);
+            let mut owner = (f64::INFINITY, usize::MAX);
+            for k in 0..n {
+                let d2 = (cx - xy[k][0]).powi(2) + (cy - xy[k][1]).powi(2);
+                if d2 < any[k].0 {
+                    any[k] = (d2, b);
+                }
+                if active[k] && d2 < owner.0 {
+                    owner = (d2, k);
+                }
+            }
+            if owner.1 != usize::MAX && owner.0 < own[owner.1].0 {
+                own[owner.1] = (owner.0, b);
+            }
+        }
+        (0..n)
+            .map(|k| {
+                let b = if own[k].1 != usize::MAX { own[k].1 } else { any[k].1 };
+                (b != usize::MAX).then(|| open_map_cell_in_block(raster, b, xy[k], open_below))
+            })
+            .collect()
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(200))]
+        /// Both searches equal the full scan on random coverage, positions (also on block
+        /// edges and the area border), activity and thresholds; the open list is exact.
+        #[test]
+        fn ring_search_equals_full_scan(
+            rects in proptest::collection::vec((0.0f64..40.0, 0.0f64..20.0, 1.0f64..15.0), 0..12),
+            pos in proptest::collection::vec((0u32..=16, 0u32..=8, 0.0f64..1.0), 1..6),
+            inactive in 0usize..8,
+            open_below in 0.3f64..1.0,
+        ) {
+            let mut r = raster_with(open_below);
+            for (t, &(x, y, l)) in rects.iter().enumerate() {
+                r.update(0, &Rect { x0: x, y0: y, x1: x + l, y1: y + l }, 0.5, t as u32);
+                r.forget(0);
+            }
+            // Half the positions land on exact multiples of 2.5 m (block edges and centres).
+            let xy: Vec<[f64; 2]> = pos.iter().map(|&(i, j, f)| if f < 0.5 { [i as f64 * 2.5, j as f64 * 2.5] } else { [f * 40.0, (1.0 - f) * 20.0] }).collect();
+            let active: Vec<bool> = (0..xy.len()).map(|k| k != inactive).collect();
+            let want = full_scan(&r, &xy, &active, open_below);
+            for how in [Search::Auto, Search::List, Search::Rings] {
+                let mut out = vec![None; xy.len()];
+                search_into(&r, &xy, &active, open_below, &mut out, how);
+                proptest::prop_assert_eq!(&out, &want, "{:?}", how);
+            }
+        }
+    }
+
+    #[test]
+    fn empty_area_targets_own_corner_block_cells() {
+        let r = raster();
+        let mut out = [None; 2];
+        targets_into(&r, &[[1.2, 1.3], [39.0, 19.0]], &[true, true], 0.95, &mut out);
+        // Drone 0 sits in block (0, 0): its nearest open map cell is the one it is in; drone 1 sits
+        // on a map-cell corner, where the lowest-index cell wins.
+        assert_eq!(out[0], Some([1.5, 1.5]));
+        assert_eq!(out[1], Some([38.5, 18.5]));
+    }
+
+    #[test]
+    fn covered_blocks_are_skipped_and_full_coverage_has_no_target() {
+        let mut r = raster();
+        r.update(0, &Rect { x0: 0.0, y0: 0.0, x1: 20.0, y1: 20.0 }, 0.9, 0);
+        let mut out = [None; 2];
+        targets_into(&r, &[[1.0, 1.0], [2.0, 2.0]], &[true, true], 0.95, &mut out);
+        // Nearest open block to (1, 1) is x ∈ [20, 25]: its nearest open map cell is at x = 20.5.
+        let t = out[0].unwrap();
+        assert_eq!(t[0], 20.5);
+        // Drone 1 owns nothing closer than drone 0 does, so it takes the nearest open block.
+        assert!(out[1].is_some());
+        r.update(1, &Rect { x0: 20.0, y0: 0.0, x1: 40.0, y1: 20.0 }, 0.9, 0);
+        targets_into(&r, &[[1.0, 1.0], [2.0, 2.0]], &[true, true], 0.95, &mut out);
+        assert_eq!(out, [None, None]);
+    }
+
+    #[test]
+    fn blocks_split_between_drones() {
+        let r = raster();
+        let mut out = [None; 2];
+        // Both drones at the west end, drone 1 slightly east: the east blocks are drone 1's, and
+        // drone 0 keeps the nearest block (its own).
+        targets_into(&r, &[[2.5, 10.0], [7.5, 10.0]], &[true, true], 0.95, &mut out);
+        assert!(out[0].unwrap()[0] < 5.0);
+        assert!(out[1].unwrap()[0] >= 5.0 && out[1].unwrap()[0] < 10.0);
+    }
+
+    #[test]
+    fn incremental_block_counts_match_a_rebuild() {
+        let mut r = raster();
+        r.update(0, &Rect { x0: 3.3, y0: 2.1, x1: 11.7, y1: 9.9 }, 0.5, 0);
+        r.update(0, &Rect { x0: 4.3, y0: 2.6, x1: 12.7, y1: 10.4 }, 0.6, 1);
+        r.update(1, &Rect { x0: 30.0, y0: 12.0, x1: 45.0, y1: 25.0 }, 0.6, 1);
+        let rebuilt = r.clone().with_blocks(5.0, 0.95);
+        assert_eq!(r.blocks().counts, rebuilt.blocks().counts);
+        let sorted = |v: &[u32]| {
+            let mut v = v.to_vec();
+            v.sort_unstable();
+            v
+        };
+        assert_eq!(sorted(&r.blocks().open), sorted(&rebuilt.blocks().open));
+        assert!(r.blocks().open.len() < 32);
+        assert_eq!(r.blocks().counts.iter().map(|&c| c as u64).sum::<u64>(), r.covered_cells());
+    }
+}
