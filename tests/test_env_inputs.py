@@ -113,7 +113,6 @@ BAD_CONFIGS = [
     ({"config": {"planner": {"l_p_pct": 70.0}}}, "planner.l_p_pct"),
     ({"config": 42}, "config"),
     ({"observation_frontier_cell_m": 2.5}, "observation.frontier_cell_m"),
-    ({"observation_patch_cell_m": 200.0}, "observation.patch_cell_m"),
     ({"observation_frontier_open_below": 0.0}, "observation.frontier_open_below"),
 ]
 

@@ -525,12 +525,6 @@ impl ScenarioConfig {
             return Err(Error::config("observation.patch_cells", "must be odd and at most 63"));
         }
         positive("observation.patch_cell_m", o.patch_cell_m)?;
-        if o.patch_cells as f64 * o.patch_cell_m / self.coverage.map_cell_m > crate::coverage::MAX_PATCH_SPAN_MAP_CELLS as f64 {
-            return Err(Error::config(
-                "observation.patch_cell_m",
-                format!("the patch spans more than {} map cells (patch_cells · patch_cell_m / coverage.map_cell_m)", crate::coverage::MAX_PATCH_SPAN_MAP_CELLS),
-            ));
-        }
         if o.state_map_cells < 1 || o.state_map_cells > 256 {
             return Err(Error::config("observation.state_map_cells", "must lie in [1, 256]"));
         }

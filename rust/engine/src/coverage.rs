@@ -19,10 +19,6 @@
 
 use crate::geometry::{Area, Rect};
 
-/// The widest observation patch, in map cells (`observation.patch_cells · patch_cell_m /
-/// coverage.map_cell_m`, checked by `ScenarioConfig::validate`).
-pub const MAX_PATCH_SPAN_MAP_CELLS: usize = 1000;
-
 /// Full-scale value of the quantised quality.
 pub const Q_FULL: f64 = 65535.0;
 
@@ -375,9 +371,10 @@ impl CoverageRaster {
         if !(cx >= 0.0 && cx < w && cy >= 0.0 && cy < h) {
             return None;
         }
-        let lo = |v: f64, n: usize| ((v / mh - 0.5).ceil().max(0.0) as usize).min(n);
+        let inv_mh = 1.0 / mh;
+        let lo = |v: f64, n: usize| ((v * inv_mh - 0.5).ceil().max(0.0) as usize).min(n);
         let hi = |v: f64, n: usize| {
-            let f = (v / mh - 0.5).floor();
+            let f = (v * inv_mh - 0.5).floor();
             if f < 0.0 { 0 } else { ((f as usize) + 1).min(n) }
         };
         let (i0, i1, j0, j1) = (lo(r.x0, self.map_nx), hi(r.x1, self.map_nx), lo(r.y0, self.map_ny), hi(r.y1, self.map_ny));
@@ -403,72 +400,85 @@ impl CoverageRaster {
     /// sums its map rows column by column (one contiguous, vectorisable pass), and the division
     /// is a multiplication by per-row and per-column reciprocals.
     pub fn patch_into(&self, cx: f64, cy: f64, p: usize, cell_m: f64, out: &mut [f32]) {
-        const MAXP: usize = 64;
-        const MAX_SPAN: usize = MAX_PATCH_SPAN_MAP_CELLS + 2;
-        debug_assert!(p <= MAXP && out.len() >= p * p);
-        let mh = self.map_cell_m();
+        // Scratch arrays sized for the patch: zeroing 64-entry ones costs more than the default
+        // 11 × 11 patch itself.
+        if p <= 16 {
+            self.patch_impl::<16>(cx, cy, p, cell_m, out)
+        } else {
+            self.patch_impl::<64>(cx, cy, p, cell_m, out)
+        }
+    }
+
+    fn patch_impl<const MAXP: usize>(&self, cx: f64, cy: f64, p: usize, cell_m: f64, out: &mut [f32]) {
+        assert!(p <= MAXP && out.len() >= p * p, "patch of {p} cells");
+        let inv_mh = 1.0 / self.map_cell_m();
         let half = (p / 2) as f64;
         let (w, h) = (self.nx as f64 * self.cell_m, self.ny as f64 * self.cell_m);
-        // Per column / row: Some((lo, hi)) map index range, or None when outside.
-        let ranges = |centre0: f64, step: f64, extent: f64, n: usize, out: &mut [Option<(usize, usize)>; MAXP]| {
-            for (k, slot) in out.iter_mut().enumerate().take(p) {
+        // Per column / row: the map index range [lo, hi), or lo == hi == usize::MAX outside.
+        let ranges = |centre0: f64, step: f64, extent: f64, n: usize, lo_out: &mut [usize; MAXP], hi_out: &mut [usize; MAXP]| {
+            for k in 0..p {
                 let c = centre0 + step * (k as f64 - half);
                 if !(c >= 0.0 && c < extent) {
-                    *slot = None;
+                    (lo_out[k], hi_out[k]) = (usize::MAX, usize::MAX);
                     continue;
                 }
-                let lo = (((c - 0.5 * cell_m) / mh - 0.5).ceil().max(0.0) as usize).min(n);
-                let f = ((c + 0.5 * cell_m) / mh - 0.5).floor();
+                let lo = (((c - 0.5 * cell_m) * inv_mh - 0.5).ceil().max(0.0) as usize).min(n);
+                let f = ((c + 0.5 * cell_m) * inv_mh - 0.5).floor();
                 let hi = if f < 0.0 { 0 } else { ((f as usize) + 1).min(n) };
-                *slot = Some(if lo < hi { (lo, hi) } else {
-                    let i = ((c / mh) as usize).min(n - 1);
+                (lo_out[k], hi_out[k]) = if lo < hi { (lo, hi) } else {
+                    let i = ((c * inv_mh) as usize).min(n - 1);
                     (i, i + 1)
-                });
+                };
             }
         };
-        let mut cols = [None; MAXP];
-        let mut rows = [None; MAXP];
-        ranges(cx, cell_m, w, self.map_nx, &mut cols);
+        let (mut c_lo, mut c_hi, mut r_lo, mut r_hi) = ([0usize; MAXP], [0usize; MAXP], [0usize; MAXP], [0usize; MAXP]);
+        ranges(cx, cell_m, w, self.map_nx, &mut c_lo, &mut c_hi);
         // Row 0 is north: its centre is at cy + half·cell_m, i.e. step −cell_m.
-        ranges(cy, -cell_m, h, self.map_ny, &mut rows);
+        ranges(cy, -cell_m, h, self.map_ny, &mut r_lo, &mut r_hi);
         let full = (self.map_k * self.map_k) as f64;
-        // The map columns any patch column reads, and per column 1 / (full · width).
-        let (mut c_lo, mut c_hi) = (usize::MAX, 0);
+        // Inside columns form one run [c0, c1) (the area is a rectangle); the map columns they
+        // read are [m0, m1), and per column 1 / (full · width).
+        let c0 = (0..p).find(|&c| c_lo[c] != usize::MAX).unwrap_or(p);
+        let c1 = (c0..p).find(|&c| c_lo[c] == usize::MAX).unwrap_or(p);
         let mut inv_c = [0f64; MAXP];
-        for c in 0..p {
-            if let Some((i0, i1)) = cols[c] {
-                c_lo = c_lo.min(i0);
-                c_hi = c_hi.max(i1);
-                inv_c[c] = 1.0 / (full * (i1 - i0) as f64);
-            }
+        let (mut m0, mut m1) = (usize::MAX, 0);
+        for c in c0..c1 {
+            m0 = m0.min(c_lo[c]);
+            m1 = m1.max(c_hi[c]);
+            inv_c[c] = 1.0 / (full * (c_hi[c] - c_lo[c]) as f64);
         }
-        let span = c_hi.saturating_sub(c_lo);
-        let mut colsum = [0u32; MAX_SPAN];
+        let span = m1.saturating_sub(m0);
+        // Column sums of one patch row: on the stack for usual patches (the default spans ~24
+        // map cells), on the heap for very wide ones.
+        let mut stack = [[0u32; 4]; MAXP];
+        let stack = stack.as_flattened_mut();
+        let mut heap = Vec::new();
+        let sums: &mut [u32] = if span <= stack.len() {
+            &mut stack[..span]
+        } else {
+            heap.resize(span, 0);
+            &mut heap
+        };
         for r in 0..p {
             let row_out = &mut out[r * p..(r + 1) * p];
-            let (Some((j0, j1)), true) = (rows[r], span > 0) else {
+            if r_lo[r] == usize::MAX || c0 == c1 {
                 row_out.fill(-1.0);
                 continue;
-            };
-            let inv_r = 1.0 / (j1 - j0) as f64;
-            // `ScenarioConfig::validate` keeps p · cell_m within MAX_PATCH_SPAN_MAP_CELLS map cells.
-            let span = span.min(MAX_SPAN);
-            let sums = &mut colsum[..span];
+            }
+            let inv_r = 1.0 / (r_hi[r] - r_lo[r]) as f64;
             sums.fill(0);
-            for j in j0..j1 {
-                let base = j * self.map_nx + c_lo;
+            for j in r_lo[r]..r_hi[r] {
+                let base = j * self.map_nx + m0;
                 for (s, &v) in sums.iter_mut().zip(&self.map_counts[base..base + span]) {
                     *s += v;
                 }
             }
-            for c in 0..p {
-                row_out[c] = match cols[c] {
-                    Some((i0, i1)) => {
-                        let s: u64 = sums[i0 - c_lo..i1 - c_lo].iter().map(|&v| v as u64).sum();
-                        (s as f64 * inv_c[c] * inv_r) as f32
-                    }
-                    None => -1.0,
-                };
+            row_out[..c0].fill(-1.0);
+            row_out[c1..].fill(-1.0);
+            for c in c0..c1 {
+                // u32 (not u64): counts of one patch cell fit, and u32 → f64 is one instruction.
+                let s: u32 = sums[c_lo[c] - m0..c_hi[c] - m0].iter().sum();
+                row_out[c] = (s as f64 * inv_c[c] * inv_r) as f32;
             }
         }
     }
@@ -600,6 +610,25 @@ mod tests {
         assert_eq!(r.map_fraction(&Rect::square(50.0, 50.0, 2.0)), Some(0.0));
         assert_eq!(r.map_fraction(&Rect::square(-5.0, 50.0, 2.0)), None);
         assert!((r.mean_quality() - 0.6).abs() < 0.3);
+    }
+
+    #[test]
+    fn wide_patch_matches_map_fraction() {
+        // 11 cells of 30 m over a 300 m wide area: the row sums take the heap path.
+        let area = Area::Rectangle { width_m: 300.0, height_m: 20.0 };
+        let mut r = CoverageRaster::new(&area, 0.5, 1.0, 1);
+        r.update(0, &Rect::square(100.0, 10.0, 14.0), 0.5, 0);
+        let mut out = vec![0f32; 121];
+        r.patch_into(150.0, 10.0, 11, 30.0, &mut out);
+        for col in 0..11 {
+            let x = 150.0 + (col as f64 - 5.0) * 30.0;
+            let want = match r.map_fraction(&Rect::square(x, 10.0, 30.0)) {
+                Some(f) if area.contains(x, 10.0) => f as f32,
+                _ => -1.0,
+            };
+            assert!((out[5 * 11 + col] - want).abs() <= 1e-6, "c{col}: {} vs {want}", out[5 * 11 + col]);
+        }
+        assert!(out[5 * 11 + 3] > 0.0);
     }
 
     #[test]

@@ -35,8 +35,12 @@ use crate::coverage::CoverageRaster;
 /// Below this many (open block, drone) pairs the open-block list is scanned directly.
 const LIST_SCAN_MAX_PAIRS: usize = 512;
 
+/// Up to this many drones the ring search bounds each drone's Voronoi cell (O(N²) per drone).
+const VORONOI_MAX_DRONES: usize = 16;
+
 /// How [`targets_into`] searches; both give the same result.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(not(test), allow(dead_code))] // the forced searches are for the tests
 enum Search {
     Auto,
     List,
@@ -59,6 +63,27 @@ pub fn targets_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], o
 fn search_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], open_below: f64, out: &mut [Option<[f64; 2]>], how: Search) {
     let n = xy.len();
     debug_assert!(active.len() == n && out.len() == n);
+    let none = (f64::INFINITY, usize::MAX);
+    crate::with_scratch(2 * n, none, |best| {
+        let (own, any) = best.split_at_mut(n);
+        search_with(raster, xy, active, open_below, out, how, own, any)
+    })
+}
+
+/// [`search_into`] with its per-drone (squared distance, block) scratch: the nearest owned and
+/// the nearest open block.
+#[allow(clippy::too_many_arguments)]
+fn search_with(
+    raster: &CoverageRaster,
+    xy: &[[f64; 2]],
+    active: &[bool],
+    open_below: f64,
+    out: &mut [Option<[f64; 2]>],
+    how: Search,
+    own: &mut [(f64, usize)],
+    any: &mut [(f64, usize)],
+) {
+    let n = xy.len();
     let g = raster.blocks();
     let centre = |b: usize| [((b % g.nx) as f64 + 0.5) * g.cell_m, ((b / g.nx) as f64 + 0.5) * g.cell_m];
     let d2 = |c: [f64; 2], p: [f64; 2]| (c[0] - p[0]) * (c[0] - p[0]) + (c[1] - p[1]) * (c[1] - p[1]);
@@ -75,9 +100,6 @@ fn search_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], open_b
         }
         best.1
     };
-    let none = (f64::INFINITY, usize::MAX);
-    let mut own = [none; 256];
-    let mut any = [none; 256];
     let list = match how {
         Search::Auto => g.open.len() * n <= LIST_SCAN_MAX_PAIRS,
         Search::List => true,
@@ -102,14 +124,25 @@ fn search_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], open_b
             }
         }
     } else {
+        let voronoi = n <= VORONOI_MAX_DRONES;
         for k in 0..n {
             let p = xy[k];
+            // Squared radius beyond which no block centre is k's: computed only when the search
+            // would otherwise have to go on for lack of an owned block (∞ until then).
+            let mut reach = if active[k] { f64::INFINITY } else { -1.0 };
+            let mut reach_known = !(active[k] && voronoi);
             let bi = ((p[0] / g.cell_m).floor().max(0.0) as usize).min(g.nx - 1);
             let bj = ((p[1] / g.cell_m).floor().max(0.0) as usize).min(g.ny - 1);
             let r_max = bi.max(g.nx - 1 - bi).max(bj).max(g.ny - 1 - bj);
             for r in 0..=r_max {
                 let bound = ((r as f64 - 0.5).max(0.0) * g.cell_m).powi(2);
-                if bound > if active[k] { own[k].0 } else { any[k].0 } {
+                // Done once the owned block is certain, or once none can be owned any more
+                // and the nearest open block overall is certain.
+                if bound > any[k].0 && own[k].1 == usize::MAX && !reach_known {
+                    reach = voronoi_reach2(g, xy, active, k);
+                    reach_known = true;
+                }
+                if bound > any[k].0 && (bound > reach || bound > own[k].0) {
                     break;
                 }
                 let (i0, i1) = (bi as isize - r as isize, bi as isize + r as isize);
@@ -127,7 +160,7 @@ fn search_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], open_b
                                 if better(cand, any[k]) {
                                     any[k] = cand;
                                 }
-                                if active[k] && better(cand, own[k]) && owner(c) == k {
+                                if cand.0 <= reach && better(cand, own[k]) && owner(c) == k {
                                     own[k] = cand;
                                 }
                             }
@@ -142,6 +175,63 @@ fn search_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], open_b
         let b = if own[k].1 != usize::MAX { own[k].1 } else { any[k].1 };
         out[k] = (b != usize::MAX).then(|| open_map_cell_in_block(raster, b, xy[k], open_below));
     }
+}
+
+/// An upper bound of the squared distance from drone `k` to any block centre it can own: its
+/// Voronoi cell among the active drones (half-planes |c − x_k| ≤ |c − x_j|), clipped to the
+/// box of block centres, by Sutherland–Hodgman; the farthest vertex, with a margin for
+/// rounding. −1 when the cell is empty (an active drone of lower index sits on x_k, so it wins
+/// every tie).
+fn voronoi_reach2(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[bool], k: usize) -> f64 {
+    const CAP: usize = 4 + VORONOI_MAX_DRONES + 4;
+    let (lo, hi) = (0.5 * g.cell_m, [(g.nx as f64 - 0.5) * g.cell_m, (g.ny as f64 - 0.5) * g.cell_m]);
+    let mut poly = [[0.0f64; 2]; CAP];
+    let mut next = [[0.0f64; 2]; CAP];
+    poly[..4].copy_from_slice(&[[lo, lo], [hi[0], lo], [hi[0], hi[1]], [lo, hi[1]]]);
+    let mut m = 4;
+    let p = xy[k];
+    for j in (0..xy.len()).filter(|&j| j != k && active[j]) {
+        let q = xy[j];
+        let (ax, ay) = (q[0] - p[0], q[1] - p[1]);
+        if ax == 0.0 && ay == 0.0 {
+            if j < k {
+                return -1.0;
+            }
+            continue;
+        }
+        // Keep c with a·c ≤ t, the points at least as near to p as to q.
+        let t = 0.5 * (q[0] * q[0] + q[1] * q[1] - p[0] * p[0] - p[1] * p[1]);
+        let side = |v: [f64; 2]| ax * v[0] + ay * v[1] - t;
+        let mut out = 0;
+        for i in 0..m {
+            let (u, v) = (poly[i], poly[(i + 1) % m]);
+            let (su, sv) = (side(u), side(v));
+            if su <= 0.0 && out < CAP {
+                next[out] = u;
+                out += 1;
+            }
+            if (su < 0.0 && sv > 0.0) || (su > 0.0 && sv < 0.0) {
+                let f = su / (su - sv);
+                if out < CAP {
+                    next[out] = [u[0] + f * (v[0] - u[0]), u[1] + f * (v[1] - u[1])];
+                    out += 1;
+                }
+            }
+        }
+        if out == 0 {
+            // Empty up to rounding: fall back to no bound rather than trust it.
+            return f64::INFINITY;
+        }
+        if out >= CAP {
+            return f64::INFINITY;
+        }
+        poly[..out].copy_from_slice(&next[..out]);
+        m = out;
+    }
+    let far = poly[..m].iter().map(|v| (v[0] - p[0]) * (v[0] - p[0]) + (v[1] - p[1]) * (v[1] - p[1])).fold(0.0f64, f64::max).sqrt();
+    // Rounding margin: the clip points are exact to ~1e-12 of the area size.
+    let r = far + 1e-6 * (hi[0] + hi[1]) + 1e-9;
+    r * r
 }
 
 /// Centre of the map cell of block `b` nearest to `p` whose covered fraction is below
@@ -186,13 +276,13 @@ mod tests {
     use super::*;
     use crate::geometry::{Area, Rect};
 
-    fn raster_with(open_below: f64) -> CoverageRaster {
-        let area = Area::Rectangle { width_m: 40.0, height_m: 20.0 };
+    fn raster_with(open_below: f64, width_m: f64, height_m: f64) -> CoverageRaster {
+        let area = Area::Rectangle { width_m, height_m };
         CoverageRaster::new(&area, 0.5, 1.0, 2).with_blocks(5.0, open_below)
     }
 
     fn raster() -> CoverageRaster {
-        raster_with(0.95)
+        raster_with(0.95, 40.0, 20.0)
     }
 
     /// The rule of the module docs by brute force over all blocks.
@@ -231,7 +321,7 @@ mod tests {
     }
 
     proptest::proptest! {
-        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(200))]
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(600))]
         /// Both searches equal the full scan on random coverage, positions (also on block
         /// edges and the area border), activity and thresholds; the open list is exact.
         #[test]
@@ -240,14 +330,23 @@ mod tests {
             pos in proptest::collection::vec((0u32..=16, 0u32..=8, 0.0f64..1.0), 1..6),
             inactive in 0usize..8,
             open_below in 0.3f64..1.0,
+            // 37.5 × 23 m leaves partial blocks at the east and north borders.
+            partial in proptest::bool::ANY,
+            twins in proptest::bool::ANY,
         ) {
-            let mut r = raster_with(open_below);
+            let (w, h) = if partial { (37.5, 23.0) } else { (40.0, 20.0) };
+            let mut r = raster_with(open_below, w, h);
             for (t, &(x, y, l)) in rects.iter().enumerate() {
                 r.update(0, &Rect { x0: x, y0: y, x1: x + l, y1: y + l }, 0.5, t as u32);
                 r.forget(0);
             }
             // Half the positions land on exact multiples of 2.5 m (block edges and centres).
-            let xy: Vec<[f64; 2]> = pos.iter().map(|&(i, j, f)| if f < 0.5 { [i as f64 * 2.5, j as f64 * 2.5] } else { [f * 40.0, (1.0 - f) * 20.0] }).collect();
+            let mut xy: Vec<[f64; 2]> = pos.iter().map(|&(i, j, f)| if f < 0.5 { [(i as f64 * 2.5).min(w), (j as f64 * 2.5).min(h)] } else { [f * w, (1.0 - f) * h] }).collect();
+            // Two drones on the same spot: the lower index wins every tie.
+            if twins && xy.len() >= 2 {
+                let last = xy.len() - 1;
+                xy[last] = xy[0];
+            }
             let active: Vec<bool> = (0..xy.len()).map(|k| k != inactive).collect();
             let want = full_scan(&r, &xy, &active, open_below);
             for how in [Search::Auto, Search::List, Search::Rings] {

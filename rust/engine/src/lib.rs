@@ -38,3 +38,17 @@ pub mod world;
 pub use config::ScenarioConfig;
 pub use error::{Error, Result};
 pub use world::World;
+
+/// Runs `f` on a scratch slice of `n` copies of `fill`: on the stack for up to 16 elements (the
+/// usual swarm sizes), on the heap beyond. Per-step buffers sized for the 256-drone maximum
+/// cost a few kB of stores on every call.
+#[inline]
+pub(crate) fn with_scratch<T: Copy, R>(n: usize, fill: T, f: impl FnOnce(&mut [T]) -> R) -> R {
+    if n <= 16 {
+        let mut a = [fill; 16];
+        f(&mut a[..n])
+    } else {
+        let mut v = vec![fill; n];
+        f(&mut v)
+    }
+}

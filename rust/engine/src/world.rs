@@ -18,7 +18,7 @@ use crate::config::ScenarioConfig;
 use crate::coverage::{CoverageRaster, Q_FULL};
 use crate::dynamics::{input_bounds, integrate, scale_action, Role};
 use crate::error::{Error, Result};
-use crate::geometry::{footprint, footprint_side_m, Area, Rect};
+use crate::geometry::{footprint_side_m, Area, Rect};
 use crate::metrics::{Metrics, MetricsReport, ALTITUDE_RMSE_AFTER_S};
 use crate::overlap::{analyze_into, SwarmGeometry};
 use crate::quality::QualityModel;
@@ -67,6 +67,10 @@ pub struct World {
     cfg: ScenarioConfig,
     area: Area,
     fov_rad: f64,
+    /// tan(φ/2), so a footprint side is 2·z·tan(φ/2) without a `tan` per drone and step.
+    tan_half_fov: f64,
+    /// L(z_max) (observation normaliser).
+    side_at_z_max_m: f64,
     altmap: AltitudeMap,
     quality: QualityModel,
     field: Box<dyn BandwidthField>,
@@ -102,6 +106,8 @@ impl World {
         let u_max = (0..n).map(|i| input_bounds(&cfg.drones, Role::of(i))).collect();
         Ok(World {
             fov_rad: cfg.drones.fov_deg.to_radians(),
+            tan_half_fov: (0.5 * cfg.drones.fov_deg.to_radians()).tan(),
+            side_at_z_max_m: footprint_side_m(cfg.drones.z_max_m, cfg.drones.fov_deg.to_radians()),
             altmap: AltitudeMap::new(&cfg.bandwidth, &cfg.drones),
             quality: QualityModel::from_config(&cfg.quality),
             max_cycles: cfg.max_cycles,
@@ -167,7 +173,8 @@ impl World {
         let mut delta = crate::coverage::CoverageDelta::default();
         for k in 0..self.cfg.n_drones {
             let s = self.states[k];
-            let fp = footprint(&s, self.fov_rad);
+            // = geometry::footprint(&s, fov), bit for bit: 2·z·tan(φ/2) in the same order.
+            let fp = Rect::square(s[0], s[1], 2.0 * s[2] * self.tan_half_fov);
             let b = self.field.bandwidth_kbps(s[0], s[1], t);
             self.footprints[k] = fp;
             self.xy[k] = [s[0], s[1]];
@@ -296,11 +303,13 @@ impl World {
         if actions.len() != 3 * n {
             return Err(Error::argument("actions", format!("expected {} values ({} agents × 3), got {}", 3 * n, n, actions.len())));
         }
-        let mut a = [[0.0f64; 3]; 256];
-        for k in 0..n {
-            a[k] = [actions[3 * k] as f64, actions[3 * k + 1] as f64, actions[3 * k + 2] as f64];
-        }
-        self.step(&a[..n])
+        crate::with_scratch(n, [0.0f64; 3], |a| {
+            for (k, ak) in a.iter_mut().enumerate() {
+                *ak = [actions[3 * k] as f64, actions[3 * k + 1] as f64, actions[3 * k + 2] as f64];
+            }
+            self.step(a).map(|_| ())
+        })?;
+        Ok(&self.last)
     }
 
     /// Length of one agent's observation vector.
@@ -378,36 +387,34 @@ impl World {
         out[4..8].copy_from_slice(&f[3..7]);
         out[8] = c((self.ref_alt_m[k] - d.z_min_m) / z_span);
         out[9] = c((s[2] - self.ref_alt_m[k]) / z_span);
-        out[10] = c(self.footprints[k].width() / footprint_side_m(d.z_max_m, self.fov_rad));
+        out[10] = c(self.footprints[k].width() / self.side_at_z_max_m);
         out[11] = c(self.geometry.max_overlap.get(k).copied().unwrap_or(0.0));
 
         // K nearest neighbours by planar distance, ties by index (deterministic).
         let n = cfg.n_drones;
-        let mut buf = [(0.0f64, 0usize); 256];
-        let mut m = 0;
-        for j in (0..n).filter(|&j| j != k) {
-            let (dx, dy) = (self.xy[j][0] - s[0], self.xy[j][1] - s[1]);
-            buf[m] = (dx * dx + dy * dy, j);
-            m += 1;
-        }
-        let order = &mut buf[..m];
-        order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let base = OWN_FEATURES;
-        for slot in 0..o.n_neighbours {
-            let f = &mut out[base + slot * NEIGHBOUR_FEATURES..base + (slot + 1) * NEIGHBOUR_FEATURES];
-            match order.get(slot) {
-                Some(&(_, j)) => {
-                    let sj = self.states[j];
-                    f[0] = 1.0;
-                    f[1] = c((sj[0] - s[0]) / o.neighbour_range_m);
-                    f[2] = c((sj[1] - s[1]) / o.neighbour_range_m);
-                    f[3] = c((sj[2] - s[2]) / z_span);
-                    f[4] = c(self.geometry.overlap[k * n + j]);
-                    f[5] = if j == 0 { 1.0 } else { 0.0 };
-                }
-                None => f.fill(0.0),
+        crate::with_scratch(n.saturating_sub(1), (0.0f64, 0usize), |order| {
+            for (slot, j) in order.iter_mut().zip((0..n).filter(|&j| j != k)) {
+                let (dx, dy) = (self.xy[j][0] - s[0], self.xy[j][1] - s[1]);
+                *slot = (dx * dx + dy * dy, j);
             }
-        }
+            order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            for slot in 0..o.n_neighbours {
+                let f = &mut out[base + slot * NEIGHBOUR_FEATURES..base + (slot + 1) * NEIGHBOUR_FEATURES];
+                match order.get(slot) {
+                    Some(&(_, j)) => {
+                        let sj = self.states[j];
+                        f[0] = 1.0;
+                        f[1] = c((sj[0] - s[0]) / o.neighbour_range_m);
+                        f[2] = c((sj[1] - s[1]) / o.neighbour_range_m);
+                        f[3] = c((sj[2] - s[2]) / z_span);
+                        f[4] = c(self.geometry.overlap[k * n + j]);
+                        f[5] = if j == 0 { 1.0 } else { 0.0 };
+                    }
+                    None => f.fill(0.0),
+                }
+            }
+        });
         let p0 = base + o.n_neighbours * NEIGHBOUR_FEATURES;
         out[p0] = c(self.raster.covered_fraction());
         out[p0 + 1] = c(self.step_count as f64 / self.max_cycles as f64);
@@ -430,12 +437,13 @@ impl World {
     /// Observations of all agents, agent-major, into `out` (length N·obs_dim).
     pub fn observe_all(&self, out: &mut [f32]) {
         let d = self.obs_dim();
-        let mut targets = [None; 256];
         let n = self.cfg.n_drones;
-        crate::frontier::targets_into(&self.raster, &self.xy, &self.active, self.cfg.observation.frontier_open_below, &mut targets[..n]);
-        for k in 0..n {
-            self.observe_with(k, targets[k], &mut out[k * d..(k + 1) * d]);
-        }
+        crate::with_scratch(n, None, |targets| {
+            crate::frontier::targets_into(&self.raster, &self.xy, &self.active, self.cfg.observation.frontier_open_below, targets);
+            for k in 0..n {
+                self.observe_with(k, targets[k], &mut out[k * d..(k + 1) * d]);
+            }
+        });
     }
 
     /// The global state for centralised critics (length [`World::state_dim`], values in [−1, 1]):
@@ -634,6 +642,18 @@ mod tests {
         w.step(&[[5.0, -5.0, 0.5]; 3]).unwrap();
         assert!((w.velocities()[0][0] - 0.7).abs() < 1e-12, "clipped to the leader's bound");
         assert!((w.velocities()[1][0] - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn cached_footprints_equal_geometry_footprint_bit_for_bit() {
+        let mut w = World::new(ScenarioConfig::default()).unwrap();
+        w.reset(Some(2));
+        for t in 0..50 {
+            w.step(&[[1.0, -0.5, if t % 7 < 3 { 1.0 } else { -0.3 }]; 3]).unwrap();
+            for k in 0..3 {
+                assert_eq!(w.footprints()[k], crate::geometry::footprint(&w.states()[k], w.fov_rad()));
+            }
+        }
     }
 
     #[test]
