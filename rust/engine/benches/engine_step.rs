@@ -1,11 +1,13 @@
 //! One engine step (dynamics, coverage raster, geometry, reward, metrics, plus all observations)
-//! for N = 3 and N = 10 at default settings (0.1 m raster), early in a mission (just after
-//! reset) and late (after 12 000 steps of a lawnmower sweep, the area almost fully covered): the cost of a
-//! step must not grow with the explored area.
+//! for N = 3 and N = 10 at default settings (0.1 m raster), early in a mission (the first 200
+//! steps after a reset, which is not timed) and late (after 12 000 steps of a
+//! lawnmower sweep, the area almost fully covered, and on from there): the cost of a step must
+//! not grow with the explored area. "early" reports 200 steps per iteration (its throughput line
+//! is steps/s), "late" one.
 //!
 //! Run: `cargo bench -p swarmcover --bench engine_step`
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
 use swarmcover::{config::ScenarioConfig, World};
 
@@ -31,25 +33,50 @@ fn world(n: usize, warm_steps: usize) -> World {
     w
 }
 
+/// Steps the early benchmark times per fresh world.
+const EARLY_STEPS: u64 = 200;
+
+fn step_and_observe(w: &mut World, k: usize, n: usize, obs: &mut [f32]) -> (f64, f32) {
+    let a = sweep_action(w, k);
+    let acts = [a; 16];
+    let r = w.step(&acts[..n]).unwrap().reward;
+    w.observe_all(obs);
+    (r, obs[0])
+}
+
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("engine_step");
     for &n in &[3usize, 10] {
-        for &(label, warm) in &[("early", 0usize), ("late", 12_000)] {
-            let mut w = world(n, warm);
-            eprintln!("N={n} {label}: coverage {:.3}", w.raster().covered_fraction());
-            let mut obs = vec![0f32; n * w.obs_dim()];
-            let mut k = warm;
-            g.bench_with_input(BenchmarkId::new(format!("N{n}"), label), &n, |b, &n| {
-                b.iter(|| {
-                    let a = sweep_action(&w, k);
-                    let acts = [a; 16];
-                    let info = w.step(&acts[..n]).unwrap().reward;
-                    w.observe_all(&mut obs);
-                    k += 1;
-                    black_box((info, obs[0]))
-                })
-            });
-        }
+        // Early: one world, reset (not timed) before every batch of EARLY_STEPS steps, as an
+        // environment is between episodes.
+        let mut w0 = world(n, 0);
+        let mut obs = vec![0f32; n * w0.obs_dim()];
+        g.throughput(Throughput::Elements(EARLY_STEPS));
+        g.bench_function(BenchmarkId::new(format!("N{n}"), "early"), |b| {
+            b.iter_custom(|iters| {
+                let mut total = std::time::Duration::ZERO;
+                for _ in 0..iters {
+                    w0.reset(Some(1));
+                    let t = std::time::Instant::now();
+                    for k in 0..EARLY_STEPS as usize {
+                        black_box(step_and_observe(&mut w0, k, n, &mut obs));
+                    }
+                    total += t.elapsed();
+                }
+                total
+            })
+        });
+        // Late: one world, warmed by 12 000 sweep steps, stepped on.
+        let mut w = world(n, 12_000);
+        eprintln!("N={n} late: coverage {:.3}", w.raster().covered_fraction());
+        let mut k = 12_000;
+        g.throughput(Throughput::Elements(1));
+        g.bench_function(BenchmarkId::new(format!("N{n}"), "late"), |b| {
+            b.iter(|| {
+                k += 1;
+                black_box(step_and_observe(&mut w, k, n, &mut obs))
+            })
+        });
     }
     g.finish();
 }
