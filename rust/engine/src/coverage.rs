@@ -8,7 +8,10 @@
 //! **Cost does not grow with the explored area.** Between steps a footprint moves by at most
 //! u_max·T_s, so a drone's update visits only the cells of its current footprint that were not
 //! in its previous one (a thin L-shaped strip), unless its quality q rose, in which case the
-//! overlap with its previous footprint gets a vectorisable `max` pass. Invariant behind this:
+//! overlap with its previous footprint gets a vectorisable `max` pass (skipped over a rectangle
+//! the drone already raised to at least the new q: each drone keeps one *floor*, a cell range
+//! whose cells all hold at least a known quality, so a drone whose q goes up and down while it
+//! flies only re-raises the thin strips outside it). Invariant behind this:
 //! after drone i's update every cell of its footprint holds a best quality ≥ q_i, and qualities
 //! never decrease.
 //!
@@ -49,6 +52,17 @@ impl CellRange {
     }
 }
 
+/// The cells of `a` outside `b` (`b` ⊆ `a`, non-empty) as up to four disjoint ranges: below,
+/// above, left and right of `b`.
+fn minus(a: CellRange, b: CellRange) -> [CellRange; 4] {
+    [
+        CellRange { i0: a.i0, i1: a.i1, j0: a.j0, j1: b.j0 },
+        CellRange { i0: a.i0, i1: a.i1, j0: b.j1, j1: a.j1 },
+        CellRange { i0: a.i0, i1: b.i0, j0: b.j0, j1: b.j1 },
+        CellRange { i0: b.i1, i1: a.i1, j0: b.j0, j1: b.j1 },
+    ]
+}
+
 /// What one footprint update changed.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct CoverageDelta {
@@ -81,6 +95,9 @@ pub struct CoverageRaster {
     map_counts: Vec<u32>,
     blocks: BlockGrid,
     prev: Vec<Option<(CellRange, u16)>>,
+    /// Per drone: `(R, Q)` with every cell of R holding a best quality ≥ Q (true once set, as
+    /// qualities never decrease within an episode).
+    floor: Vec<Option<(CellRange, u16)>>,
 }
 
 /// Covered-cell counts over square blocks of `k` × `k` raster cells (the last row and column
@@ -186,6 +203,7 @@ impl CoverageRaster {
             map_counts: vec![0; map_nx * map_ny],
             blocks: BlockGrid::new(nx, ny, map_k, cell_m, 1.0),
             prev: vec![None; n_drones],
+            floor: vec![None; n_drones],
         }
     }
 
@@ -221,6 +239,7 @@ impl CoverageRaster {
         self.covered_cells = 0;
         self.quality_sum = 0;
         self.prev.iter_mut().for_each(|p| *p = None);
+        self.floor.iter_mut().for_each(|p| *p = None);
     }
 
     pub fn cell_m(&self) -> f64 {
@@ -288,25 +307,32 @@ impl CoverageRaster {
         match prev {
             Some((p, qp)) if !cur.intersect(&p).is_empty() => {
                 let inter = cur.intersect(&p);
-                // Cells of `cur` outside `prev`: up to four rectangles.
-                let pieces = [
-                    CellRange { i0: cur.i0, i1: cur.i1, j0: cur.j0, j1: inter.j0 },
-                    CellRange { i0: cur.i0, i1: cur.i1, j0: inter.j1, j1: cur.j1 },
-                    CellRange { i0: cur.i0, i1: inter.i0, j0: inter.j0, j1: inter.j1 },
-                    CellRange { i0: inter.i1, i1: cur.i1, j0: inter.j0, j1: inter.j1 },
-                ];
-                for piece in pieces {
+                for piece in minus(cur, inter) {
                     if !piece.is_empty() {
                         self.visit_with_new(piece, qq, step, &mut d);
                     }
                 }
                 if qq > qp {
-                    self.visit_max_only(inter, qq, &mut d);
+                    // `inter` holds ≥ qp; raise it to qq, except where the floor already has.
+                    match self.floor[drone] {
+                        Some((fr, fq)) if qq <= fq && !inter.intersect(&fr).is_empty() => {
+                            for piece in minus(inter, inter.intersect(&fr)) {
+                                if !piece.is_empty() {
+                                    self.visit_max_only(piece, qq, &mut d);
+                                }
+                            }
+                        }
+                        _ => {
+                            self.visit_max_only(inter, qq, &mut d);
+                            self.floor[drone] = Some((cur, qq));
+                        }
+                    }
                 }
             }
             _ => {
                 if !cur.is_empty() {
                     self.visit_with_new(cur, qq, step, &mut d);
+                    self.floor[drone] = Some((cur, qq));
                 }
             }
         }
@@ -596,6 +622,10 @@ mod tests {
             prop_assert_eq!(r.quality_sum, ref_sum);
             let raster_sum: u64 = r.best_quality().iter().map(|&v| v as u64).sum();
             prop_assert_eq!(raster_sum, ref_sum);
+            // Cell by cell (the per-drone floor must never skip a cell that needed raising).
+            for (idx, &b) in r.best_quality().iter().enumerate() {
+                prop_assert_eq!(b, best_sum_ref.get(&idx).copied().unwrap_or(0), "cell {}", idx);
+            }
         }
     }
 
