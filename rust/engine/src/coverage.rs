@@ -474,6 +474,10 @@ impl CoverageRaster {
             inv_c[c] = 1.0 / (full * (c_hi[c] - c_lo[c]) as f64);
         }
         let span = m1.saturating_sub(m0);
+        // Some(q) when column c reads map columns [m0 + q·(c − c0), m0 + q·(c − c0 + 1)).
+        let stride = (c0 < c1).then(|| c_hi[c0] - c_lo[c0]).filter(|&q| {
+            (c0..c1).all(|c| c_lo[c] == m0 + q * (c - c0) && c_hi[c] == c_lo[c] + q)
+        });
         // Column sums of one patch row: on the stack for usual patches (the default spans ~24
         // map cells), on the heap for very wide ones.
         let mut stack = [[0u32; 4]; MAXP];
@@ -501,6 +505,14 @@ impl CoverageRaster {
             }
             row_out[..c0].fill(-1.0);
             row_out[c1..].fill(-1.0);
+            if let Some(q) = stride {
+                // Every column reads the next q map columns (the usual geometry).
+                for (c, group) in (c0..c1).zip(sums.chunks_exact(q)) {
+                    let s: u32 = group.iter().sum();
+                    row_out[c] = (s as f64 * inv_c[c] * inv_r) as f32;
+                }
+                continue;
+            }
             for c in c0..c1 {
                 // u32 (not u64): counts of one patch cell fit, and u32 → f64 is one instruction.
                 let s: u32 = sums[c_lo[c] - m0..c_hi[c] - m0].iter().sum();
