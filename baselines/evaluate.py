@@ -79,11 +79,6 @@ def iid_random(env, seed=None):
     return IIDRandomPolicy(env, seed)
 
 
-def frontier_index(env) -> int:
-    """Index of the frontier features (valid, u_x, u_y, distance) in an observation."""
-    return 12 + 6 * int(env.unwrapped.config["observation"]["n_neighbours"]) + 2
-
-
 class FrontierPolicy:
     """A scripted heuristic on the observation alone: fly at full speed along the observation's
     frontier direction (the nearest unfinished block of the drone's Voronoi cell, see
@@ -93,7 +88,7 @@ class FrontierPolicy:
 
     def __init__(self, env, seed=None):
         self.agents = list(env.possible_agents)
-        self.f0 = frontier_index(env)
+        self.f0 = env.unwrapped.engine.frontier_index  # valid, u_x, u_y, distance
 
     def act(self, observations):
         out = {}

@@ -32,6 +32,7 @@ class World:
     def exact_footprint_union_m2(self) -> float: ...
     n_drones: int
     obs_dim: int
+    frontier_index: int  # first of the 4 frontier features in an observation
     state_dim: int
     step_count: int
     time_s: float

@@ -82,7 +82,6 @@ class BatchCoverageEnv:
         self.engine = BatchWorld(resolve_config(config, n_drones=n_drones, max_cycles=max_cycles, **fields), int(num_envs), int(threads))
         self.engine.keep_metrics = bool(keep_metrics)
         self.engine.action_repeat = int(action_repeat)
-        self.action_repeat = int(action_repeat)
         self.config: dict[str, Any] = json.loads(self.engine.config_json())
         self.num_envs = self.engine.num_envs
         self.n_drones = self.engine.n_drones
@@ -112,6 +111,11 @@ class BatchCoverageEnv:
     @property
     def max_cycles(self) -> int:
         return int(self.engine.max_cycles)
+
+    @property
+    def action_repeat(self) -> int:
+        """Engine steps each action is held for (see the class docs)."""
+        return int(self.engine.action_repeat)
 
     @max_cycles.setter
     def max_cycles(self, value: int) -> None:

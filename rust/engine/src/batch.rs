@@ -248,9 +248,9 @@ impl BatchWorld {
         Self::check_len("truncated", out.truncated.len(), m)?;
         Self::check_len("coverage", out.coverage.len(), m)?;
         let chunks = if m >= PARALLEL_MIN_ENVS { self.threads.min(m) } else { 1 };
-        let keep = Keep { metrics: self.keep_metrics, repeat: self.action_repeat };
+        let settings = StepSettings { metrics: self.keep_metrics, repeat: self.action_repeat };
         if chunks <= 1 {
-            return step_range(&mut self.worlds, &mut self.slots, actions, out, n, d, keep);
+            return step_range(&mut self.worlds, &mut self.slots, actions, out, n, d, settings);
         }
         // Contiguous work items of `per` environments, each owning disjoint output slices, in a
         // shared queue: `chunks` threads (the caller included) pop items until none is left, so a
@@ -284,7 +284,7 @@ impl BatchWorld {
                     Err(_) => return Err(Error::State("a batch worker thread panicked".into())),
                 };
                 let Some((w, s, a, buf)) = item else { return result };
-                let r = step_range(w, s, a, buf, n, d, keep);
+                let r = step_range(w, s, a, buf, n, d, settings);
                 if result.is_ok() {
                     result = r;
                 }
@@ -311,18 +311,18 @@ fn next_episode_seed(stream: &mut SimRng) -> u64 {
 
 /// Per-step settings handed to the workers.
 #[derive(Clone, Copy)]
-struct Keep {
+struct StepSettings {
     metrics: bool,
     repeat: usize,
 }
 
 /// Steps a contiguous range of environments; the slices start at the range's first env.
-fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: StepBuffers<'_>, n: usize, d: usize, keep: Keep) -> Result<()> {
+fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: StepBuffers<'_>, n: usize, d: usize, settings: StepSettings) -> Result<()> {
     for (e, (w, slot)) in worlds.iter_mut().zip(slots.iter_mut()).enumerate() {
         let a = &actions[e * n * 3..(e + 1) * n * 3];
         let mut rew = 0.0;
         let (mut term, mut trunc, mut cov) = (false, false, 0.0);
-        for _ in 0..keep.repeat {
+        for _ in 0..settings.repeat {
             let info = w.step_flat(a)?;
             rew += info.reward;
             (term, trunc, cov) = (info.terminated, info.truncated, info.coverage_fraction);
@@ -338,7 +338,7 @@ fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: St
         if term || trunc {
             w.observe_all(&mut out.terminal_obs[rows.clone()]);
             slot.episodes += 1;
-            if keep.metrics {
+            if settings.metrics {
                 slot.last_metrics = Some(w.metrics());
             }
             let es = next_episode_seed(&mut slot.stream);

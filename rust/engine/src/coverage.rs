@@ -63,6 +63,23 @@ fn minus(a: CellRange, b: CellRange) -> [CellRange; 4] {
     ]
 }
 
+/// Along one axis of the map (n cells, 1 / cell side `inv_mh`): the index range [lo, hi) of the
+/// cells whose centres lie in [a, b], or the cell holding `c` (a point of [a, b] inside the map)
+/// when none does. Shared by [`CoverageRaster::map_fraction`] and the observation patch, so
+/// both read the same cells.
+#[inline]
+fn map_span(a: f64, b: f64, c: f64, inv_mh: f64, n: usize) -> (usize, usize) {
+    let lo = ((a * inv_mh - 0.5).ceil().max(0.0) as usize).min(n);
+    let f = (b * inv_mh - 0.5).floor();
+    let hi = if f < 0.0 { 0 } else { ((f as usize) + 1).min(n) };
+    if lo < hi {
+        (lo, hi)
+    } else {
+        let i = ((c * inv_mh) as usize).min(n - 1);
+        (i, i + 1)
+    }
+}
+
 /// What one footprint update changed.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct CoverageDelta {
@@ -114,6 +131,9 @@ pub struct BlockGrid {
     pub counts: Vec<u32>,
     /// Raster cells per block.
     pub full: Vec<u32>,
+    /// A block, and a map cell when the frontier search looks inside one, is open while its
+    /// covered fraction is below this.
+    pub open_below: f64,
     /// A block is *open* while `counts < close_at` (the first whole count ≥ `open_below · full`).
     pub close_at: Vec<u32>,
     /// The open blocks, in no particular order (a block leaves when it closes; it never reopens
@@ -138,6 +158,7 @@ impl BlockGrid {
             cell_m: k as f64 * raster_cell_m,
             counts: vec![0; bnx * bny],
             full,
+            open_below,
             close_at,
             open: Vec::with_capacity(bnx * bny),
             pos: vec![u32::MAX; bnx * bny],
@@ -388,34 +409,25 @@ impl CoverageRaster {
         }
     }
 
-    /// Covered fraction of the map cells whose centres lie in `r` (or of the map cell holding
-    /// the centre of `r` when none does); `None` when `r`'s centre is outside the raster.
+    /// Covered fraction of the map cells whose centres lie in `r` (along an axis where none
+    /// does, the cells holding the centre of `r`); `None` when `r`'s centre is outside the
+    /// raster.
     pub fn map_fraction(&self, r: &Rect) -> Option<f64> {
-        let mh = self.map_cell_m();
+        let inv_mh = 1.0 / self.map_cell_m();
         let (w, h) = (self.nx as f64 * self.cell_m, self.ny as f64 * self.cell_m);
         let (cx, cy) = (0.5 * (r.x0 + r.x1), 0.5 * (r.y0 + r.y1));
         if !(cx >= 0.0 && cx < w && cy >= 0.0 && cy < h) {
             return None;
         }
-        let inv_mh = 1.0 / mh;
-        let lo = |v: f64, n: usize| ((v * inv_mh - 0.5).ceil().max(0.0) as usize).min(n);
-        let hi = |v: f64, n: usize| {
-            let f = (v * inv_mh - 0.5).floor();
-            if f < 0.0 { 0 } else { ((f as usize) + 1).min(n) }
-        };
-        let (i0, i1, j0, j1) = (lo(r.x0, self.map_nx), hi(r.x1, self.map_nx), lo(r.y0, self.map_ny), hi(r.y1, self.map_ny));
-        let full = (self.map_k * self.map_k) as f64;
-        if i0 >= i1 || j0 >= j1 {
-            let (i, j) = (((cx / mh) as usize).min(self.map_nx - 1), ((cy / mh) as usize).min(self.map_ny - 1));
-            return Some(self.map_counts[j * self.map_nx + i] as f64 / full);
-        }
+        let (i0, i1) = map_span(r.x0, r.x1, cx, inv_mh, self.map_nx);
+        let (j0, j1) = map_span(r.y0, r.y1, cy, inv_mh, self.map_ny);
         let mut s = 0u64;
         for j in j0..j1 {
             for i in i0..i1 {
                 s += self.map_counts[j * self.map_nx + i] as u64;
             }
         }
-        Some(s as f64 / (full * ((i1 - i0) * (j1 - j0)) as f64))
+        Some(s as f64 / ((self.map_k * self.map_k) as f64 * ((i1 - i0) * (j1 - j0)) as f64))
     }
 
     /// Fills a `p × p` egocentric patch centred on `(cx, cy)` with cells of side `cell_m`
@@ -444,17 +456,8 @@ impl CoverageRaster {
         let ranges = |centre0: f64, step: f64, extent: f64, n: usize, lo_out: &mut [usize; MAXP], hi_out: &mut [usize; MAXP]| {
             for k in 0..p {
                 let c = centre0 + step * (k as f64 - half);
-                if !(c >= 0.0 && c < extent) {
-                    (lo_out[k], hi_out[k]) = (usize::MAX, usize::MAX);
-                    continue;
-                }
-                let lo = (((c - 0.5 * cell_m) * inv_mh - 0.5).ceil().max(0.0) as usize).min(n);
-                let f = ((c + 0.5 * cell_m) * inv_mh - 0.5).floor();
-                let hi = if f < 0.0 { 0 } else { ((f as usize) + 1).min(n) };
-                (lo_out[k], hi_out[k]) = if lo < hi { (lo, hi) } else {
-                    let i = ((c * inv_mh) as usize).min(n - 1);
-                    (i, i + 1)
-                };
+                (lo_out[k], hi_out[k]) =
+                    if c >= 0.0 && c < extent { map_span(c - 0.5 * cell_m, c + 0.5 * cell_m, c, inv_mh, n) } else { (usize::MAX, usize::MAX) };
             }
         };
         let (mut c_lo, mut c_hi, mut r_lo, mut r_hi) = ([0usize; MAXP], [0usize; MAXP], [0usize; MAXP], [0usize; MAXP]);
@@ -474,10 +477,6 @@ impl CoverageRaster {
             inv_c[c] = 1.0 / (full * (c_hi[c] - c_lo[c]) as f64);
         }
         let span = m1.saturating_sub(m0);
-        // Some(q) when column c reads map columns [m0 + q·(c − c0), m0 + q·(c − c0 + 1)).
-        let stride = (c0 < c1).then(|| c_hi[c0] - c_lo[c0]).filter(|&q| {
-            (c0..c1).all(|c| c_lo[c] == m0 + q * (c - c0) && c_hi[c] == c_lo[c] + q)
-        });
         // Column sums of one patch row: on the stack for usual patches (the default spans ~24
         // map cells), on the heap for very wide ones.
         let mut stack = [[0u32; 4]; MAXP];
@@ -505,14 +504,6 @@ impl CoverageRaster {
             }
             row_out[..c0].fill(-1.0);
             row_out[c1..].fill(-1.0);
-            if let Some(q) = stride {
-                // Every column reads the next q map columns (the usual geometry).
-                for (c, group) in (c0..c1).zip(sums.chunks_exact(q)) {
-                    let s: u32 = group.iter().sum();
-                    row_out[c] = (s as f64 * inv_c[c] * inv_r) as f32;
-                }
-                continue;
-            }
             for c in c0..c1 {
                 // u32 (not u64): counts of one patch cell fit, and u32 → f64 is one instruction.
                 let s: u32 = sums[c_lo[c] - m0..c_hi[c] - m0].iter().sum();

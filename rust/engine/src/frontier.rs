@@ -17,9 +17,10 @@
 //!    a footprint (≥ 6.9 m at z_min) over that point covers it, so no drone can park on a
 //!    block centre that its footprint never finishes.
 //!
-//! Cost: one pass over the open blocks with N distances each, plus one block of map cells per
-//! drone (≈ 1 µs for N = 3 on a 100 m × 100 m area). The result depends only on the positions
-//! and the raster, so it is bit-for-bit deterministic.
+//! Cost: a few blocks around each drone early in an episode (the search stops at the drone's
+//! Voronoi cell), the short list of open blocks late in it, plus one block of map cells per
+//! drone. The result depends only on the positions and the raster, so it is bit-for-bit
+//! deterministic.
 //!
 //! ```
 //! use swarmcover::{config::ScenarioConfig, world::World};
@@ -48,36 +49,34 @@ enum Search {
 }
 
 /// Writes each drone's frontier target `(x, y)` in metres into `out` (length N), `None` when
-/// no block is open. See the module docs for the rule; which blocks are open is kept by the
-/// raster ([`crate::coverage::BlockGrid`]); `open_below` is the threshold for map cells.
+/// no block is open. See the module docs for the rule; which blocks are open, and the
+/// threshold, are kept by the raster ([`crate::coverage::BlockGrid`]).
 ///
 /// Two searches give the same result (tested against a brute-force scan, ties included): with
 /// few open blocks left, the list of open blocks is scanned; otherwise each drone looks at the
 /// blocks in Chebyshev rings around its own and stops once no block of the next ring can be
 /// nearer than the best one found (ring r lies at least (r − ½)·block away), so early in an
 /// episode it looks at a few blocks only.
-pub fn targets_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], open_below: f64, out: &mut [Option<[f64; 2]>]) {
-    search_into(raster, xy, active, open_below, out, Search::Auto)
+pub fn targets_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], out: &mut [Option<[f64; 2]>]) {
+    search_into(raster, xy, active, out, Search::Auto)
 }
 
-fn search_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], open_below: f64, out: &mut [Option<[f64; 2]>], how: Search) {
+fn search_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], out: &mut [Option<[f64; 2]>], how: Search) {
     let n = xy.len();
     debug_assert!(active.len() == n && out.len() == n);
     let none = (f64::INFINITY, usize::MAX);
     crate::with_scratch(2 * n, none, |best| {
         let (own, any) = best.split_at_mut(n);
-        search_with(raster, xy, active, open_below, out, how, own, any)
+        search_with(raster, xy, active, out, how, own, any)
     })
 }
 
 /// [`search_into`] with its per-drone (squared distance, block) scratch: the nearest owned and
 /// the nearest open block.
-#[allow(clippy::too_many_arguments)]
 fn search_with(
     raster: &CoverageRaster,
     xy: &[[f64; 2]],
     active: &[bool],
-    open_below: f64,
     out: &mut [Option<[f64; 2]>],
     how: Search,
     own: &mut [(f64, usize)],
@@ -173,7 +172,7 @@ fn search_with(
     }
     for k in 0..n {
         let b = if own[k].1 != usize::MAX { own[k].1 } else { any[k].1 };
-        out[k] = (b != usize::MAX).then(|| open_map_cell_in_block(raster, b, xy[k], open_below));
+        out[k] = (b != usize::MAX).then(|| open_map_cell_in_block(raster, b, xy[k]));
     }
 }
 
@@ -218,11 +217,9 @@ fn voronoi_reach2(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[boo
                 }
             }
         }
-        if out == 0 {
-            // Empty up to rounding: fall back to no bound rather than trust it.
-            return f64::INFINITY;
-        }
-        if out >= CAP {
+        if out == 0 || out >= CAP {
+            // Empty up to rounding (or, impossibly for a convex clip, too many vertices): no
+            // bound rather than a wrong one.
             return f64::INFINITY;
         }
         poly[..out].copy_from_slice(&next[..out]);
@@ -234,10 +231,11 @@ fn voronoi_reach2(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[boo
     r * r
 }
 
-/// Centre of the map cell of block `b` nearest to `p` whose covered fraction is below
-/// `open_below` (the block's centre if rounding left none, which an open block cannot).
-fn open_map_cell_in_block(raster: &CoverageRaster, b: usize, p: [f64; 2], open_below: f64) -> [f64; 2] {
+/// Centre of the map cell of block `b` nearest to `p` whose covered fraction is below the
+/// grid's `open_below` (the block's centre if rounding left none, which an open block cannot).
+fn open_map_cell_in_block(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> [f64; 2] {
     let g = raster.blocks();
+    let open_below = g.open_below;
     let (counts, mnx, mny, mk) = raster.map_counts();
     let (nx, ny) = raster.dims();
     let h = raster.cell_m();
@@ -286,9 +284,10 @@ mod tests {
     }
 
     /// The rule of the module docs by brute force over all blocks.
-    fn full_scan(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], open_below: f64) -> Vec<Option<[f64; 2]>> {
+    fn full_scan(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool]) -> Vec<Option<[f64; 2]>> {
         let n = xy.len();
         let g = raster.blocks();
+        let open_below = g.open_below;
         let mut own = vec![(f64::INFINITY, usize::MAX); n];
         let mut any = vec![(f64::INFINITY, usize::MAX); n];
         for b in 0..g.nx * g.ny {
@@ -315,7 +314,7 @@ mod tests {
         (0..n)
             .map(|k| {
                 let b = if own[k].1 != usize::MAX { own[k].1 } else { any[k].1 };
-                (b != usize::MAX).then(|| open_map_cell_in_block(raster, b, xy[k], open_below))
+                (b != usize::MAX).then(|| open_map_cell_in_block(raster, b, xy[k]))
             })
             .collect()
     }
@@ -348,10 +347,10 @@ mod tests {
                 xy[last] = xy[0];
             }
             let active: Vec<bool> = (0..xy.len()).map(|k| k != inactive).collect();
-            let want = full_scan(&r, &xy, &active, open_below);
+            let want = full_scan(&r, &xy, &active);
             for how in [Search::Auto, Search::List, Search::Rings] {
                 let mut out = vec![None; xy.len()];
-                search_into(&r, &xy, &active, open_below, &mut out, how);
+                search_into(&r, &xy, &active, &mut out, how);
                 proptest::prop_assert_eq!(&out, &want, "{:?}", how);
             }
         }
@@ -361,7 +360,7 @@ mod tests {
     fn empty_area_targets_own_corner_block_cells() {
         let r = raster();
         let mut out = [None; 2];
-        targets_into(&r, &[[1.2, 1.3], [39.0, 19.0]], &[true, true], 0.95, &mut out);
+        targets_into(&r, &[[1.2, 1.3], [39.0, 19.0]], &[true, true], &mut out);
         // Drone 0 sits in block (0, 0): its nearest open map cell is the one it is in; drone 1 sits
         // on a map-cell corner, where the lowest-index cell wins.
         assert_eq!(out[0], Some([1.5, 1.5]));
@@ -373,14 +372,14 @@ mod tests {
         let mut r = raster();
         r.update(0, &Rect { x0: 0.0, y0: 0.0, x1: 20.0, y1: 20.0 }, 0.9, 0);
         let mut out = [None; 2];
-        targets_into(&r, &[[1.0, 1.0], [2.0, 2.0]], &[true, true], 0.95, &mut out);
+        targets_into(&r, &[[1.0, 1.0], [2.0, 2.0]], &[true, true], &mut out);
         // Nearest open block to (1, 1) is x ∈ [20, 25]: its nearest open map cell is at x = 20.5.
         let t = out[0].unwrap();
         assert_eq!(t[0], 20.5);
         // Drone 1 owns nothing closer than drone 0 does, so it takes the nearest open block.
         assert!(out[1].is_some());
         r.update(1, &Rect { x0: 20.0, y0: 0.0, x1: 40.0, y1: 20.0 }, 0.9, 0);
-        targets_into(&r, &[[1.0, 1.0], [2.0, 2.0]], &[true, true], 0.95, &mut out);
+        targets_into(&r, &[[1.0, 1.0], [2.0, 2.0]], &[true, true], &mut out);
         assert_eq!(out, [None, None]);
     }
 
@@ -390,7 +389,7 @@ mod tests {
         let mut out = [None; 2];
         // Both drones at the west end, drone 1 slightly east: the east blocks are drone 1's, and
         // drone 0 keeps the nearest block (its own).
-        targets_into(&r, &[[2.5, 10.0], [7.5, 10.0]], &[true, true], 0.95, &mut out);
+        targets_into(&r, &[[2.5, 10.0], [7.5, 10.0]], &[true, true], &mut out);
         assert!(out[0].unwrap()[0] < 5.0);
         assert!(out[1].unwrap()[0] >= 5.0 && out[1].unwrap()[0] < 10.0);
     }

@@ -318,6 +318,12 @@ impl World {
         OWN_FEATURES + NEIGHBOUR_FEATURES * o.n_neighbours + PROGRESS_FEATURES + FRONTIER_FEATURES + o.patch_cells * o.patch_cells
     }
 
+    /// Index of the first frontier feature in an observation (valid flag, then u_x, u_y,
+    /// distance; see [`World::observe`]).
+    pub fn frontier_index(&self) -> usize {
+        OWN_FEATURES + NEIGHBOUR_FEATURES * self.cfg.observation.n_neighbours + PROGRESS_FEATURES
+    }
+
     /// Length of the global state vector.
     pub fn state_dim(&self) -> usize {
         let s = self.cfg.observation.state_map_cells;
@@ -368,7 +374,7 @@ impl World {
     /// [`crate::frontier`].
     pub fn frontier_targets(&self) -> Vec<Option<[f64; 2]>> {
         let mut t = vec![None; self.cfg.n_drones];
-        crate::frontier::targets_into(&self.raster, &self.xy, &self.active, self.cfg.observation.frontier_open_below, &mut t);
+        crate::frontier::targets_into(&self.raster, &self.xy, &self.active, &mut t);
         t
     }
 
@@ -415,10 +421,10 @@ impl World {
                 }
             }
         });
-        let p0 = base + o.n_neighbours * NEIGHBOUR_FEATURES;
+        let f0 = self.frontier_index();
+        let p0 = f0 - PROGRESS_FEATURES;
         out[p0] = c(self.raster.covered_fraction());
         out[p0 + 1] = c(self.step_count as f64 / self.max_cycles as f64);
-        let f0 = p0 + PROGRESS_FEATURES;
         match target {
             Some([tx, ty]) => {
                 let b = self.area.bounds();
@@ -439,7 +445,7 @@ impl World {
         let d = self.obs_dim();
         let n = self.cfg.n_drones;
         crate::with_scratch(n, None, |targets| {
-            crate::frontier::targets_into(&self.raster, &self.xy, &self.active, self.cfg.observation.frontier_open_below, targets);
+            crate::frontier::targets_into(&self.raster, &self.xy, &self.active, targets);
             for k in 0..n {
                 self.observe_with(k, targets[k], &mut out[k * d..(k + 1) * d]);
             }

@@ -166,6 +166,11 @@ impl PyWorld {
     fn obs_dim(&self) -> usize {
         self.inner.obs_dim()
     }
+    /// Index of the first of the 4 frontier features in an observation.
+    #[getter]
+    fn frontier_index(&self) -> usize {
+        self.inner.frontier_index()
+    }
     #[getter]
     fn state_dim(&self) -> usize {
         self.inner.state_dim()
