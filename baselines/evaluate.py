@@ -88,14 +88,16 @@ class FrontierPolicy:
 
     def __init__(self, env, seed=None):
         self.agents = list(env.possible_agents)
-        self.f0 = env.unwrapped.engine.frontier_index  # valid, u_x, u_y, distance
+        layout = {name: start for name, start, _stop, _ in env.unwrapped.observation_layout()}
+        self.f0 = layout["frontier"]  # valid, u_x, u_y, distance
+        self.alt_err = layout["altitude_error"]
 
     def act(self, observations):
         out = {}
         for a in self.agents:
             if a in observations:
                 o = observations[a]
-                out[a] = np.array([o[self.f0 + 1], o[self.f0 + 2], np.clip(-10.0 * o[9], -1.0, 1.0)], np.float32)
+                out[a] = np.array([o[self.f0 + 1], o[self.f0 + 2], np.clip(-10.0 * o[self.alt_err], -1.0, 1.0)], np.float32)
         return out
 
 

@@ -13,6 +13,55 @@ _LEADER = np.array([230, 57, 70], dtype=np.uint8)
 _FOLLOWER = np.array([255, 159, 28], dtype=np.uint8)
 _FOOTPRINT = np.array([240, 240, 240], dtype=np.uint8)
 _TRAIL = np.array([160, 200, 255], dtype=np.uint8)
+_OUTSIDE = np.array([18, 18, 22], dtype=np.uint8)
+_HOLE = np.array([52, 84, 120], dtype=np.uint8)
+_NO_FLY = np.array([150, 40, 48], dtype=np.uint8)
+_BUILDING_LOW = np.array([150, 150, 150], dtype=np.float32)
+_BUILDING_HIGH = np.array([60, 60, 60], dtype=np.float32)
+
+
+def polygon_mask(poly, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """Even–odd point-in-polygon for the points (xs, ys) (same shape), vectorised over points."""
+    p = np.asarray(poly, dtype=np.float64)
+    inside = np.zeros(xs.shape, dtype=bool)
+    for (x0, y0), (x1, y1) in zip(p, np.roll(p, -1, axis=0)):
+        crosses = (y0 > ys) != (y1 > ys)
+        if not crosses.any():
+            continue
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xc = x0 + (ys - y0) / (y1 - y0) * (x1 - x0)
+        inside ^= crosses & (xs < xc)
+    return inside
+
+
+def map_layer(geometry: dict, width_px: int, height_px: int, w_m: float, h_m: float, z_max_m: float = 15.0):
+    """(colour image, mask) of the map at pixel centres (row 0 north): outside the outline,
+    holes (even–odd, so islands stay clear) and no-fly zones are in the mask; buildings are
+    coloured by height (darker = taller, up to ``z_max_m``) but not masked."""
+    xs = (np.arange(width_px) + 0.5) * (w_m / width_px)
+    ys = h_m - (np.arange(height_px) + 0.5) * (h_m / height_px)
+    X, Y = np.meshgrid(xs, ys)
+    img = np.zeros((height_px, width_px, 3), dtype=np.uint8)
+    mask = ~polygon_mask(geometry["outline"], X, Y)
+    img[mask] = _OUTSIDE
+    water = np.zeros_like(mask)
+    for hole in geometry["holes"]:
+        water ^= polygon_mask(hole, X, Y)
+    img[water] = _HOLE
+    mask |= water
+    for zone in geometry["zones"]:
+        m = polygon_mask(zone["polygon"], X, Y)
+        h = float(zone["height_m"])
+        if np.isinf(h):
+            stripes = ((np.arange(width_px)[None, :] + np.arange(height_px)[:, None]) // 4) % 2 == 0
+            img[m] = _NO_FLY
+            img[m & stripes] = (_NO_FLY * 0.6).astype(np.uint8)
+            mask |= m
+        else:
+            f = min(1.0, h / z_max_m)
+            # Roofs stay coverable: not in the mask, so coverage colours show over them once seen.
+            img[m] = (_BUILDING_LOW * (1 - f) + _BUILDING_HIGH * f).astype(np.uint8)
+    return img, mask
 
 
 def quality_colors(q: np.ndarray) -> np.ndarray:
@@ -30,9 +79,27 @@ class Renderer:
         self.width_px = int(width_px)
         self.trails: list[list[tuple[float, float]]] = []
         self.max_trail = 5000
+        self._map_cache: tuple | None = None
 
     def reset(self) -> None:
         self.trails = []
+        self._map_cache = None
+
+    def _draw_map(self, world, img: np.ndarray, w_m: float, h_m: float, raw: np.ndarray) -> None:
+        """Paints outline, holes and zones (cached per episode: the map changes only at reset)."""
+        geometry = world.map_geometry()
+        if geometry["plain"]:
+            return
+        H, W, _ = img.shape
+        key = (W, H, repr(geometry))
+        if self._map_cache is None or self._map_cache[0] != key:
+            layer, mask = map_layer(geometry, W, H, w_m, h_m)
+            buildings = (layer.sum(axis=2) > 0) & ~mask
+            self._map_cache = (key, layer, mask, buildings)
+        _, layer, mask, buildings = self._map_cache
+        img[mask] = layer[mask]
+        uncovered = buildings & (raw == 0)
+        img[uncovered] = layer[uncovered]
 
     def record(self, states: np.ndarray) -> None:
         if len(self.trails) != len(states):
@@ -50,6 +117,7 @@ class Renderer:
         raw = world.quality_image(W, H)
         img = quality_colors(raw.astype(np.float32) / 255.0)
         img[raw == 0] = _UNCOVERED
+        self._draw_map(world, img, w_m, h_m, raw)
         sx, sy = W / w_m, H / h_m
 
         def to_px(x, y):

@@ -3,13 +3,16 @@
 Everything is validated by the Rust engine (``ScenarioConfig::validate``); this module only
 merges the sources into one JSON document:
 
-1. ``config``: a path to a ``.toml`` or ``.json`` file, or a dict (nested like the file);
-2. keyword arguments, which override it. A keyword is either a top-level field
+0. ``scenario``: a name from the scenario library (:mod:`swarmcover.scenarios`), the base;
+1. ``config``: a path to a ``.toml`` or ``.json`` file, or a dict (nested like the file), over it;
+2. keyword arguments, which override both. A keyword is either a top-level field
    (``n_drones``, ``max_cycles``, ``dt_s``, ``coverage_target``), a ``<section>_<field>`` name
    (``area_width_m``, ``bandwidth_field``, ``reward_w_altitude``, ``nmpc_r``, ...) or one of the
    short aliases in :data:`ALIASES` (``z_min_m``, ``fov_deg``, ``raster_cell_m``, ...).
 
 Unknown keys and invalid values raise :class:`swarmcover.ConfigError` naming the field.
+
+``no_fly[i].height_m`` may be ``inf`` (a float or the string "inf"): a zone of all altitudes.
 """
 
 from __future__ import annotations
@@ -63,14 +66,38 @@ def _resolve_keyword(name: str) -> str:
     raise ConfigError(f"unknown config keyword `{name}`", field=name)
 
 
-def _check_finite(obj: Any, path: str) -> None:
+#: Fields where +inf is a value (JSON carries it as the string "inf").
+_INF_ALLOWED = ("height_m",)
+
+
+def _check_finite(obj: Any, path: str) -> Any:
+    """Raises on NaN/inf except +inf in :data:`_INF_ALLOWED` fields; returns the value with such
+    infinities as "inf" and lists as lists."""
     if isinstance(obj, Mapping):
+        out = {}
         for k, v in obj.items():
             if not isinstance(k, str):
                 raise ConfigError(f"config keys must be strings, got {k!r} in `{path or '<root>'}`", field=path or "<root>")
-            _check_finite(v, f"{path}.{k}" if path else k)
-    elif isinstance(obj, float) and not math.isfinite(obj):
+            out[k] = _check_finite(v, f"{path}.{k}" if path else k)
+        return out
+    if isinstance(obj, (list, tuple)):
+        return [_check_finite(v, f"{path}[{i}]") for i, v in enumerate(obj)]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        if obj > 0 and path.rsplit(".", 1)[-1] in _INF_ALLOWED:
+            return "inf"
         raise ConfigError(f"invalid config field `{path}`: must be finite, got {obj}", field=path)
+    return obj
+
+
+def _deep_merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``over`` on top of ``base``: tables merge key by key, everything else is replaced."""
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), dict):
+            out[k] = _deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
 
 
 def _load_file(path: str | os.PathLike) -> dict[str, Any]:
@@ -92,8 +119,11 @@ def _load_file(path: str | os.PathLike) -> dict[str, Any]:
     return data
 
 
-def resolve_config(config: str | os.PathLike | Mapping[str, Any] | None = None, **fields: Any) -> str:
-    """Merges ``config`` and keyword overrides, validates in the engine, returns normalised JSON."""
+def resolve_config(
+    config: str | os.PathLike | Mapping[str, Any] | None = None, scenario: str | None = None, **fields: Any
+) -> str:
+    """Merges ``scenario``, ``config`` and keyword overrides, validates in the engine, returns
+    normalised JSON."""
     if config is None:
         merged: dict[str, Any] = {}
     elif isinstance(config, (str, os.PathLike)):
@@ -102,6 +132,10 @@ def resolve_config(config: str | os.PathLike | Mapping[str, Any] | None = None, 
         merged = copy.deepcopy(dict(config))
     else:
         raise ConfigError(f"`config` must be a path or a dict, got {type(config).__name__}", field="config")
+    if scenario is not None:
+        from . import scenarios
+
+        merged = _deep_merge(scenarios.load(scenario), merged)
     for name, value in fields.items():
         if value is None:
             continue
@@ -114,7 +148,7 @@ def resolve_config(config: str | os.PathLike | Mapping[str, Any] | None = None, 
                 raise ConfigError(f"config field `{part}` must be a table", field=part)
             node = child
         node[leaf] = value
-    _check_finite(merged, "")
+    merged = _check_finite(merged, "")
     try:
         text = json.dumps(merged, allow_nan=False, default=_json_default)
     except (TypeError, ValueError) as e:

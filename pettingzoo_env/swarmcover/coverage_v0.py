@@ -24,13 +24,14 @@ from ._render import Renderer
 from .config import resolve_config
 from .errors import ActionError, StateError
 
-__all__ = ["CoverageEnv", "parallel_env", "raw_env", "env"]
+__all__ = ["CoverageEnv", "parallel_env", "raw_env", "env", "observation_table"]
 
 _RENDER_MODES = ("rgb_array", "human")
 
 
 class CoverageEnv(ParallelEnv, EzPickle):
-    """N camera drones cover a rectangle; drone 0 is the leader.
+    """N camera drones cover an area (the paper's rectangle, or a map with holes, no-fly zones and
+    buildings); drone 0 is the leader.
 
     The dynamics, coverage raster, bandwidth field and quality model run in the Rust engine
     (``swarmcover._engine.World``); this class is a thin PettingZoo shell around it. Agents are
@@ -51,39 +52,21 @@ class CoverageEnv(ParallelEnv, EzPickle):
 
     Finite values outside [−1, 1] are **clipped**; NaN/±inf, a wrong shape or dtype, a missing or
     unknown agent raise :class:`swarmcover.ActionError` naming the agent, and the step is not
-    taken (the env stays usable). Altitude is held within [z_min, z_max] = [6, 15] m and the
-    drone's (x, y) is clamped to the area.
+    taken (the env stays usable). Altitude is held within [z_min, z_max] = [6, 15] m; the
+    geofence stops a drone at the area's border, at no-fly zones and at buildings taller than
+    its altitude (``geofence_hits`` in the infos; penalty ``reward_w_geofence``).
 
-    **Observation** (per agent): ``Box(-1, 1, (12 + 6K + 2 + 4 + P²,), float32)``, K = 4
-    neighbours, P = 11 (163 values by default); every value lies in [−1, 1].
+    **Observation** (per agent): ``Box(-1, 1, (D,), float32)``, every value in [−1, 1]; 163 values
+    with the defaults (K = 4 neighbours, an 11 × 11 patch). The layout is data:
+    ``env.unwrapped.observation_layout()`` returns ``[(name, start, stop, description), ...]``.
+    With the default config:
 
-    ==========================  ===========================================================
-    index                       feature
-    ==========================  ===========================================================
-    0, 1                        x / W, y / H (own position)
-    2                           (z − z_min) / (z_max − z_min)
-    3                           1 for the leader, 0 for followers
-    4–6                         last applied velocity / own u_max, per axis
-    7                           local bandwidth (b − b_min) / (b_max − b_min), in [0, 1]
-    8                           reference altitude H(b) of (17), normalised like z
-    9                           altitude error (z − H(b)) / (z_max − z_min)
-    10                          footprint side L / L(z_max)
-    11                          largest overlap fraction with another footprint
-    12 … 12+6K−1                K nearest neighbours, 6 each: valid flag, Δx / 30 m,
-                                Δy / 30 m (clipped), Δz / (z_max − z_min), overlap
-                                fraction of the smaller footprint, is-leader flag
-                                (zeros when N − 1 < K)
-    12+6K, 13+6K                covered fraction of the area, step / max_cycles
-    14+6K … 17+6K               frontier target: valid flag, unit direction (x, y), distance /
-                                area diagonal (zeros once nothing is open). The target is the
-                                nearest unfinished 1 m cell of the nearest unfinished 5 m block
-                                this drone owns (its Voronoi cell among the drones; the nearest
-                                one overall if it owns none); "unfinished" = covered fraction
-                                below 0.95 (``observation_frontier_cell_m``,
-                                ``observation_frontier_open_below``)
-    18+6K …                     P × P egocentric coverage patch (2 m cells, row 0 north):
-                                covered fraction per cell, −1 outside the area
-    ==========================  ===========================================================
+{observation_table}
+
+    On maps with more than the plain rectangle (a polygon, holes, zones) two keep-out blocks
+    follow: ``keep_out`` (direction and distance to the nearest keep-out boundary at the drone's
+    altitude) and ``keep_out_patch`` (a keep-out channel on the patch's cells);
+    ``observation_keep_out`` forces them on or off.
 
     ``state()`` / ``state_space``: ``Box(-1, 1, (7N + 2 + S²,))`` with per drone x/W, y/H,
     normalised z, velocity / u_max (3), normalised bandwidth; coverage and progress; an S × S
@@ -104,13 +87,14 @@ class CoverageEnv(ParallelEnv, EzPickle):
 
     **Infos** (per agent, every step): ``coverage``, ``new_area_m2``, ``quality_gain_m2``,
     ``mean_quality``, ``stitchable``, ``min_distance_m``, ``unsafe_pairs``,
-    ``altitude_rms_error_m`` (team figures) and ``bandwidth_kbps``, ``reference_altitude_m``,
+    ``altitude_rms_error_m``, ``geofence_hits`` (team figures) and ``bandwidth_kbps``, ``reference_altitude_m``,
     ``altitude_error_m``, ``quality`` (the agent's own). ``env.unwrapped.metrics()`` returns the
     SPEC §4 benchmark metrics of the episode so far.
 
     **Arguments**: ``n_drones``, ``max_cycles`` (a plain attribute, read at every reset),
-    ``render_mode`` (``"rgb_array"`` or ``"human"``), ``config`` (path to a TOML/JSON file or a
-    dict) and any scenario field by keyword (see :mod:`swarmcover.config`), e.g.
+    ``render_mode`` (``"rgb_array"`` or ``"human"``), ``scenario`` (a name from
+    :func:`swarmcover.scenarios.names`, the base config), ``config`` (path to a TOML/JSON file or
+    a dict, over the scenario) and any scenario field by keyword (see :mod:`swarmcover.config`), e.g.
     ``bandwidth_field="smooth"``, ``area_width_m=150``, ``raster_cell_m=0.2``. Invalid values
     raise :class:`swarmcover.ConfigError` naming the field.
 
@@ -216,6 +200,19 @@ class CoverageEnv(ParallelEnv, EzPickle):
             raise StateError("state() called before reset()")
         return self.engine.state()
 
+    def observation_layout(self) -> list[tuple[str, int, int, str]]:
+        """The observation's named blocks: ``[(name, start, stop, description), ...]``."""
+        return list(self.engine.observation_layout())
+
+    def positions(self) -> np.ndarray:
+        """The drones' positions, shape (N, 3): x, y, z in metres (a copy)."""
+        return np.array(self.engine.states, dtype=np.float64)
+
+    def map_geometry(self) -> dict[str, Any]:
+        """This episode's map: outline, holes and zones (with ``height_m``; ``inf`` for no-fly
+        zones of all altitudes), metres."""
+        return self.engine.map_geometry()
+
     def metrics(self) -> dict[str, Any]:
         """The SPEC §4 metrics of the current episode so far (see ``swarmcover.metrics`` docs)."""
         return json.loads(self.engine.metrics_json())
@@ -297,6 +294,36 @@ class CoverageEnv(ParallelEnv, EzPickle):
 
     def _infos(self) -> dict[str, dict[str, Any]]:
         return dict(zip(self.agents, self.engine.agent_infos()))
+
+
+def observation_table(layout: list[tuple[str, int, int, str]], indent: str = "    ") -> str:
+    """An RST table of an observation layout (the docstring's table is this one)."""
+    import textwrap
+
+    rows = [(f"{a}" if b - a == 1 else f"{a}–{b - 1}", name, desc) for name, a, b, desc in layout if b > a]
+    w0, w1, w2 = max(len(r[0]) for r in rows + [("index", "", "")]), max(len(r[1]) for r in rows), 60
+    rule = f"{indent}{'=' * w0}  {'=' * w1}  {'=' * w2}"
+    out = [rule, f"{indent}{'index':<{w0}}  {'block':<{w1}}  meaning", rule]
+    for idx, name, desc in rows:
+        lines = textwrap.wrap(desc, w2) or [""]
+        out.append(f"{indent}{idx:<{w0}}  {name:<{w1}}  {lines[0]}")
+        out.extend(f"{indent}{'':<{w0}}  {'':<{w1}}  {line}" for line in lines[1:])
+    out.append(rule)
+    return "\n".join(out)
+
+
+def markdown_table(layout: list[tuple[str, int, int, str]]) -> str:
+    """A Markdown table of an observation layout (the README's table is this one)."""
+    rows = ["| index | block | meaning |", "|---|---|---|"]
+    for name, a, b, desc in layout:
+        if b > a:
+            rows.append(f"| {a if b - a == 1 else f'{a}–{b - 1}'} | `{name}` | {desc} |")
+    return "\n".join(rows)
+
+
+CoverageEnv.__doc__ = CoverageEnv.__doc__.replace(
+    "{observation_table}", observation_table(World(resolve_config()).observation_layout())
+)
 
 
 def parallel_env(**kwargs: Any) -> CoverageEnv:

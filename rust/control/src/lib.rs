@@ -184,7 +184,12 @@ impl ReferenceController {
                 qp_iterations: m.qp_iterations,
                 step_tol: 1e-9,
             },
-            planner: Planner::new(&cfg.planner, cfg.area.width_m, cfg.area.height_m),
+            // The planner sweeps the area's extent (a polygon's bounding box); on maps with
+            // zones the geofence stops what the sweep asks for (zone-aware planning: issue 9).
+            planner: {
+                let [w, h] = swarmcover::map::validate::bounds(&cfg.area);
+                Planner::new(&cfg.planner, w, h)
+            },
             machine: StateMachine::new(m.rho_enter, m.rho_exit),
             plans: vec![vec![0.0; 3 * m.n_c]; n],
             applied: vec![[0.0; 3]; n],

@@ -33,6 +33,10 @@ pub struct ScenarioConfig {
     /// The episode terminates when the covered fraction reaches this value, in (0, 1].
     pub coverage_target: f64,
     pub area: AreaConfig,
+    /// Keep-out zones (geofence): no-fly zones of all altitudes and buildings (see `map`).
+    pub no_fly: Vec<NoFlyConfig>,
+    /// Zones drawn anew at every reset from the episode seed (off while `count` = 0).
+    pub no_fly_random: NoFlyRandomConfig,
     pub drones: DroneConfig,
     pub bandwidth: BandwidthConfig,
     pub quality: QualityConfig,
@@ -51,6 +55,8 @@ impl Default for ScenarioConfig {
             max_cycles: 20_000,
             coverage_target: 0.99,
             area: AreaConfig::default(),
+            no_fly: Vec::new(),
+            no_fly_random: NoFlyRandomConfig::default(),
             drones: DroneConfig::default(),
             bandwidth: BandwidthConfig::default(),
             quality: QualityConfig::default(),
@@ -63,13 +69,15 @@ impl Default for ScenarioConfig {
     }
 }
 
-/// Shape of the area to cover. Only the paper's rectangle exists today; polygons and no-fly
-/// zones are later work, hence the `kind` tag.
+/// Shape of the area to cover.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum AreaKind {
+    /// `[0, width_m] × [0, height_m]` (the paper's case).
     #[default]
     Rectangle,
+    /// A simple polygon `outline` (metres, all coordinates ≥ 0) with optional `holes`.
+    Polygon,
 }
 
 /// The area of interest, in metres; origin at the bottom-left corner, y up.
@@ -77,13 +85,107 @@ pub enum AreaKind {
 #[serde(deny_unknown_fields, default)]
 pub struct AreaConfig {
     pub kind: AreaKind,
+    /// Sides of the rectangle (`kind = "rectangle"`; ignored for polygons).
     pub width_m: f64,
     pub height_m: f64,
+    /// Vertices of the outline (`kind = "polygon"`), either orientation, listed once.
+    pub outline: Vec<[f64; 2]>,
+    /// Ground inside the outline that need not be covered (flying allowed). A hole lying
+    /// wholly inside another hole is an island: coverable again (even–odd rule).
+    pub holes: Vec<Vec<[f64; 2]>>,
 }
 
 impl Default for AreaConfig {
     fn default() -> Self {
-        AreaConfig { kind: AreaKind::Rectangle, width_m: 100.0, height_m: 100.0 }
+        AreaConfig { kind: AreaKind::Rectangle, width_m: 100.0, height_m: 100.0, outline: Vec::new(), holes: Vec::new() }
+    }
+}
+
+/// One keep-out zone: a simple polygon over part of the area (parts past the outline do not
+/// matter) and the height it reaches.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoFlyConfig {
+    pub polygon: Vec<[f64; 2]>,
+    /// Metres above ground. `inf` (the default; the string "inf" in JSON) keeps drones out at
+    /// every altitude and its ground is not coverable; a finite value is a building whose roof
+    /// is coverable and which drones may overfly above this height.
+    #[serde(default = "infinite", with = "height_serde")]
+    pub height_m: f64,
+}
+
+fn infinite() -> f64 {
+    f64::INFINITY
+}
+
+/// `height_m` as a number or `inf`; JSON has no infinity, so it travels as the string "inf".
+mod height_serde {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if *v == f64::INFINITY { s.serialize_str("inf") } else { s.serialize_f64(*v) }
+    }
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Height {
+        Number(f64),
+        Text(String),
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        match Height::deserialize(d)? {
+            Height::Number(v) => Ok(v),
+            Height::Text(t) if t == "inf" || t == "+inf" || t == "infinity" => Ok(f64::INFINITY),
+            Height::Text(t) => Err(serde::de::Error::custom(format!("expected a number or \"inf\", got {t:?}"))),
+        }
+    }
+}
+
+/// Shape of procedurally drawn zones.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ZoneShape {
+    /// Axis-aligned boxes.
+    #[default]
+    Boxes,
+    /// Random convex polygons (5–8 vertices on a perturbed ellipse).
+    Convex,
+}
+
+/// Procedural keep-out zones, drawn at every `reset(seed)` from the episode seed. The layout
+/// keeps the start free, the free space connected and every coverable cell reachable by a
+/// footprint (see `map::procedural`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NoFlyRandomConfig {
+    /// Number of zones (0: off).
+    pub count: usize,
+    pub shape: ZoneShape,
+    /// Range of a zone's side (boxes) or diameter (convex), metres.
+    pub size_min_m: f64,
+    pub size_max_m: f64,
+    /// Share of zones that are buildings (finite height); the others are no-fly at all altitudes.
+    pub building_fraction: f64,
+    /// Range of building heights, metres.
+    pub height_min_m: f64,
+    pub height_max_m: f64,
+    /// Free distance kept between zones, and between a zone and the start grid, metres.
+    pub clearance_m: f64,
+}
+
+impl Default for NoFlyRandomConfig {
+    fn default() -> Self {
+        NoFlyRandomConfig {
+            count: 0,
+            shape: ZoneShape::Boxes,
+            size_min_m: 8.0,
+            size_max_m: 20.0,
+            building_fraction: 0.5,
+            height_min_m: 5.0,
+            height_max_m: 20.0,
+            clearance_m: 4.0,
+        }
     }
 }
 
@@ -110,6 +212,10 @@ pub struct DroneConfig {
     pub start_spacing_m: f64,
     /// Distance of the first drone from the top and left borders at the start, metres.
     pub start_margin_m: f64,
+    /// Start of the leader `[x, y]`, metres; the start grid extends east and south of it.
+    /// Unset: `start_margin_m` from the top-left corner of the area's bounding box.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start_xy_m: Option<[f64; 2]>,
 }
 
 impl Default for DroneConfig {
@@ -125,6 +231,7 @@ impl Default for DroneConfig {
             fov_deg: 60.0,
             start_spacing_m: 5.0,
             start_margin_m: 4.0,
+            start_xy_m: None,
         }
     }
 }
@@ -235,6 +342,9 @@ pub struct RewardConfig {
     pub w_stitch: f64,
     /// Penalty per pair closer than 2·R_safe.
     pub w_separation: f64,
+    /// Penalty per drone stopped by the geofence in a step (border, zone or building). 0 by
+    /// default so the paper scenario's reward is unchanged; the shipped maps set it.
+    pub w_geofence: f64,
 }
 
 impl Default for RewardConfig {
@@ -246,6 +356,7 @@ impl Default for RewardConfig {
             w_altitude: 0.01,
             w_stitch: 0.01,
             w_separation: 0.1,
+            w_geofence: 0.0,
         }
     }
 }
@@ -269,6 +380,13 @@ pub struct ObservationConfig {
     pub frontier_cell_m: f64,
     /// A block (and a map cell inside it) is open while its covered fraction is below this.
     pub frontier_open_below: f64,
+    /// Keep-out blocks in the observation (direction and distance to the nearest keep-out
+    /// boundary, a keep-out channel beside the patch). Unset: on exactly when the map has more
+    /// than the plain rectangle (a polygon, holes or zones).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub keep_out: Option<bool>,
+    /// Keep-out distances are divided by this range and clipped to 1, metres.
+    pub keep_out_range_m: f64,
 }
 
 impl Default for ObservationConfig {
@@ -281,6 +399,8 @@ impl Default for ObservationConfig {
             state_map_cells: 16,
             frontier_cell_m: 5.0,
             frontier_open_below: 0.95,
+            keep_out: None,
+            keep_out_range_m: 30.0,
         }
     }
 }
@@ -445,8 +565,7 @@ impl ScenarioConfig {
         if !(self.coverage_target > 0.0 && self.coverage_target <= 1.0) {
             return Err(Error::config("coverage_target", "must lie in (0, 1]"));
         }
-        positive("area.width_m", self.area.width_m)?;
-        positive("area.height_m", self.area.height_m)?;
+        crate::map::validate::area(self)?;
         positive("drones.leader_u_max_xy_mps", d.leader_u_max_xy_mps)?;
         positive("drones.follower_u_max_xy_mps", d.follower_u_max_xy_mps)?;
         positive("drones.u_max_z_mps", d.u_max_z_mps)?;
@@ -466,16 +585,11 @@ impl ScenarioConfig {
         }
         positive("drones.start_spacing_m", d.start_spacing_m)?;
         non_negative("drones.start_margin_m", d.start_margin_m)?;
-        let cols = (self.n_drones as f64).sqrt().ceil();
-        let rows = (self.n_drones as f64 / cols).ceil();
-        let span_x = d.start_margin_m + (cols - 1.0) * d.start_spacing_m;
-        let span_y = d.start_margin_m + (rows - 1.0) * d.start_spacing_m;
-        if span_x > self.area.width_m || span_y > self.area.height_m {
-            return Err(Error::config(
-                "drones.start_spacing_m",
-                format!("the start grid of {} drones does not fit in the area", self.n_drones),
-            ));
+        if let Some([x, y]) = d.start_xy_m {
+            finite("drones.start_xy_m", x)?;
+            finite("drones.start_xy_m", y)?;
         }
+        crate::map::validate::start_grid(self)?;
 
         let b = &self.bandwidth;
         positive("bandwidth.b_min_kbps", b.b_min_kbps)?;
@@ -494,8 +608,9 @@ impl ScenarioConfig {
 
         let c = &self.coverage;
         positive("coverage.cell_m", c.cell_m)?;
-        let nx = (self.area.width_m / c.cell_m).round();
-        let ny = (self.area.height_m / c.cell_m).round();
+        let bb = crate::map::validate::bounds(&self.area);
+        let nx = (bb[0] / c.cell_m).round();
+        let ny = (bb[1] / c.cell_m).round();
         if nx * ny > 64.0e6 {
             return Err(Error::config("coverage.cell_m", format!("raster of {nx}×{ny} cells is too large (max 64 million)")));
         }
@@ -515,6 +630,7 @@ impl ScenarioConfig {
         non_negative("reward.w_altitude", r.w_altitude)?;
         non_negative("reward.w_stitch", r.w_stitch)?;
         non_negative("reward.w_separation", r.w_separation)?;
+        non_negative("reward.w_geofence", r.w_geofence)?;
 
         let o = &self.observation;
         if o.n_neighbours > 64 {
@@ -537,6 +653,7 @@ impl ScenarioConfig {
         if !(o.frontier_open_below > 0.0 && o.frontier_open_below <= 1.0) {
             return Err(Error::config("observation.frontier_open_below", "must lie in (0, 1]"));
         }
+        positive("observation.keep_out_range_m", o.keep_out_range_m)?;
 
         let p = &self.planner;
         non_negative("planner.l_p_pct", p.l_p_pct)?;
@@ -591,11 +708,12 @@ impl ScenarioConfig {
                 return Err(Error::config("nmpc.blind_altitude_m", "must lie within [z_min_m, z_max_m]"));
             }
         }
+        crate::map::validate::zones(self)?;
         Ok(())
     }
 }
 
-fn finite(field: &str, v: f64) -> Result<()> {
+pub(crate) fn finite(field: &str, v: f64) -> Result<()> {
     if v.is_finite() {
         Ok(())
     } else {
@@ -603,7 +721,7 @@ fn finite(field: &str, v: f64) -> Result<()> {
     }
 }
 
-fn positive(field: &str, v: f64) -> Result<()> {
+pub(crate) fn positive(field: &str, v: f64) -> Result<()> {
     finite(field, v)?;
     if v > 0.0 {
         Ok(())
@@ -612,7 +730,7 @@ fn positive(field: &str, v: f64) -> Result<()> {
     }
 }
 
-fn non_negative(field: &str, v: f64) -> Result<()> {
+pub(crate) fn non_negative(field: &str, v: f64) -> Result<()> {
     finite(field, v)?;
     if v >= 0.0 {
         Ok(())

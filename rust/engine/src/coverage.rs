@@ -21,6 +21,12 @@
 //! is kept the same way.
 
 use crate::geometry::{Area, Rect};
+use crate::map::mask::CellBits;
+
+/// Best quality stored in a cell that is not coverable (a hole, a no-fly zone, outside the
+/// outline): no footprint can raise it, so such a cell never counts as newly covered and
+/// never gains quality, and the hot loops need no mask test.
+pub const Q_BLOCKED: u16 = u16::MAX;
 
 /// Full-scale value of the quantised quality.
 pub const Q_FULL: f64 = 65535.0;
@@ -115,6 +121,10 @@ pub struct CoverageRaster {
     /// Per drone: `(R, Q)` with every cell of R holding a best quality ≥ Q (true once set, as
     /// qualities never decrease within an episode).
     floor: Vec<Option<(CellRange, u16)>>,
+    /// Cells that are not coverable (`None`: every cell is, the paper's rectangle).
+    blocked: Option<CellBits>,
+    /// Cells that count toward coverage.
+    coverable_cells: u64,
 }
 
 /// Covered-cell counts over square blocks of `k` × `k` raster cells (the last row and column
@@ -166,6 +176,23 @@ impl BlockGrid {
         };
         g.clear();
         g
+    }
+
+    /// A block with `b` blocked cells of `full` closes once its coverable part reaches the
+    /// threshold: at `b + ⌈open_below · (full − b)⌉` done cells (blocked cells count as done).
+    fn set_blocked(&mut self, nx: usize, ny: usize, blocked: Option<&CellBits>) {
+        let mut per_block = vec![0u32; self.nx * self.ny];
+        if let Some(bits) = blocked {
+            for idx in bits.ones() {
+                per_block[(idx / nx / self.k) * self.nx + self.col[idx % nx] as usize] += 1;
+            }
+        }
+        let _ = ny;
+        for (b, &nb) in per_block.iter().enumerate() {
+            let free = self.full[b] - nb;
+            self.close_at[b] = (nb + (self.open_below * free as f64).ceil() as u32).max(1);
+        }
+        self.clear();
     }
 
     fn clear(&mut self) {
@@ -225,6 +252,36 @@ impl CoverageRaster {
             blocks: BlockGrid::new(nx, ny, map_k, cell_m, 1.0),
             prev: vec![None; n_drones],
             floor: vec![None; n_drones],
+            blocked: None,
+            coverable_cells: (nx * ny) as u64,
+        }
+    }
+
+    /// Marks the cells of `blocked` (same grid) as not coverable, from now on and after every
+    /// reset; `None` makes every cell coverable again. Clears the episode.
+    pub fn set_blocked(&mut self, blocked: Option<CellBits>) {
+        self.coverable_cells = (self.nx * self.ny) as u64 - blocked.as_ref().map_or(0, |b| b.count() as u64);
+        self.blocked = blocked;
+        self.blocks.set_blocked(self.nx, self.ny, self.blocked.as_ref());
+        self.reset();
+    }
+
+    /// Whether raster cell `idx` (row-major) counts toward coverage.
+    #[inline]
+    pub fn is_coverable(&self, idx: usize) -> bool {
+        self.blocked.as_ref().is_none_or(|b| !b.get(idx))
+    }
+
+    /// Blocked cells hold [`Q_BLOCKED`] and count as done in the map and block grids, so the
+    /// patch, `state()` maps and frontier treat them as nothing left to cover.
+    fn apply_blocked(&mut self) {
+        let Some(bits) = self.blocked.as_ref() else { return };
+        let (nx, k, mnx, bk, bnx) = (self.nx, self.map_k, self.map_nx, self.blocks.k, self.blocks.nx);
+        for idx in bits.ones() {
+            let (i, j) = (idx % nx, idx / nx);
+            self.best_q[idx] = Q_BLOCKED;
+            self.map_counts[(j / k) * mnx + i / k] += 1;
+            self.blocks.add((j / bk) * bnx + i / bk);
         }
     }
 
@@ -234,6 +291,7 @@ impl CoverageRaster {
     pub fn with_blocks(mut self, block_cell_m: f64, open_below: f64) -> Self {
         let k = ((block_cell_m / self.cell_m).round() as usize).max(1);
         self.blocks = BlockGrid::new(self.nx, self.ny, k, self.cell_m, open_below);
+        self.blocks.set_blocked(self.nx, self.ny, self.blocked.as_ref());
         for j in 0..self.ny {
             let brow = (j / k) * self.blocks.nx;
             for i in 0..self.nx {
@@ -261,6 +319,7 @@ impl CoverageRaster {
         self.quality_sum = 0;
         self.prev.iter_mut().for_each(|p| *p = None);
         self.floor.iter_mut().for_each(|p| *p = None);
+        self.apply_blocked();
     }
 
     pub fn cell_m(&self) -> f64 {
@@ -272,8 +331,9 @@ impl CoverageRaster {
     pub fn cell_area_m2(&self) -> f64 {
         self.cell_m * self.cell_m
     }
+    /// Cells that count toward coverage (all of them on the plain rectangle).
     pub fn total_cells(&self) -> u64 {
-        (self.nx * self.ny) as u64
+        self.coverable_cells
     }
     pub fn covered_cells(&self) -> u64 {
         self.covered_cells
@@ -526,8 +586,9 @@ impl CoverageRaster {
         if i >= self.nx || j >= self.ny {
             return None;
         }
-        let q = self.best_q[j * self.nx + i];
-        (q > 0).then(|| q as f64 / Q_FULL)
+        let idx = j * self.nx + i;
+        let q = self.best_q[idx];
+        (q > 0 && self.is_coverable(idx)).then(|| q as f64 / Q_FULL)
     }
 
     /// A `height_px × width_px` image of the best quality (mean over the cells of each pixel,
@@ -542,8 +603,11 @@ impl CoverageRaster {
                 let i1 = (((px + 1) * self.nx) / width_px).max(i0 + 1);
                 let mut s = 0u64;
                 for j in j0..j1.min(self.ny) {
-                    for &v in &self.best_q[j * self.nx + i0..j * self.nx + i1.min(self.nx)] {
-                        s += v as u64;
+                    for i in i0..i1.min(self.nx) {
+                        let idx = j * self.nx + i;
+                        if self.is_coverable(idx) {
+                            s += self.best_q[idx] as u64;
+                        }
                     }
                 }
                 let n = ((j1.min(self.ny) - j0) * (i1.min(self.nx) - i0)) as f64;

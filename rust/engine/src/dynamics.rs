@@ -3,6 +3,7 @@
 
 use crate::config::DroneConfig;
 use crate::geometry::Area;
+use crate::map::Map;
 
 /// A drone's role: drone 0 is the leader (it runs the planner and, in the paper, moves slower).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -34,17 +35,27 @@ pub fn scale_action(a: &[f64; 3], u_max: &[f64; 3]) -> [f64; 3] {
 }
 
 /// One step of (3): s(k+1) = s(k) + T_s·u(k), then the altitude limits (4) and the border rule
-/// ([`Area::clamp`]). Returns the velocity actually applied (after both clamps).
-pub fn integrate(s: &mut [f64; 3], u: &[f64; 3], dt_s: f64, cfg: &DroneConfig, area: &Area) -> [f64; 3] {
+/// ([`Area::clamp`]). Returns the velocity actually applied (after both clamps) and whether the
+/// border stopped the drone (a geofence hit).
+pub fn integrate(s: &mut [f64; 3], u: &[f64; 3], dt_s: f64, cfg: &DroneConfig, area: &Area) -> ([f64; 3], bool) {
     let old = *s;
     s[0] += dt_s * u[0];
     s[1] += dt_s * u[1];
     s[2] = (s[2] + dt_s * u[2]).clamp(cfg.z_min_m, cfg.z_max_m);
     let (mut x, mut y) = (s[0], s[1]);
-    area.clamp(&mut x, &mut y);
+    let (hx, hy) = area.clamp(&mut x, &mut y);
     s[0] = x;
     s[1] = y;
-    [(s[0] - old[0]) / dt_s, (s[1] - old[1]) / dt_s, (s[2] - old[2]) / dt_s]
+    ([(s[0] - old[0]) / dt_s, (s[1] - old[1]) / dt_s, (s[2] - old[2]) / dt_s], hx || hy)
+}
+
+/// (3) with the altitude limits (4) on a map with zones: the geofence ([`crate::geofence`])
+/// keeps the drone in the free space. Returns the applied velocity and whether it was stopped.
+pub fn integrate_on_map(s: &mut [f64; 3], u: &[f64; 3], dt_s: f64, cfg: &DroneConfig, map: &Map) -> ([f64; 3], bool) {
+    let old = *s;
+    let z = (s[2] + dt_s * u[2]).clamp(cfg.z_min_m, cfg.z_max_m);
+    let hit = crate::geofence::step(map, s, [dt_s * u[0], dt_s * u[1]], z);
+    ([(s[0] - old[0]) / dt_s, (s[1] - old[1]) / dt_s, (s[2] - old[2]) / dt_s], hit)
 }
 
 #[cfg(test)]
@@ -65,7 +76,7 @@ mod tests {
             let u = scale_action(&a, &umax);
             for k in 0..3 { prop_assert!(u[k].abs() <= umax[k] + 1e-12); }
             let mut s = [s0[0], s0[1], s0[2].clamp(6.0, 15.0)];
-            let applied = integrate(&mut s, &u, cfg.dt_s, &cfg.drones, &area);
+            let (applied, _) = integrate(&mut s, &u, cfg.dt_s, &cfg.drones, &area);
             prop_assert!(s[2] >= 6.0 && s[2] <= 15.0);
             prop_assert!(area.contains(s[0], s[1]));
             for k in 0..3 { prop_assert!(applied[k].abs() <= umax[k] + 1e-9); }

@@ -1,6 +1,6 @@
 //! Axis-aligned geometry: the area of interest and the camera footprint.
 
-use crate::config::{AreaConfig, AreaKind};
+use crate::config::AreaConfig;
 
 /// An axis-aligned rectangle `[x0, x1] × [y0, y1]`, metres.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -51,8 +51,9 @@ pub fn footprint(state: &[f64; 3], fov_rad: f64) -> Rect {
     Rect::square(state[0], state[1], footprint_side_m(state[2], fov_rad))
 }
 
-/// The area of interest. A rectangle today (the paper's case); the enum leaves room for polygons
-/// and no-fly zones.
+/// The extent of the area: `[0, width_m] × [0, height_m]`, the paper's rectangle or the
+/// bounding box of a polygon outline from the origin. The shape itself (outline, holes, zones)
+/// is the [`crate::map::Map`]; the raster, bandwidth field and normalisations use this extent.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Area {
     Rectangle { width_m: f64, height_m: f64 },
@@ -60,9 +61,8 @@ pub enum Area {
 
 impl Area {
     pub fn from_config(c: &AreaConfig) -> Area {
-        match c.kind {
-            AreaKind::Rectangle => Area::Rectangle { width_m: c.width_m, height_m: c.height_m },
-        }
+        let [width_m, height_m] = crate::map::validate::bounds(c);
+        Area::Rectangle { width_m, height_m }
     }
     /// Bounding box of the area.
     pub fn bounds(&self) -> Rect {

@@ -27,11 +27,16 @@ pub mod coverage;
 pub mod dynamics;
 pub mod error;
 pub mod frontier;
+pub mod geofence;
 pub mod geometry;
+pub mod map;
 pub mod metrics;
 pub mod overlap;
 pub mod quality;
 pub mod rng;
+pub mod rules;
+pub mod scenario;
+pub mod sim;
 pub mod union_area;
 pub mod world;
 

@@ -1,7 +1,12 @@
 //! The SPEC §4 benchmark metrics, accumulated step by step. One definition, used by the
 //! environment's `metrics()`, the `swarmcover bench` command and the leaderboard.
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
+
+use crate::geometry::footprint_side_m;
+use crate::sim::{Advance, Sim};
 
 /// Running sums behind [`MetricsReport`].
 #[derive(Clone, Debug, Default)]
@@ -18,6 +23,7 @@ pub struct Metrics {
     pub(crate) min_distance_m: f64,
     pub(crate) unsafe_steps: u64,
     pub(crate) path_length_m: f64,
+    pub(crate) geofence_hits: u64,
 }
 
 /// The SPEC §4 metrics of an episode so far.
@@ -59,6 +65,14 @@ pub struct MetricsReport {
     pub efficiency: Option<f64>,
     /// Coverage after every step (index k: after step k + 1).
     pub coverage_curve: Vec<f32>,
+    /// The coverable area of the episode's map (outline − holes − no-fly zones), m²; every
+    /// fraction above is of this area.
+    pub coverable_area_m2: f64,
+    /// Drone-steps in which the geofence stopped a drone (the border, a zone or a building).
+    pub geofence_hits: u64,
+    /// Metrics of the scenario rules beyond the paper's (e.g. `zones`), by name.
+    #[serde(flatten)]
+    pub extra: BTreeMap<String, f64>,
 }
 
 /// Time after which altitude errors count toward the RMSE (SPEC §4: the first 20 s are the climb).
@@ -67,5 +81,68 @@ pub const ALTITUDE_RMSE_AFTER_S: f64 = 20.0;
 impl Metrics {
     pub(crate) fn new() -> Self {
         Metrics { min_distance_m: f64::INFINITY, ..Default::default() }
+    }
+
+    /// Adds the step just taken (`coverage` after it, `target` the configured coverage target).
+    pub(crate) fn record(&mut self, sim: &Sim, step: &Advance, coverage: f64, target: f64) {
+        let t = sim.time_s();
+        self.coverage_curve.push(coverage as f32);
+        for (thr, slot) in [(0.90, &mut self.t_90_s), (0.95, &mut self.t_95_s), (0.99, &mut self.t_99_s), (target, &mut self.t_target_s)] {
+            if slot.is_none() && coverage >= thr {
+                *slot = Some(t);
+            }
+        }
+        if t > ALTITUDE_RMSE_AFTER_S {
+            self.alt_sq_sum += sim.states.iter().zip(&sim.ref_alt_m).map(|(s, z)| (s[2] - z).powi(2)).sum::<f64>();
+            self.alt_count += sim.cfg.n_drones as u64;
+        }
+        let g = &sim.geometry;
+        self.stitch_steps += g.stitchable as u64;
+        self.overlap_sum += g.mean_neighbour_overlap;
+        self.min_distance_m = self.min_distance_m.min(g.min_distance_m);
+        self.unsafe_steps += (g.unsafe_pairs > 0) as u64;
+        self.path_length_m += step.path_m;
+        self.geofence_hits += step.geofence_hits as u64;
+    }
+
+    /// The report after `sim.step_count` steps of an episode truncated at `max_cycles`.
+    pub(crate) fn report(&self, sim: &Sim, max_cycles: u64, extra: BTreeMap<String, f64>) -> MetricsReport {
+        let cfg = &sim.cfg;
+        let steps = sim.step_count;
+        let coverage = sim.raster.covered_fraction();
+        let horizon = max_cycles.max(steps) as f64;
+        let auc = if steps == 0 {
+            0.0
+        } else {
+            (self.coverage_curve.iter().map(|&v| v as f64).sum::<f64>() + (horizon - steps as f64) * coverage) / horizon
+        };
+        let n = cfg.n_drones as f64;
+        let t_lb = sim.coverable_area_m2 / (n * footprint_side_m(cfg.drones.z_max_m, sim.fov_rad) * cfg.drones.leader_u_max_xy_mps);
+        let per_step = |v: f64| if steps == 0 { 0.0 } else { v / steps as f64 };
+        MetricsReport {
+            steps,
+            sim_time_s: sim.time_s(),
+            coverage,
+            coverage_auc: auc,
+            time_to_90_s: self.t_90_s,
+            time_to_95_s: self.t_95_s,
+            time_to_99_s: self.t_99_s,
+            time_to_target_s: self.t_target_s,
+            mean_quality: sim.raster.mean_quality(),
+            altitude_rmse_m: (self.alt_count > 0).then(|| (self.alt_sq_sum / self.alt_count as f64).sqrt()),
+            altitude_rmse_after_s: ALTITUDE_RMSE_AFTER_S,
+            stitchable_fraction: per_step(self.stitch_steps as f64),
+            mean_neighbour_overlap: per_step(self.overlap_sum),
+            min_distance_m: self.min_distance_m.is_finite().then_some(self.min_distance_m),
+            unsafe_steps: self.unsafe_steps,
+            path_length_m: self.path_length_m,
+            path_length_per_drone_m: self.path_length_m / n,
+            t_lower_bound_s: t_lb,
+            efficiency: self.t_target_s.map(|t| t_lb / t),
+            coverage_curve: self.coverage_curve.clone(),
+            coverable_area_m2: sim.coverable_area_m2,
+            geofence_hits: self.geofence_hits,
+            extra,
+        }
     }
 }

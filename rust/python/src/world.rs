@@ -60,6 +60,35 @@ pub(crate) fn quality_image_array<'py>(py: Python<'py>, w: &World, width_px: usi
     Ok(PyArray1::from_vec(py, img).reshape([height_px, width_px]).expect("shape matches"))
 }
 
+/// The observation layout of one world as `(name, start, stop, description)` tuples.
+pub(crate) fn layout_tuples(w: &World) -> Vec<(&'static str, usize, usize, String)> {
+    w.observation_layout().iter().map(|e| (e.name, e.start, e.start + e.len, e.description.clone())).collect()
+}
+
+fn ring_list(r: &swarmcover::map::Ring) -> Vec<[f64; 2]> {
+    r.pts.clone()
+}
+
+/// A map as plain Python data (see `World.map_geometry`).
+pub(crate) fn map_dict<'py>(py: Python<'py>, m: &swarmcover::map::Map) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("outline", ring_list(&m.outline))?;
+    d.set_item("holes", m.holes.iter().map(ring_list).collect::<Vec<_>>())?;
+    let zones = m
+        .zones
+        .iter()
+        .map(|z| {
+            let zd = PyDict::new(py);
+            zd.set_item("polygon", ring_list(&z.ring))?;
+            zd.set_item("height_m", z.height_m)?;
+            Ok(zd)
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    d.set_item("zones", zones)?;
+    d.set_item("plain", m.plain)?;
+    Ok(d)
+}
+
 #[pymethods]
 impl PyWorld {
     /// `World(config_json)`: validates the config; raises `ConfigError` naming the field.
@@ -132,6 +161,7 @@ impl PyWorld {
         d.set_item("min_distance_m", if i.min_distance_m.is_finite() { Some(i.min_distance_m) } else { None })?;
         d.set_item("unsafe_pairs", i.unsafe_pairs)?;
         d.set_item("altitude_rms_error_m", i.altitude_rms_error_m)?;
+        d.set_item("geofence_hits", i.geofence_hits)?;
         Ok(d)
     }
 
@@ -166,10 +196,19 @@ impl PyWorld {
     fn obs_dim(&self) -> usize {
         self.inner.obs_dim()
     }
-    /// Index of the first of the 4 frontier features in an observation.
-    #[getter]
-    fn frontier_index(&self) -> usize {
-        self.inner.frontier_index()
+    /// The observation layout: `[(name, start, stop, description), ...]` in order.
+    fn observation_layout(&self) -> Vec<(&'static str, usize, usize, String)> {
+        layout_tuples(&self.inner)
+    }
+    /// Names of the active scenario rules, in hook order.
+    fn rule_names(&self) -> Vec<&'static str> {
+        self.inner.rule_names()
+    }
+    /// This episode's map: `{"outline": [[x, y], ...], "holes": [[[x, y], ...], ...],
+    /// "zones": [{"polygon": [[x, y], ...], "height_m": h}, ...], "plain": bool}`, metres
+    /// (`height_m` is `inf` for a no-fly zone of all altitudes).
+    fn map_geometry<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        map_dict(py, self.inner.map())
     }
     #[getter]
     fn state_dim(&self) -> usize {
@@ -258,11 +297,13 @@ impl PyWorld {
         self.inner.raster().cell_m()
     }
 
-    /// Best quality per raster cell, (ny, nx) float32 in [0, 1] (0 = uncovered), row 0 at y = 0.
+    /// Best quality per raster cell, (ny, nx) float32 in [0, 1] (0 = uncovered, NaN = not
+    /// coverable: a hole, a no-fly zone, outside the outline), row 0 at y = 0.
     fn best_quality<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
         let r = self.inner.raster();
         let (nx, ny) = r.dims();
-        let v: Vec<f32> = r.best_quality().iter().map(|&q| q as f32 / 65535.0).collect();
+        let v: Vec<f32> =
+            r.best_quality().iter().enumerate().map(|(i, &q)| if r.is_coverable(i) { q as f32 / 65535.0 } else { f32::NAN }).collect();
         PyArray1::from_vec(py, v).reshape([ny, nx]).expect("shape matches")
     }
 

@@ -1,0 +1,56 @@
+"""The scenario library: named maps shipped as TOML files beside this module.
+
+``names()`` lists them, ``path(name)`` gives the file, ``load(name)`` its contents as a dict;
+``parallel_env(scenario="campus")`` (and the vector envs, and ``swarmcover bench --scenario``)
+build on one, with ``config`` and keyword fields applied over it.
+
+========== ==================================================================================
+name       map
+========== ==================================================================================
+paper      the paper's obstacle-free 100 m × 100 m rectangle
+l_field    an L-shaped field (120 × 40 m plus 60 × 60 m)
+campus     150 × 120 m with buildings of 8, 11, 14 and 18 m and a no-fly substation
+lake       120 × 120 m around a lake (no coverage needed) with an island (coverage needed)
+corridor   160 × 60 m cut by two no-fly walls with one 8 m passage each
+procedural a new layout of 6 convex zones (half buildings) at every ``reset(seed)``
+========== ==================================================================================
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from typing import Any
+
+from ..errors import ConfigError
+
+_DIR = os.path.dirname(os.path.abspath(__file__))
+
+
+def names() -> list[str]:
+    """The shipped scenario names, sorted."""
+    return sorted(f[:-5] for f in os.listdir(_DIR) if f.endswith(".toml"))
+
+
+def path(name: str) -> str:
+    """The TOML file of scenario ``name``."""
+    if not isinstance(name, str) or name not in names():
+        raise ConfigError(f"unknown scenario {name!r}; choose one of {', '.join(names())}", field="scenario")
+    return os.path.join(_DIR, f"{name}.toml")
+
+
+def load(name: str) -> dict[str, Any]:
+    """Scenario ``name`` as a nested dict (only the fields it sets; the rest are defaults)."""
+    with open(path(name), "rb") as f:
+        return tomllib.load(f)
+
+
+def describe(name: str) -> str:
+    """The comment heading the scenario's file."""
+    lines = []
+    with open(path(name), encoding="utf-8") as f:
+        for line in f:
+            if not line.startswith("#"):
+                break
+            lines.append(line.lstrip("#").strip())
+    return " ".join(lines)

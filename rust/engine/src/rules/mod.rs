@@ -1,0 +1,11 @@
+//! Scenario rules, one module each (see [`crate::scenario`] for the hooks and how to add one).
+//!
+//! | module | on when | what |
+//! |---|---|---|
+//! | [`paper`] | always | the paper's task: start grid, team reward, coverage target, base observation |
+//! | [`procedural_zones`] | `no_fly_random.count > 0` | new keep-out zones at every reset |
+//! | [`keep_out`] | the map has more than the rectangle (or `observation.keep_out`) | keep-out observation blocks |
+
+pub mod keep_out;
+pub mod paper;
+pub mod procedural_zones;

@@ -1,0 +1,100 @@
+//! The scenario layer: rules that plug into the simulation core ([`crate::sim::Sim`]).
+//!
+//! A scenario is a list of [`Rules`], each a small set of hooks with do-nothing defaults (in the
+//! manner of VMAS scenarios and rapier's physics hooks). The core simulates; the rules decide
+//! where drones start, what the reward is, what an observation holds, when an episode ends and
+//! what extra metrics it reports. [`build`] picks the rules a config asks for.
+//!
+//! **Adding a feature** is one module under `rules/` plus its config section:
+//! 1. add the section to [`crate::config::ScenarioConfig`] (validated in `validate()`, off by
+//!    default so the paper scenario stays bit-identical);
+//! 2. write `rules/<feature>.rs` with a type implementing [`Rules`]: override only the hooks
+//!    it needs (`on_reset` to change the map or the field, `reward` for a reward term,
+//!    `obs_blocks` + `write_obs` for observation blocks, `terminated`, `on_step` + `metrics`
+//!    for episode metrics);
+//! 3. push it in [`build`] when its section is on.
+//!
+//! The observation layout is data: every block a rule declares gets a name, a size and a
+//! description, and `World::observation_layout` lists them in order (the env's docstring and
+//! the README tables are generated from it).
+
+use std::collections::BTreeMap;
+
+use crate::config::ScenarioConfig;
+use crate::rules;
+use crate::sim::{Advance, Sim};
+
+/// One named block of an observation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObsBlock {
+    pub name: &'static str,
+    pub len: usize,
+    pub description: String,
+}
+
+impl ObsBlock {
+    pub fn new(name: &'static str, len: usize, description: impl Into<String>) -> ObsBlock {
+        ObsBlock { name, len, description: description.into() }
+    }
+}
+
+/// What an observation writer may read besides the core.
+#[derive(Clone, Copy, Debug)]
+pub struct ObsFrame<'a> {
+    pub sim: &'a Sim,
+    /// Every drone's frontier target (see [`crate::frontier`]).
+    pub frontier: &'a [Option<[f64; 2]>],
+    pub max_cycles: u64,
+}
+
+/// Hooks of one scenario rule. Every method has a do-nothing default.
+pub trait Rules: std::fmt::Debug + Send + Sync {
+    /// A short name (for errors and docs).
+    fn name(&self) -> &'static str;
+
+    /// At reset, after the bandwidth field is drawn and before the drones are placed: may
+    /// change the episode's map ([`Sim::set_map`]) using the episode's RNG.
+    fn on_reset(&mut self, _sim: &mut Sim) {}
+
+    /// Start positions (x, y) of the drones; the first rule that returns some wins.
+    fn spawn(&self, _sim: &Sim) -> Option<Vec<[f64; 2]>> {
+        None
+    }
+
+    /// This rule's term of the team reward for the step just taken.
+    fn reward(&self, _sim: &Sim, _step: &Advance) -> f64 {
+        0.0
+    }
+
+    /// Whether the episode is over (any rule may end it).
+    fn terminated(&self, _sim: &Sim) -> bool {
+        false
+    }
+
+    /// The observation blocks this rule writes, in order.
+    fn obs_blocks(&self) -> Vec<ObsBlock> {
+        Vec::new()
+    }
+
+    /// Writes block `block` (an index into [`Rules::obs_blocks`]) of drone `k`; every value in
+    /// [−1, 1].
+    fn write_obs(&self, _block: usize, _frame: &ObsFrame<'_>, _k: usize, _out: &mut [f32]) {}
+
+    /// After every step (accumulate metrics).
+    fn on_step(&mut self, _sim: &Sim, _step: &Advance) {}
+
+    /// Extra episode metrics, by name.
+    fn metrics(&self, _sim: &Sim, _out: &mut BTreeMap<String, f64>) {}
+}
+
+/// The rules a config asks for, in hook order.
+pub fn build(cfg: &ScenarioConfig) -> Vec<Box<dyn Rules>> {
+    let mut out: Vec<Box<dyn Rules>> = vec![Box::new(rules::paper::PaperRules::new(cfg))];
+    if cfg.no_fly_random.count > 0 {
+        out.push(Box::new(rules::procedural_zones::ProceduralZones::new(cfg)));
+    }
+    if rules::keep_out::enabled(cfg) {
+        out.push(Box::new(rules::keep_out::KeepOutRules::new(cfg)));
+    }
+    out
+}

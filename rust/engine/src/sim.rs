@@ -1,0 +1,209 @@
+//! The simulation core of one environment: drone dynamics with the geofence, the map, the
+//! bandwidth field, the coverage raster and the pair geometry. It knows nothing of rewards,
+//! observations or episodes' ends; those are scenario rules ([`crate::scenario`]).
+
+use crate::bandwidth::{make_field, AltitudeMap, BandwidthField};
+use crate::config::ScenarioConfig;
+use crate::coverage::{CoverageDelta, CoverageRaster};
+use crate::dynamics::{input_bounds, integrate, integrate_on_map, scale_action, Role};
+use crate::geometry::{footprint_side_m, Area, Rect};
+use crate::map::{mask, Map};
+use crate::overlap::{analyze_into, SwarmGeometry};
+use crate::quality::QualityModel;
+use crate::rng::SimRng;
+
+/// What the core did in one step, besides the state it keeps.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Advance {
+    /// Summed 3-D path length of the drones this step, metres.
+    pub path_m: f64,
+    /// Coverage gained this step.
+    pub delta: CoverageDelta,
+    /// Drones stopped by the geofence this step.
+    pub geofence_hits: usize,
+}
+
+/// The simulation core.
+#[derive(Debug)]
+pub struct Sim {
+    pub(crate) cfg: ScenarioConfig,
+    /// The map as configured; `map` is this episode's (with procedural zones).
+    pub(crate) base_map: Map,
+    pub(crate) map: Map,
+    pub(crate) area: Area,
+    pub(crate) fov_rad: f64,
+    /// tan(φ/2), so a footprint side is 2·z·tan(φ/2) without a `tan` per drone and step.
+    pub(crate) tan_half_fov: f64,
+    /// L(z_max) (observation normaliser).
+    pub(crate) side_at_z_max_m: f64,
+    pub(crate) altmap: AltitudeMap,
+    pub(crate) quality: QualityModel,
+    pub(crate) field: Box<dyn BandwidthField>,
+    pub(crate) raster: CoverageRaster,
+    pub(crate) rng: SimRng,
+    pub(crate) u_max: Vec<[f64; 3]>,
+    pub(crate) active: Vec<bool>,
+    pub(crate) states: Vec<[f64; 3]>,
+    pub(crate) velocities: Vec<[f64; 3]>,
+    pub(crate) footprints: Vec<Rect>,
+    pub(crate) xy: Vec<[f64; 2]>,
+    pub(crate) bandwidth_kbps: Vec<f64>,
+    pub(crate) ref_alt_m: Vec<f64>,
+    pub(crate) qualities: Vec<f64>,
+    pub(crate) geometry: SwarmGeometry,
+    pub(crate) step_count: u64,
+    /// Exact coverable area of this episode's map, m².
+    pub(crate) coverable_area_m2: f64,
+}
+
+impl Sim {
+    /// The core of a validated config.
+    pub fn new(cfg: ScenarioConfig) -> Sim {
+        let n = cfg.n_drones;
+        let base_map = Map::from_config(&cfg);
+        let b = base_map.bounds();
+        let area = Area::Rectangle { width_m: b.x1, height_m: b.y1 };
+        let mut rng = SimRng::seed_from_u64(0);
+        let field = make_field(&cfg.bandwidth, &area, &mut rng);
+        let raster = CoverageRaster::new(&area, cfg.coverage.cell_m, cfg.coverage.map_cell_m, n)
+            .with_blocks(cfg.observation.frontier_cell_m, cfg.observation.frontier_open_below);
+        let u_max = (0..n).map(|i| input_bounds(&cfg.drones, Role::of(i))).collect();
+        let mut sim = Sim {
+            fov_rad: cfg.drones.fov_deg.to_radians(),
+            tan_half_fov: (0.5 * cfg.drones.fov_deg.to_radians()).tan(),
+            side_at_z_max_m: footprint_side_m(cfg.drones.z_max_m, cfg.drones.fov_deg.to_radians()),
+            altmap: AltitudeMap::new(&cfg.bandwidth, &cfg.drones),
+            quality: QualityModel::from_config(&cfg.quality),
+            coverable_area_m2: area.area_m2(),
+            map: base_map.clone(),
+            base_map,
+            area,
+            field,
+            raster,
+            rng,
+            u_max,
+            active: vec![true; n],
+            states: vec![[0.0; 3]; n],
+            velocities: vec![[0.0; 3]; n],
+            footprints: vec![Rect { x0: 0.0, y0: 0.0, x1: 0.0, y1: 0.0 }; n],
+            xy: vec![[0.0; 2]; n],
+            bandwidth_kbps: vec![0.0; n],
+            ref_alt_m: vec![0.0; n],
+            qualities: vec![0.0; n],
+            geometry: SwarmGeometry::default(),
+            step_count: 0,
+            cfg,
+        };
+        if !sim.map.plain {
+            sim.set_map(sim.base_map.clone());
+        }
+        sim
+    }
+
+    /// Re-seeds (with `Some`) and draws this episode's bandwidth field.
+    pub(crate) fn begin_episode(&mut self, seed: Option<u64>) {
+        if let Some(s) = seed {
+            self.rng = SimRng::seed_from_u64(s);
+        }
+        self.field = make_field(&self.cfg.bandwidth, &self.area, &mut self.rng);
+    }
+
+    /// Makes `map` this episode's map: the raster's coverable cells and the coverable area
+    /// follow it. Clears the raster.
+    pub(crate) fn set_map(&mut self, map: Map) {
+        let (nx, ny) = self.raster.dims();
+        self.raster.set_blocked(Some(mask::blocked_cells(&map, nx, ny, self.raster.cell_m())));
+        self.coverable_area_m2 = map.coverable_area_m2();
+        self.map = map;
+    }
+
+    /// Puts the drones at `starts` (x, y) at the start altitude, at rest, and covers their
+    /// first footprints.
+    pub(crate) fn place(&mut self, starts: &[[f64; 2]]) {
+        self.raster.reset();
+        for (k, p) in starts.iter().enumerate() {
+            self.states[k] = [p[0], p[1], self.cfg.drones.z_start_m];
+            self.velocities[k] = [0.0; 3];
+            self.active[k] = true;
+        }
+        self.step_count = 0;
+        self.refresh_and_cover();
+    }
+
+    /// Recomputes footprints, bandwidth, H and quality at the current positions, applies the
+    /// footprints to the raster and updates the swarm geometry.
+    pub(crate) fn refresh_and_cover(&mut self) -> CoverageDelta {
+        let t = self.step_count as f64 * self.cfg.dt_s;
+        let mut delta = CoverageDelta::default();
+        for k in 0..self.cfg.n_drones {
+            let s = self.states[k];
+            // = geometry::footprint(&s, fov), bit for bit: 2·z·tan(φ/2) in the same order.
+            let fp = Rect::square(s[0], s[1], 2.0 * s[2] * self.tan_half_fov);
+            let b = self.field.bandwidth_kbps(s[0], s[1], t);
+            self.footprints[k] = fp;
+            self.xy[k] = [s[0], s[1]];
+            self.bandwidth_kbps[k] = b;
+            self.ref_alt_m[k] = self.altmap.reference_altitude_m(b);
+            self.qualities[k] = self.quality.quality(b, fp.width());
+            if self.active[k] {
+                delta.add(self.raster.update(k, &fp, self.qualities[k], self.step_count as u32));
+            }
+        }
+        analyze_into(&self.xy, &self.footprints, self.cfg.drones.r_safe_m, &mut self.geometry);
+        delta
+    }
+
+    /// Moves every active drone by its normalised action (checked finite by the caller): the
+    /// velocity u_i = a_i ⊙ u_max(role) (6) integrated by (3) with the limits (4) and the
+    /// geofence; then covers the new footprints.
+    pub(crate) fn advance(&mut self, actions: &[[f64; 3]]) -> Advance {
+        let dt = self.cfg.dt_s;
+        let mut out = Advance::default();
+        for k in 0..self.cfg.n_drones {
+            if !self.active[k] {
+                self.velocities[k] = [0.0; 3];
+                continue;
+            }
+            let u = scale_action(&actions[k], &self.u_max[k]);
+            let (applied, hit) = if self.map.plain {
+                integrate(&mut self.states[k], &u, dt, &self.cfg.drones, &self.area)
+            } else {
+                integrate_on_map(&mut self.states[k], &u, dt, &self.cfg.drones, &self.map)
+            };
+            out.path_m += dt * (applied[0] * applied[0] + applied[1] * applied[1] + applied[2] * applied[2]).sqrt();
+            out.geofence_hits += hit as usize;
+            self.velocities[k] = applied;
+        }
+        self.step_count += 1;
+        out.delta = self.refresh_and_cover();
+        out
+    }
+
+    /// RMS over drones of z − H(b), metres.
+    pub(crate) fn altitude_rms_error_m(&self) -> f64 {
+        let n = self.cfg.n_drones as f64;
+        (self.states.iter().zip(&self.ref_alt_m).map(|(s, z)| (s[2] - z).powi(2)).sum::<f64>() / n).sqrt()
+    }
+
+    /// Features shared by observations and `state()`: x/W, y/H, normalised z, velocity / u_max
+    /// (3 values) and normalised bandwidth, written to `f[0..7]`.
+    pub(crate) fn drone_features(&self, k: usize, f: &mut [f32]) {
+        let cfg = &self.cfg;
+        let d = &cfg.drones;
+        let b = self.area.bounds();
+        let s = self.states[k];
+        let c = |v: f64| v.clamp(-1.0, 1.0) as f32;
+        f[0] = c((s[0] - b.x0) / b.width());
+        f[1] = c((s[1] - b.y0) / b.height());
+        f[2] = c((s[2] - d.z_min_m) / (d.z_max_m - d.z_min_m));
+        for a in 0..3 {
+            f[3 + a] = c(self.velocities[k][a] / self.u_max[k][a]);
+        }
+        f[6] = ((self.bandwidth_kbps[k] - cfg.bandwidth.b_min_kbps) / (cfg.bandwidth.b_max_kbps - cfg.bandwidth.b_min_kbps)).clamp(0.0, 1.0) as f32;
+    }
+
+    /// Simulated time, seconds.
+    pub fn time_s(&self) -> f64 {
+        self.step_count as f64 * self.cfg.dt_s
+    }
+}
