@@ -36,6 +36,8 @@ from typing import Any
 
 import numpy as np
 
+from swarmcover.bench.tables import metric_columns
+
 #: name, group, env overrides, drone counts
 SUITE: list[tuple[str, str, dict[str, Any], tuple[int, ...]]] = [
     ("paper 100x100", "paper", {}, (3, 4, 6, 8, 10)),
@@ -45,19 +47,10 @@ SUITE: list[tuple[str, str, dict[str, Any], tuple[int, ...]]] = [
     ("smooth field", "unseen", {"bandwidth_field": "smooth"}, (3, 6)),
 ]
 
-#: leaderboard columns: header, metric key, scale, format
-COLUMNS = [
-    ("coverage %", "coverage", 100.0, ".1f"),
-    ("AUC", "coverage_auc", 1.0, ".3f"),
-    ("t90 s", "time_to_90_s", 1.0, ".0f"),
-    ("mean quality", "mean_quality", 1.0, ".3f"),
-    ("alt RMSE m", "altitude_rmse_m", 1.0, ".2f"),
-    ("stitchable %", "stitchable_fraction", 100.0, ".1f"),
-    ("min dist m", "min_distance_m", 1.0, ".2f"),
-    ("unsafe steps", "unsafe_steps", 1.0, ".0f"),
-    ("path/drone m", "path_length_per_drone_m", 1.0, ".0f"),
-    ("efficiency", "efficiency", 1.0, ".3f"),
-]
+#: leaderboard columns: header, metric key, scale, format (the definitions are swarmcover.bench's)
+LEADERBOARD_KEYS = ("coverage", "coverage_auc", "time_to_90_s", "mean_quality", "altitude_rmse_m",
+                    "stitchable_fraction", "min_distance_m", "unsafe_steps", "path_length_per_drone_m", "efficiency")
+COLUMNS = [(c.long_header or c.header, c.key, c.scale, c.fmt) for c in metric_columns(LEADERBOARD_KEYS)]
 
 
 class IIDRandomPolicy:
@@ -288,7 +281,7 @@ def main(argv=None):
         # Checkpoint, so an interrupted evaluation keeps its finished scenarios (usable with --merge).
         os.makedirs(a.out, exist_ok=True)
         with open(os.path.join(a.out, "leaderboard.partial.json"), "w") as f:
-            json.dump({"policies": labels, "commands": [], "runs": bench._jsonable(runs)}, f)
+            json.dump({"policies": labels, "commands": [], "runs": bench.jsonable(runs)}, f)
     commands = []
     path_json = os.path.join(a.out, "leaderboard.json")
     sources = ([path_json] if a.append and os.path.exists(path_json) else []) + list(a.merge)
@@ -334,7 +327,7 @@ def main(argv=None):
     }
     os.makedirs(a.out, exist_ok=True)
     with open(os.path.join(a.out, "leaderboard.json"), "w") as f:
-        json.dump({**meta, "rows": rows, "runs": bench._jsonable(runs)}, f, indent=1)
+        json.dump({**meta, "rows": rows, "runs": bench.jsonable(runs)}, f, indent=1)
     md = markdown(rows, order, meta)
     with open(os.path.join(a.out, "leaderboard.md"), "w") as f:
         f.write(md + "\n")

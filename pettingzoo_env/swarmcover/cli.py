@@ -40,27 +40,46 @@ def _int_list(text: str, what: str) -> list[int]:
     return values
 
 
+#: The most episodes one ``--seeds`` may ask for (per policy and N): a typo such as
+#: ``0:10**12`` must be a usage error, not a multi-gigabyte list.
+MAX_SEEDS = 10_000
+
+#: Seeds go to the engine as unsigned 64-bit integers.
+MAX_SEED = 2**64 - 1
+
+
+def _seed_range(text: str) -> list[int]:
+    lo, _, hi = text.partition(":")
+    try:
+        lo_i, hi_i = int(lo), int(hi)
+    except ValueError:
+        raise _UsageError(f"--seeds range must be START:STOP, got {text!r}") from None
+    if hi_i <= lo_i:
+        raise _UsageError(f"--seeds range {text!r} is empty")
+    if hi_i - lo_i > MAX_SEEDS:
+        raise _UsageError(f"--seeds range {text!r} has {hi_i - lo_i} seeds; at most {MAX_SEEDS} per run")
+    return list(range(lo_i, hi_i))
+
+
 def parse_seeds(text: str) -> list[int]:
-    """``"3"`` → seeds 0, 1, 2 (a count); ``"0,5,7"`` or ``"5,"`` → those seeds; ``"2:5"`` → 2, 3, 4."""
+    """``"3"`` → seeds 0, 1, 2 (a count); ``"0,5,7"`` or ``"5,"`` → those seeds; ``"2:5"`` → 2, 3, 4.
+
+    At most :data:`MAX_SEEDS` seeds, each in [0, 2⁶⁴ − 1].
+    """
     text = text.strip()
     if ":" in text:
-        lo, _, hi = text.partition(":")
-        try:
-            lo_i, hi_i = int(lo), int(hi)
-        except ValueError:
-            raise _UsageError(f"--seeds range must be START:STOP, got {text!r}") from None
-        if hi_i <= lo_i:
-            raise _UsageError(f"--seeds range {text!r} is empty")
-        seeds = list(range(lo_i, hi_i))
+        seeds = _seed_range(text)
     elif "," in text:
         seeds = _int_list(text, "--seeds")
     else:
         count = _int_list(text, "--seeds")[0]
-        if count < 1:
-            raise _UsageError(f"--seeds count must be at least 1, got {count}")
+        if not 1 <= count <= MAX_SEEDS:
+            raise _UsageError(f"--seeds count must be in 1..{MAX_SEEDS}, got {count}")
         seeds = list(range(count))
-    if any(s < 0 for s in seeds):
-        raise _UsageError(f"seeds must be non-negative, got {seeds}")
+    if len(seeds) > MAX_SEEDS:
+        raise _UsageError(f"--seeds lists {len(seeds)} seeds; at most {MAX_SEEDS} per run")
+    if any(not 0 <= s <= MAX_SEED for s in seeds):
+        raise _UsageError(f"seeds must be in 0..2**64-1, got {text!r}")
     if len(set(seeds)) != len(seeds):
         raise _UsageError(f"--seeds lists a seed twice: {text!r}")
     return seeds
@@ -87,6 +106,11 @@ def parse_policies(values: Sequence[str] | None) -> list[str]:
     return list(dict.fromkeys(names))
 
 
+#: Environment keywords the command sets itself: ``--set`` may not pass them a second time.
+_OWN_FLAGS = {"n_drones": "--drones", "max_cycles": "--max-cycles", "config": "--config",
+              "render_mode": "nothing (bench renders no frames)"}
+
+
 def parse_set(values: Sequence[str] | None) -> dict[str, Any]:
     """``--set FIELD=VALUE`` overrides; VALUE is read as a TOML value (number, bool, "string")."""
     import tomllib
@@ -97,6 +121,8 @@ def parse_set(values: Sequence[str] | None) -> dict[str, Any]:
         key = key.strip()
         if not sep or not key:
             raise _UsageError(f"--set needs FIELD=VALUE, got {item!r}")
+        if key in _OWN_FLAGS:
+            raise _UsageError(f"--set {key}=…: {key} has its own option, use {_OWN_FLAGS[key]}")
         raw = raw.strip()
         try:
             value = tomllib.loads(f"v = {raw}")["v"]
@@ -134,7 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--no-figures", action="store_true", help="skip the PNG figures (no matplotlib needed)")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
     b.add_argument("--markdown", action="store_true", help="print the table as Markdown")
-    b.set_defaults(func=_bench)
+    b.set_defaults(func=_bench, parser=b)
     return parser
 
 
@@ -142,15 +168,13 @@ def _err(msg: str) -> None:
     print(f"{PROG} bench: error: {msg}", file=sys.stderr)
 
 
-def _bench(args: argparse.Namespace) -> int:
-    from . import bench
-    from .coverage_v0 import CoverageEnv
-    from .errors import ConfigError, SwarmcoverError
+def _config_message(e: Exception) -> str:
+    field = getattr(e, "field", None)
+    return f"invalid configuration{f' (field `{field}`)' if field else ''}: {e}"
 
-    drones = parse_drones(args.drones)
-    seeds = parse_seeds(args.seeds)
-    policies = parse_policies(args.policy)
-    overrides = parse_set(args.overrides)
+
+def _check_options(args: argparse.Namespace) -> None:
+    """The checks on single options; raises :class:`_UsageError`."""
     if args.max_cycles is not None and args.max_cycles < 1:
         raise _UsageError(f"--max-cycles must be at least 1, got {args.max_cycles}")
     if args.jobs < 1:
@@ -163,38 +187,66 @@ def _bench(args: argparse.Namespace) -> int:
         except ImportError:
             raise _UsageError('figures need matplotlib: pip install "swarmcover[bench]" (or pass --no-figures)') from None
 
-    # Validate every scenario before running anything.
-    try:
-        for n in drones:
+
+def _check_scenarios(args: argparse.Namespace, drones: list[int], overrides: dict[str, Any]) -> None:
+    """Builds every scenario once, so a bad config fails before any episode runs.
+
+    Raises ``ConfigError`` (the field is named), or :class:`_UsageError` for a config file
+    nested too deeply to parse or a keyword the environment does not take.
+    """
+    from .coverage_v0 import CoverageEnv
+
+    for n in drones:
+        try:
             CoverageEnv(n_drones=n, config=args.config, max_cycles=args.max_cycles, **overrides).close()
-    except ConfigError as e:
-        field = getattr(e, "field", None)
-        _err(f"invalid configuration{f' (field `{field}`)' if field else ''}: {e}")
-        return 2
+        except RecursionError:
+            raise _UsageError(f"--config {args.config}: nested too deeply to read") from None
+        except TypeError as e:
+            raise _UsageError(f"--set/--config: {e}") from None
+
+
+def _check_policies(policies: list[str]) -> None:
     for p in policies:
         if p in ("reference", "blind"):
             try:
                 from .reference import ReferencePolicy  # noqa: F401
             except ImportError as e:
-                _err(f"policy {p!r} needs swarmcover.ReferencePolicy, which this build does not provide: {e}")
-                return 2
+                raise _UsageError(f"policy {p!r} needs swarmcover.ReferencePolicy, which this build does not provide: {e}") from None
 
-    out_dir = args.out
+
+def _prepare_out(out_dir: str) -> None:
+    """Creates ``out_dir`` and proves it writable before any episode runs (a run that cannot
+    save its results should not start)."""
+    from . import bench
+
     try:
         os.makedirs(out_dir, exist_ok=True)
+        bench.check_writable(out_dir, ("results.json", "table.md"))
     except OSError as e:
-        _err(f"cannot create output directory {out_dir!r}: {e}")
+        raise _UsageError(f"--out {out_dir!r} is not writable: {e}") from None
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from .errors import ConfigError
+
+    drones = parse_drones(args.drones)
+    seeds = parse_seeds(args.seeds)
+    policies = parse_policies(args.policy)
+    overrides = parse_set(args.overrides)
+    _check_options(args)
+    try:
+        _check_scenarios(args, drones, overrides)
+    except ConfigError as e:
+        _err(_config_message(e))
         return 2
+    _check_policies(policies)
+    _prepare_out(args.out)
+    return _run_and_report(args, drones, seeds, policies, overrides)
 
-    traj_ns, alt_n = bench.figure_runs(drones)
-    first_seed = seeds[0]
 
-    def record(_policy: str, n: int, seed: int) -> bool:
-        return not args.no_figures and seed == first_seed and (n in traj_ns or n == alt_n)
-
-    json_path = os.path.join(out_dir, "results.json")
-    md_path = os.path.join(out_dir, "table.md")
-    meta = dict(
+def _meta(args: argparse.Namespace, drones, seeds, policies, overrides) -> dict[str, Any]:
+    """The run's description in ``results.json``, enough to reproduce it."""
+    return dict(
         command=" ".join([PROG, *args._argv]),
         drones=drones,
         policies=policies,
@@ -205,6 +257,19 @@ def _bench(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         scenario_config=_scenario_config(args, overrides, drones[0]),
     )
+
+
+def _run_and_report(args: argparse.Namespace, drones, seeds, policies, overrides) -> int:
+    from . import bench
+    from .errors import ConfigError, SwarmcoverError
+
+    traj_ns, alt_n = bench.figure_runs(drones)
+
+    def record(_policy: str, n: int, seed: int) -> bool:
+        return not args.no_figures and seed == seeds[0] and (n in traj_ns or n == alt_n)
+
+    json_path = os.path.join(args.out, "results.json")
+    meta = _meta(args, drones, seeds, policies, overrides)
     finished: list[dict[str, Any]] = []
 
     def checkpoint(res: dict[str, Any]) -> None:
@@ -214,58 +279,53 @@ def _bench(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     try:
-        results = bench.run_suite(
-            drones=drones,
-            policies=policies,
-            seeds=seeds,
-            config=args.config,
-            max_cycles=args.max_cycles,
-            record=record,
-            progress=not args.no_progress,
-            env_overrides=overrides,
-            on_result=checkpoint,
-            jobs=args.jobs,
-        )
+        results = bench.run_suite(drones=drones, policies=policies, seeds=seeds, config=args.config,
+                                  max_cycles=args.max_cycles, record=record, progress=not args.no_progress,
+                                  env_overrides=overrides, on_result=checkpoint, jobs=args.jobs)
     except ConfigError as e:
-        field = getattr(e, "field", None)
-        _err(f"invalid configuration{f' (field `{field}`)' if field else ''}: {e}")
+        _err(_config_message(e))
         return 2
     except (SwarmcoverError, RuntimeError, ValueError, OSError) as e:
         _err(f"a run failed: {type(e).__name__}: {e}" + _partial_note(finished, json_path))
         return 1
     except KeyboardInterrupt:
-        print(f"\n{PROG} bench: interrupted" + _partial_note(finished, json_path), file=sys.stderr)
+        print(f"{PROG} bench: interrupted" + _partial_note(finished, json_path), file=sys.stderr)
         return 130
-    wall = time.perf_counter() - t0
+    return _report(args, results, len(seeds) > 1, meta, time.perf_counter() - t0)
 
-    rows = list(results)
-    summary = bench.summarise(results) if len(seeds) > 1 else []
-    table = bench.format_table(rows, markdown=args.markdown)
-    print(table)
+
+def _report(args: argparse.Namespace, results: list[dict[str, Any]], several_seeds: bool, meta: dict[str, Any],
+            wall: float) -> int:
+    """Prints the tables and writes results.json, table.md and the figures."""
+    from . import bench
+
+    summary = bench.summarise(results) if several_seeds else []
+    print(bench.format_table(results, markdown=args.markdown))
     if summary:
         print()
         print(bench.format_table(summary, markdown=args.markdown))
     sim_total = sum(r["metrics"]["sim_time_s"] for r in results)
     print(f"\n{len(results)} runs, {sim_total:.0f} simulated s in {wall:.1f} wall s "
           f"({sim_total / wall if wall > 0 else float('nan'):.0f} sim s per wall s overall)")
-
-    doc = bench.results_document(results, complete=True, **meta, total_wall_time_s=wall)
+    json_path = os.path.join(args.out, "results.json")
+    md_path = os.path.join(args.out, "table.md")
     try:
-        bench.write_json_atomic(json_path, doc)
-        md = bench.format_table(rows, markdown=True) + ("\n\n" + bench.format_table(summary, markdown=True) if summary else "")
+        bench.write_json_atomic(json_path, bench.results_document(results, complete=True, **meta, total_wall_time_s=wall))
+        md = bench.format_table(results, markdown=True) + ("\n\n" + bench.format_table(summary, markdown=True) if summary else "")
         bench.write_text_atomic(md_path, md + "\n")
     except (OSError, ValueError, TypeError) as e:
         _err(f"cannot write results: {e}")
         return 1
     print(f"wrote {json_path}, {md_path}")
-    if not args.no_figures:
-        try:
-            paths = bench.write_figures(results, out_dir)
-        except Exception as e:  # a plotting failure must not hide the results already written
-            _err(f"figures failed ({type(e).__name__}: {e}); results.json is complete")
-            return 1
-        for p in paths:
-            print(f"wrote {p}")
+    if args.no_figures:
+        return 0
+    try:
+        paths = bench.write_figures(results, args.out)
+    except Exception as e:  # a plotting failure must not hide the results already written
+        _err(f"figures failed ({type(e).__name__}: {e}); results.json is complete")
+        return 1
+    for p in paths:
+        print(f"wrote {p}")
     return 0
 
 
@@ -295,9 +355,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except _UsageError as e:
-        parser.exit(2, f"{PROG} bench: error: {e}\n")
+        args.parser.error(str(e))  # usage and the message on stderr, exit code 2
     except KeyboardInterrupt:
-        print(f"\n{PROG}: interrupted", file=sys.stderr)
+        print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
 
 
