@@ -15,9 +15,10 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
+import swarmcover
 from swarmcover import coverage_v0
 from swarmcover.reference import ReferencePolicy, run_episode
-from swarmcover.errors import ArgumentError, StateError
+from swarmcover.errors import ArgumentError, ControlError, StateError, SwarmcoverError
 
 NS = (3, 4, 6, 8, 10)
 SEED = 0
@@ -155,23 +156,33 @@ def test_bad_input_raises_not_panics():
     with pytest.raises(ValueError):
         ReferencePolicy(env, "nonsense")
     pol = ReferencePolicy(env)
-    with pytest.raises(StateError):
+    with pytest.raises(ControlError, match="reset") as e:
         pol.act()  # the world was never reset
+    assert e.value.kind == "world"
     from swarmcover._engine import ReferenceController
 
     other = coverage_v0.parallel_env(n_drones=4)
     other.reset(seed=0)
-    with pytest.raises(StateError):
+    with pytest.raises(ControlError, match="4 drones") as e:
         pol.controller.act(other.unwrapped.engine)  # wrong swarm size
+    assert e.value.kind == "world"
     with pytest.raises(ArgumentError):
         ReferenceController(env.unwrapped.engine, "sideways")
-    with pytest.raises(ArgumentError):
+    with pytest.raises(ControlError) as e:
         ReferenceController.solve_problem(json.dumps({"dt": 0.1}))
+    assert e.value.kind == "problem"
     env.reset(seed=0)
     ctl = ReferenceController(env.unwrapped.engine)
     ctl.set_recording(True)
     ctl.act(env.unwrapped.engine)
     prob = ctl.recorded()[1]["problem"]
     prob["s0"] = [float("nan"), 0.0, 6.0]
-    with pytest.raises(ArgumentError):
+    with pytest.raises(ControlError, match="problem") as e:
         ReferenceController.solve_problem(prob)
+    assert e.value.kind == "problem"
+
+
+def test_control_error_is_a_swarmcover_error():
+    assert issubclass(ControlError, SwarmcoverError) and issubclass(ControlError, ValueError)
+    assert swarmcover.ControlError is ControlError
+    assert not issubclass(ControlError, (StateError, ArgumentError))

@@ -17,7 +17,7 @@ import pettingzoo as _pz
 from . import coverage_v0
 from .config import default_config, resolve_config
 from .coverage_v0 import CoverageEnv
-from .errors import ActionError, ArgumentError, ConfigError, StateError, SwarmcoverError
+from .errors import ActionError, ArgumentError, ConfigError, ControlError, StateError, SwarmcoverError
 
 __version__ = "0.1.0"
 
@@ -51,6 +51,7 @@ __all__ = [
     "ActionError",
     "StateError",
     "ArgumentError",
+    "ControlError",
     "ReferencePolicy",
     "run_episode",
 ]

@@ -11,6 +11,8 @@ class                 also a             raised for
 ``ActionError``       ``ValueError``     a bad action (``.agent``, ``.agent_index``)
 ``StateError``        ``RuntimeError``   step before reset / after the episode ended
 ``ArgumentError``     ``ValueError``     a wrongly sized argument (``.name``)
+``ControlError``      ``ValueError``     the reference controller rejected its input
+                                         (``.kind``: ``"config"``, ``"world"``, ``"problem"``)
 ====================  =================  ==========================================
 """
 
@@ -59,4 +61,22 @@ class ArgumentError(SwarmcoverError, ValueError):
             self.name = name
 
 
-__all__ = ["SwarmcoverError", "ConfigError", "ActionError", "StateError", "ArgumentError"]
+class ControlError(SwarmcoverError, ValueError):
+    """An error of the reference controller (``swarmcover-control``); ``kind`` says which input:
+
+    * ``"config"``: a scenario the engine accepts but the controller cannot run;
+    * ``"world"``: the world passed to ``act`` does not fit (swarm size, not reset);
+    * ``"problem"``: an NMPC problem with inconsistent or non-finite data.
+
+    A config the engine itself rejects still raises :class:`ConfigError`.
+    """
+
+    kind: str | None = None
+
+    def __init__(self, message: str, kind: str | None = None):
+        super().__init__(message)
+        if kind is not None:
+            self.kind = kind
+
+
+__all__ = ["SwarmcoverError", "ConfigError", "ActionError", "StateError", "ArgumentError", "ControlError"]

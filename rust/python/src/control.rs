@@ -4,25 +4,26 @@
 //! | controller error | Python |
 //! |---|---|
 //! | `ControlError::Engine` | as the engine's error (`ConfigError` with `.field`, …) |
-//! | `ControlError::Config` | `ConfigError` (`.field = "nmpc"`) |
-//! | `ControlError::World` | `StateError` |
-//! | `ControlError::Problem` | `ArgumentError` (`.name = "problem"`) |
+//! | `ControlError::Config` | `ControlError` (`.kind = "config"`) |
+//! | `ControlError::World` | `ControlError` (`.kind = "world"`) |
+//! | `ControlError::Problem` | `ControlError` (`.kind = "problem"`) |
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use swarmcover_control::nmpc::{NmpcProblem, SolverSettings};
 use swarmcover_control::{ControlError, ReferenceController, Variant};
 
-use crate::errors::to_py_err;
+use crate::errors::{control_err, to_py_err};
 use crate::world::PyWorld;
 
 fn ctl_err(e: ControlError) -> PyErr {
-    match e {
-        ControlError::Engine(e) => to_py_err(e),
-        ControlError::Config(m) => to_py_err(swarmcover::Error::config("nmpc", m)),
-        ControlError::World(m) => to_py_err(swarmcover::Error::State(m)),
-        ControlError::Problem(m) => to_py_err(swarmcover::Error::argument("problem", m)),
-    }
+    let kind = match e {
+        ControlError::Engine(e) => return to_py_err(e),
+        ControlError::Config(_) => "config",
+        ControlError::World(_) => "world",
+        ControlError::Problem(_) => "problem",
+    };
+    control_err(kind, e.to_string())
 }
 
 fn json_loads<'py>(py: Python<'py>, s: &str) -> PyResult<Bound<'py, PyAny>> {

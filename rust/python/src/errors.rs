@@ -6,6 +6,7 @@
 //! | `Error::Action` | `swarmcover.ActionError` (also a `ValueError`) | `.agent_index` |
 //! | `Error::State` | `swarmcover.StateError` (also a `RuntimeError`) | — |
 //! | `Error::Argument` | `swarmcover.ArgumentError` (also a `ValueError`) | `.name` |
+//! | controller errors (`control.rs`) | `swarmcover.ControlError` (also a `ValueError`) | `.kind` |
 //!
 //! The classes live in Python (multiple inheritance from the builtin errors is natural there);
 //! this module only looks them up and instantiates them.
@@ -46,6 +47,15 @@ pub fn to_py_err(e: Error) -> PyErr {
             Error::State(_) => PyRuntimeError::new_err(msg),
             _ => PyValueError::new_err(msg),
         })
+    })
+}
+
+/// A reference-controller error → `swarmcover.ControlError` with `.kind` (`"config"`,
+/// `"world"` or `"problem"`).
+pub fn control_err(kind: &'static str, msg: String) -> PyErr {
+    Python::attach(|py| {
+        build(py, "ControlError", msg.clone(), Attr::Str("kind", kind.to_string()))
+            .unwrap_or_else(|_| PyValueError::new_err(msg))
     })
 }
 
