@@ -360,108 +360,13 @@ class GymVectorEnv(_VecCore, gymnasium.vector.VectorEnv):
         self.batch.close()
 
 
-_SB3_CLASS = None
-
-
 def _sb3_class():
-    """Builds the SB3 VecEnv class on first use (stable_baselines3 is an optional extra)."""
-    global _SB3_CLASS
-    if _SB3_CLASS is not None:
-        return _SB3_CLASS
+    """The SB3 VecEnv class (``swarmcover._sb3``), imported on first use: stable_baselines3 is an
+    optional extra."""
     try:
-        from stable_baselines3.common.vec_env import VecEnv
+        from ._sb3 import SB3VecEnv
     except ImportError as e:  # pragma: no cover - depends on the extra
         raise ImportError('SB3VecEnv needs stable-baselines3: pip install "swarmcover[train]"') from e
-
-    class SB3VecEnv(_VecCore, VecEnv):
-        """A Stable-Baselines3 ``VecEnv``: one sub-env per drone (``num_envs = M·N``), shared policy.
-
-        * ``seed(s)`` (what ``PPO(..., seed=s)`` calls) applies at the next ``reset()``: env ``e``
-          gets episode seed ``s + e``; returns the episode seed of every sub-env's environment.
-        * Auto-reset with ``infos[i]["terminal_observation"]`` and ``infos[i]["TimeLimit.truncated"]``.
-        * ``get_attr`` / ``env_method`` reach a per-sub-env view: attributes ``agent``,
-          ``env_index``, ``drone_index``, ``episode_seed``, ``config``, ``n_drones``,
-          ``max_cycles``, ``render_mode``, ``metadata``, spaces; methods ``metrics()``,
-          ``last_episode_metrics()``, ``state()``, ``render()``. ``set_attr`` can change
-          ``max_cycles`` (whole batch) and ``render_mode``.
-        * ``set_options`` is accepted like SB3's (per sub-env dicts, used at the next reset); the
-          coverage env has no reset options, so they are recorded and passed nowhere, as
-          ``CoverageEnv.reset(options=...)`` ignores them.
-        * ``copy_obs=False`` hands out the engine buffer itself (faster, but SB3's PPO keeps the
-          previous observation across a step, so keep the default for training).
-        """
-
-        def __init__(self, num_envs: int = 64, render_mode: str | None = None, copy_obs: bool = True, **kwargs: Any):
-            batch = BatchCoverageEnv(num_envs=num_envs, **kwargs)
-            self._init_core(batch, render_mode, copy_obs)
-            self._pending_seed: int | None = None
-            VecEnv.__init__(self, self._n_sub, batch.single_observation_space, batch.single_action_space)
-
-        def reset(self):
-            seed = self._pending_seed
-            self._pending_seed = None
-            obs = self.batch.reset(seed)
-            self._reset_seeds()
-            self._reset_options()
-            seeds = self.batch.episode_seeds()
-            n = self.batch.n_drones
-            self.reset_infos = [{"episode_seed": int(seeds[i // n])} for i in range(self._n_sub)]
-            return self._flat_obs(obs)
-
-        def seed(self, seed: int | None = None) -> list[int | None]:
-            if seed is None:
-                self._pending_seed = None
-                return [None] * self._n_sub
-            seed = int(seed)
-            if seed < 0:
-                raise ArgumentError(f"seed must be non-negative, got {seed}", name="seed")
-            self._pending_seed = seed
-            n = self.batch.n_drones
-            return [seed + i // n for i in range(self._n_sub)]
-
-        def step_async(self, actions: np.ndarray) -> None:
-            self._actions = self._check_actions(actions)
-
-        def step_wait(self):
-            if self._actions is None:
-                raise StateError("step_wait() called without step_async()")
-            a, self._actions = self._actions, None
-            obs, rew, term, trunc = self.batch.step(a)
-            n = self.batch.n_drones
-            rewards = np.repeat(rew, n)
-            done_env = term | trunc
-            dones = np.repeat(done_env, n)
-            infos: list[dict[str, Any]] = [{} for _ in range(self._n_sub)]
-            if done_env.any():
-                tflat = self.batch.terminal_obs.reshape(self._n_sub, -1)
-                for e in np.flatnonzero(done_env):
-                    for i in range(e * n, (e + 1) * n):
-                        infos[i]["terminal_observation"] = tflat[i].copy()
-                        infos[i]["TimeLimit.truncated"] = bool(trunc[e] and not term[e])
-                        infos[i]["coverage"] = float(self.batch.coverage[e])
-            return self._flat_obs(obs), rewards, dones, infos
-
-        def close(self) -> None:
-            self.batch.close()
-
-        def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-            return self._get_attr(attr_name, indices)
-
-        def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-            self._set_attr(attr_name, value, indices)
-
-        def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
-            return self._env_method(method_name, method_args, method_kwargs, indices)
-
-        def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-            # Sub-envs are views into the Rust batch: no gymnasium wrapper sits on any of them.
-            return [False for _ in _indices(indices, self._n_sub)]
-
-        def get_images(self) -> Sequence[np.ndarray | None]:
-            return [s.render() if s.render_mode == "rgb_array" else None for s in self._subs]
-
-    SB3VecEnv.__module__ = __name__
-    _SB3_CLASS = SB3VecEnv
     return SB3VecEnv
 
 
