@@ -4,14 +4,17 @@ A Rust engine (``swarmcover._engine``) behind a PettingZoo ``ParallelEnv``
 (:mod:`swarmcover.coverage_v0`), with the paper's bandwidth-aware lawnmower planner and NMPC as
 the reference policy (:class:`swarmcover.ReferencePolicy`).
 
-Importing the package registers ``swarmcover/Coverage-v0`` in PettingZoo's registry::
+Importing the package registers ``swarmcover/Coverage-v0`` in PettingZoo's registry, and in
+Gymnasium's as a centralised single-agent env (:mod:`swarmcover.gym_env`)::
 
-    import pettingzoo, swarmcover
+    import gymnasium, pettingzoo, swarmcover
     env = pettingzoo.make("parallel", "swarmcover/Coverage-v0", n_drones=6)
+    single = gymnasium.make("swarmcover/Coverage-v0", n_drones=6)
 """
 
 from __future__ import annotations
 
+import gymnasium as _gym
 import pettingzoo as _pz
 
 from . import coverage_v0
@@ -25,6 +28,7 @@ ENV_ID = "swarmcover/Coverage-v0"
 
 _pz.register("parallel", ENV_ID, entry_point="swarmcover.coverage_v0:parallel_env")
 _pz.register("aec", ENV_ID, entry_point="swarmcover.coverage_v0:env")
+_gym.register(ENV_ID, entry_point="swarmcover.gym_env:CentralisedCoverageEnv")  # centralised single-agent view
 
 
 def __getattr__(name: str):
