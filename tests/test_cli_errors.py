@@ -60,6 +60,11 @@ def test_deeply_nested_config(suffix, text, tmp_path):
     assert "Traceback" not in res.stderr and "RecursionError" not in res.stderr, res.stderr
 
 
+def test_deeply_nested_set_value(tmp_path):
+    res = _bench("--set", "x=" + "[" * 30_000 + "]" * 30_000, "--out", str(tmp_path / "o"))
+    _assert_usage_error(res, "--set x")
+
+
 def test_unwritable_out_fails_before_any_episode(tmp_path, monkeypatch, capsys):
     out = tmp_path / "o"
     (out / "results.json").mkdir(parents=True)  # os.replace cannot overwrite a directory

@@ -128,6 +128,8 @@ def parse_set(values: Sequence[str] | None) -> dict[str, Any]:
             value = tomllib.loads(f"v = {raw}")["v"]
         except tomllib.TOMLDecodeError:
             value = raw  # a bare word, e.g. bandwidth_field=smooth
+        except RecursionError:
+            raise _UsageError(f"--set {key}: value nested too deeply") from None
         out[key] = value
     return out
 
