@@ -37,6 +37,10 @@ def __getattr__(name: str):
         import importlib
 
         return importlib.import_module(".vector", __name__)
+    if name in ("tasks", "stats", "score"):  # the benchmark's task suite, CIs and its score
+        import importlib
+
+        return importlib.import_module(".scoring", __name__).score if name == "score" else importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'swarmcover' has no attribute {name!r}")
 
 
@@ -53,4 +57,7 @@ __all__ = [
     "ArgumentError",
     "ReferencePolicy",
     "run_episode",
+    "score",
+    "stats",
+    "tasks",
 ]
