@@ -23,8 +23,8 @@ import numpy as np
 
 from .errors import ArgumentError
 
-#: Bootstrap resamples by default (a 10-value mean's 95 % bounds: see ``tests/test_score.py``
-#: for how little they move with the generator seed).
+#: Bootstrap resamples by default: the 95 % bounds of a 10-value mean then move by under 3 % of
+#: the interval's width with the generator seed (``tests/test_score.py``).
 N_BOOT = 10_000
 METHODS = ("percentile", "bca")
 
