@@ -2,6 +2,7 @@
 
     python benchmarks/score_check.py --tasks paper-n3 paper-n6 --seeds 3 \
         --policies reference blind frontier --out benchmarks/score_check_results.json
+    python benchmarks/score_check.py --from benchmarks/score_check_results.json
     python benchmarks/score_check.py --from baselines/results/leaderboard.json
 
 Runs each (policy, task, test seed) episode with ``swarmcover.bench.run_suite`` (the runner of
@@ -9,8 +10,9 @@ Runs each (policy, task, test seed) episode with ``swarmcover.bench.run_suite`` 
 mean score with its 95 % bootstrap interval, the CI-aware rank, the mean of every factor, and
 how the gap to the best policy splits over the factors (log score = Σ log factor, so each
 factor's share of log(best / this) says what the difference is made of). ``--from`` scores the
-runs stored in a leaderboard JSON instead (``baselines/evaluate.py``'s; its seeds are 0, 1, 2,
-train seeds of the suite, so those numbers are not test results).
+runs of a previous ``--out`` file or of a leaderboard JSON instead (``baselines/evaluate.py``'s;
+its seeds are 0, 1, 2, train seeds of the suite, so those numbers are not test results). The
+last table: score mean [95 % CI] (CI-aware rank) per task and overall.
 
 ``frontier`` is ``baselines/evaluate.py``'s scripted frontier follower.
 """
@@ -66,9 +68,12 @@ def run(task_names, policies, n_seeds: int, jobs: int) -> list[dict]:
     return records
 
 
-def from_leaderboard(path: str) -> list[dict]:
+def from_file(path: str) -> list[dict]:
+    """Episode records of this script's ``--out`` file, or the paper runs of a leaderboard JSON."""
     with open(path) as f:
         doc = json.load(f)
+    if "records" in doc:
+        return [{k: r[k] for k in ("policy", "task", "seed", "metrics")} for r in doc["records"]]
     out = []
     for r in doc["runs"]:
         if r.get("scenario_group") == "paper":
@@ -116,6 +121,41 @@ def report(records: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def summary(records: list[dict]) -> str:
+    """One line per policy: score mean [95 % CI] (rank) on every task and overall."""
+    rows = stats.aggregate(({**r, "score": score(r["metrics"], r["task"])} for r in records), overall=True)
+    board = stats.leaderboard(rows)
+    task_names = [t for t in board if t != "overall"] + ["overall"]
+    cell = {(r["policy"], t): r for t in task_names for r in board[t]}
+    policies = [r["policy"] for r in board["overall"]]
+    lines = ["\n| policy | " + " | ".join(task_names) + " |", "|---|" + "---|" * len(task_names)]
+    for p in policies:
+        cells = []
+        for t in task_names:
+            r = cell.get((p, t))
+            cells.append("–" if r is None else f"{r['mean']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}] ({r['rank']})")
+        lines.append(f"| {p} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def sensitivity(records: list[dict]) -> str:
+    """The overall order of policies (by mean score) under 27 weight settings around the default."""
+    import itertools
+    from collections import Counter
+
+    from swarmcover.scoring import ScoreWeights
+
+    orders = Counter()
+    for w_time, w_quality, tau_s in itertools.product((0.1, 0.2, 0.4), (0.2, 0.4, 0.6), (30.0, 60.0, 300.0)):
+        w = ScoreWeights(w_time, w_quality, tau_s)
+        by = defaultdict(lambda: defaultdict(list))
+        for r in records:
+            by[r["policy"]][r["task"]].append(score(r["metrics"], r["task"], w)["score"])
+        means = {p: np.mean([np.mean(v) for v in tasks_.values()]) for p, tasks_ in by.items()}
+        orders[" > ".join(sorted(means, key=lambda p: -means[p]))] += 1
+    return "\n".join(f"{n:2d} of 27 weight settings: {order}" for order, n in orders.most_common())
+
+
 def _gap(best: dict, this: dict) -> str:
     """Shares of log(best/this) per factor, on the factors' means (– when a factor is 0)."""
     logs = {}
@@ -136,11 +176,15 @@ def main(argv=None) -> int:
     ap.add_argument("--policies", nargs="+", default=["reference", "blind", "frontier"])
     ap.add_argument("--seeds", type=int, default=3, help="first K test seeds of each task")
     ap.add_argument("--jobs", type=int, default=1)
-    ap.add_argument("--from", dest="source", help="score the paper runs of a leaderboard JSON instead of running")
+    ap.add_argument("--from", dest="source", help="score a previous --out file or the paper runs of a leaderboard JSON")
+    ap.add_argument("--sensitivity", action="store_true", help="also the overall order under 27 weight settings")
     ap.add_argument("--out", help="write the episodes' metrics and scores as JSON")
     args = ap.parse_args(argv)
-    records = from_leaderboard(args.source) if args.source else run(args.tasks, args.policies, args.seeds, args.jobs)
+    records = from_file(args.source) if args.source else run(args.tasks, args.policies, args.seeds, args.jobs)
     print(report(records))
+    print(summary(records))
+    if args.sensitivity:
+        print("\n" + sensitivity(records))
     if args.out:
         with open(args.out, "w") as f:
             json.dump({"command": " ".join(sys.argv), "records": records}, f, indent=1)

@@ -153,6 +153,12 @@ def test_task_env_pickles_with_its_task_and_split():
     assert env.episode_seed == 10**9
 
 
+def test_a_train_env_passes_the_pettingzoo_parallel_api_test():
+    from pettingzoo.test import parallel_api_test
+
+    parallel_api_test(tasks.make("paper-n3"), num_cycles=50)  # it resets with seed 0: a train seed
+
+
 def test_the_reference_policy_flies_a_task_env():
     env = tasks.make("paper-n3", split="test")
     obs, _ = env.reset()
