@@ -14,7 +14,8 @@ runs of a previous ``--out`` file or of a leaderboard JSON instead (``baselines/
 its seeds are 0, 1, 2, train seeds of the suite, so those numbers are not test results). The
 last table: score mean [95 % CI] (CI-aware rank) per task and overall.
 
-``frontier`` is ``baselines/evaluate.py``'s scripted frontier follower.
+``frontier`` is ``baselines/evaluate.py``'s scripted frontier follower; a path to a saved SB3
+``model.zip`` is scored with its ``PPOFactory`` (the ``train`` extra), labelled by its directory.
 """
 
 from __future__ import annotations
@@ -35,17 +36,30 @@ FACTORS = ("coverage", "stitch", "f_time", "f_quality", "safety")
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
-def _frontier():
-    path = os.path.join(HERE, "..", "baselines", "evaluate.py")
-    spec = importlib.util.spec_from_file_location("swarmcover_baselines_evaluate", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # picklable for run_suite's workers
-    spec.loader.exec_module(module)
-    return module.frontier
+def _evaluate_module():
+    """``baselines/evaluate.py`` (read-only use of its scripted and PPO policies)."""
+    name = "swarmcover_baselines_evaluate"
+    if name not in sys.modules:
+        path = os.path.join(HERE, "..", "baselines", "evaluate.py")
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module  # picklable for run_suite's workers
+        spec.loader.exec_module(module)
+    return sys.modules[name]
 
 
 def _policy(name: str):
-    return _frontier() if name == "frontier" else name
+    """A bench policy name, ``frontier``, or a saved SB3 ``model.zip`` path (labelled by its directory)."""
+    if name == "frontier":
+        return _evaluate_module().frontier
+    if name.endswith(".zip"):
+        ev = _evaluate_module()
+        return ev.PPOFactory(name, ev.ppo_label(name))
+    return name
+
+
+def _label(name: str) -> str:
+    return _evaluate_module().ppo_label(name) if name.endswith(".zip") else name
 
 
 def run(task_names, policies, n_seeds: int, jobs: int) -> list[dict]:
@@ -63,7 +77,7 @@ def run(task_names, policies, n_seeds: int, jobs: int) -> list[dict]:
                 jobs=jobs,
             )
             for r in results:
-                records.append({"policy": policy, "task": task.name, "seed": r["seed"], "metrics": r["metrics"]})
+                records.append({"policy": _label(policy), "task": task.name, "seed": r["seed"], "metrics": r["metrics"]})
             print(f"done {policy} {name}", file=sys.stderr, flush=True)
     return records
 
