@@ -270,3 +270,17 @@ def test_leaderboard_ranks_each_task_from_episode_records():
     board = stats.leaderboard(stats.aggregate(recs))
     assert [(r["policy"], r["rank"]) for r in board["paper-n3"]] == [("good", 1), ("bad", 2)]
     assert [r["rank"] for r in board["paper-n6"]] == [1, 1]
+
+
+def test_docs_score_table_is_the_stored_episodes_rescored():
+    """docs/benchmark.md's measured table is what benchmarks/score_check.py computes from the
+    committed episodes (so a change to the score or the CIs cannot leave stale numbers there)."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("score_check", root / "benchmarks" / "score_check.py")
+    check = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(check)
+    table = check.summary(check.from_file(str(root / "benchmarks" / "score_check_results.json"))).strip()
+    assert table in (root / "docs" / "benchmark.md").read_text()

@@ -203,11 +203,12 @@ class TaskEnv(CoverageEnv):
     """
 
     def __init__(self, name: str | Task = "paper-n3", split: str = "train", render_mode: str | None = None):
-        task = get(name)
+        task, split = get(name), _check_split(split)
         super().__init__(**task.env_kwargs(render_mode=render_mode))
+        # Pickle by name when registered (small, and the registry is the truth); else the Task.
         EzPickle.__init__(self, task.name if task is _REGISTRY.get(task.name) else task, split, render_mode)
         self.task = task
-        self.split = _check_split(split)
+        self.split = split
         self.episode_seed: int | None = None
         self._next_test = 0
         self._train_stream: np.random.Generator | None = None
@@ -230,7 +231,7 @@ class TaskEnv(CoverageEnv):
     def _checked(self, seed: int) -> int:
         allowed = self.task.test_seeds if self.split == "test" else self.task.train_seeds
         if seed not in allowed:
-            shown = f"{allowed[0]} … {allowed[-1]}" if self.split == "test" else "0 … 999999999"
+            shown = f"{allowed[0]} … {allowed[-1]}"
             raise ArgumentError(f"seed {seed} is not a {self.split} seed of task {self.task.name!r} ({shown})", name="seed")
         if self.split == "train":
             self._train_stream = np.random.default_rng(seed)
