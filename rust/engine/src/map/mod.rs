@@ -98,20 +98,25 @@ impl Map {
     /// Exact coverable area, m²: outline − (holes, even–odd) − no-fly zones, by polygon
     /// boolean operations (geo). On the plain rectangle, width × height.
     pub fn coverable_area_m2(&self) -> f64 {
-        use geo::{Area, BooleanOps};
+        use geo::Area;
         if self.holes.is_empty() && self.zones.is_empty() {
             return self.outline.signed_area_m2().abs();
         }
-        let mut cover = geo::MultiPolygon::new(vec![self.outline.to_geo()]);
+        self.coverable_geo().unsigned_area()
+    }
+
+    /// The coverable ground as a geo multipolygon.
+    pub fn coverable_geo(&self) -> geo::MultiPolygon<f64> {
+        use geo::BooleanOps;
         let mut holes = geo::MultiPolygon::<f64>::new(vec![]);
         for h in &self.holes {
             holes = holes.xor(&geo::MultiPolygon::new(vec![h.to_geo()]));
         }
-        cover = cover.difference(&holes);
+        let mut cover = geo::MultiPolygon::new(vec![self.outline.to_geo()]).difference(&holes);
         for z in self.zones.iter().filter(|z| z.is_no_fly()) {
             cover = cover.difference(&geo::MultiPolygon::new(vec![z.ring.to_geo()]));
         }
-        cover.unsigned_area()
+        cover
     }
 
     /// The nearest point on the boundary of the free space at altitude `z_m` (outline edges and
@@ -147,3 +152,18 @@ pub fn start_positions(cfg: &ScenarioConfig) -> Vec<[f64; 2]> {
         })
         .collect()
 }
+
+/// Exact area of the union of `rects` within the coverable ground of `map`, m² (geo boolean
+/// operations): the oracle the raster is tested against on maps.
+pub fn coverable_union_area_m2(map: &Map, rects: &[Rect]) -> f64 {
+    use geo::{Area, BooleanOps};
+    let mut union = geo::MultiPolygon::<f64>::new(vec![]);
+    for r in rects.iter().filter(|r| r.area_m2() > 0.0) {
+        union = union.union(&geo::MultiPolygon::new(vec![Ring::rect(r.x0, r.y0, r.x1, r.y1).to_geo()]));
+    }
+    let cover = map.coverable_geo();
+    union.intersection(&cover).unsigned_area()
+}
+
+#[cfg(test)]
+mod tests;
