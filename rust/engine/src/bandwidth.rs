@@ -24,11 +24,19 @@ pub struct UniformGridField {
     values_kbps: Vec<f64>,
 }
 
+/// Cells per axis of the `uniform_grid` field over a `width_m` × `height_m` extent (at least
+/// one each), as floats so `ScenarioConfig::validate` can bound them before any allocation.
+pub fn uniform_grid_dims(width_m: f64, height_m: f64, cell_m: f64) -> (f64, f64) {
+    ((width_m / cell_m).ceil().max(1.0), (height_m / cell_m).ceil().max(1.0))
+}
+
 impl UniformGridField {
+    /// Draws the field; its size was bounded by `ScenarioConfig::validate`
+    /// (`MAX_BANDWIDTH_CELLS`).
     pub fn new(cfg: &BandwidthConfig, area: &Area, rng: &mut SimRng) -> Self {
         let b = area.bounds();
-        let nx = ((b.width() / cfg.cell_m).ceil() as usize).max(1);
-        let ny = ((b.height() / cfg.cell_m).ceil() as usize).max(1);
+        let (fx, fy) = uniform_grid_dims(b.width(), b.height(), cfg.cell_m);
+        let (nx, ny) = (fx as usize, fy as usize);
         let values_kbps = (0..nx * ny).map(|_| rng.uniform_in(cfg.b_min_kbps, cfg.b_max_kbps)).collect();
         UniformGridField { cell_m: cfg.cell_m, nx, ny, values_kbps }
     }

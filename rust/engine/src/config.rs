@@ -431,6 +431,7 @@ impl ScenarioConfig {
 
     /// Checks every field's range and the relations between fields.
     pub fn validate(&self) -> Result<()> {
+        self.check_bounds()?;
         let d = &self.drones;
         if self.n_drones < 1 {
             return Err(Error::config("n_drones", "must be at least 1"));
@@ -591,7 +592,121 @@ impl ScenarioConfig {
                 return Err(Error::config("nmpc.blind_altitude_m", "must lie within [z_min_m, z_max_m]"));
             }
         }
+        self.check_memory()
+    }
+
+    /// The area's extent (width, height), metres: what every grid is sized from.
+    fn extent_m(&self) -> (f64, f64) {
+        (self.area.width_m, self.area.height_m)
+    }
+
+    /// Documented bounds (README "Reliability") that keep every reward and observation finite:
+    /// with them |reward| ≤ |scale|·(w_area + w_quality) + w_altitude + w_stitch +
+    /// w_separation·N(N−1)/2 < 1e17 and no division meets a zero or an overflow (footprint side
+    /// ≥ 2·0.1 m·tan(0.5°), bandwidth ≤ 1e9 kbit/s, σ and length scales ≥ 1 cm, area ≤ 1e10 m²).
+    fn check_bounds(&self) -> Result<()> {
+        let (d, b, r, o) = (&self.drones, &self.bandwidth, &self.reward, &self.observation);
+        within("dt_s", self.dt_s, 1e-4, 60.0)?;
+        within("area.width_m", self.area.width_m, 1.0, MAX_AREA_SIDE_M)?;
+        within("area.height_m", self.area.height_m, 1.0, MAX_AREA_SIDE_M)?;
+        within("drones.leader_u_max_xy_mps", d.leader_u_max_xy_mps, 1e-6, 100.0)?;
+        within("drones.follower_u_max_xy_mps", d.follower_u_max_xy_mps, 1e-6, 100.0)?;
+        within("drones.u_max_z_mps", d.u_max_z_mps, 1e-6, 100.0)?;
+        within("drones.z_min_m", d.z_min_m, 0.1, 1e4)?;
+        within("drones.z_max_m", d.z_max_m, 0.1, 1e4)?;
+        within("drones.fov_deg", d.fov_deg, 1.0, 170.0)?;
+        within("drones.r_safe_m", d.r_safe_m, 0.0, 1e4)?;
+        within("drones.start_spacing_m", d.start_spacing_m, 1e-3, MAX_AREA_SIDE_M)?;
+        within("drones.start_margin_m", d.start_margin_m, 0.0, MAX_AREA_SIDE_M)?;
+        within("bandwidth.b_min_kbps", b.b_min_kbps, 1e-3, 1e9)?;
+        within("bandwidth.b_max_kbps", b.b_max_kbps, 1e-3, 1e9)?;
+        within("bandwidth.cell_m", b.cell_m, 1e-3, MAX_AREA_SIDE_M)?;
+        within("bandwidth.length_scale_m", b.length_scale_m, 0.01, 1e7)?;
+        within("bandwidth.tower_sigma_m", b.tower_sigma_m, 0.01, 1e7)?;
+        within("quality.rho0_kbps_per_m2", self.quality.rho0_kbps_per_m2, 1e-6, 1e9)?;
+        within("coverage.cell_m", self.coverage.cell_m, 1e-3, MAX_AREA_SIDE_M)?;
+        within("coverage.map_cell_m", self.coverage.map_cell_m, 1e-3, MAX_AREA_SIDE_M)?;
+        within("reward.scale", r.scale, -MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT)?;
+        for (f, v) in [("w_area", r.w_area), ("w_quality", r.w_quality), ("w_altitude", r.w_altitude), ("w_stitch", r.w_stitch), ("w_separation", r.w_separation)] {
+            within(&format!("reward.{f}"), v, 0.0, MAX_REWARD_WEIGHT)?;
+        }
+        within("observation.neighbour_range_m", o.neighbour_range_m, 1e-3, 1e6)?;
+        within("observation.patch_cell_m", o.patch_cell_m, 1e-3, MAX_AREA_SIDE_M)?;
+        within("observation.frontier_cell_m", o.frontier_cell_m, 1e-3, MAX_AREA_SIDE_M)
+    }
+
+    /// Estimated peak bytes one `World` of this config allocates, all sized from the config: the
+    /// raster (u16 best quality + u32 first step per cell), the coarse map (u32 per map cell),
+    /// two block grids (≤ 24 B per map cell each: one is replaced while the other exists) and
+    /// the `uniform_grid` bandwidth values twice (8 B per cell: a reset draws the new field
+    /// before the old one is dropped), plus 1 MiB for everything per drone.
+    pub fn estimated_world_bytes(&self) -> f64 {
+        let (raster, map, band) = self.grid_cells();
+        6.0 * raster + 52.0 * map + 16.0 * band + f64::from(1u32 << 20)
+    }
+
+    /// Cells of the raster, of the coarse map and of the bandwidth grid (0 unless
+    /// `uniform_grid`), as floats (they may be astronomically large before validation).
+    fn grid_cells(&self) -> (f64, f64, f64) {
+        let ((w, h), c) = (self.extent_m(), &self.coverage);
+        let (nx, ny) = ((w / c.cell_m).round().max(1.0), (h / c.cell_m).round().max(1.0));
+        let k = (c.map_cell_m / c.cell_m).round().max(1.0);
+        let band = match self.bandwidth.field {
+            FieldKind::UniformGrid => {
+                let (bx, by) = crate::bandwidth::uniform_grid_dims(w, h, self.bandwidth.cell_m);
+                bx * by
+            }
+            _ => 0.0,
+        };
+        (nx * ny, (nx / k).ceil() * (ny / k).ceil(), band)
+    }
+
+    /// Every allocation sized from the config is bounded here, before any of it happens.
+    fn check_memory(&self) -> Result<()> {
+        let (_, map, band) = self.grid_cells();
+        if band > MAX_BANDWIDTH_CELLS {
+            return Err(Error::config(
+                "bandwidth.cell_m",
+                format!("the uniform_grid field would have {} cells, above the limit of {} (16 million); raise bandwidth.cell_m", num(band.round()), num(MAX_BANDWIDTH_CELLS)),
+            ));
+        }
+        let bytes = self.estimated_world_bytes();
+        if bytes > MAX_WORLD_BYTES {
+            let field = if 52.0 * map > 0.5 * bytes { "coverage.map_cell_m" } else { "coverage.cell_m" };
+            let mib = |v: f64| v / f64::from(1u32 << 20);
+            return Err(Error::config(
+                field,
+                format!("one environment would need about {:.0} MiB, above the limit of {:.0} MiB; raise coverage.cell_m or coverage.map_cell_m", mib(bytes), mib(MAX_WORLD_BYTES)),
+            ));
+        }
         Ok(())
+    }
+}
+
+/// Largest area side, metres (100 km): keeps areas and cell areas far from overflow.
+pub const MAX_AREA_SIDE_M: f64 = 1.0e5;
+/// Largest |reward.scale| and reward weight: keeps the reward finite (see `check_bounds`).
+pub const MAX_REWARD_WEIGHT: f64 = 1.0e6;
+/// Largest `uniform_grid` bandwidth field, cells (128 MB of values).
+pub const MAX_BANDWIDTH_CELLS: f64 = 16.0e6;
+/// Largest estimated memory of one environment, bytes (1 GiB; the default scenario needs 7 MB).
+pub const MAX_WORLD_BYTES: f64 = (1u64 << 30) as f64;
+
+/// `v` finite and within [lo, hi], else an error naming the field and the bounds.
+fn within(field: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
+    if v.is_finite() && (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(Error::config(field, format!("must lie in [{}, {}], got {}", num(lo), num(hi), num(v))))
+    }
+}
+
+/// A number for messages: plain when moderate, scientific when tiny or huge (1e-3, 1e308).
+fn num(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-3..1e7).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
     }
 }
 
@@ -651,6 +766,41 @@ mod tests {
         assert!(matches!(e, Error::Config { ref field, .. } if field == "n_drones"));
         let e = ScenarioConfig::from_json_str(r#"{"coverage": {"cell_m": -1}}"#).unwrap_err();
         assert!(matches!(e, Error::Config { ref field, .. } if field == "coverage.cell_m"));
+    }
+
+    fn config_err(json: &str) -> String {
+        match ScenarioConfig::from_json_str(json) {
+            Err(Error::Config { field, .. }) => field,
+            other => panic!("{json}: {other:?}"),
+        }
+    }
+
+    /// Issue 13: sizes that used to abort, panic or silently degrade name their field.
+    #[test]
+    fn oversized_grids_are_refused_before_allocating() {
+        for cell in ["1e-3", "1e-9", "1e-20"] {
+            assert_eq!(config_err(&format!(r#"{{"bandwidth": {{"cell_m": {cell}}}}}"#)), "bandwidth.cell_m");
+        }
+        let big = r#"{"area": {"width_m": 1e6, "height_m": 1e6}, "coverage": {"cell_m": 100, "map_cell_m": 100}}"#;
+        assert_eq!(config_err(big), "area.width_m");
+        let band = r#"{"area": {"width_m": 1e5, "height_m": 1e5}, "coverage": {"cell_m": 20, "map_cell_m": 100}, "observation": {"frontier_cell_m": 100}}"#;
+        assert_eq!(config_err(band), "bandwidth.cell_m");
+        let map = r#"{"area": {"width_m": 800, "height_m": 800}, "coverage": {"cell_m": 0.1, "map_cell_m": 0.1}, "observation": {"frontier_cell_m": 0.1}}"#;
+        assert_eq!(config_err(map), "coverage.map_cell_m");
+        assert!(ScenarioConfig::default().estimated_world_bytes() < 8.0e6);
+    }
+
+    /// Issue 13: values that validated but made every reward NaN or infinite.
+    #[test]
+    fn bounds_keep_the_reward_finite() {
+        assert_eq!(config_err(r#"{"area": {"width_m": 1e200, "height_m": 1e200}}"#), "area.width_m");
+        assert_eq!(config_err(r#"{"area": {"width_m": 1e-200}}"#), "area.width_m");
+        assert_eq!(config_err(r#"{"reward": {"scale": 1e308}}"#), "reward.scale");
+        assert_eq!(config_err(r#"{"reward": {"w_area": 1e308}}"#), "reward.w_area");
+        assert_eq!(config_err(r#"{"bandwidth": {"tower_sigma_m": 1e-200}}"#), "bandwidth.tower_sigma_m");
+        let mut c = ScenarioConfig::default();
+        c.reward.scale = -MAX_REWARD_WEIGHT;
+        c.validate().unwrap();
     }
 
     #[test]
