@@ -9,9 +9,12 @@
 //! `obs[e]` then holds the first observation of the new episode (SB3's convention).
 //!
 //! **Seeds.** `reset(Some(s))` starts environment `e` with episode seed `s + e`, exactly like
-//! `CoverageEnv.reset(seed=s + e)`, and seeds its stream with [`stream_seed`]`(s + e)`; every later
-//! episode of `e` takes the next value of that stream (see [`BatchWorld::episode_seed`]). A batch
-//! is therefore lock-step identical to M single worlds reset with the same episode seeds.
+//! `CoverageEnv.reset(seed=s + e)`; its k-th later episode (auto-reset or unseeded reset) has
+//! seed [`episode_seed`]`(s + e, k)`, the same rule as the single env's k-th unseeded reset after
+//! `reset(seed=s + e)`. A batch is therefore lock-step identical to M single worlds.
+//!
+//! **Memory.** [`BatchWorld::new`] estimates the batch's bytes before allocating any of it and
+//! refuses batches above [`batch_memory_limit`] with an `Argument` error naming `num_envs`.
 //!
 //! **Threads.** With at least [`PARALLEL_MIN_ENVS`] environments and `threads > 1` the batch is
 //! split into contiguous work items that scoped threads pop from a shared queue (so a thread
@@ -37,7 +40,6 @@
 use crate::config::ScenarioConfig;
 use crate::error::{Error, Result};
 use crate::metrics::MetricsReport;
-use crate::rng::SimRng;
 use crate::world::{Phase, World};
 
 /// Below this many environments the batch is stepped on the calling thread only: a step of a
@@ -49,13 +51,44 @@ pub const PARALLEL_MIN_ENVS: usize = 128;
 /// The batch is cut into about this many work items per thread (dynamic load balancing).
 const WORK_ITEMS_PER_THREAD: usize = 4;
 
-/// The seed of an environment's episode-seed stream, derived from its first episode seed
-/// (SplitMix64 finaliser, so streams of neighbouring seeds are unrelated).
-pub fn stream_seed(episode_seed: u64) -> u64 {
-    let mut z = episode_seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+pub use crate::rng::{episode_seed, stream_seed};
+
+/// Fixed cap on a batch's estimated memory, bytes (16 GiB); see [`batch_memory_limit`].
+pub const MAX_BATCH_BYTES: f64 = 16.0 * (1u64 << 30) as f64;
+
+/// The memory a batch may take: [`MAX_BATCH_BYTES`], or half the machine's physical memory
+/// where that is smaller and known (Linux `/proc/meminfo`), so an oversized batch is an error
+/// instead of an allocation failure that aborts the process.
+pub fn batch_memory_limit() -> f64 {
+    let total = std::fs::read_to_string("/proc/meminfo").ok().and_then(|t| {
+        let line = t.lines().find(|l| l.starts_with("MemTotal:"))?;
+        let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+        Some(kib * 1024.0)
+    });
+    match total {
+        Some(b) if b > 0.0 => MAX_BATCH_BYTES.min(0.5 * b),
+        _ => MAX_BATCH_BYTES,
+    }
+}
+
+/// Estimated bytes of `num_envs` environments of `cfg` with observation size `obs_dim`: each
+/// world's own allocations ([`ScenarioConfig::estimated_world_bytes`]) plus its two
+/// observation rows (`obs`, `terminal_obs`) and bookkeeping.
+pub fn estimated_batch_bytes(cfg: &ScenarioConfig, num_envs: usize, obs_dim: usize) -> f64 {
+    let per_env = cfg.estimated_world_bytes() + (2 * cfg.n_drones * obs_dim * 4) as f64 + 4096.0;
+    num_envs as f64 * per_env
+}
+
+fn check_batch_memory(cfg: &ScenarioConfig, num_envs: usize, obs_dim: usize) -> Result<()> {
+    let (need, limit) = (estimated_batch_bytes(cfg, num_envs, obs_dim), batch_memory_limit());
+    if need > limit {
+        let gib = |b: f64| b / (1u64 << 30) as f64;
+        return Err(Error::argument(
+            "num_envs",
+            format!("{num_envs} environments need about {:.2} GiB, above the limit of {:.2} GiB (min of 16 GiB and half the physical memory); use fewer environments or a coarser coverage.cell_m", gib(need), gib(limit)),
+        ));
+    }
+    Ok(())
 }
 
 /// Output slices of one [`BatchWorld::step`]; M environments, N drones, D = obs_dim.
@@ -77,7 +110,9 @@ pub struct StepBuffers<'a> {
 /// Per-environment bookkeeping besides the world.
 #[derive(Clone, Debug)]
 struct Slot {
-    stream: SimRng,
+    /// Seed of the last seeded reset (the stream's base) and the episode index within it.
+    base: u64,
+    index: u64,
     episode_seed: u64,
     episodes: u64,
     /// Metrics of the last finished episode of this environment.
@@ -105,16 +140,18 @@ impl BatchWorld {
         if threads == 0 {
             return Err(Error::argument("threads", "must be at least 1"));
         }
-        cfg.validate()?;
+        // The first world validates the config and gives obs_dim; the rest is allocated only
+        // once the whole batch is known to fit.
+        let first = World::new(cfg.clone())?;
+        check_batch_memory(&cfg, num_envs, first.obs_dim())?;
         let mut worlds = Vec::with_capacity(num_envs);
-        for _ in 0..num_envs {
+        worlds.push(first);
+        for _ in 1..num_envs {
             worlds.push(World::new(cfg.clone())?);
         }
         let n = worlds[0].n_drones();
         let obs_dim = worlds[0].obs_dim();
-        let slots = (0..num_envs)
-            .map(|e| Slot { stream: SimRng::seed_from_u64(stream_seed(e as u64)), episode_seed: e as u64, episodes: 0, last_metrics: None })
-            .collect();
+        let slots = (0..num_envs).map(|e| Slot { base: e as u64, index: 0, episode_seed: e as u64, episodes: 0, last_metrics: None }).collect();
         Ok(BatchWorld { worlds, slots, n, obs_dim, threads, keep_metrics: false, action_repeat: 1 })
     }
 
@@ -198,18 +235,16 @@ impl BatchWorld {
         let (n, d) = (self.n, self.obs_dim);
         Self::check_len("obs", obs.len(), self.worlds.len() * n * d)?;
         for (e, (w, slot)) in self.worlds.iter_mut().zip(&mut self.slots).enumerate() {
-            let es = match seed {
+            match seed {
                 Some(s) => {
-                    let es = s.wrapping_add(e as u64);
-                    slot.stream = SimRng::seed_from_u64(stream_seed(es));
+                    (slot.base, slot.index) = (s.wrapping_add(e as u64), 0);
                     slot.episodes = 0;
                     slot.last_metrics = None;
-                    es
                 }
-                None => next_episode_seed(&mut slot.stream),
-            };
-            slot.episode_seed = es;
-            w.reset(Some(es));
+                None => slot.index += 1,
+            }
+            slot.episode_seed = episode_seed(slot.base, slot.index);
+            w.reset(Some(slot.episode_seed));
             w.observe_all(&mut obs[e * n * d..(e + 1) * n * d]);
         }
         Ok(())
@@ -304,11 +339,6 @@ impl BatchWorld {
     }
 }
 
-fn next_episode_seed(stream: &mut SimRng) -> u64 {
-    // Kept below 2^63 so it round-trips through signed 64-bit integers (numpy int64).
-    stream.next_u64() >> 1
-}
-
 /// Per-step settings handed to the workers.
 #[derive(Clone, Copy)]
 struct StepSettings {
@@ -341,9 +371,9 @@ fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: St
             if settings.metrics {
                 slot.last_metrics = Some(w.metrics());
             }
-            let es = next_episode_seed(&mut slot.stream);
-            slot.episode_seed = es;
-            w.reset(Some(es));
+            slot.index += 1;
+            slot.episode_seed = episode_seed(slot.base, slot.index);
+            w.reset(Some(slot.episode_seed));
         }
         w.observe_all(&mut out.obs[rows]);
     }
@@ -354,6 +384,12 @@ fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: St
 mod tests {
     use super::*;
     use crate::config::CoverageConfig;
+    use crate::rng::SimRng;
+
+    /// The pre-issue-13 stream rule, kept as the oracle: `episode_seed` must reproduce it.
+    fn next_episode_seed(stream: &mut SimRng) -> u64 {
+        stream.next_u64() >> 1
+    }
 
     fn cfg(max_cycles: u64) -> ScenarioConfig {
         ScenarioConfig { max_cycles, coverage: CoverageConfig { cell_m: 0.5, map_cell_m: 1.0 }, ..Default::default() }
@@ -530,6 +566,20 @@ mod tests {
         assert!(BatchWorld::new(cfg(10), 1, 0).is_err());
         assert!(b.world(4).is_err());
         out.step(&mut b, &good).unwrap();
+    }
+
+    /// Oversized batches are refused before anything is allocated (issue 13: 2000 default
+    /// worlds took 12 GB and aborted the interpreter).
+    #[test]
+    fn oversized_batch_is_an_argument_error() {
+        for m in [3_000, 10_000_000, usize::MAX] {
+            match BatchWorld::new(ScenarioConfig::default(), m, 1) {
+                Err(Error::Argument { name, message }) => assert!(name == "num_envs" && message.contains("GiB"), "{message}"),
+                other => panic!("{m}: {other:?}"),
+            }
+        }
+        let need = estimated_batch_bytes(&ScenarioConfig::default(), 1, 163);
+        assert!(need > 6.0e6 && need < 8.0e6, "{need}");
     }
 
     #[test]

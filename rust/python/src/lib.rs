@@ -11,9 +11,18 @@ mod world;
 
 pub use world::PyWorld;
 
+/// `episode_seed(base, index)`: seed of episode `index` of the stream started by a reset with
+/// seed `base` (episode 0 is `base`). The one rule of the single env and the batch
+/// (`swarmcover::rng::episode_seed`).
+#[pyfunction]
+fn episode_seed(base: u64, index: u64) -> u64 {
+    swarmcover::rng::episode_seed(base, index)
+}
+
 #[pymodule]
 fn _engine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
     m.add_class::<world::PyWorld>()?;
     control::register(m)?;
     batch::register(m)?;
