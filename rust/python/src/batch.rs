@@ -86,9 +86,12 @@ impl PyBatchWorld {
         if shape != [m, n, 3] && shape != [m * n, 3] {
             return Err(to_py_err(swarmcover::Error::argument("actions", format!("expected shape ({m}, {n}, 3) or ({}, 3), got {shape:?}", m * n))));
         }
+        // `as_slice` also accepts Fortran-ordered arrays (memory not in the engine's row-major
+        // order: issue 13 found an F-ordered batch read transposed), so only C order is
+        // borrowed; anything else is copied in logical order.
         let a: &[f32] = match actions.as_slice() {
-            Ok(s) => s,
-            Err(_) => {
+            Ok(s) if actions.is_c_contiguous() => s,
+            _ => {
                 self.scratch.clear();
                 self.scratch.extend(actions.as_array().iter().copied());
                 &self.scratch
