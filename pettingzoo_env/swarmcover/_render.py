@@ -23,10 +23,19 @@ def quality_colors(q: np.ndarray) -> np.ndarray:
     return (_RAMP[i] * (1 - f) + _RAMP[i + 1] * f).astype(np.uint8)
 
 
+def frame_size(w_m: float, h_m: float, long_px: int) -> tuple[int, int]:
+    """(width, height) in pixels of a frame whose longer side is ``long_px``: wide and tall
+    areas alike stay within the engine's image limit (a tall area used to ask for more)."""
+    if w_m >= h_m:
+        return long_px, max(1, int(round(long_px * h_m / w_m)))
+    return max(1, int(round(long_px * w_m / h_m))), long_px
+
+
 class Renderer:
     """Draws one frame of a :class:`swarmcover._engine.World` into an (H, W, 3) uint8 array."""
 
     def __init__(self, width_px: int = 512):
+        #: Size of the frame's longer side, pixels (the shorter one follows the area's aspect).
         self.width_px = int(width_px)
         self.trails: list[list[tuple[float, float]]] = []
         self.max_trail = 5000
@@ -45,8 +54,7 @@ class Renderer:
 
     def frame(self, world) -> np.ndarray:
         w_m, h_m = world.area_size_m
-        W = self.width_px
-        H = max(1, int(round(W * h_m / w_m)))
+        W, H = frame_size(w_m, h_m, self.width_px)
         raw = world.quality_image(W, H)
         img = quality_colors(raw.astype(np.float32) / 255.0)
         img[raw == 0] = _UNCOVERED

@@ -19,10 +19,11 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
-from ._engine import World
+from ._checks import ActionRejected, as_int, as_seed, convert_actions, entropy_seed
+from ._engine import World, episode_seed
 from ._render import Renderer
 from .config import resolve_config
-from .errors import ActionError, StateError
+from .errors import ActionError, StateError, SwarmcoverError
 
 __all__ = ["CoverageEnv", "parallel_env", "raw_env", "env"]
 
@@ -49,9 +50,11 @@ class CoverageEnv(ParallelEnv, EzPickle):
     2      climb rate                       ±u_max,z (0.1 m/s)
     =====  ===============================  ========================================
 
-    Finite values outside [−1, 1] are **clipped**; NaN/±inf, a wrong shape or dtype, a missing or
-    unknown agent raise :class:`swarmcover.ActionError` naming the agent, and the step is not
-    taken (the env stays usable). Altitude is held within [z_min, z_max] = [6, 15] m and the
+    Finite values outside [−1, 1] are **clipped**, then converted to float32 (the rule of
+    ``swarmcover._checks.convert_actions``, shared with the AEC and vector envs); NaN/±inf, a
+    wrong shape, a non-real or bool dtype, a missing or unknown agent raise
+    :class:`swarmcover.ActionError` naming the agent, and the step is not taken (the env stays
+    usable). Altitude is held within [z_min, z_max] = [6, 15] m and the
     drone's (x, y) is clamped to the area.
 
     **Observation** (per agent): ``Box(-1, 1, (12 + 6K + 2 + 4 + P²,), float32)``, K = 4
@@ -114,9 +117,11 @@ class CoverageEnv(ParallelEnv, EzPickle):
     ``bandwidth_field="smooth"``, ``area_width_m=150``, ``raster_cell_m=0.2``. Invalid values
     raise :class:`swarmcover.ConfigError` naming the field.
 
-    **Seeding**: ``reset(seed=s)`` fixes the bandwidth field and everything after it, bit for bit
-    across processes. ``reset()`` without a seed continues a stream derived from the last seed
-    (or from OS entropy if never seeded).
+    **Seeding**: ``reset(seed=s)`` (an integer in [0, 2^64 − 1]; numpy integers work, bools and
+    floats raise :class:`swarmcover.ArgumentError`) fixes the bandwidth field and everything after
+    it, bit for bit across processes. The k-th ``reset()`` without a seed after it plays episode
+    seed ``swarmcover._engine.episode_seed(s, k)``, the rule of the vector envs' auto-resets too
+    (never seeded: ``s`` comes from OS entropy). A failed reset changes nothing.
     """
 
     metadata = {
@@ -140,7 +145,7 @@ class CoverageEnv(ParallelEnv, EzPickle):
         self.render_mode = render_mode
         self.engine = World(resolve_config(config, n_drones=n_drones, max_cycles=max_cycles, **fields))
         self.config: dict[str, Any] = json.loads(self.engine.config_json())
-        self.max_cycles: int = int(self.config["max_cycles"])
+        self.max_cycles = self.config["max_cycles"]
         n = self.engine.n_drones
         self.possible_agents = [f"drone_{i}" for i in range(n)]
         self.agents: list[str] = []
@@ -150,10 +155,21 @@ class CoverageEnv(ParallelEnv, EzPickle):
         self.observation_spaces = {a: obs_space for a in self.possible_agents}
         self.action_spaces = {a: act_space for a in self.possible_agents}
         self.state_space = spaces.Box(-1.0, 1.0, (self.engine.state_dim,), np.float32)
-        self._seed_stream: np.random.Generator | None = None
+        # The seed stream: the last seeded reset's seed and the episode index since (issue 13).
+        self._seed_base: int | None = None
+        self._episode_index = 0
         self._renderer = Renderer()
         self._window = None
         self._clock = None
+
+    @property
+    def max_cycles(self) -> int:
+        """Truncation step, read at every reset: an integer ≥ 1 (else ``ArgumentError``)."""
+        return self._max_cycles
+
+    @max_cycles.setter
+    def max_cycles(self, value: int) -> None:
+        self._max_cycles = as_int(value, "max_cycles", 1, 2**64 - 1)
 
     # ----- PettingZoo API -----
 
@@ -165,17 +181,14 @@ class CoverageEnv(ParallelEnv, EzPickle):
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
-            seed = int(seed)
-            if seed < 0:
-                raise ValueError(f"seed must be non-negative, got {seed}")
-            self._seed_stream = np.random.default_rng(seed)
-            episode_seed = seed
+            base, index = as_seed(seed), 0
+        elif self._seed_base is None:
+            base, index = entropy_seed(), 0
         else:
-            if self._seed_stream is None:
-                self._seed_stream = np.random.default_rng()
-            episode_seed = int(self._seed_stream.integers(0, 2**63))
-        self.engine.max_cycles = int(self.max_cycles)
-        self.engine.reset(episode_seed)
+            base, index = self._seed_base, self._episode_index + 1
+        self.engine.max_cycles = self.max_cycles
+        self.engine.reset(episode_seed(base, index))
+        self._seed_base, self._episode_index = base, index  # only once the reset succeeded
         self.agents = list(self.possible_agents)
         self._renderer.reset()
         self._renderer.record(self.engine.states)
@@ -193,8 +206,8 @@ class CoverageEnv(ParallelEnv, EzPickle):
             )
         batch = self._action_batch(actions)
         try:
-            reward, terminated, truncated = self.engine.step(batch)  # checks finiteness, clips
-        except ActionError as e:
+            reward, terminated, truncated = self.engine.step(batch)  # clips float32 to [-1, 1]
+        except ActionError as e:  # pragma: no cover - convert_actions already checked finiteness
             agent = self.agents[e.agent_index]
             raise ActionError(f"action for agent {agent!r} is not usable: {e}", agent=agent) from None
         obs = self.engine.observe()
@@ -275,17 +288,24 @@ class CoverageEnv(ParallelEnv, EzPickle):
                     raise ActionError(f"unknown agent {a!r} in actions (agents are {agents[0]} … {agents[-1]})", agent=str(a))
             missing = [a for a in agents if a not in actions]
             raise ActionError(f"missing action for agent {missing[0]!r}", agent=missing[0])
+        batch = np.stack([self._agent_array(a, actions[a]) for a in agents])
         try:
-            batch = np.array([actions[a] for a in agents])
-        except (TypeError, ValueError):
-            batch = None
-        if batch is None or batch.shape != (len(agents), 3) or batch.dtype.kind not in "fiu":
-            for a in agents:
-                self._check_one(a, actions[a])
-            raise ActionError("actions could not be stacked into an (N, 3) array of real numbers")  # pragma: no cover
-        return batch
+            return convert_actions(batch)
+        except ActionRejected as e:
+            agent = agents[e.index // 3]
+            raise ActionError(f"action for agent {agent!r} is not usable: {e.reason}", agent=agent) from None
 
-    def _check_one(self, agent: str, value: Any) -> None:
+    def check_action(self, agent: str, value: Any) -> np.ndarray:
+        """One agent's action as the engine will take it (float32 (3,)), or ``ActionError``
+        naming the agent: the same rule as :meth:`step` (the AEC env checks each action with it
+        before storing it)."""
+        try:
+            return convert_actions(self._agent_array(agent, value))
+        except ActionRejected as e:
+            raise ActionError(f"action for agent {agent!r} is not usable: {e.reason}", agent=agent) from None
+
+    def _agent_array(self, agent: str, value: Any) -> np.ndarray:
+        """``value`` as an array of shape (3,) and a real, non-bool dtype, else ``ActionError``."""
         try:
             arr = np.asarray(value)
         except (TypeError, ValueError) as e:
@@ -294,6 +314,7 @@ class CoverageEnv(ParallelEnv, EzPickle):
             raise ActionError(f"action for agent {agent!r} must be real numbers, got dtype {arr.dtype}", agent=agent)
         if arr.shape != (3,):
             raise ActionError(f"action for agent {agent!r} must have shape (3,), got {arr.shape}", agent=agent)
+        return arr
 
     def _infos(self) -> dict[str, dict[str, Any]]:
         return dict(zip(self.agents, self.engine.agent_infos()))
@@ -304,9 +325,26 @@ def parallel_env(**kwargs: Any) -> CoverageEnv:
     return CoverageEnv(**kwargs)
 
 
+class _AecEnv(parallel_to_aec_wrapper):
+    """``parallel_to_aec`` that checks each action before storing it (issue 13): a rejected
+    action raises ``ActionError`` naming the acting agent and is not kept, so the same agent acts
+    again and the env stays usable (PettingZoo's wrapper stored it and failed every later step)."""
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if not (self.terminations.get(agent) or self.truncations.get(agent)):
+            self.env.check_action(agent, action)
+        try:
+            super().step(action)
+        except SwarmcoverError:
+            self._actions.pop(agent, None)  # never keep an action the env refused
+            raise
+
+
 def raw_env(**kwargs: Any):
-    """AEC form: ``parallel_to_aec`` of :func:`parallel_env`, without extra wrappers."""
-    return parallel_to_aec_wrapper(parallel_env(**kwargs))
+    """AEC form: ``parallel_to_aec`` of :func:`parallel_env` (each action checked before it is
+    stored), without extra wrappers."""
+    return _AecEnv(parallel_env(**kwargs))
 
 
 def env(**kwargs: Any):

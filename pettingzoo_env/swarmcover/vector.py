@@ -21,9 +21,13 @@ reset at once with the next seed of its own stream (``episode_seeds()`` tells wh
 observation is kept (SB3: ``infos[i]["terminal_observation"]``; Gymnasium: ``infos["final_obs"]``).
 With the same seeds the batch is lock-step identical to the single ``ParallelEnv`` (tested).
 
-**Bad input.** A wrong action shape or a NaN/inf raises :class:`swarmcover.ActionError` /
-:class:`swarmcover.ArgumentError` naming the environment, the drone and the sub-env index; nothing
-moves.
+**Bad input.** Actions follow the one rule of every path (``swarmcover._checks.convert_actions``:
+real non-bool dtype, finite, clipped to [−1, 1], then float32), so the batch and the ParallelEnv
+take the same numbers. A wrong shape or dtype raises :class:`swarmcover.ArgumentError`, a NaN/inf
+:class:`swarmcover.ActionError` naming the environment, the drone and the sub-env index; nothing
+moves. Counts and seeds are strict integers (numpy integers work, bools and floats raise
+``ArgumentError``); a batch whose estimated memory exceeds the engine's limit raises
+``ArgumentError`` naming ``num_envs`` before anything is allocated.
 """
 
 from __future__ import annotations
@@ -36,9 +40,10 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from ._checks import ActionRejected, as_int, as_seed, convert_actions, entropy_seed
 from ._engine import BatchWorld
 from .config import resolve_config
-from .errors import ArgumentError, StateError
+from .errors import ActionError, ArgumentError, StateError
 
 __all__ = [
     "BatchCoverageEnv",
@@ -73,15 +78,14 @@ class BatchCoverageEnv:
 
     def __init__(self, num_envs: int = 64, n_drones: int | None = None, max_cycles: int | None = None, config: Any = None,
                  threads: int = 1, keep_metrics: bool = False, action_repeat: int = 1, **fields: Any):
-        if int(num_envs) < 1:
-            raise ArgumentError(f"num_envs must be at least 1, got {num_envs}", name="num_envs")
-        if int(action_repeat) < 1:
-            raise ArgumentError(f"action_repeat must be at least 1, got {action_repeat}", name="action_repeat")
+        num_envs = as_int(num_envs, "num_envs", 1, 2**32)
+        action_repeat = as_int(action_repeat, "action_repeat", 1, 10_000)
+        threads = as_int(threads, "threads", 1, 4096)
         self._init_kwargs = dict(num_envs=num_envs, n_drones=n_drones, max_cycles=max_cycles, config=config, threads=threads,
                                  keep_metrics=keep_metrics, action_repeat=action_repeat, **fields)
-        self.engine = BatchWorld(resolve_config(config, n_drones=n_drones, max_cycles=max_cycles, **fields), int(num_envs), int(threads))
+        self.engine = BatchWorld(resolve_config(config, n_drones=n_drones, max_cycles=max_cycles, **fields), num_envs, threads)
         self.engine.keep_metrics = bool(keep_metrics)
-        self.engine.action_repeat = int(action_repeat)
+        self.engine.action_repeat = action_repeat
         self.config: dict[str, Any] = json.loads(self.engine.config_json())
         self.num_envs = self.engine.num_envs
         self.n_drones = self.engine.n_drones
@@ -89,7 +93,6 @@ class BatchCoverageEnv:
         self.single_observation_space = spaces.Box(-1.0, 1.0, (self.obs_dim,), np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
         self.possible_agents = [f"drone_{i}" for i in range(self.n_drones)]
-        self._seed_stream: np.random.Generator | None = None
         self._needs_reset = True
         # Zero-copy views of the engine's buffers (the same memory at every step).
         self.obs: np.ndarray = self.engine.obs
@@ -119,23 +122,21 @@ class BatchCoverageEnv:
 
     @max_cycles.setter
     def max_cycles(self, value: int) -> None:
-        self.engine.set_max_cycles(int(value))
-        self.config["max_cycles"] = int(value)
+        value = as_int(value, "max_cycles", 1, 2**64 - 1)
+        self.engine.set_max_cycles(value)
+        self.config["max_cycles"] = value
 
     def reset(self, seed: int | None = None) -> np.ndarray:
         """Resets every environment (env ``e`` gets episode seed ``seed + e``); returns ``obs``.
 
         Without a seed: the first call draws one from OS entropy, later calls continue each
-        environment's own seed stream.
+        environment's own seed stream (episode k of env ``e``: ``episode_seed(seed + e, k)``, the
+        single env's rule). ``seed`` is an integer in [0, 2^64 − 1], else ``ArgumentError``.
         """
         if seed is not None:
-            seed = int(seed)
-            if seed < 0:
-                raise ArgumentError(f"seed must be non-negative, got {seed}", name="seed")
-            self.engine.reset(seed)
-        elif self._needs_reset and self._seed_stream is None:
-            self._seed_stream = np.random.default_rng()
-            self.engine.reset(int(self._seed_stream.integers(0, 2**62)))
+            self.engine.reset(as_seed(seed))
+        elif self._needs_reset:
+            self.engine.reset(entropy_seed())
         else:
             self.engine.reset(None)
         self._needs_reset = False
@@ -145,13 +146,26 @@ class BatchCoverageEnv:
         """Steps all environments; see the class docs. Raises before anything moves on bad input."""
         if self._needs_reset:
             raise StateError("step() called before reset()")
-        a = np.asarray(actions)
-        if a.dtype != np.float32:
-            if a.dtype.kind not in "fiu":
-                raise ArgumentError(f"actions must be real numbers, got dtype {a.dtype}", name="actions")
-            a = a.astype(np.float32)
-        self.engine.step(a)
+        self.engine.step(self.convert_actions(actions))
         return self.obs, self.reward, self.terminated, self.truncated
+
+    def convert_actions(self, actions: Any) -> np.ndarray:
+        """``actions`` ((M, N, 3) or (M·N, 3)) as the engine takes them: the one action rule of
+        every path (see the module docs). Raises ``ArgumentError`` (shape, dtype) or
+        ``ActionError`` naming env, drone and sub-env (NaN/inf)."""
+        a = np.asarray(actions)
+        m, n = self.num_envs, self.n_drones
+        if a.shape != (m, n, 3) and a.shape != (m * n, 3):
+            raise ArgumentError(f"actions: expected shape ({m}, {n}, 3) or ({m * n}, 3), got {a.shape}", name="actions")
+        try:
+            return convert_actions(a)
+        except ActionRejected as e:
+            if e.index is None:
+                raise ArgumentError(e.reason, name="actions") from None
+            flat = e.index // 3
+            err = ActionError(f"invalid action for env {flat // n} drone {flat % n} (sub-env {flat}): {e.reason}", agent=f"drone_{flat % n}")
+            err.agent_index = flat
+            raise err from None
 
     def episode_seeds(self) -> np.ndarray:
         """Episode seed of each environment's running episode, (M,) uint64."""
@@ -159,7 +173,7 @@ class BatchCoverageEnv:
 
     def metrics(self, env_index: int) -> dict[str, Any]:
         """SPEC §4 metrics of environment ``env_index``'s running episode."""
-        return json.loads(self.engine.metrics_json(int(env_index)))
+        return json.loads(self.engine.metrics_json(as_int(env_index, "env_index", 0)))
 
     def last_episode_metrics(self, env_index: int) -> dict[str, Any] | None:
         """SPEC §4 metrics of the last finished episode of ``env_index`` (``keep_metrics=True``)."""
@@ -186,8 +200,8 @@ def _indices(indices: None | int | Sequence[int], n: int) -> list[int]:
     if indices is None:
         return list(range(n))
     if isinstance(indices, (int, np.integer)):
-        indices = [int(indices)]
-    out = [int(i) for i in indices]
+        indices = [indices]
+    out = [as_int(i, "indices") for i in indices]
     for i in out:
         if not 0 <= i < n:
             raise ArgumentError(f"sub-env index {i} out of range 0..{n}", name="indices")
@@ -258,11 +272,9 @@ class _VecCore:
 
     def _check_actions(self, actions: Any) -> np.ndarray:
         a = np.asarray(actions)
-        if a.dtype.kind not in "fiu":
-            raise ArgumentError(f"actions must be real numbers, got dtype {a.dtype}", name="actions")
         if a.shape != (self._n_sub, 3):
             raise ArgumentError(f"actions must have shape ({self._n_sub}, 3) (num_envs × action dim), got {a.shape}", name="actions")
-        return a.astype(np.float32, copy=False)
+        return self.batch.convert_actions(a)  # the one action rule
 
     def _get_attr(self, attr_name: str, indices) -> list[Any]:
         return [getattr(self._subs[i], attr_name) for i in _indices(indices, self._n_sub)]
@@ -274,7 +286,7 @@ class _VecCore:
         if attr_name == "max_cycles":
             if len(idx) != self._n_sub:
                 raise ArgumentError("max_cycles is shared by the whole batch: set it for all sub-envs (indices=None)", name="indices")
-            self.batch.max_cycles = int(value)
+            self.batch.max_cycles = value
         else:
             for i in idx:
                 self._subs[i].render_mode = value
@@ -315,11 +327,10 @@ class GymVectorEnv(_VecCore, gymnasium.vector.VectorEnv):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if options is not None and not isinstance(options, dict):
             raise ArgumentError(f"options must be a dict or None, got {type(options).__name__}", name="options")
-        if seed is not None and not isinstance(seed, (int, np.integer)):
-            raise ArgumentError(f"seed must be an int (env e then gets seed + e), got {type(seed).__name__}", name="seed")
         if seed is not None:
-            self._np_random, _ = gymnasium.utils.seeding.np_random(int(seed))
-            self._np_random_seed = int(seed)
+            seed = as_seed(seed)  # env e then gets seed + e
+            self._np_random, _ = gymnasium.utils.seeding.np_random(seed)
+            self._np_random_seed = seed
         obs = self.batch.reset(seed)
         return self._flat_obs(obs), {}
 
@@ -412,9 +423,7 @@ def _sb3_class():
             if seed is None:
                 self._pending_seed = None
                 return [None] * self._n_sub
-            seed = int(seed)
-            if seed < 0:
-                raise ArgumentError(f"seed must be non-negative, got {seed}", name="seed")
+            seed = as_seed(seed)
             self._pending_seed = seed
             n = self.batch.n_drones
             return [seed + i // n for i in range(self._n_sub)]
