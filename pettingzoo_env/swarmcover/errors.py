@@ -10,8 +10,13 @@ class                 also a             raised for
 ``ConfigError``       ``ValueError``     an invalid/unknown config field (``.field``)
 ``ActionError``       ``ValueError``     a bad action (``.agent``, ``.agent_index``)
 ``StateError``        ``RuntimeError``   step before reset / after the episode ended
-``ArgumentError``     ``ValueError``     a wrongly sized argument (``.name``)
+``ArgumentError``     ``ValueError``     a wrongly sized or typed argument, a seed or
+                                         count that is not a strict integer in
+                                         range, a batch above the memory limit
+                                         (``.name``)
 ====================  =================  ==========================================
+
+A call that raises one of these leaves the object as it was (README "Reliability").
 """
 
 from __future__ import annotations
@@ -49,7 +54,8 @@ class StateError(SwarmcoverError, RuntimeError):
 
 
 class ArgumentError(SwarmcoverError, ValueError):
-    """A wrongly sized or typed argument; ``name`` names it."""
+    """A wrongly sized, typed or out-of-range argument (or a batch too large for the memory
+    limit); ``name`` names it."""
 
     name: str | None = None
 

@@ -177,15 +177,15 @@ class BatchCoverageEnv:
 
     def last_episode_metrics(self, env_index: int) -> dict[str, Any] | None:
         """SPEC §4 metrics of the last finished episode of ``env_index`` (``keep_metrics=True``)."""
-        s = self.engine.last_episode_metrics_json(int(env_index))
+        s = self.engine.last_episode_metrics_json(as_int(env_index, "env_index", 0))
         return None if s is None else json.loads(s)
 
     def state(self, env_index: int) -> np.ndarray:
-        return self.engine.state(int(env_index))
+        return self.engine.state(as_int(env_index, "env_index", 0))
 
     def quality_rgb(self, env_index: int, width_px: int = 128, height_px: int = 128) -> np.ndarray:
         """An (H, W, 3) uint8 image of env ``env_index``'s best-quality raster (row 0 north)."""
-        g = self.engine.quality_image(int(env_index), int(width_px), int(height_px))
+        g = self.engine.quality_image(as_int(env_index, "env_index", 0), as_int(width_px, "width_px", 1), as_int(height_px, "height_px", 1))
         return np.repeat(g[:, :, None], 3, axis=2)
 
     def close(self) -> None:

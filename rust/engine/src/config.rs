@@ -689,7 +689,7 @@ pub const MAX_AREA_SIDE_M: f64 = 1.0e5;
 pub const MAX_REWARD_WEIGHT: f64 = 1.0e6;
 /// Largest `uniform_grid` bandwidth field, cells (128 MB of values).
 pub const MAX_BANDWIDTH_CELLS: f64 = 16.0e6;
-/// Largest estimated memory of one environment, bytes (1 GiB; the default scenario needs 7 MB).
+/// Largest estimated memory of one environment, bytes (1 GiB; the default scenario needs about 8 MB).
 pub const MAX_WORLD_BYTES: f64 = (1u64 << 30) as f64;
 
 /// `v` finite and within [lo, hi], else an error naming the field and the bounds.
