@@ -7,12 +7,15 @@ changes.
 
 from __future__ import annotations
 
+import math
 import secrets
 from typing import Any
 
 import numpy as np
 
 from .errors import ArgumentError
+
+_F32 = np.dtype(np.float32)
 
 #: Seeds are unsigned 64-bit integers (the engine's ``u64``).
 SEED_MAX = 2**64 - 1
@@ -62,14 +65,17 @@ def convert_actions(a: np.ndarray) -> np.ndarray:
     float32 input is returned as it is: the engine clips it to [−1, 1] in float64, which gives
     the same numbers (±1 and every float32 are exact in float64). Raises :class:`ActionRejected`.
     """
-    kind = a.dtype.kind
+    dt = a.dtype
+    kind = dt.kind
     if kind not in "fiu":
-        raise ActionRejected(f"actions must be real numbers, got dtype {a.dtype}")
-    if kind == "f":
-        finite = np.isfinite(a)
+        raise ActionRejected(f"actions must be real numbers, got dtype {dt}")
+    # A finite sum means every value is finite; only otherwise (or on overflow) look closer.
+    # This runs on every step, and isfinite().all() costs twice as much on small arrays.
+    if kind == "f" and not math.isfinite(a.sum()):
+        finite = np.isfinite(a).reshape(-1)
         if not finite.all():
-            i = int(np.flatnonzero(~finite.reshape(-1))[0])
+            i = int(np.flatnonzero(~finite)[0])
             raise ActionRejected(f"component {i % 3} is {a.reshape(-1)[i]} (actions must be finite)", i)
-    if a.dtype == np.float32:
+    if dt == _F32:
         return a
     return np.clip(a.astype(np.float64), -1.0, 1.0).astype(np.float32, order="C")

@@ -288,7 +288,7 @@ class CoverageEnv(ParallelEnv, EzPickle):
                     raise ActionError(f"unknown agent {a!r} in actions (agents are {agents[0]} … {agents[-1]})", agent=str(a))
             missing = [a for a in agents if a not in actions]
             raise ActionError(f"missing action for agent {missing[0]!r}", agent=missing[0])
-        batch = np.stack([self._agent_array(a, actions[a]) for a in agents])
+        batch = np.array([self._agent_array(a, actions[a]) for a in agents])  # np.stack costs 4 µs
         try:
             return convert_actions(batch)
         except ActionRejected as e:
@@ -307,7 +307,7 @@ class CoverageEnv(ParallelEnv, EzPickle):
     def _agent_array(self, agent: str, value: Any) -> np.ndarray:
         """``value`` as an array of shape (3,) and a real, non-bool dtype, else ``ActionError``."""
         try:
-            arr = np.asarray(value)
+            arr = value if type(value) is np.ndarray else np.asarray(value)
         except (TypeError, ValueError) as e:
             raise ActionError(f"action for agent {agent!r} is not an array: {e}", agent=agent) from e
         if arr.dtype.kind not in "fiu":
