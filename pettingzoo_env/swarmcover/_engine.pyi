@@ -11,9 +11,12 @@ from typing import Any, final
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["BatchWorld", "ReferenceController", "World", "__version__"]
+__all__ = ["BatchWorld", "ReferenceController", "World", "__version__", "episode_seed"]
 
 __version__: str
+
+def episode_seed(base: int, index: int) -> int:
+    """Seed of episode ``index`` of the stream started by a reset with seed ``base``."""
 
 #: An NMPC problem as ``ReferenceController.recorded()[i]["problem"]`` gives it, or its JSON text.
 _Problem = dict[str, Any] | str

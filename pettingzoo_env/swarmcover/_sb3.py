@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 
-from .errors import ArgumentError, StateError
+from ._checks import as_seed
+from .errors import StateError
 from .vector import BatchCoverageEnv, _indices, _VecCore
 
 __all__ = ["SB3VecEnv"]
@@ -57,9 +58,7 @@ class SB3VecEnv(_VecCore, VecEnv):
         if seed is None:
             self._pending_seed = None
             return [None] * self._n_sub
-        seed = int(seed)
-        if seed < 0:
-            raise ArgumentError(f"seed must be non-negative, got {seed}", name="seed")
+        seed = as_seed(seed)
         self._pending_seed = seed
         n = self.batch.n_drones
         return [seed + i // n for i in range(self._n_sub)]

@@ -55,8 +55,9 @@ pub fn step(map: &Map, s: &mut [f64; 3], dxy: [f64; 2], z_new_m: f64) -> bool {
             }
         }
     }
-    // Rounding can leave a point a hair outside; the start of the step was free.
-    if map.blocked(q[0], q[1], z) {
+    // Rounding can leave a point a hair outside; the start of the step was free (unless the
+    // drone sits exactly on the border, where a rectangle may start it).
+    if map.blocked(q[0], q[1], z) && !map.blocked(p[0], p[1], z) {
         q = p;
     }
     *s = [q[0], q[1], z];

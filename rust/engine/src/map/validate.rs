@@ -13,8 +13,9 @@ pub const MAX_VERTICES: usize = 1024;
 pub const MAX_POLYGONS: usize = 256;
 /// Most procedural zones.
 pub const MAX_RANDOM_ZONES: usize = 64;
-/// Largest coordinate of a map, metres (10 km); the raster limit is usually stricter.
-pub const MAX_COORD_M: f64 = 1.0e4;
+/// Largest coordinate of a map, metres (the largest area side); the raster and memory limits
+/// are usually stricter.
+pub const MAX_COORD_M: f64 = crate::config::MAX_AREA_SIDE_M;
 
 /// `[width, height]` of the raster's extent: the rectangle, or the outline's bounding box from
 /// the origin (0 for an empty outline, which validation rejects).
@@ -116,8 +117,14 @@ pub fn area(cfg: &ScenarioConfig) -> Result<()> {
 /// The start grid lies inside the outline.
 pub fn start_grid(cfg: &ScenarioConfig) -> Result<()> {
     let map = Map::from_config(cfg);
+    let [w, h] = bounds(&cfg.area);
+    // The rectangle keeps its closed border (a start on it is fine, as before polygons).
+    let inside = |p: &[f64; 2]| match cfg.area.kind {
+        AreaKind::Rectangle => (0.0..=w).contains(&p[0]) && (0.0..=h).contains(&p[1]),
+        AreaKind::Polygon => map.outline.contains(p[0], p[1]),
+    };
     for (k, p) in start_positions(cfg).iter().enumerate() {
-        if !map.outline.contains(p[0], p[1]) {
+        if !inside(p) {
             let field = if cfg.drones.start_xy_m.is_some() { "drones.start_xy_m" } else { "drones.start_spacing_m" };
             return Err(Error::config(
                 field,
