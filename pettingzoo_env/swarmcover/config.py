@@ -54,6 +54,10 @@ _DEFAULT = default_config()
 _SECTIONS = {k for k, v in _DEFAULT.items() if isinstance(v, dict)}
 
 
+#: Fields the engine leaves out of its defaults while unset (``Option`` in Rust); keywords too.
+_OPTIONAL: dict[str, tuple[str, ...]] = {"observation": ("keep_out",), "drones": ("start_xy_m",)}
+
+
 def _resolve_keyword(name: str) -> str:
     if name in _DEFAULT and name not in _SECTIONS:
         return name
@@ -61,7 +65,8 @@ def _resolve_keyword(name: str) -> str:
         return ALIASES[name]
     for section in sorted(_SECTIONS, key=len, reverse=True):
         prefix = section + "_"
-        if name.startswith(prefix) and name[len(prefix):] in _DEFAULT[section]:
+        leaf = name[len(prefix):]
+        if name.startswith(prefix) and (leaf in _DEFAULT[section] or leaf in _OPTIONAL.get(section, ())):
             return f"{section}.{name[len(prefix):]}"
     raise ConfigError(f"unknown config keyword `{name}`", field=name)
 
