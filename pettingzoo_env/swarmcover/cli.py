@@ -7,6 +7,11 @@ and ``table.md``, and draws the paper's Figs. 4–7 as PNGs into ``--out`` (``be
     swarmcover bench                                   # reference policy, N = 3,4,6,8,10, seed 0
     swarmcover bench --policy reference,blind --seeds 3
     swarmcover bench --drones 3 --policy random --max-cycles 3000 --config small.toml
+    swarmcover bench --scenario campus --drones 3,6          # a shipped map as the base config
+
+On a map the reference controller still plans its lawnmower on the area's bounding box; the
+geofence stops the drones at the outline and at keep-out zones (zone-aware planning is a later
+issue), so its coverage there is a baseline, not the paper's result.
 
 Exit codes: 0 success, 1 a run failed, 2 bad arguments or an invalid configuration (the
 message names the field), 130 interrupted.
@@ -107,7 +112,7 @@ def parse_policies(values: Sequence[str] | None) -> list[str]:
 
 
 #: Environment keywords the command sets itself: ``--set`` may not pass them a second time.
-_OWN_FLAGS = {"n_drones": "--drones", "max_cycles": "--max-cycles", "config": "--config",
+_OWN_FLAGS = {"n_drones": "--drones", "max_cycles": "--max-cycles", "config": "--config", "scenario": "--scenario",
               "render_mode": "nothing (bench renders no frames)"}
 
 
@@ -152,7 +157,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--drones", default="3,4,6,8,10", metavar="N[,N...]", help="swarm sizes (default: 3,4,6,8,10)")
     b.add_argument("--seeds", default="1", metavar="K|S,S...|A:B",
                    help="a count K (seeds 0..K-1), a comma list, or a range A:B (default: 1, i.e. seed 0)")
-    b.add_argument("--config", metavar="FILE", help="scenario file (.toml or .json) over the SPEC defaults")
+    b.add_argument("--scenario", metavar="NAME",
+                   help="a shipped scenario as the base config (paper, l_field, campus, lake, corridor, procedural); "
+                        "--config and --set apply over it (default: the paper's)")
+    b.add_argument("--config", metavar="FILE", help="scenario file (.toml or .json) over the SPEC defaults (or --scenario)")
     b.add_argument("--set", action="append", metavar="FIELD=VALUE", dest="overrides",
                    help="override one scenario field, e.g. --set raster_cell_m=0.2 (repeatable)")
     b.add_argument("--max-cycles", type=int, metavar="STEPS", help="episode length cap in steps (default: the config's)")
@@ -183,6 +191,11 @@ def _check_options(args: argparse.Namespace) -> None:
         raise _UsageError(f"--jobs must be at least 1, got {args.jobs}")
     if args.config is not None and not os.path.isfile(args.config):
         raise _UsageError(f"--config: no such file: {args.config}")
+    if args.scenario is not None:
+        from . import scenarios
+
+        if args.scenario not in scenarios.names():
+            raise _UsageError(f"unknown --scenario {args.scenario!r}; choose from {', '.join(scenarios.names())}")
     if not args.no_figures:
         try:
             import matplotlib  # noqa: F401
@@ -237,13 +250,30 @@ def _bench(args: argparse.Namespace) -> int:
     overrides = parse_set(args.overrides)
     _check_options(args)
     try:
-        _check_scenarios(args, drones, overrides)
+        _check_scenarios(args, drones, _env_keywords(args, overrides))
     except ConfigError as e:
         _err(_config_message(e))
         return 2
     _check_policies(policies)
     _prepare_out(args.out)
+    _map_note(args, policies)
     return _run_and_report(args, drones, seeds, policies, overrides)
+
+
+def _env_keywords(args: argparse.Namespace, overrides: dict[str, Any]) -> dict[str, Any]:
+    """The environment keywords besides N, config and max_cycles: the --set overrides and the
+    --scenario (the base the config file and overrides apply over)."""
+    return {**overrides, "scenario": args.scenario} if args.scenario is not None else dict(overrides)
+
+
+#: Printed before a run of the reference controller on a map (README, "Scenarios").
+MAP_NOTE = ("note: the reference controller plans on the area's bounding box; on this map the geofence stops its "
+            "drones at the outline and keep-out zones (zone-aware planning is a later issue)")
+
+
+def _map_note(args: argparse.Namespace, policies: list[str]) -> None:
+    if args.scenario not in (None, "paper") and any(p in ("reference", "blind") for p in policies):
+        print(MAP_NOTE, file=sys.stderr)
 
 
 def _meta(args: argparse.Namespace, drones, seeds, policies, overrides) -> dict[str, Any]:
@@ -253,6 +283,7 @@ def _meta(args: argparse.Namespace, drones, seeds, policies, overrides) -> dict[
         drones=drones,
         policies=policies,
         seeds=seeds,
+        scenario=args.scenario,
         config_file=os.path.abspath(args.config) if args.config else None,
         overrides=overrides,
         max_cycles=args.max_cycles,
@@ -283,7 +314,7 @@ def _run_and_report(args: argparse.Namespace, drones, seeds, policies, overrides
     try:
         results = bench.run_suite(drones=drones, policies=policies, seeds=seeds, config=args.config,
                                   max_cycles=args.max_cycles, record=record, progress=not args.no_progress,
-                                  env_overrides=overrides, on_result=checkpoint, jobs=args.jobs)
+                                  env_overrides=_env_keywords(args, overrides), on_result=checkpoint, jobs=args.jobs)
     except ConfigError as e:
         _err(_config_message(e))
         return 2
@@ -341,7 +372,7 @@ def _scenario_config(args: argparse.Namespace, overrides: dict[str, Any], n: int
     """The resolved scenario (first N) for the record, so a run can be reproduced."""
     from .coverage_v0 import CoverageEnv
 
-    env = CoverageEnv(n_drones=n, config=args.config, max_cycles=args.max_cycles, **overrides)
+    env = CoverageEnv(n_drones=n, config=args.config, max_cycles=args.max_cycles, **_env_keywords(args, overrides))
     cfg = dict(env.config)
     env.close()
     cfg.pop("n_drones", None)

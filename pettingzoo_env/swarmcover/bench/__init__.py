@@ -17,7 +17,8 @@ One module per job, smallest first (everything is re-exported here):
   :func:`summarise` and :func:`format_table`.
 * :mod:`.io` — :func:`results_document`, :func:`write_json_atomic`, :func:`write_text_atomic`.
 * :mod:`.figures` — :func:`plot_trajectories` (Figs. 4/5), :func:`plot_coverage` (Fig. 6),
-  :func:`plot_altitude_error` (Fig. 7) and :func:`write_figures`.
+  :func:`plot_altitude_error` (Fig. 7), :func:`write_figures` and :func:`draw_map` (a map's outline,
+  holes and zones over any axes).
 
 Everything is deterministic given the seeds: the episode seed fixes the bandwidth field and the
 engine, and the random policy draws from a generator seeded with the same value.
@@ -25,7 +26,7 @@ engine, and the random policy draws from a generator seeded with the same value.
 
 from __future__ import annotations
 
-from .figures import figure_runs, plot_altitude_error, plot_coverage, plot_trajectories, write_figures
+from .figures import draw_map, figure_runs, plot_altitude_error, plot_coverage, plot_trajectories, write_figures
 from .io import check_writable, jsonable, results_document, write_json_atomic, write_text_atomic
 from .policies import POLICIES, RandomPolicy, make_policy, policy_label, register_policy
 from .runner import CURVE_DT_S, PAPER_DRONES, run_episode, run_suite
@@ -57,4 +58,5 @@ __all__ = [
     "plot_coverage",
     "plot_altitude_error",
     "write_figures",
+    "draw_map",
 ]

@@ -12,7 +12,7 @@ import numpy as np
 
 from .io import file_mode
 
-__all__ = ["plot_trajectories", "plot_coverage", "plot_altitude_error", "figure_runs", "write_figures"]
+__all__ = ["plot_trajectories", "plot_coverage", "plot_altitude_error", "figure_runs", "write_figures", "draw_map"]
 
 
 def _plt():
@@ -40,6 +40,52 @@ def _save(fig, path: str | os.PathLike) -> str:
     finally:
         _plt().close(fig)
     return path
+
+
+def draw_map(ax, geometry: dict[str, Any] | None, z_max_m: float = 15.0) -> None:
+    """Draws a map (``env.map_geometry()``) over ``ax`` in metres: the outline (black line),
+    holes (blue, hatched: no coverage needed; an island inside a hole is left clear), no-fly
+    zones (red, cross-hatched) and buildings shaded grey by height (darker = taller, up to
+    ``z_max_m``; taller buildings are no-fly zones). Nothing is drawn for the plain rectangle."""
+    if not geometry or geometry.get("plain", False):
+        return
+    from matplotlib.patches import Polygon
+
+    ax.add_patch(Polygon(geometry["outline"], closed=True, fill=False, ec="black", lw=1.4, zorder=6))
+    for k, hole in enumerate(geometry["holes"]):
+        depth = sum(_inside(o, hole[0]) for o in geometry["holes"] if o is not hole)
+        if depth % 2:  # an island: coverable again, outlined only
+            ax.add_patch(Polygon(hole, closed=True, fill=False, ec="#2b6cb0", lw=1.0, zorder=6))
+        else:
+            ax.add_patch(Polygon(hole, closed=True, fc="#9ec5e8", ec="#2b6cb0", hatch="//", alpha=0.55, lw=1.0,
+                                 zorder=5, label="hole (no coverage)" if k == 0 else None))
+    first_building, first_zone = True, True
+    for zone in geometry["zones"]:
+        h = zone["height_m"]
+        h = float("inf") if h is None else float(h)  # results.json stores inf as null
+        if np.isinf(h):
+            ax.add_patch(Polygon(zone["polygon"], closed=True, fc="#c0392b", ec="#7b241c", hatch="xx", alpha=0.6,
+                                 lw=1.0, zorder=5, label="no-fly zone" if first_zone else None))
+            first_zone = False
+        else:
+            grey = 0.8 - 0.55 * min(1.0, h / z_max_m)
+            ax.add_patch(Polygon(zone["polygon"], closed=True, fc=str(grey), ec="black", alpha=0.75, lw=0.8, zorder=5,
+                                 label="building (grey by height)" if first_building else None))
+            c = np.mean(np.asarray(zone["polygon"], dtype=np.float64), axis=0)
+            ax.text(c[0], c[1], f"{h:.0f} m", ha="center", va="center", fontsize=7, zorder=7,
+                    color="white" if grey < 0.5 else "black")
+            first_building = False
+
+
+def _inside(poly, point) -> bool:
+    """Even–odd point-in-polygon."""
+    x, y = point
+    hit = False
+    pts = list(poly)
+    for (x0, y0), (x1, y1) in zip(pts, pts[1:] + pts[:1]):
+        if (y0 > y) != (y1 > y) and x < x0 + (y - y0) / (y1 - y0) * (x1 - x0):
+            hit = not hit
+    return hit
 
 
 def _intervals(flags: np.ndarray) -> list[tuple[int, int]]:
@@ -95,6 +141,7 @@ def _paths_panel(ax, result: dict[str, Any]) -> None:
         for k, (a, b) in enumerate(_intervals(flags)):
             ax.plot(pos[a:b + 1, 0, 0], pos[a:b + 1, 0, 1], color="#d62728", lw=2.2, zorder=4, solid_capstyle="round",
                     label="leader in Recovery" if k == 0 else None)
+    draw_map(ax, rec.get("map"))
     ax.plot(pos[0, 0, 0], pos[0, 0, 1], "o", color="#1f5fbf", ms=8, mec="black", zorder=5, label="start")
     ax.plot(pos[-1, 0, 0], pos[-1, 0, 1], "*", color="#1f5fbf", ms=14, mec="black", zorder=5, label="end")
     ax.plot(pos[0, 1:, 0], pos[0, 1:, 1], "o", color="#8a8a8a", ms=5, mec="black", zorder=5)
@@ -103,10 +150,11 @@ def _paths_panel(ax, result: dict[str, Any]) -> None:
     m = result["metrics"]
     ax.set_title(f"trajectories and covered area (coverage {100 * m['coverage']:.1f} %, t = {m['sim_time_s']:.0f} s)")
     handles, labels = ax.get_legend_handles_labels()
-    order = [labels.index(k) for k in ("leader", "followers", "reference path", "leader in Recovery", "start", "end")
+    order = [labels.index(k) for k in ("leader", "followers", "reference path", "leader in Recovery", "start", "end",
+                                       "hole (no coverage)", "no-fly zone", "building (grey by height)")
              if k in labels]
     ax.legend([handles[i] for i in order], [labels[i] for i in order], loc="upper center", bbox_to_anchor=(0.5, -0.09),
-              ncol=len(order), fontsize=8, frameon=False, handlelength=1.6, columnspacing=1.0)
+              ncol=min(len(order), 6), fontsize=8, frameon=False, handlelength=1.6, columnspacing=1.0)
 
 
 def _quality_panel(fig, axq, result: dict[str, Any]) -> None:
@@ -117,6 +165,7 @@ def _quality_panel(fig, axq, result: dict[str, Any]) -> None:
     q = np.ma.masked_where(rec["covered_mask"] <= 0, rec["best_quality"])
     im = axq.imshow(q, origin="lower", extent=extent, cmap="viridis", vmin=0, vmax=1, interpolation="nearest")
     axq.plot(pos[:, 0, 0], pos[:, 0, 1], color="white", lw=0.6, alpha=0.7)
+    draw_map(axq, rec.get("map"))
     axq.set_title(f"best video quality per covered cell (mean {result['metrics']['mean_quality']:.3f})")
     fig.colorbar(im, ax=axq, shrink=0.85, label="quality q (grey: not covered)")
 

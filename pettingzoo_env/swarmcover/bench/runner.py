@@ -190,6 +190,7 @@ class _Recorder:
             "covered_mask": _block_mean(best > 0, h_px, w_px),
             "best_quality": _block_mean(best, h_px, w_px, mask=best > 0),
             "footprints": np.asarray(engine.footprints, dtype=np.float64).copy(),
+            "map": engine.map_geometry(),  # outline, holes, zones (heights with inf) for the figures
             "bandwidth_grid": np.asarray(engine.bandwidth_grid(100, max(1, int(round(100 * ratio)))), dtype=np.float64),
         }
 
