@@ -237,6 +237,29 @@ def test_campus_buildings_and_substation_never_entered():
     assert env.metrics()["geofence_hits"] == sum(hits)
 
 
+@pytest.mark.parametrize("scenario,seed", [("campus", 0), ("corridor", 1), ("procedural", 2), ("procedural", 3),
+                                           ("l_field", 4), ("lake", 5)])
+def test_random_flight_never_enters_a_keep_out_zone(scenario, seed):
+    """Headings held for 2–5 s at full speed, climbing and sinking: every step's positions are in
+    the free space of that step's altitude, and the hits add up."""
+    env = parallel_env(scenario=scenario, n_drones=6, max_cycles=1500, **FAST)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    geo, total = env.map_geometry(), 0
+    acts, change_at = {}, 0
+    for t in range(1500):
+        if not env.agents:
+            break
+        if t == change_at:  # a new heading for every drone, held 2–5 s
+            acts = {a: rng.choice([-1.0, 1.0], 3).astype(np.float32) for a in env.agents}
+            change_at = t + int(rng.integers(20, 50))
+        _, _, _, _, infos = env.step(acts)
+        total += infos["drone_0"]["geofence_hits"]
+        for k, (x, y, z) in enumerate(env.positions()):
+            assert free(geo, x, y, z), f"step {t}: drone {k} at ({x:.4f}, {y:.4f}, {z:.3f})"
+    assert total > 0 and env.metrics()["geofence_hits"] == total
+
+
 # ----- coverage of the coverable area -----
 
 KNOWN_AREAS = {

@@ -147,7 +147,8 @@ def build_parser() -> argparse.ArgumentParser:
         "bench",
         help="run the benchmark: metrics table, results.json and the paper's figures",
         description=(
-            "Run policies on the paper's scenarios and report the SPEC §4 metrics. Prints the table, "
+            "Run policies on the paper's scenarios (or a shipped map, --scenario) and report the SPEC §4 metrics. "
+            "Prints the table, "
             "writes OUT/results.json (atomically), OUT/table.md and the figures "
             "(Fig. 4/5 trajectories for N = 3 and 10, Fig. 6 coverage over time, Fig. 7 altitude error for N = 6)."
         ),
@@ -157,8 +158,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--drones", default="3,4,6,8,10", metavar="N[,N...]", help="swarm sizes (default: 3,4,6,8,10)")
     b.add_argument("--seeds", default="1", metavar="K|S,S...|A:B",
                    help="a count K (seeds 0..K-1), a comma list, or a range A:B (default: 1, i.e. seed 0)")
+    from . import scenarios
+
     b.add_argument("--scenario", metavar="NAME",
-                   help="a shipped scenario as the base config (paper, l_field, campus, lake, corridor, procedural); "
+                   help=f"a shipped scenario as the base config ({', '.join(scenarios.names())}); "
                         "--config and --set apply over it (default: the paper's)")
     b.add_argument("--config", metavar="FILE", help="scenario file (.toml or .json) over the SPEC defaults (or --scenario)")
     b.add_argument("--set", action="append", metavar="FIELD=VALUE", dest="overrides",
