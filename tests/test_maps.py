@@ -572,3 +572,23 @@ def test_optional_fields_are_keywords_too():
     env.reset(seed=0)
     assert env.positions()[0][:2].tolist() == [50.0, 40.0]
     assert env.config["observation"]["keep_out"] is False
+
+
+@pytest.mark.parametrize("scenario", ["campus", "lake", "procedural"])
+def test_state_stays_in_its_space_on_maps(scenario):
+    env = parallel_env(scenario=scenario, n_drones=4, max_cycles=150, **FAST)
+    env.reset(seed=7)
+    rng = np.random.default_rng(7)
+    while env.agents:
+        env.step({a: rng.uniform(-1, 1, 3).astype(np.float32) for a in env.agents})
+        assert env.state_space.contains(env.state())
+
+
+def test_gymnasium_view_on_a_map_passes_check_env():
+    import gymnasium
+    from gymnasium.utils.env_checker import check_env
+
+    g = gymnasium.make("swarmcover/Coverage-v0", n_drones=3, scenario="campus", raster_cell_m=0.5)
+    obs, _ = g.reset(seed=0)
+    assert obs.shape == (3 * (163 + 3 + 121),)
+    check_env(g.unwrapped, skip_render_check=True)
