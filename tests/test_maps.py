@@ -397,9 +397,12 @@ def test_paper_layout_is_todays_163_values():
     env = parallel_env(n_drones=3)
     layout = _check_layout(env)
     assert env.engine.obs_dim == 163
-    assert layout[0][:3] == ("position", 0, 2)
-    assert [b[0] for b in layout][-2:] == ["frontier", "patch"]
-    assert layout[-1][1:3] == (163 - 121, 163)
+    # Today's layout, block by block (the learned baselines and evaluate.py read these offsets).
+    assert [b[:3] for b in layout] == [
+        ("position", 0, 2), ("altitude", 2, 3), ("role", 3, 4), ("velocity", 4, 7), ("bandwidth", 7, 8),
+        ("reference_altitude", 8, 9), ("altitude_error", 9, 10), ("footprint", 10, 11), ("overlap", 11, 12),
+        ("neighbours", 12, 36), ("progress", 36, 38), ("frontier", 38, 42), ("patch", 42, 163),
+    ]
     assert "keep_out" not in [b[0] for b in layout]
 
 
@@ -410,6 +413,9 @@ def test_map_layouts_end_with_keep_out_blocks(scenario):
     p = env.config["observation"]["patch_cells"]
     assert [(b[0], b[2] - b[1]) for b in layout[-2:]] == [("keep_out", 3), ("keep_out_patch", p * p)]
     assert env.engine.obs_dim == 163 + 3 + p * p
+    # The paper's blocks come first, unchanged: the keep-out blocks are appended.
+    paper = parallel_env(n_drones=3).observation_layout()
+    assert [b[:3] for b in layout[:-2]] == [b[:3] for b in paper]
 
 
 def test_observation_keep_out_forces_the_blocks():
