@@ -112,3 +112,17 @@ def test_the_plain_rectangle_draws_no_map():
     assert not ax.patches
     plt.close(fig)
     assert set(scenarios.names()) >= {"paper", "campus", "lake", "l_field", "corridor", "procedural"}
+
+
+def test_render_scenarios_script_draws_a_png(tmp_path):
+    """scripts/render_scenarios.py (the README's pictures) runs on a short flight."""
+    import importlib.util
+    import os
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    spec = importlib.util.spec_from_file_location("render_scenarios", os.path.join(root, "scripts", "render_scenarios.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["lake", "campus", "--steps", "20", "--drones", "3", "--out", str(tmp_path)]) == 0
+    for name in ("lake", "campus"):
+        assert (tmp_path / f"{name}.png").read_bytes()[:8] == PNG_MAGIC
