@@ -467,6 +467,7 @@ def test_batch_on_procedural_is_lock_step_with_single_envs():
         o, _ = env.reset(seed=seed + e)
         np.testing.assert_array_equal(obs[e], np.stack([o[a] for a in agents]))
     rng = np.random.default_rng(1)
+    areas = set()
     for t in range(60):  # two auto-resets per env: new layouts drawn in both
         acts = rng.uniform(-1.2, 1.2, (m, 3, 3)).astype(np.float32)
         obs, rew, term, trunc = batch.step(acts)
@@ -479,6 +480,11 @@ def test_batch_on_procedural_is_lock_step_with_single_envs():
                 o, _ = env.reset(seed=int(batch.episode_seeds()[e]))
                 single = np.stack([o[a] for a in agents])
             np.testing.assert_array_equal(obs[e], single, err_msg=f"step {t} env {e}")
+            # The same layout: its no-fly zones fix the coverable area (the batch has no
+            # map_geometry; its metrics carry the area).
+            assert batch.metrics(e)["coverable_area_m2"] == env.metrics()["coverable_area_m2"]
+            areas.add(env.metrics()["coverable_area_m2"])
+    assert len(areas) > 3  # the layouts differ between envs and episodes
 
 
 # ----- bad maps -----
