@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
-import swarmcover
 from swarmcover import ConfigError, scenarios, vector
 from swarmcover.coverage_v0 import CoverageEnv, env as aec_env, parallel_env
 
