@@ -97,7 +97,8 @@ def test_ctrl_c_with_two_jobs_exits_cleanly(tmp_path):
     config.write_text(SMALL_TOML)
     cmd = [sys.executable, "-m", "swarmcover.cli", "bench", "--drones", "3,4", "--seeds", "50", "--policy", "random",
            "--jobs", "2", "--no-figures", "--config", str(config), "--out", str(tmp_path / "o")]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    # stderr has one reader (the thread below): a second one would split the output between them.
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     stderr = bytearray()
     pool_started = threading.Event()
 
@@ -114,8 +115,8 @@ def test_ctrl_c_with_two_jobs_exits_cleanly(tmp_path):
     assert pool_started.wait(timeout=120), "the pool never started"
     time.sleep(1.0)  # let the workers get into their episodes (not a timing assertion)
     proc.send_signal(signal.SIGINT)
-    out, _ = proc.communicate(timeout=120)
-    reader.join(timeout=10)
+    proc.wait(timeout=120)
+    reader.join(timeout=30)
     text = stderr.decode(errors="replace")
     assert proc.returncode == 130, text
     assert "Traceback" not in text and "KeyboardInterrupt" not in text, text
