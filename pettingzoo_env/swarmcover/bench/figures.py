@@ -78,14 +78,10 @@ def draw_map(ax, geometry: dict[str, Any] | None, z_max_m: float = 15.0) -> None
 
 
 def _inside(poly, point) -> bool:
-    """Even–odd point-in-polygon."""
-    x, y = point
-    hit = False
-    pts = list(poly)
-    for (x0, y0), (x1, y1) in zip(pts, pts[1:] + pts[:1]):
-        if (y0 > y) != (y1 > y) and x < x0 + (y - y0) / (y1 - y0) * (x1 - x0):
-            hit = not hit
-    return hit
+    """Even–odd point-in-polygon (the renderer's rule)."""
+    from .._render import polygon_mask
+
+    return bool(polygon_mask(poly, np.array([point[0]], float), np.array([point[1]], float))[0])
 
 
 def _intervals(flags: np.ndarray) -> list[tuple[int, int]]:

@@ -5,11 +5,17 @@
 //! not grow with the explored area. "early" reports 200 steps per iteration (its throughput line
 //! is steps/s), "late" one.
 //!
+//! `map8/N3/early` is the same on a 100 × 100 m map with 8 keep-out zones (4 no-fly, 4
+//! buildings): geofence, coverable mask and the keep-out observation blocks. After the
+//! criterion groups, an interleaved comparison in this process prints the map's cost as a
+//! ratio of the paper scenario's (goal: ≤ 1.3×).
+//!
 //! Run: `cargo bench -p swarmcover --bench engine_step`
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
-use swarmcover::{config::ScenarioConfig, World};
+use swarmcover::config::{NoFlyConfig, ScenarioConfig};
+use swarmcover::World;
 
 /// A scripted lawnmower: sweep east/west, drop south at the borders, climb to z_max.
 fn sweep_action(world: &World, k: usize) -> [f64; 3] {
@@ -21,8 +27,26 @@ fn sweep_action(world: &World, k: usize) -> [f64; 3] {
     [ax, ay, 1.0]
 }
 
+/// The paper scenario, or with `zones` the 8-zone map.
+fn config(n: usize, zones: bool) -> ScenarioConfig {
+    let mut cfg = ScenarioConfig { n_drones: n, max_cycles: u64::MAX / 2, coverage_target: 1.0, ..Default::default() };
+    if zones {
+        let sq = |x: f64, y: f64, s: f64| vec![[x, y], [x + s, y], [x + s, y + s], [x, y + s]];
+        cfg.no_fly = [(30.0, 60.0, f64::INFINITY), (60.0, 70.0, f64::INFINITY), (15.0, 20.0, f64::INFINITY), (75.0, 15.0, f64::INFINITY), (45.0, 35.0, 8.0), (80.0, 45.0, 11.0), (20.0, 45.0, 14.0), (50.0, 5.0, 9.0)]
+            .iter()
+            .map(|&(x, y, h)| NoFlyConfig { polygon: sq(x, y, 10.0), height_m: h })
+            .collect();
+        cfg.reward.w_geofence = 0.01;
+    }
+    cfg
+}
+
 fn world(n: usize, warm_steps: usize) -> World {
-    let cfg = ScenarioConfig { n_drones: n, max_cycles: u64::MAX / 2, coverage_target: 1.0, ..Default::default() };
+    world_of(config(n, false), warm_steps)
+}
+
+fn world_of(cfg: ScenarioConfig, warm_steps: usize) -> World {
+    let n = cfg.n_drones;
     let mut w = World::new(cfg).unwrap();
     w.reset(Some(1));
     for k in 0..warm_steps {
@@ -78,7 +102,46 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
+    let mut wm = world_of(config(3, true), 0);
+    let mut obs = vec![0f32; 3 * wm.obs_dim()];
+    g.throughput(Throughput::Elements(EARLY_STEPS));
+    g.bench_function(BenchmarkId::new("map8/N3", "early"), |b| {
+        b.iter_custom(|iters| {
+            let mut total = std::time::Duration::ZERO;
+            for _ in 0..iters {
+                wm.reset(Some(1));
+                let t = std::time::Instant::now();
+                for k in 0..EARLY_STEPS as usize {
+                    black_box(step_and_observe(&mut wm, k, 3, &mut obs));
+                }
+                total += t.elapsed();
+            }
+            total
+        })
+    });
     g.finish();
+    compare_map_to_paper();
+}
+
+/// Seconds for 2000 steps (10 episodes' first 200) of `w`.
+fn time_early(w: &mut World, obs: &mut [f32]) -> f64 {
+    let t = std::time::Instant::now();
+    for _ in 0..10 {
+        w.reset(Some(1));
+        for k in 0..EARLY_STEPS as usize {
+            black_box(step_and_observe(w, k, 3, obs));
+        }
+    }
+    t.elapsed().as_secs_f64()
+}
+
+/// Interleaved rounds in this process: the map's step + observe cost over the paper's.
+fn compare_map_to_paper() {
+    let (mut paper, mut map) = (world_of(config(3, false), 0), world_of(config(3, true), 0));
+    let (mut op, mut om) = (vec![0f32; 3 * paper.obs_dim()], vec![0f32; 3 * map.obs_dim()]);
+    let mut ratios: Vec<f64> = (0..15).map(|_| time_early(&mut map, &mut om) / time_early(&mut paper, &mut op)).collect();
+    ratios.sort_by(f64::total_cmp);
+    eprintln!("map8 / paper, N = 3, early step + observe: median ratio {:.3} (15 interleaved rounds; goal <= 1.3)", ratios[7]);
 }
 
 criterion_group!(benches, bench);

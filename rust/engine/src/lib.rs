@@ -1,23 +1,34 @@
 //! # swarmcover — the simulation engine
 //!
-//! A swarm of camera drones covers a rectangle while streaming video over a network whose
+//! A swarm of camera drones covers an area while streaming video over a network whose
 //! bandwidth varies in space (the scenario of `shared/paper.txt`). This crate is pure Rust (no
 //! PyO3): the PettingZoo environment, the batched vector env and the reference controller are
 //! built on it.
 //!
+//! **Structure.** [`sim::Sim`] is the simulation core (dynamics, geofence, map, bandwidth
+//! field, coverage raster, pair geometry); the scenario rules ([`scenario::Rules`], in
+//! [`rules`]) decide spawn, reward, observation blocks, termination and extra metrics;
+//! [`world::World`] runs one core under its rules; [`batch::BatchWorld`] steps many worlds.
+//! A new feature is one module under [`rules`] plus its config section: see [`scenario`].
+//!
 //! | module | what | paper |
 //! |---|---|---|
 //! | [`config`] | validated scenario configuration (TOML / JSON / dict) | §IV, Table I |
+//! | [`sim`] | the simulation core | — |
+//! | [`scenario`] | the rule hooks and how to add a feature | — |
+//! | [`rules`] | the rules: the paper's task, keep-out observations, procedural zones | — |
+//! | [`map`] | outline, holes, no-fly zones and buildings; validation, masks, reachability, generator | — |
+//! | [`geofence`] | drones stay in the free space | — |
 //! | [`dynamics`] | single integrator, per-role input bounds, altitude limits | (1), (3), (4), (6) |
-//! | [`geometry`] | area, footprint L = 2·z·tan(φ/2) | §II-C |
+//! | [`geometry`] | area extent, footprint L = 2·z·tan(φ/2) | §II-C |
 //! | [`bandwidth`] | bandwidth fields, H mapping | (17), §IV |
 //! | [`quality`] | video quality model | SPEC §1 |
-//! | [`coverage`] | coverage raster (covered / best quality / first time) | SPEC §1 |
+//! | [`coverage`] | coverage raster (covered / best quality / first time), coverable mask | SPEC §1 |
 //! | [`frontier`] | frontier targets (nearest unfinished block per drone) for observations | — |
 //! | [`union_area`] | exact union-area oracle of axis-aligned squares | — |
 //! | [`overlap`] | pairwise overlap, stitchability, separation | (5) |
-//! | [`metrics`] | SPEC §4 benchmark metrics | SPEC §4 |
-//! | [`world`] | one environment: step, reward, observations | — |
+//! | [`metrics`] | SPEC §4 benchmark metrics, accumulated per step | SPEC §4 |
+//! | [`world`] | one environment: a core under its rules; the observation layout | — |
 //! | [`batch`] | M environments stepped in one call | — |
 
 pub mod bandwidth;

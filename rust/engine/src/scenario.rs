@@ -76,9 +76,10 @@ pub trait Rules: std::fmt::Debug + Send + Sync {
         Vec::new()
     }
 
-    /// Writes block `block` (an index into [`Rules::obs_blocks`]) of drone `k`; every value in
-    /// [−1, 1].
-    fn write_obs(&self, _block: usize, _frame: &ObsFrame<'_>, _k: usize, _out: &mut [f32]) {}
+    /// Writes this rule's blocks of drone `k`, in the order of [`Rules::obs_blocks`], into
+    /// `out` (their summed length; a rule's blocks are contiguous in the layout); every value
+    /// in [−1, 1]. One call per rule and drone keeps the per-drone cost of the layout flat.
+    fn write_obs(&self, _frame: &ObsFrame<'_>, _k: usize, _out: &mut [f32]) {}
 
     /// After every step (accumulate metrics).
     fn on_step(&mut self, _sim: &Sim, _step: &Advance) {}

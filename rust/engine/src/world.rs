@@ -68,9 +68,6 @@ pub struct LayoutEntry {
     pub start: usize,
     pub len: usize,
     pub description: String,
-    /// Which rule writes it, and its index among that rule's blocks.
-    rule: usize,
-    block: usize,
 }
 
 /// One simulated environment.
@@ -79,6 +76,8 @@ pub struct World {
     sim: Sim,
     rules: Vec<Box<dyn Rules>>,
     layout: Vec<LayoutEntry>,
+    /// Per rule, the span `[start, end)` of its blocks in an observation.
+    rule_spans: Vec<(usize, usize)>,
     obs_dim: usize,
     max_cycles: u64,
     phase: Phase,
@@ -93,18 +92,22 @@ impl World {
         cfg.validate()?;
         let rules = crate::scenario::build(&cfg);
         let mut layout = Vec::new();
+        let mut rule_spans = Vec::with_capacity(rules.len());
         let mut start = 0;
-        for (r, rule) in rules.iter().enumerate() {
-            for (b, blk) in rule.obs_blocks().into_iter().enumerate() {
-                layout.push(LayoutEntry { name: blk.name, start, len: blk.len, description: blk.description, rule: r, block: b });
+        for rule in &rules {
+            let first = start;
+            for blk in rule.obs_blocks() {
+                layout.push(LayoutEntry { name: blk.name, start, len: blk.len, description: blk.description });
                 start += blk.len;
             }
+            rule_spans.push((first, start));
         }
         Ok(World {
             max_cycles: cfg.max_cycles,
             sim: Sim::new(cfg),
             rules,
             layout,
+            rule_spans,
             obs_dim: start,
             phase: Phase::NeedsReset,
             metrics: Metrics::new(),
@@ -250,8 +253,8 @@ impl World {
     }
 
     fn observe_with(&self, frame: &ObsFrame<'_>, k: usize, out: &mut [f32]) {
-        for e in &self.layout {
-            self.rules[e.rule].write_obs(e.block, frame, k, &mut out[e.start..e.start + e.len]);
+        for (rule, &(start, end)) in self.rules.iter().zip(&self.rule_spans) {
+            rule.write_obs(frame, k, &mut out[start..end]);
         }
     }
 

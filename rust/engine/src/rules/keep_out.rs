@@ -90,22 +90,20 @@ impl Rules for KeepOutRules {
         ]
     }
 
-    fn write_obs(&self, block: usize, f: &ObsFrame<'_>, k: usize, out: &mut [f32]) {
+    fn write_obs(&self, f: &ObsFrame<'_>, k: usize, out: &mut [f32]) {
         let s = f.sim.states[k];
-        if block == 0 {
-            let (q, dist) = f.sim.map.nearest_keep_out(s[0], s[1], s[2]);
-            let (ux, uy) = if dist > 1e-9 { ((q[0] - s[0]) / dist, (q[1] - s[1]) / dist) } else { (0.0, 0.0) };
-            out.copy_from_slice(&[ux.clamp(-1.0, 1.0) as f32, uy.clamp(-1.0, 1.0) as f32, (dist / self.range_m).min(1.0) as f32]);
-            return;
-        }
+        let (q, dist) = f.sim.map.nearest_keep_out(s[0], s[1], s[2]);
+        let (ux, uy) = if dist > 1e-9 { ((q[0] - s[0]) / dist, (q[1] - s[1]) / dist) } else { (0.0, 0.0) };
+        out[..3].copy_from_slice(&[ux.clamp(-1.0, 1.0) as f32, uy.clamp(-1.0, 1.0) as f32, (dist / self.range_m).min(1.0) as f32]);
         let (p, h) = (self.patch_cells, self.patch_cell_m);
         let half = (p / 2) as f64;
         let z = s[2] as f32;
+        let patch = &mut out[3..3 + p * p];
         for r in 0..p {
             let y = s[1] + h * (half - r as f64);
             for col in 0..p {
                 let x = s[0] + h * (col as f64 - half);
-                out[r * p + col] = if z < self.height_at(x, y) { 1.0 } else { 0.0 };
+                patch[r * p + col] = if z < self.height_at(x, y) { 1.0 } else { 0.0 };
             }
         }
     }

@@ -29,7 +29,7 @@ impl PaperRules {
     }
 }
 
-/// The base observation blocks, in order (indices are the constants below).
+/// The base observation blocks, in order (`write_obs` writes them in this order).
 fn blocks(cfg: &ScenarioConfig) -> Vec<ObsBlock> {
     let o = &cfg.observation;
     let (k, p) = (o.n_neighbours, o.patch_cells);
@@ -78,23 +78,10 @@ fn c(v: f64) -> f32 {
     v.clamp(-1.0, 1.0) as f32
 }
 
-/// Block indices of [`PaperRules::obs_blocks`].
-const POSITION: usize = 0;
-const ALTITUDE: usize = 1;
-const ROLE: usize = 2;
-const VELOCITY: usize = 3;
-const BANDWIDTH: usize = 4;
-const REFERENCE_ALTITUDE: usize = 5;
-const ALTITUDE_ERROR: usize = 6;
-const FOOTPRINT: usize = 7;
-const OVERLAP: usize = 8;
-const NEIGHBOURS: usize = 9;
-const PROGRESS: usize = 10;
-const FRONTIER: usize = 11;
-const PATCH: usize = 12;
-
 /// Features per observed neighbour.
 pub const NEIGHBOUR_FEATURES: usize = 6;
+/// The own-state features (position … overlap) at the start of every observation.
+const OWN_FEATURES: usize = 12;
 
 impl Rules for PaperRules {
     fn name(&self) -> &'static str {
@@ -129,39 +116,30 @@ impl Rules for PaperRules {
         self.blocks.clone()
     }
 
-    fn write_obs(&self, block: usize, f: &ObsFrame<'_>, k: usize, out: &mut [f32]) {
+    fn write_obs(&self, f: &ObsFrame<'_>, k: usize, out: &mut [f32]) {
         let sim = f.sim;
         let d = &sim.cfg.drones;
+        let o = &sim.cfg.observation;
         let z_span = d.z_max_m - d.z_min_m;
         let s = sim.states[k];
-        match block {
-            POSITION | ALTITUDE | VELOCITY | BANDWIDTH => {
-                let mut g = [0f32; 7];
-                sim.drone_features(k, &mut g);
-                match block {
-                    POSITION => out.copy_from_slice(&g[0..2]),
-                    ALTITUDE => out[0] = g[2],
-                    VELOCITY => out.copy_from_slice(&g[3..6]),
-                    _ => out[0] = g[6],
-                }
-            }
-            ROLE => out[0] = if k == 0 { 1.0 } else { 0.0 },
-            REFERENCE_ALTITUDE => out[0] = c((sim.ref_alt_m[k] - d.z_min_m) / z_span),
-            ALTITUDE_ERROR => out[0] = c((s[2] - sim.ref_alt_m[k]) / z_span),
-            FOOTPRINT => out[0] = c(sim.footprints[k].width() / sim.side_at_z_max_m),
-            OVERLAP => out[0] = c(sim.geometry.max_overlap.get(k).copied().unwrap_or(0.0)),
-            NEIGHBOURS => write_neighbours(sim, k, out),
-            PROGRESS => {
-                out[0] = c(sim.raster.covered_fraction());
-                out[1] = c(sim.step_count as f64 / f.max_cycles as f64);
-            }
-            FRONTIER => write_frontier(sim, k, f.frontier[k], out),
-            PATCH => {
-                let o = &sim.cfg.observation;
-                sim.raster.patch_into(s[0], s[1], o.patch_cells, o.patch_cell_m, out);
-            }
-            _ => unreachable!("paper rules have {} blocks", PATCH + 1),
-        }
+        // position (2), altitude, role, velocity (3), bandwidth: the features shared with state().
+        let mut g = [0f32; 7];
+        sim.drone_features(k, &mut g);
+        out[0..3].copy_from_slice(&g[0..3]);
+        out[3] = if k == 0 { 1.0 } else { 0.0 };
+        out[4..8].copy_from_slice(&g[3..7]);
+        out[8] = c((sim.ref_alt_m[k] - d.z_min_m) / z_span);
+        out[9] = c((s[2] - sim.ref_alt_m[k]) / z_span);
+        out[10] = c(sim.footprints[k].width() / sim.side_at_z_max_m);
+        out[11] = c(sim.geometry.max_overlap.get(k).copied().unwrap_or(0.0));
+        let n0 = OWN_FEATURES;
+        let p0 = n0 + NEIGHBOUR_FEATURES * o.n_neighbours;
+        write_neighbours(sim, k, &mut out[n0..p0]);
+        out[p0] = c(sim.raster.covered_fraction());
+        out[p0 + 1] = c(sim.step_count as f64 / f.max_cycles as f64);
+        write_frontier(sim, k, f.frontier[k], &mut out[p0 + 2..p0 + 6]);
+        let pc = o.patch_cells;
+        sim.raster.patch_into(s[0], s[1], pc, o.patch_cell_m, &mut out[p0 + 6..p0 + 6 + pc * pc]);
     }
 }
 
