@@ -76,19 +76,19 @@ pub struct StepBuffers<'a> {
 
 /// Per-environment bookkeeping besides the world.
 #[derive(Clone, Debug)]
-struct Slot {
-    stream: SimRng,
-    episode_seed: u64,
-    episodes: u64,
+pub(crate) struct Slot {
+    pub(crate) stream: SimRng,
+    pub(crate) episode_seed: u64,
+    pub(crate) episodes: u64,
     /// Metrics of the last finished episode of this environment.
-    last_metrics: Option<MetricsReport>,
+    pub(crate) last_metrics: Option<MetricsReport>,
 }
 
 /// M worlds stepped together. See the module docs.
 #[derive(Debug)]
 pub struct BatchWorld {
-    worlds: Vec<World>,
-    slots: Vec<Slot>,
+    pub(crate) worlds: Vec<World>,
+    pub(crate) slots: Vec<Slot>,
     n: usize,
     obs_dim: usize,
     threads: usize,

@@ -618,6 +618,131 @@ impl CoverageRaster {
     }
 }
 
+// ----- snapshots (see `crate::snapshot`) -----
+
+/// The episode state of a raster, decoded from a snapshot and checked against this raster's
+/// dimensions; [`CoverageRaster::apply_state`] installs it. The dimensions, the blocked mask and
+/// the block thresholds are not in it: they follow from the config and the episode's map.
+#[derive(Debug)]
+pub(crate) struct RasterState {
+    best_q: Vec<u16>,
+    first_step: Vec<u32>,
+    covered_cells: u64,
+    quality_sum: u64,
+    map_counts: Vec<u32>,
+    block_counts: Vec<u32>,
+    open: Vec<u32>,
+    prev: Vec<Option<(CellRange, u16)>>,
+    floor: Vec<Option<(CellRange, u16)>>,
+}
+
+impl CoverageRaster {
+    /// Appends the episode state (cells run-length encoded).
+    pub(crate) fn save_state(&self, w: &mut crate::snapshot::Writer) {
+        w.rle_u16(&self.best_q);
+        w.rle_u32(&self.first_step);
+        w.u64(self.covered_cells);
+        w.u64(self.quality_sum);
+        w.rle_u32(&self.map_counts);
+        w.rle_u32(&self.blocks.counts);
+        w.u32s(&self.blocks.open);
+        for r in self.prev.iter().chain(&self.floor) {
+            save_range(w, r);
+        }
+    }
+
+    /// Reads an episode state written by [`CoverageRaster::save_state`] for a raster of these
+    /// dimensions. Every length is this raster's; every index is checked, so a hostile state
+    /// is an error, never a panic later.
+    pub(crate) fn load_state(&self, r: &mut crate::snapshot::Reader<'_>) -> crate::Result<RasterState> {
+        let cells = self.nx * self.ny;
+        let best_q = r.rle_u16(cells, "raster.best_quality")?;
+        let first_step = r.rle_u32(cells, "raster.first_step")?;
+        let covered_cells = r.u64()?;
+        let quality_sum = r.u64()?;
+        if covered_cells > cells as u64 || quality_sum > cells as u64 * Q_FULL as u64 {
+            return Err(r.bad("raster.covered_cells", "exceeds the raster"));
+        }
+        let map_counts = r.rle_u32(self.map_counts.len(), "raster.map_counts")?;
+        let kk = (self.map_k * self.map_k) as u32;
+        if map_counts.iter().any(|&c| c > kk) {
+            return Err(r.bad("raster.map_counts", "a count exceeds its map cell"));
+        }
+        let block_counts = r.rle_u32(self.blocks.counts.len(), "raster.block_counts")?;
+        if block_counts.iter().zip(&self.blocks.full).any(|(c, f)| c > f) {
+            return Err(r.bad("raster.block_counts", "a count exceeds its block"));
+        }
+        let open = r.u32s(self.blocks.counts.len(), "raster.open_blocks")?;
+        self.check_open(&block_counts, &open).map_err(|m| r.bad("raster.open_blocks", m))?;
+        let n = self.prev.len();
+        let mut ranges = Vec::with_capacity(2 * n);
+        for _ in 0..2 * n {
+            ranges.push(load_range(r, self.nx, self.ny)?);
+        }
+        let floor = ranges.split_off(n);
+        Ok(RasterState { best_q, first_step, covered_cells, quality_sum, map_counts, block_counts, open, prev: ranges, floor })
+    }
+
+    /// The open list must hold exactly the blocks whose counts are below their thresholds, once.
+    fn check_open(&self, counts: &[u32], open: &[u32]) -> Result<(), &'static str> {
+        let mut seen = vec![false; counts.len()];
+        for &b in open {
+            let b = b as usize;
+            if b >= counts.len() || seen[b] || counts[b] >= self.blocks.close_at[b] {
+                return Err("lists a block twice, out of range or closed");
+            }
+            seen[b] = true;
+        }
+        let n_open = counts.iter().zip(&self.blocks.close_at).filter(|(c, t)| c < t).count();
+        if n_open != open.len() {
+            return Err("misses an open block");
+        }
+        Ok(())
+    }
+
+    /// Installs a state from [`CoverageRaster::load_state`] (infallible: it was checked).
+    pub(crate) fn apply_state(&mut self, s: RasterState) {
+        self.best_q = s.best_q;
+        self.first_step = s.first_step;
+        self.covered_cells = s.covered_cells;
+        self.quality_sum = s.quality_sum;
+        self.map_counts = s.map_counts;
+        self.blocks.counts = s.block_counts;
+        self.blocks.pos.fill(u32::MAX);
+        for (p, &b) in s.open.iter().enumerate() {
+            self.blocks.pos[b as usize] = p as u32;
+        }
+        self.blocks.open = s.open;
+        self.prev = s.prev;
+        self.floor = s.floor;
+    }
+}
+
+fn save_range(w: &mut crate::snapshot::Writer, r: &Option<(CellRange, u16)>) {
+    match r {
+        None => w.u8(0),
+        Some((c, q)) => {
+            w.u8(1);
+            for v in [c.i0, c.i1, c.j0, c.j1] {
+                w.u32(v as u32);
+            }
+            w.u32(*q as u32);
+        }
+    }
+}
+
+fn load_range(r: &mut crate::snapshot::Reader<'_>, nx: usize, ny: usize) -> crate::Result<Option<(CellRange, u16)>> {
+    if !r.flag("raster.footprints")? {
+        return Ok(None);
+    }
+    let v: Vec<usize> = (0..4).map(|_| r.u32().map(|x| x as usize)).collect::<crate::Result<_>>()?;
+    let q = r.u32()?;
+    if v[0] > nx || v[1] > nx || v[2] > ny || v[3] > ny || q > u16::MAX as u32 {
+        return Err(r.bad("raster.footprints", "a cell range lies outside the raster"));
+    }
+    Ok(Some((CellRange { i0: v[0], i1: v[1], j0: v[2], j1: v[3] }, q as u16)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -19,6 +19,7 @@
 //! | [`metrics`] | SPEC §4 benchmark metrics | SPEC §4 |
 //! | [`world`] | one environment: step, reward, observations | — |
 //! | [`batch`] | M environments stepped in one call | — |
+//! | [`snapshot`] | versioned, checked binary snapshots of a world or a batch | — |
 
 pub mod bandwidth;
 pub mod batch;
@@ -37,6 +38,7 @@ pub mod rng;
 pub mod rules;
 pub mod scenario;
 pub mod sim;
+pub mod snapshot;
 pub mod union_area;
 pub mod world;
 

@@ -13,6 +13,17 @@ impl SimRng {
     pub fn seed_from_u64(seed: u64) -> SimRng {
         SimRng(ChaCha8Rng::seed_from_u64(seed))
     }
+    /// The generator's whole state: key, stream and word position (for snapshots).
+    pub(crate) fn parts(&self) -> ([u8; 32], u64, u128) {
+        (self.0.get_seed(), self.0.get_stream(), self.0.get_word_pos())
+    }
+    /// The generator at a state from [`SimRng::parts`]: it continues the same stream.
+    pub(crate) fn from_parts(seed: [u8; 32], stream: u64, word_pos: u128) -> SimRng {
+        let mut r = ChaCha8Rng::from_seed(seed);
+        r.set_stream(stream);
+        r.set_word_pos(word_pos);
+        SimRng(r)
+    }
     pub fn next_u64(&mut self) -> u64 {
         self.0.next_u64()
     }

@@ -41,6 +41,9 @@ pub struct Sim {
     pub(crate) field: Box<dyn BandwidthField>,
     pub(crate) raster: CoverageRaster,
     pub(crate) rng: SimRng,
+    /// The RNG as it was when this episode began (before the field was drawn): a snapshot
+    /// rebuilds the episode's field, map and rules from it (see [`crate::snapshot`]).
+    pub(crate) episode_rng: SimRng,
     pub(crate) u_max: Vec<[f64; 3]>,
     pub(crate) active: Vec<bool>,
     pub(crate) states: Vec<[f64; 3]>,
@@ -80,6 +83,7 @@ impl Sim {
             area,
             field,
             raster,
+            episode_rng: rng.clone(),
             rng,
             u_max,
             active: vec![true; n],
@@ -105,6 +109,7 @@ impl Sim {
         if let Some(s) = seed {
             self.rng = SimRng::seed_from_u64(s);
         }
+        self.episode_rng = self.rng.clone();
         self.field = make_field(&self.cfg.bandwidth, &self.area, &mut self.rng);
     }
 

@@ -76,14 +76,14 @@ pub struct LayoutEntry {
 /// One simulated environment.
 #[derive(Debug)]
 pub struct World {
-    sim: Sim,
-    rules: Vec<Box<dyn Rules>>,
+    pub(crate) sim: Sim,
+    pub(crate) rules: Vec<Box<dyn Rules>>,
     layout: Vec<LayoutEntry>,
     obs_dim: usize,
-    max_cycles: u64,
-    phase: Phase,
-    metrics: Metrics,
-    last: StepInfo,
+    pub(crate) max_cycles: u64,
+    pub(crate) phase: Phase,
+    pub(crate) metrics: Metrics,
+    pub(crate) last: StepInfo,
 }
 
 impl World {
