@@ -19,6 +19,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
+from . import _snapshot
 from ._engine import World
 from ._render import Renderer
 from .config import resolve_config
@@ -216,6 +217,55 @@ class CoverageEnv(ParallelEnv, EzPickle):
     def metrics(self) -> dict[str, Any]:
         """The SPEC §4 metrics of the current episode so far (see ``swarmcover.metrics`` docs)."""
         return json.loads(self.engine.metrics_json())
+
+    # ----- snapshots and pickling -----
+
+    def snapshot(self) -> bytes:
+        """The env's whole state as a checked, versioned blob: the engine (RNG stream, raster,
+        frontier blocks, bandwidth field, map, metrics) and this shell (agents, ``max_cycles``,
+        seed stream). :meth:`restore` on an env of the same config continues bit for bit.
+        Renderer trails are not kept (a restored env's trails start at the restored step)."""
+        shell = _snapshot.encode_shell(
+            _snapshot.ENV_FORMAT,
+            {"agents": self.agents, "max_cycles": int(self.max_cycles), "seed_stream": _snapshot.seed_stream_state(self._seed_stream)},
+        )
+        return self.engine.snapshot(shell)
+
+    def restore(self, blob: bytes) -> None:
+        """Restores a :meth:`snapshot` of an env with the same config. A truncated, corrupted or
+        foreign blob (another config, format version or object) raises
+        :class:`swarmcover.ArgumentError` naming the problem, and the env is unchanged."""
+        _snapshot.restore_atomic(self.engine, blob, self._apply_shell)
+
+    def _apply_shell(self, raw: bytes) -> None:
+        d = _snapshot.decode_shell(raw, _snapshot.ENV_FORMAT)
+        running = self.engine.phase == "running"
+        agents = d.get("agents")
+        if agents != (self.possible_agents if running else []):
+            raise _snapshot.bad(f"agents {agents!r} do not fit an episode in phase {self.engine.phase!r}")
+        max_cycles = d.get("max_cycles")
+        if not isinstance(max_cycles, int) or isinstance(max_cycles, bool) or max_cycles < 1:
+            raise _snapshot.bad(f"max_cycles {max_cycles!r} is not a positive integer")
+        stream = _snapshot.seed_stream_from(d.get("seed_stream"))
+        self.agents = list(agents)
+        self.max_cycles = max_cycles
+        self._seed_stream = stream
+        self._renderer.reset()
+        if self.engine.phase != "needs_reset":
+            self._renderer.record(self.engine.states)
+
+    def __getstate__(self) -> dict[str, Any]:
+        # EzPickle's constructor arguments, plus the snapshot: the copy continues mid-episode.
+        state = EzPickle.__getstate__(self)
+        state["_swarmcover_snapshot"] = self.snapshot()
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        state = dict(state)
+        blob = state.pop("_swarmcover_snapshot", None)
+        EzPickle.__setstate__(self, state)
+        if blob is not None:
+            self.restore(blob)
 
     def render(self):
         if self.render_mode is None:

@@ -7,6 +7,7 @@
 
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use pyo3::types::PyBytes;
 use swarmcover::batch::{BatchWorld, StepBuffers};
 use swarmcover::config::ScenarioConfig;
 
@@ -228,6 +229,39 @@ impl PyBatchWorld {
     #[getter]
     fn raster_cell_m(&self) -> f64 {
         self.inner.world(0).expect("at least one env").raster().cell_m()
+    }
+
+    /// A checked, versioned blob of every environment (`env_index=None`) or of one; `shell` is
+    /// an opaque section kept for the caller.
+    #[pyo3(signature = (env_index = None, shell = None))]
+    fn snapshot<'py>(&self, py: Python<'py>, env_index: Option<usize>, shell: Option<&[u8]>) -> PyResult<Bound<'py, PyBytes>> {
+        let shell = shell.unwrap_or(&[]);
+        let blob = match env_index {
+            None => self.inner.snapshot(shell),
+            Some(e) => self.inner.snapshot_env(e, shell).py()?,
+        };
+        Ok(PyBytes::new(py, &blob))
+    }
+
+    /// Restores a blob of `snapshot()` (all environments, `env_index=None`) or of
+    /// `snapshot(e)` into environment `env_index`; rewrites `obs` rows of the restored
+    /// environments and returns the shell. A bad blob raises `ArgumentError` and changes nothing.
+    #[pyo3(signature = (blob, env_index = None))]
+    fn restore<'py>(&mut self, py: Python<'py>, blob: &[u8], env_index: Option<usize>) -> PyResult<Bound<'py, PyBytes>> {
+        let shell = match env_index {
+            None => self.inner.restore(blob).py()?,
+            Some(e) => self.inner.restore_env(e, blob).py()?,
+        };
+        let (m, n, d) = (self.inner.num_envs(), self.inner.n_drones(), self.inner.obs_dim());
+        let mut obs = self.obs.bind(py).readwrite();
+        let o = obs.as_slice_mut().expect("own buffer is contiguous");
+        for e in env_index.map_or(0..m, |e| e..e + 1) {
+            let w = self.inner.world(e).py()?;
+            if w.phase() != swarmcover::world::Phase::NeedsReset {
+                w.observe_all(&mut o[e * n * d..(e + 1) * n * d]);
+            }
+        }
+        Ok(PyBytes::new(py, &shell))
     }
 }
 

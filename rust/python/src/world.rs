@@ -3,7 +3,7 @@
 
 use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 use swarmcover::config::ScenarioConfig;
 use swarmcover::world::Phase;
 use swarmcover::World;
@@ -326,6 +326,20 @@ impl PyWorld {
             return Err(crate::errors::to_py_err(swarmcover::Error::argument("nx/ny", "must lie in [1, 4096]")));
         }
         Ok(PyArray1::from_vec(py, self.inner.bandwidth_grid(nx, ny)).reshape([ny, nx]).expect("shape matches"))
+    }
+
+    /// The whole episode state as a checked, versioned blob (`swarmcover.snapshot` format);
+    /// `shell` is an opaque section kept for the caller (the Python env's own state).
+    #[pyo3(signature = (shell = None))]
+    fn snapshot<'py>(&self, py: Python<'py>, shell: Option<&[u8]>) -> Bound<'py, PyBytes> {
+        PyBytes::new(py, &self.inner.snapshot(shell.unwrap_or(&[])))
+    }
+
+    /// Restores a blob from `snapshot()` of a world with the same config and returns its shell
+    /// section; a bad blob raises `ArgumentError` (`.name == "snapshot"`) and changes nothing.
+    fn restore<'py>(&mut self, py: Python<'py>, blob: &[u8]) -> PyResult<Bound<'py, PyBytes>> {
+        let shell = self.inner.restore(blob).py()?;
+        Ok(PyBytes::new(py, &shell))
     }
 
     /// Exact union area of the current footprints clipped to the area, m² (test oracle).
