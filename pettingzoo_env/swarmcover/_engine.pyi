@@ -42,6 +42,10 @@ class World:
     def quality_image(self, width_px: int, height_px: int) -> npt.NDArray[np.uint8]: ...
     def bandwidth_grid(self, nx: int, ny: int) -> npt.NDArray[np.float64]: ...
     def exact_footprint_union_m2(self) -> float: ...
+    def snapshot(self, shell: bytes | None = None) -> bytes:
+        """The episode state as a checked, versioned blob; ``shell`` is kept for the caller."""
+    def restore(self, blob: bytes) -> bytes:
+        """Restores a snapshot of a world with the same config; returns its shell section."""
     def observation_layout(self) -> list[tuple[str, int, int, str]]:
         """The observation layout: ``[(name, start, stop, description), ...]`` in order."""
     def rule_names(self) -> list[str]: ...
@@ -122,6 +126,10 @@ class BatchWorld:
     threads: int
     action_repeat: int  # engine steps per step(); 1..=10000
     keep_metrics: bool
+    def snapshot(self, env_index: int | None = None, shell: bytes | None = None) -> bytes:
+        """A blob of every environment, or of environment ``env_index``."""
+    def restore(self, blob: bytes, env_index: int | None = None) -> bytes:
+        """Restores all environments (or one) and their ``obs`` rows; returns the shell."""
     @property
     def num_envs(self) -> int: ...
     @property

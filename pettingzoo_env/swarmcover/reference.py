@@ -26,7 +26,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ._engine import ReferenceController
+from ._engine import ReferenceController, World
+from .errors import StateError
 
 __all__ = ["ReferencePolicy", "run_episode"]
 
@@ -46,6 +47,17 @@ class ReferencePolicy:
     The controller keeps the previous solutions and the planner's explored polygon between
     steps. It notices an ``env.reset`` by itself (the engine's step counter goes back); call
     :meth:`reset` to be explicit.
+
+    **Pickling** (``pickle``, ``cloudpickle``, ``copy.deepcopy``; pickle the policy together
+    with its env, or the policy alone, which carries its env) continues exactly: the Rust
+    controller's state (planner, Tracking/Recovery machine, NMPC warm starts) is not serialised
+    but re-created by replay. The policy keeps an engine snapshot from the first ``act`` of the
+    episode and the step of every ``act`` since; unpickling replays those calls on a scratch
+    engine and checks that it lands bit for bit on the env's state. This holds when the env
+    was stepped with this policy's actions only (the usual loop); otherwise unpickling raises
+    :class:`swarmcover.StateError`. Settings changed on ``controller`` after construction, the
+    ``stats`` timings and ``recorded`` problems are not carried over. Replay costs the episode
+    so far at the controller's own speed (no Python env in the loop).
     """
 
     def __init__(self, env: Any, variant: str = "reference"):
@@ -56,10 +68,58 @@ class ReferencePolicy:
         self.variant = variant
         self.controller = ReferenceController(self.engine, variant)
         self.agents = [f"drone_{i}" for i in range(self.engine.n_drones)]
+        self._forget()
 
     def reset(self) -> None:
         """Forget the episode (after ``env.reset``)."""
         self.controller.reset()
+        self._forget()
+
+    def _forget(self) -> None:
+        # The replay log of this controller's episode: an engine snapshot before its first act
+        # and the engine step of every act since (see the class docs, "Pickling").
+        self._start: bytes | None = None
+        self._act_steps: list[int] = []
+
+    def _log_act(self) -> None:
+        """Records an act at the engine's current step; a new episode (the controller's own
+        rule: the step counter went back, or is 0 after a later step) starts a new log."""
+        ws = int(self.engine.step_count)
+        last = self._act_steps[-1] if self._act_steps else None
+        if self._start is None or (last is not None and (ws < last or (ws == 0 and last > 0))):
+            self._start = self.engine.snapshot()
+            self._act_steps = []
+        self._act_steps.append(ws)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {
+            "env": self.env,
+            "variant": self.variant,
+            "start": self._start,
+            "act_steps": list(self._act_steps),
+            "end_step": int(self.engine.step_count),
+            "end_states": np.asarray(self.engine.states).tobytes(),
+        }
+
+    def __setstate__(self, d: dict[str, Any]) -> None:
+        self.__init__(d["env"], d["variant"])
+        if d["start"] is not None:
+            self._replay(d["start"], d["act_steps"], d["end_step"], d["end_states"])
+
+    def _replay(self, start: bytes, steps: list[int], end_step: int, end_states: bytes) -> None:
+        """Re-creates the controller state by replaying the logged acts on a scratch engine."""
+        scratch = World(self.engine.config_json())
+        scratch.restore(start)
+        for i, s in enumerate(steps):
+            if int(scratch.step_count) != s:
+                raise _not_replayable(f"act {i} was at step {s}, the replay is at {scratch.step_count}")
+            a = self.controller.act(scratch)
+            nxt = steps[i + 1] if i + 1 < len(steps) else end_step
+            if nxt == s + 1:
+                scratch.step(a)
+        if int(scratch.step_count) != end_step or np.asarray(scratch.states).tobytes() != end_states:
+            raise _not_replayable("the replayed swarm does not reach the env's state")
+        self._start, self._act_steps = start, list(steps)
 
     def act(self, observations: Mapping[str, Any] | None = None) -> dict[str, np.ndarray]:
         """Actions ``{agent: float32 array (3,)}`` for the current state of the env.
@@ -69,6 +129,7 @@ class ReferencePolicy:
         episode runs) get an action.
         """
         a = self.controller.act(self.engine)
+        self._log_act()
         return {ag: a[i] for i, ag in enumerate(self.agents) if observations is None or ag in observations}
 
     @property
@@ -79,6 +140,13 @@ class ReferencePolicy:
         collision ``slack_active``/``max_slack_m``, the planner's ``reference_xy`` (X̄),
         ``last_p_pct``, ``turning``, ``flip``, ``explored_area_m2``, and timing."""
         return self.controller.stats()
+
+
+def _not_replayable(why: str) -> StateError:
+    return StateError(
+        "cannot re-create the reference controller's state on unpickling: its env was not stepped "
+        f"with this policy's actions alone since its first act of the episode ({why})"
+    )
 
 
 def run_episode(env: Any, policy: ReferencePolicy, seed: int) -> dict[str, Any]:
@@ -95,6 +163,7 @@ def run_episode(env: Any, policy: ReferencePolicy, seed: int) -> dict[str, Any]:
     engine = policy.engine
     t0 = time.perf_counter()
     policy.controller.run_episode(engine, int(seed))
+    policy._forget()  # flown inside Rust: no replay log (a pickle re-creates a fresh controller)
     wall = time.perf_counter() - t0
     metrics = dict(env.unwrapped.metrics())
     metrics.pop("coverage_curve", None)

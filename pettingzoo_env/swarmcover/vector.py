@@ -36,6 +36,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from . import _snapshot
 from ._engine import BatchWorld
 from .config import resolve_config
 from .errors import ArgumentError, StateError
@@ -100,8 +101,9 @@ class BatchCoverageEnv:
         self.coverage: np.ndarray = self.engine.coverage
 
     def __reduce__(self):
-        # Rebuilt from the constructor arguments (the native handle is not picklable).
-        return (_rebuild_batch, (self._init_kwargs,))
+        # Rebuilt from the constructor arguments (the native handle is not picklable), then
+        # restored from a snapshot, so the copy continues every environment where it was.
+        return (_rebuild_batch, (self._init_kwargs, self.snapshot()))
 
     @property
     def num_agents_total(self) -> int:
@@ -177,9 +179,41 @@ class BatchCoverageEnv:
     def close(self) -> None:
         pass
 
+    # ----- snapshots -----
 
-def _rebuild_batch(kwargs: dict[str, Any]) -> BatchCoverageEnv:
-    return BatchCoverageEnv(**kwargs)
+    def snapshot(self, env_index: int | None = None) -> bytes:
+        """A checked, versioned blob of every environment (with this object's seed stream), or
+        of environment ``env_index`` (its world and its own episode-seed stream)."""
+        if env_index is None:
+            fields = {"needs_reset": self._needs_reset, "seed_stream": _snapshot.seed_stream_state(self._seed_stream)}
+            return self.engine.snapshot(None, _snapshot.encode_shell(_snapshot.BATCH_FORMAT, fields))
+        return self.engine.snapshot(int(env_index), _snapshot.encode_shell(_snapshot.BATCH_FORMAT + ".env", {}))
+
+    def restore(self, blob: bytes, env_index: int | None = None) -> None:
+        """Restores :meth:`snapshot` (all environments) or ``snapshot(e)`` into environment
+        ``env_index`` of a batch with the same config; ``obs`` holds the restored observations.
+        A bad blob raises :class:`swarmcover.ArgumentError` and changes nothing."""
+        if env_index is None:
+            _snapshot.restore_atomic(self.engine, blob, self._apply_shell)
+        else:
+            where = {"env_index": int(env_index)}
+            _snapshot.restore_atomic(self.engine, blob, lambda raw: _snapshot.decode_shell(raw, _snapshot.BATCH_FORMAT + ".env"), **where)
+        self.config["max_cycles"] = int(self.engine.max_cycles)
+
+    def _apply_shell(self, raw: bytes) -> None:
+        d = _snapshot.decode_shell(raw, _snapshot.BATCH_FORMAT)
+        needs_reset = d.get("needs_reset")
+        if not isinstance(needs_reset, bool):
+            raise _snapshot.bad("needs_reset is not a bool")
+        self._seed_stream = _snapshot.seed_stream_from(d.get("seed_stream"))
+        self._needs_reset = needs_reset
+
+
+def _rebuild_batch(kwargs: dict[str, Any], blob: bytes | None = None) -> BatchCoverageEnv:
+    b = BatchCoverageEnv(**kwargs)
+    if blob is not None:
+        b.restore(blob)
+    return b
 
 
 def _indices(indices: None | int | Sequence[int], n: int) -> list[int]:
