@@ -637,14 +637,14 @@ pub(crate) struct RasterState {
 }
 
 impl CoverageRaster {
-    /// Appends the episode state (cells run-length encoded).
+    /// Appends the episode state (cell arrays in their smallest encoding).
     pub(crate) fn save_state(&self, w: &mut crate::snapshot::Writer) {
-        w.rle_u16(&self.best_q);
-        w.rle_u32(&self.first_step);
+        w.cells(&self.best_q);
+        w.cells(&self.first_step);
         w.u64(self.covered_cells);
         w.u64(self.quality_sum);
-        w.rle_u32(&self.map_counts);
-        w.rle_u32(&self.blocks.counts);
+        w.cells(&self.map_counts);
+        w.cells(&self.blocks.counts);
         w.u32s(&self.blocks.open);
         for r in self.prev.iter().chain(&self.floor) {
             save_range(w, r);
@@ -656,19 +656,19 @@ impl CoverageRaster {
     /// is an error, never a panic later.
     pub(crate) fn load_state(&self, r: &mut crate::snapshot::Reader<'_>) -> crate::Result<RasterState> {
         let cells = self.nx * self.ny;
-        let best_q = r.rle_u16(cells, "raster.best_quality")?;
-        let first_step = r.rle_u32(cells, "raster.first_step")?;
+        let best_q = r.cells(cells, "raster.best_quality")?;
+        let first_step = r.cells(cells, "raster.first_step")?;
         let covered_cells = r.u64()?;
         let quality_sum = r.u64()?;
         if covered_cells > cells as u64 || quality_sum > cells as u64 * Q_FULL as u64 {
             return Err(r.bad("raster.covered_cells", "exceeds the raster"));
         }
-        let map_counts = r.rle_u32(self.map_counts.len(), "raster.map_counts")?;
+        let map_counts = r.cells(self.map_counts.len(), "raster.map_counts")?;
         let kk = (self.map_k * self.map_k) as u32;
         if map_counts.iter().any(|&c| c > kk) {
             return Err(r.bad("raster.map_counts", "a count exceeds its map cell"));
         }
-        let block_counts = r.rle_u32(self.blocks.counts.len(), "raster.block_counts")?;
+        let block_counts = r.cells(self.blocks.counts.len(), "raster.block_counts")?;
         if block_counts.iter().zip(&self.blocks.full).any(|(c, f)| c > f) {
             return Err(r.bad("raster.block_counts", "a count exceeds its block"));
         }

@@ -16,7 +16,8 @@
 //!
 //! A world's payload holds the phase, `max_cycles`, the RNG (key, stream, word position), and
 //! during an episode: the RNG as it was when the episode began, the step count, the drones'
-//! state, the raster's episode state (cells run-length encoded), the metrics' running sums and
+//! state, the raster's episode state (each cell array raw, run-length or delta coded, whichever is
+//! smallest), the metrics' running sums and
 //! the last step's info; then an opaque *shell* section for the caller (the Python env keeps
 //! its own state there).
 //!
@@ -183,31 +184,58 @@ impl Writer {
         self.u64(v.len() as u64);
         v.iter().for_each(|&x| self.u32(x));
     }
-    /// Run-length encoded: the number of runs, then (run length u32, value u16) pairs.
-    pub(crate) fn rle_u16(&mut self, v: &[u16]) {
-        self.rle(v, |w, x| w.0.extend_from_slice(&x.to_le_bytes()));
-    }
-    /// Run-length encoded: the number of runs, then (run length u32, value u32) pairs.
-    pub(crate) fn rle_u32(&mut self, v: &[u32]) {
-        self.rle(v, |w, x| w.u32(x));
-    }
-    fn rle<T: Copy + PartialEq>(&mut self, v: &[T], put: impl Fn(&mut Writer, T)) {
-        let at = self.0.len();
-        self.u64(0);
-        let mut runs = 0u64;
-        let mut i = 0;
-        while i < v.len() {
-            let mut j = i + 1;
-            while j < v.len() && v[j] == v[i] && j - i < u32::MAX as usize {
-                j += 1;
-            }
-            self.u32((j - i) as u32);
-            put(self, v[i]);
-            runs += 1;
-            i = j;
+    /// A cell array in the smallest of three encodings, after a tag byte: 0 raw, 1 runs (the
+    /// number of runs, then (length u32, value) pairs), 2 deltas (each value minus the previous
+    /// one, zigzag LEB128 varints: neighbouring cells are often covered a step apart).
+    pub(crate) fn cells<T: Copy + PartialEq + Into<u64>>(&mut self, v: &[T]) {
+        let size = std::mem::size_of::<T>();
+        let (runs, deltas) = (encode_runs(v), encode_deltas(v));
+        let raw_len = v.len() * size;
+        if raw_len <= runs.len().min(deltas.len()) {
+            self.u8(0);
+            v.iter().for_each(|&x| self.0.extend_from_slice(&x.into().to_le_bytes()[..size]));
+        } else if runs.len() <= deltas.len() {
+            self.u8(1);
+            self.0.extend_from_slice(&runs);
+        } else {
+            self.u8(2);
+            self.0.extend_from_slice(&deltas);
         }
-        self.0[at..at + 8].copy_from_slice(&runs.to_le_bytes());
     }
+}
+
+fn encode_runs<T: Copy + PartialEq + Into<u64>>(v: &[T]) -> Vec<u8> {
+    let size = std::mem::size_of::<T>();
+    let (mut out, mut runs, mut i) = (vec![0u8; 8], 0u64, 0);
+    while i < v.len() {
+        let mut j = i + 1;
+        while j < v.len() && v[j] == v[i] && j - i < u32::MAX as usize {
+            j += 1;
+        }
+        out.extend_from_slice(&((j - i) as u32).to_le_bytes());
+        out.extend_from_slice(&v[i].into().to_le_bytes()[..size]);
+        runs += 1;
+        i = j;
+    }
+    out[..8].copy_from_slice(&runs.to_le_bytes());
+    out
+}
+
+fn encode_deltas<T: Copy + Into<u64>>(v: &[T]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(v.len());
+    let mut prev = 0i64;
+    for &x in v {
+        let x = x.into() as i64;
+        let d = x - prev;
+        prev = x;
+        let mut z = ((d << 1) ^ (d >> 63)) as u64;
+        while z >= 0x80 {
+            out.push((z as u8) | 0x80);
+            z >>= 7;
+        }
+        out.push(z as u8);
+    }
+    out
 }
 
 /// Reads a payload; every read is bounds-checked and names its section on failure.
@@ -295,28 +323,71 @@ impl<'a> Reader<'a> {
         }
         Ok(a)
     }
-    pub(crate) fn rle_u16(&mut self, expected: usize, what: &str) -> Result<Vec<u16>> {
-        self.rle(expected, 2, what, |r| Ok(u16::from_le_bytes(r.take(2)?.try_into().expect("2 bytes"))))
-    }
-    pub(crate) fn rle_u32(&mut self, expected: usize, what: &str) -> Result<Vec<u32>> {
-        self.rle(expected, 4, what, |r| r.u32())
-    }
-    /// Decodes runs that must add up to exactly `expected` values.
-    fn rle<T: Copy>(&mut self, expected: usize, size: usize, what: &str, get: impl Fn(&mut Self) -> Result<T>) -> Result<Vec<T>> {
-        let runs = self.len_at_most(expected, 4 + size, what)?;
+    /// A cell array of exactly `expected` values written by [`Writer::cells`].
+    pub(crate) fn cells<T: Copy + TryFrom<u64>>(&mut self, expected: usize, what: &str) -> Result<Vec<T>> {
+        let size = std::mem::size_of::<T>();
+        let tag = self.u8()?;
         let mut out = Vec::with_capacity(expected);
+        match tag {
+            0 => {
+                let raw = self.take(expected * size)?;
+                for c in raw.chunks_exact(size) {
+                    let mut b = [0u8; 8];
+                    b[..size].copy_from_slice(c);
+                    out.push(self.fit(u64::from_le_bytes(b), what)?);
+                }
+            }
+            1 => self.runs(&mut out, expected, size, what)?,
+            2 => self.deltas(&mut out, expected, what)?,
+            t => return Err(self.bad(what, &format!("unknown cell encoding {t}"))),
+        }
+        Ok(out)
+    }
+    fn fit<T: TryFrom<u64>>(&self, v: u64, what: &str) -> Result<T> {
+        T::try_from(v).map_err(|_| self.bad(what, &format!("value {v} does not fit a cell")))
+    }
+    /// Runs that must add up to exactly `expected` values.
+    fn runs<T: Copy + TryFrom<u64>>(&mut self, out: &mut Vec<T>, expected: usize, size: usize, what: &str) -> Result<()> {
+        let runs = self.len_at_most(expected, 4 + size, what)?;
         for _ in 0..runs {
             let n = self.u32()? as usize;
-            let v = get(self)?;
+            let mut b = [0u8; 8];
+            b[..size].copy_from_slice(self.take(size)?);
+            let v: T = self.fit(u64::from_le_bytes(b), what)?;
             if n == 0 || n > expected - out.len() {
-                return Err(self.bad(what, "a run is empty or overruns the raster"));
+                return Err(self.bad(what, "a run is empty or overruns the array"));
             }
             out.extend(std::iter::repeat_n(v, n));
         }
         if out.len() != expected {
             return Err(self.bad(what, &format!("the runs cover {} of {expected} values", out.len())));
         }
-        Ok(out)
+        Ok(())
+    }
+    /// `expected` zigzag varint deltas; every value must fit the cell type.
+    fn deltas<T: Copy + TryFrom<u64>>(&mut self, out: &mut Vec<T>, expected: usize, what: &str) -> Result<()> {
+        let mut prev = 0i64;
+        for _ in 0..expected {
+            let mut z = 0u64;
+            for shift in (0..64).step_by(7) {
+                let b = self.u8()?;
+                z |= ((b & 0x7f) as u64) << shift;
+                if b & 0x80 == 0 {
+                    break;
+                }
+                if shift >= 63 {
+                    return Err(self.bad(what, "a varint is longer than 10 bytes"));
+                }
+            }
+            let d = ((z >> 1) as i64) ^ -((z & 1) as i64);
+            let v = prev.wrapping_add(d);
+            if v < 0 {
+                return Err(self.bad(what, "a delta leaves the value range"));
+            }
+            out.push(self.fit(v as u64, what)?);
+            prev = v;
+        }
+        Ok(())
     }
 }
 
@@ -715,5 +786,31 @@ impl BatchWorld {
             world.apply_snapshot(s);
         }
         Ok(shell)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every cell array round-trips, in no more than its raw size plus the tag byte.
+    #[test]
+    fn cell_encodings_round_trip_and_never_exceed_raw() {
+        let mut rng = SimRng::seed_from_u64(1);
+        let arrays: Vec<Vec<u32>> = vec![
+            vec![],
+            vec![7; 1000],
+            (0..1000).collect(),
+            (0..1000).map(|_| rng.next_u64() as u32).collect(),
+            (0..1000).map(|i| if i % 3 == 0 { u32::MAX } else { i / 10 }).collect(),
+        ];
+        for v in &arrays {
+            let mut w = Writer::default();
+            w.cells(v);
+            assert!(w.0.len() <= 4 * v.len() + 1, "{} bytes for {} values", w.0.len(), v.len());
+            let mut r = Reader::new(&w.0);
+            assert_eq!(&r.cells::<u32>(v.len(), "t").unwrap(), v);
+            assert_eq!(r.left(), 0);
+        }
     }
 }
