@@ -109,21 +109,21 @@ pub struct StepBuffers<'a> {
 
 /// Per-environment bookkeeping besides the world.
 #[derive(Clone, Debug)]
-struct Slot {
+pub(crate) struct Slot {
     /// Seed of the last seeded reset (the stream's base) and the episode index within it.
-    base: u64,
-    index: u64,
-    episode_seed: u64,
-    episodes: u64,
+    pub(crate) base: u64,
+    pub(crate) index: u64,
+    pub(crate) episode_seed: u64,
+    pub(crate) episodes: u64,
     /// Metrics of the last finished episode of this environment.
-    last_metrics: Option<MetricsReport>,
+    pub(crate) last_metrics: Option<MetricsReport>,
 }
 
 /// M worlds stepped together. See the module docs.
 #[derive(Debug)]
 pub struct BatchWorld {
-    worlds: Vec<World>,
-    slots: Vec<Slot>,
+    pub(crate) worlds: Vec<World>,
+    pub(crate) slots: Vec<Slot>,
     n: usize,
     obs_dim: usize,
     threads: usize,

@@ -30,6 +30,7 @@
 //! | [`metrics`] | SPEC §4 benchmark metrics, accumulated per step | SPEC §4 |
 //! | [`world`] | one environment: a core under its rules; the observation layout | — |
 //! | [`batch`] | M environments stepped in one call | — |
+//! | [`snapshot`] | versioned, checked binary snapshots of a world or a batch | — |
 
 pub mod bandwidth;
 pub mod batch;
@@ -48,6 +49,7 @@ pub mod rng;
 pub mod rules;
 pub mod scenario;
 pub mod sim;
+pub mod snapshot;
 pub mod union_area;
 pub mod world;
 

@@ -73,16 +73,16 @@ pub struct LayoutEntry {
 /// One simulated environment.
 #[derive(Debug)]
 pub struct World {
-    sim: Sim,
-    rules: Vec<Box<dyn Rules>>,
+    pub(crate) sim: Sim,
+    pub(crate) rules: Vec<Box<dyn Rules>>,
     layout: Vec<LayoutEntry>,
     /// Per rule, the span `[start, end)` of its blocks in an observation.
     rule_spans: Vec<(usize, usize)>,
     obs_dim: usize,
-    max_cycles: u64,
-    phase: Phase,
-    metrics: Metrics,
-    last: StepInfo,
+    pub(crate) max_cycles: u64,
+    pub(crate) phase: Phase,
+    pub(crate) metrics: Metrics,
+    pub(crate) last: StepInfo,
 }
 
 impl World {
