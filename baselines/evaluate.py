@@ -1,7 +1,12 @@
-"""Score policies on a fixed benchmark suite with the SPEC §4 metrics; write the leaderboard.
+"""Score policies on a fixed suite with the SPEC §4 metrics (mean ± std, no score, no ranks).
+
+Superseded for the leaderboard by ``swarmcover evaluate`` (the task suite's test seeds, the
+benchmark score with bootstrap intervals and CI-aware ranks; ``swarmcover.evaluate``). This
+script stays for its metric tables on scenarios that are not tasks (other area sizes, N = 5 and
+12, the smooth field); its policies are those of ``swarmcover.bench.baselines``.
 
     python baselines/evaluate.py --policies reference blind random baselines/models/ppo_n3_seed*/model.zip \
-        --jobs 2 --out baselines/results
+        --jobs 2 --out baselines/results/metrics_suite
 
 Policies: ``reference`` and ``blind`` (``swarmcover.ReferencePolicy(env, variant=...)``),
 ``random`` (the seeded random-waypoint baseline of ``swarmcover.bench``), ``iid_random``
@@ -36,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from swarmcover.bench import baselines
 from swarmcover.bench.tables import metric_columns
 
 #: name, group, env overrides, drone counts
@@ -53,100 +59,9 @@ LEADERBOARD_KEYS = ("coverage", "coverage_auc", "time_to_90_s", "mean_quality", 
 COLUMNS = [(c.long_header or c.header, c.key, c.scale, c.fmt) for c in metric_columns(LEADERBOARD_KEYS)]
 
 
-class IIDRandomPolicy:
-    """Uniform i.i.d. actions in [−1, 1]³ every step (``action_space.sample()``-style, seeded):
-    the "random actions" of the throughput benchmarks. Its drones barely move (a random walk of
-    0.1 s steps), so it is a floor, unlike ``random`` (random waypoints held 2–20 s)."""
-
-    def __init__(self, env, seed=None):
-        self.rng = np.random.default_rng(None if seed is None else [int(seed), 0x11D])
-        self.agents = list(env.possible_agents)
-
-    def act(self, observations):
-        agents = [a for a in self.agents if a in observations]
-        a = self.rng.uniform(-1.0, 1.0, (len(agents), 3)).astype(np.float32)
-        return {ag: a[i] for i, ag in enumerate(agents)}
-
-
-def iid_random(env, seed=None):
-    return IIDRandomPolicy(env, seed)
-
-
-class FrontierPolicy:
-    """A scripted heuristic on the observation alone: fly at full speed along the observation's
-    frontier direction (the nearest unfinished block of the drone's Voronoi cell, see
-    ``rust/engine/src/frontier.rs``) and climb or sink toward the reference altitude H(b) (17)
-    with a proportional law on the observed altitude error. It shows what the observation makes
-    possible without learning; it ignores neighbours, stitching and separation."""
-
-    def __init__(self, env, seed=None):
-        self.agents = list(env.possible_agents)
-        layout = {name: start for name, start, _stop, _ in env.unwrapped.observation_layout()}
-        self.f0 = layout["frontier"]  # valid, u_x, u_y, distance
-        self.alt_err = layout["altitude_error"]
-
-    def act(self, observations):
-        out = {}
-        for a in self.agents:
-            if a in observations:
-                o = observations[a]
-                out[a] = np.array([o[self.f0 + 1], o[self.f0 + 2], np.clip(-10.0 * o[self.alt_err], -1.0, 1.0)], np.float32)
-        return out
-
-
-def frontier(env, seed=None):
-    return FrontierPolicy(env, seed)
-
-
-class PPOPolicy:
-    """A saved SB3 PPO model acting for every drone of a CoverageEnv (shared policy).
-
-    A model trained with ``action_repeat = k`` (``config.json`` beside ``model.zip``; 1 when
-    absent) decides every k-th step and its action is held in between, exactly as in training
-    (``swarmcover.vector.BatchCoverageEnv``)."""
-
-    def __init__(self, env, path: str):
-        from stable_baselines3 import PPO
-
-        self.model = PPO.load(path, device="cpu")
-        self.agents = list(env.possible_agents)
-        if self.model.observation_space.shape != env.observation_space(self.agents[0]).shape:
-            raise ValueError(f"{path}: model observations {self.model.observation_space.shape} do not fit the env's")
-        cfg = os.path.join(os.path.dirname(os.path.abspath(path)), "config.json")
-        self.action_repeat = 1
-        if os.path.exists(cfg):
-            with open(cfg) as f:
-                self.action_repeat = int(json.load(f).get("action_repeat", 1))
-        self._held: dict[str, np.ndarray] = {}
-        self._t = 0
-
-    def act(self, observations):
-        agents = [a for a in self.agents if a in observations]
-        if self._t % self.action_repeat == 0 or any(a not in self._held for a in agents):
-            obs = np.stack([observations[a] for a in agents])
-            act, _ = self.model.predict(obs, deterministic=True)
-            self._held = {a: act[i] for i, a in enumerate(agents)}
-        self._t += 1
-        return {a: self._held[a] for a in agents}
-
-
-class PPOFactory:
-    """Picklable ``factory(env, seed)`` for ``bench.run_suite`` (also in worker processes)."""
-
-    def __init__(self, path: str, label: str):
-        self.path = path
-        self.__name__ = label
-
-    def __call__(self, env, seed=None):
-        import torch
-
-        torch.set_num_threads(1)
-        return PPOPolicy(env, self.path)
-
-
-def ppo_label(path: str) -> str:
-    d = os.path.basename(os.path.dirname(os.path.abspath(path)))
-    return d if d else os.path.splitext(os.path.basename(path))[0]
+# The baselines are defined once, in the package (re-exported here for older scripts).
+IIDRandomPolicy, iid_random, FrontierPolicy, frontier = baselines.IIDRandomPolicy, baselines.iid_random, baselines.FrontierPolicy, baselines.frontier
+PPOPolicy, PPOFactory, ppo_label = baselines.PPOPolicy, baselines.PPOFactory, baselines.ppo_label
 
 
 def _stats(values):
@@ -229,9 +144,9 @@ def main(argv=None):
     ap.add_argument("--max-cycles", type=int, default=None, help="cap episode length (default: the scenario's 20000)")
     ap.add_argument("--raster-cell", type=float, default=None, help="raster cell (default: the scenario's 0.1 m)")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes")
-    ap.add_argument("--out", default="baselines/results")
+    ap.add_argument("--out", default="baselines/results/metrics_suite")
     ap.add_argument("--readme", default=None,
-                    help="also replace the text between <!-- leaderboard:start --> and <!-- leaderboard:end --> in this file with the overall table")
+                    help="also replace the text between <!-- metrics-suite:start --> and <!-- metrics-suite:end --> in this file with the overall table")
     ap.add_argument("--merge", nargs="*", default=[], metavar="JSON",
                     help="also take the runs of these leaderboard.json files (e.g. PPO scored in another process)")
     ap.add_argument("--append", action="store_true",
@@ -338,7 +253,7 @@ def main(argv=None):
     print(md)
 
 
-START, END = "<!-- leaderboard:start -->", "<!-- leaderboard:end -->"
+START, END = "<!-- metrics-suite:start -->", "<!-- metrics-suite:end -->"
 
 
 def overall_table(rows: list[dict[str, Any]], order: list[str]) -> str:

@@ -17,16 +17,42 @@ from swarmcover import ArgumentError, CoverageEnv, tasks
 DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmark.md"
 
 
-def test_paper_tasks_are_registered_with_their_drone_counts():
-    assert tasks.names() == ["paper-n3", "paper-n4", "paper-n6", "paper-n8", "paper-n10"]
-    assert [tasks.get(n).n_drones for n in tasks.names()] == [3, 4, 6, 8, 10]
+PAPER = ["paper-n3", "paper-n4", "paper-n6", "paper-n8", "paper-n10"]
+MAPS = ["l_field-n4", "lake-n4", "corridor-n4", "campus-n6", "procedural-n6"]
+
+
+def test_paper_and_map_tasks_are_registered_with_their_drone_counts():
+    assert tasks.names() == PAPER + MAPS
+    assert [tasks.get(n).n_drones for n in tasks.names()] == [3, 4, 6, 8, 10, 4, 4, 4, 6, 6]
+    for name in MAPS:
+        assert dict(tasks.get(name).overrides) == {"scenario": name.rsplit("-", 1)[0]}
     assert swarmcover.tasks is tasks  # the package exports the module lazily
 
 
 def test_tiers_partition_the_suite():
     by_tier = [tasks.names(tier=t) for t in tasks.TIERS]
     assert sorted(sum(by_tier, [])) == sorted(tasks.names())
-    assert by_tier == [["paper-n3", "paper-n4"], ["paper-n6"], ["paper-n8", "paper-n10"]]
+    assert by_tier == [["paper-n3", "paper-n4"], ["paper-n6", "l_field-n4", "lake-n4", "corridor-n4"],
+                       ["paper-n8", "paper-n10", "campus-n6", "procedural-n6"]]
+
+
+@pytest.mark.parametrize("name", MAPS)
+def test_map_tasks_build_their_map(name):
+    env = tasks.make(name, split="test")
+    env.reset()
+    m = env.metrics()
+    assert m["geofence_hits"] == 0 and m["coverable_area_m2"] > 0
+    env.close()
+
+
+def test_the_procedural_task_draws_a_new_map_per_test_seed():
+    env = tasks.make("procedural-n6", split="test")
+    maps = []
+    for _ in range(2):
+        env.reset()
+        maps.append(repr(env.map_geometry()["zones"]))
+    assert maps[0] != maps[1]
+    env.close()
 
 
 def test_test_seeds_are_fixed_and_never_train_seeds():

@@ -163,6 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
     b.add_argument("--markdown", action="store_true", help="print the table as Markdown")
     b.set_defaults(func=_bench, parser=b)
+    _add_evaluate(sub)
     return parser
 
 
@@ -346,6 +347,83 @@ def _scenario_config(args: argparse.Namespace, overrides: dict[str, Any], n: int
     env.close()
     cfg.pop("n_drones", None)
     return cfg
+
+
+def _add_evaluate(sub: Any) -> None:
+    e = sub.add_parser(
+        "evaluate",
+        help="score policies on the task suite's test seeds: leaderboard with bootstrap CIs and ranks",
+        description=(
+            "Run policies x tasks x the tasks' test seeds, score every episode (swarmcover.score) and write "
+            "OUT/episodes.json (after each episode; a rerun skips the episodes already there), then "
+            "OUT/leaderboard.json and OUT/leaderboard.md (mean score, 95 % bootstrap CI, CI-aware rank)."
+        ),
+    )
+    which = e.add_mutually_exclusive_group()
+    which.add_argument("--tasks", nargs="+", metavar="TASK", help="task names or ids (default: every registered task)")
+    which.add_argument("--tier", help="every task of this tier: easy | standard | hard")
+    e.add_argument("--policies", nargs="+", metavar="POLICY", default=["reference"],
+                   help="policy names (reference, blind, frontier, random, iid_random) or paths to a saved model.zip")
+    e.add_argument("--seeds", type=int, metavar="N", help="the first N test seeds of each task (default: all)")
+    e.add_argument("--jobs", type=int, default=1, metavar="K", help="worker processes (results do not depend on K)")
+    e.add_argument("--out", default="evaluate_out", metavar="DIR", help="results directory (default: evaluate_out/)")
+    e.add_argument("--report", action="store_true",
+                   help="play nothing: rebuild the leaderboard from the episodes already in OUT/episodes.json")
+    e.add_argument("--readme", metavar="FILE", help="also write the summary table between the leaderboard markers of FILE")
+    e.add_argument("--no-progress", action="store_true", help="no line per finished episode")
+    e.set_defaults(func=_evaluate, parser=e)
+
+
+def _evaluate_checks(args: argparse.Namespace) -> None:
+    """The checks done before any episode runs; raises :class:`_UsageError`."""
+    from . import evaluate
+    from .errors import ArgumentError
+
+    if args.jobs < 1:
+        raise _UsageError(f"--jobs must be at least 1, got {args.jobs}")
+    if args.readme is not None and not os.path.isfile(args.readme):
+        raise _UsageError(f"--readme: no such file: {args.readme}")
+    try:
+        if not args.report:
+            task_list = evaluate.resolve_tasks(args.tasks, args.tier)
+            policies = evaluate.resolve_policies(args.policies)
+            evaluate.plan(task_list, policies, args.seeds)
+            evaluate.check_fit(task_list, policies)
+        os.makedirs(args.out, exist_ok=True)
+        from . import bench
+
+        bench.check_writable(args.out, (evaluate.EPISODES_FILE, evaluate.LEADERBOARD_JSON, evaluate.LEADERBOARD_MD))
+        evaluate.load_episodes(args.out)
+    except ArgumentError as err:
+        raise _UsageError(str(err)) from None
+    except OSError as err:
+        raise _UsageError(f"--out {args.out!r} is not writable: {err}") from None
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from . import evaluate
+    from .errors import ArgumentError, SwarmcoverError
+
+    _evaluate_checks(args)
+    command = " ".join([PROG, *args._argv])
+    try:
+        if args.report:
+            doc = evaluate.write_report(args.out, evaluate.load_episodes(args.out), readme=args.readme, command=command)
+        else:
+            doc = evaluate.run(args.tasks, args.policies, seeds=args.seeds, jobs=args.jobs, out=args.out, tier=args.tier,
+                               progress=not args.no_progress, readme=args.readme, command=command)
+    except ArgumentError as err:
+        raise _UsageError(str(err)) from None
+    except (SwarmcoverError, RuntimeError, ValueError, OSError) as err:
+        print(f"{PROG} evaluate: error: a run failed: {type(err).__name__}: {err}; finished episodes are in "
+              f"{os.path.join(args.out, evaluate.EPISODES_FILE)}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{PROG} evaluate: interrupted; finished episodes are in {os.path.join(args.out, evaluate.EPISODES_FILE)} "
+              "(run the same command again to resume)", file=sys.stderr)
+        return 130
+    print(evaluate.markdown(doc, command))
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

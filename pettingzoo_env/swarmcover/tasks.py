@@ -112,6 +112,17 @@ def _paper_task(n_drones: int, tier: str) -> Task:
     )
 
 
+def _map_task(scenario: str, n_drones: int, tier: str, description: str) -> Task:
+    return Task(
+        name=f"{scenario}-n{n_drones}",
+        version=1,
+        tier=tier,
+        description=f"{description}; {n_drones} drones, the paper's bandwidth and 99 % target over the coverable area",
+        n_drones=n_drones,
+        overrides={"scenario": scenario},
+    )
+
+
 #: The suite. Tiers of the paper tasks: the score's stitch and safety terms get harder with N
 #: (more pairs to keep apart, a larger overlap graph to keep connected; the reference spends
 #: 28 s with a pair under 2·R_safe at N = 3 and 108 s at N = 8).
@@ -121,6 +132,16 @@ TASKS: tuple[Task, ...] = (
     _paper_task(6, "standard"),
     _paper_task(8, "hard"),
     _paper_task(10, "hard"),
+    # Maps (swarmcover.scenarios). Tiers: a map is at least as hard as the paper's area for the
+    # same N (an outline to follow, ground to skip); campus and procedural add zones to keep
+    # out of (buildings above the drone's altitude, no-fly blocks) and procedural a new layout
+    # per seed, which no fixed plan can memorise.
+    _map_task("l_field", 4, "standard", "an L-shaped field (120 m × 40 m plus 60 m × 60 m)"),
+    _map_task("lake", 4, "standard", "120 m × 120 m around a lake that needs no coverage, with an island that does"),
+    _map_task("corridor", 4, "standard", "160 m × 60 m cut by two no-fly walls with one 8 m passage each"),
+    _map_task("campus", 6, "hard", "150 m × 120 m with buildings of 8, 11, 14 and 18 m and a no-fly substation"),
+    _map_task("procedural", 6, "hard", "a new layout per seed: 6 convex keep-out zones (half of them buildings of "
+              "5–20 m) on the paper's 100 m × 100 m area"),
 )
 
 _REGISTRY: dict[str, Task] = {}

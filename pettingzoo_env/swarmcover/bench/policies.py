@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from ..coverage_v0 import CoverageEnv
+from .baselines import frontier, iid_random
 
 __all__ = ["POLICIES", "RandomPolicy", "make_policy", "policy_label", "register_policy"]
 
@@ -73,6 +74,8 @@ POLICIES: dict[str, Callable[..., Any]] = {
     "reference": _reference_factory("reference"),
     "blind": _reference_factory("blind"),
     "random": lambda env, seed=None: RandomPolicy(env, seed=seed),
+    "frontier": frontier,
+    "iid_random": iid_random,
 }
 
 
@@ -87,7 +90,8 @@ def make_policy(name: str | Callable[..., Any], env: CoverageEnv, seed: int | No
     """A policy for ``env``: a registered name or a factory ``f(env, seed)`` / ``f(env)``.
 
     ``"reference"`` and ``"blind"`` are ``swarmcover.ReferencePolicy(env, variant=name)``;
-    ``"random"`` is :class:`RandomPolicy` seeded with ``seed``. The result must have
+    ``"random"`` is :class:`RandomPolicy` seeded with ``seed``; ``"frontier"`` and
+    ``"iid_random"`` are the baselines of :mod:`swarmcover.bench.baselines`. The result must have
     ``act(observations)``.
     """
     if isinstance(name, str):
