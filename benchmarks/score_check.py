@@ -3,7 +3,7 @@
     python benchmarks/score_check.py --tasks paper-n3 paper-n6 --seeds 3 \
         --policies reference blind frontier --out benchmarks/score_check_results.json
     python benchmarks/score_check.py --from benchmarks/score_check_results.json
-    python benchmarks/score_check.py --from baselines/results/leaderboard.json
+    python benchmarks/score_check.py --from baselines/results/metrics_suite/leaderboard.json
 
 Runs each (policy, task, test seed) episode with ``swarmcover.bench.run_suite`` (the runner of
 ``swarmcover bench``), scores it with ``swarmcover.score``, and prints per (policy, task) the
@@ -14,14 +14,15 @@ runs of a previous ``--out`` file or of a leaderboard JSON instead (``baselines/
 its seeds are 0, 1, 2, train seeds of the suite, so those numbers are not test results). The
 last table: score mean [95 % CI] (CI-aware rank) per task and overall.
 
-``frontier`` is ``baselines/evaluate.py``'s scripted frontier follower; a path to a saved SB3
-``model.zip`` is scored with its ``PPOFactory`` (the ``train`` extra), labelled by its directory.
+``frontier`` is the scripted frontier follower of ``swarmcover.bench.baselines``; a path to a
+saved SB3 ``model.zip`` is scored with its ``PPOFactory`` (the ``train`` extra), labelled by its
+directory. ``swarmcover evaluate`` is the benchmark's own command for this; this script keeps
+the factor-gap analysis and the weight sensitivity.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import math
 import os
@@ -31,35 +32,20 @@ from collections import defaultdict
 import numpy as np
 
 from swarmcover import bench, score, stats, tasks
+from swarmcover.bench import baselines
 
 FACTORS = ("coverage", "stitch", "f_time", "f_quality", "safety")
-HERE = os.path.dirname(os.path.abspath(__file__))
-
-
-def _evaluate_module():
-    """``baselines/evaluate.py`` (read-only use of its scripted and PPO policies)."""
-    name = "swarmcover_baselines_evaluate"
-    if name not in sys.modules:
-        path = os.path.join(HERE, "..", "baselines", "evaluate.py")
-        spec = importlib.util.spec_from_file_location(name, path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module  # picklable for run_suite's workers
-        spec.loader.exec_module(module)
-    return sys.modules[name]
 
 
 def _policy(name: str):
-    """A bench policy name, ``frontier``, or a saved SB3 ``model.zip`` path (labelled by its directory)."""
-    if name == "frontier":
-        return _evaluate_module().frontier
+    """A bench policy name (``frontier`` included) or a saved SB3 ``model.zip`` path (labelled by its directory)."""
     if name.endswith(".zip"):
-        ev = _evaluate_module()
-        return ev.PPOFactory(name, ev.ppo_label(name))
+        return baselines.ppo_factory(name)
     return name
 
 
 def _label(name: str) -> str:
-    return _evaluate_module().ppo_label(name) if name.endswith(".zip") else name
+    return baselines.ppo_label(name) if name.endswith(".zip") else name
 
 
 def run(task_names, policies, n_seeds: int, jobs: int) -> list[dict]:

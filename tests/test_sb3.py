@@ -192,7 +192,7 @@ def test_train_and_evaluate_scripts_end_to_end(tmp_path):
     assert any((tmp_path / "ppo_t_seed0" / "tb").rglob("events.out.tfevents.*"))
     out = tmp_path / "results"
     readme = tmp_path / "README.md"
-    readme.write_text("a\n<!-- leaderboard:start -->\n<!-- leaderboard:end -->\nb\n")
+    readme.write_text("a\n<!-- metrics-suite:start -->\n<!-- metrics-suite:end -->\nb\n")
     evaluate.main(["--policies", "random", "frontier", str(tmp_path / "ppo_t_seed0" / "model.zip"), str(tmp_path / "ppo_t_seed1"),
                    "--seeds", "0", "1", "--scenarios", "area 60x60", "--max-cycles", "40", "--out", str(out), "--readme", str(readme)])
     doc = json.loads((out / "leaderboard.json").read_text())

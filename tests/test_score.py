@@ -11,7 +11,7 @@ import swarmcover
 from swarmcover import ArgumentError, stats, tasks
 from swarmcover.scoring import DEFAULT_WEIGHTS, ScoreWeights, score
 
-# Paper scenario, N = 3, episode seed 0 (baselines/results/leaderboard.json): the reference,
+# Paper scenario, N = 3, episode seed 0 (baselines/results/metrics_suite/leaderboard.json): the reference,
 # the scripted frontier follower and a PPO model, SPEC §4 metrics (the keys the score reads).
 REFERENCE = {"steps": 14460, "sim_time_s": 1446.0, "coverage": 0.99, "mean_quality": 0.936, "stitchable_fraction": 1.0,
              "min_distance_m": 3.849, "unsafe_steps": 242, "t_lower_bound_s": 274.93, "efficiency": 0.1901}
