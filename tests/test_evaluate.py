@@ -112,7 +112,7 @@ def test_the_leaderboard_lists_ranks_with_intervals(tiny, tmp_path):
     evaluate.run(["tiny-n3", "tiny-n2"], ["frontier", "iid_random", "random"], seeds=3, out=str(tmp_path), progress=False)
     doc = json.loads((tmp_path / evaluate.LEADERBOARD_JSON).read_text())
     assert set(doc["ranks"]) == {"tiny-n3", "tiny-n2", "overall"}
-    assert doc["overall_tasks"] == ["tiny-n2", "tiny-n3"]
+    assert doc["overall_tasks"] == ["tiny-n3", "tiny-n2"]  # registry order
     for task, rows in doc["ranks"].items():
         assert sorted(r["policy"] for r in rows) == ["frontier", "iid_random", "random"]
         assert [r["rank"] for r in rows] == sorted(r["rank"] for r in rows) and rows[0]["rank"] == 1

@@ -242,8 +242,10 @@ def _write_episodes(out: str, episodes: Mapping[str, dict[str, Any]]) -> None:
 
 
 def _sort_key(key: str) -> tuple:
+    """Registry order of the task (unregistered ones last, by id), then policy, then seed."""
     task_id, policy, seed = key.rsplit("/", 2)
-    return task_id, policy, int(seed)
+    order = [tasks.get(n).id for n in tasks.names()]
+    return (order.index(task_id) if task_id in order else len(order)), task_id, policy, int(seed)
 
 
 def _task_descriptions(episodes: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
@@ -372,10 +374,10 @@ def report(episodes: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
             "tasks": _task_descriptions(episodes), "episodes": len(episodes), "notes": list(NOTES)}
 
 
-def _ci(row: Mapping[str, Any]) -> str:
+def _ci(row: Mapping[str, Any], digits: int = 4) -> str:
     if row.get("ci_low") is None:
-        return f"{row['mean']:.4f}"
-    return f"{row['mean']:.4f} [{row['ci_low']:.4f}, {row['ci_high']:.4f}]"
+        return f"{row['mean']:.{digits}f}"
+    return f"{row['mean']:.{digits}f} [{row['ci_low']:.{digits}f}, {row['ci_high']:.{digits}f}]"
 
 
 def _task_table(rows: Sequence[Mapping[str, Any]]) -> list[str]:
@@ -396,7 +398,7 @@ def readme_table(doc: Mapping[str, Any]) -> str:
     order = [r["policy"] for r in ranks.get("overall", ranks[cols[0]])]
     for t in cols:
         order += [r["policy"] for r in ranks[t] if r["policy"] not in order]
-    cell = {(t, r["policy"]): f"{_ci(r)} ({r['rank']})" for t in cols for r in ranks[t]}
+    cell = {(t, r["policy"]): f"{_ci(r, 3)} ({r['rank']})" for t in cols for r in ranks[t]}
     lines = ["| policy | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
     for p in order:
         lines.append(f"| {p} | " + " | ".join(cell.get((t, p), "–") for t in cols) + " |")
