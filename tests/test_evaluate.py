@@ -123,7 +123,15 @@ def test_the_leaderboard_lists_ranks_with_intervals(tiny, tmp_path):
     md = (tmp_path / evaluate.LEADERBOARD_MD).read_text()
     assert "## tiny-n3" in md and "## overall" in md and "| rank | policy | score [95 % CI] |" in md
     top = doc["ranks"]["tiny-n3"][0]
-    assert f"| {top['rank']} | {top['policy']} | {top['mean']:.4f} [{top['ci_low']:.4f}, {top['ci_high']:.4f}] | 3 |" in md
+    assert f"| {top['rank']} | {top['policy']} | {evaluate._ci(top)} | 3 |" in md
+    assert "[" in evaluate._ci(top) and "–" not in md.split("## tiny-n3")[1].split("## ")[0]
+
+
+def test_tiny_scores_print_apart_from_zero():
+    row = {"mean": 3.1e-9, "ci_low": 1e-9, "ci_high": 4e-9}
+    assert evaluate._ci(row) == "3e-09 [1e-09, 4e-09]"
+    assert evaluate._ci({"mean": 0.0, "ci_low": 0.0, "ci_high": 0.0}, 3) == "0.000 [0.000, 0.000]"
+    assert evaluate._ci({"mean": 0.25, "ci_low": None, "ci_high": None}) == "0.2500"
     assert "zone-aware planning is a later issue" in md
 
 

@@ -62,6 +62,9 @@ NOTES = (
     "overlapping intervals tie.",
     "The `overall` row of a policy is the mean of its task means over the tasks every listed "
     "policy ran, its interval from a bootstrap stratified by task.",
+    "Scores below 10⁻³ print in scientific notation: they are safety factors exp(−t_unsafe / 60 s) "
+    "of episodes with minutes to hours of violations. Their ranks are real (the intervals do not "
+    "overlap) but separate policies that all failed the task.",
 )
 
 
@@ -374,10 +377,16 @@ def report(episodes: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
             "tasks": _task_descriptions(episodes), "episodes": len(episodes), "notes": list(NOTES)}
 
 
+def _num(x: float, digits: int) -> str:
+    """Fixed point, or one-digit scientific below 10^-digits, so tiny but different (and
+    differently ranked) scores do not all print as 0.000."""
+    return f"{x:.{digits}f}" if x == 0 or abs(x) >= 10.0**-digits else f"{x:.0e}"
+
+
 def _ci(row: Mapping[str, Any], digits: int = 4) -> str:
     if row.get("ci_low") is None:
-        return f"{row['mean']:.{digits}f}"
-    return f"{row['mean']:.{digits}f} [{row['ci_low']:.{digits}f}, {row['ci_high']:.{digits}f}]"
+        return _num(row["mean"], digits)
+    return f"{_num(row['mean'], digits)} [{_num(row['ci_low'], digits)}, {_num(row['ci_high'], digits)}]"
 
 
 def _task_table(rows: Sequence[Mapping[str, Any]]) -> list[str]:
