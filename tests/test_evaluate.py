@@ -125,6 +125,7 @@ def test_the_leaderboard_lists_ranks_with_intervals(tiny, tmp_path):
     top = doc["ranks"]["tiny-n3"][0]
     assert f"| {top['rank']} | {top['policy']} | {evaluate._ci(top)} | 3 |" in md
     assert "[" in evaluate._ci(top) and "–" not in md.split("## tiny-n3")[1].split("## ")[0]
+    assert "zone-aware planning is a later issue" in md
 
 
 def test_tiny_scores_print_apart_from_zero():
@@ -132,7 +133,6 @@ def test_tiny_scores_print_apart_from_zero():
     assert evaluate._ci(row) == "3e-09 [1e-09, 4e-09]"
     assert evaluate._ci({"mean": 0.0, "ci_low": 0.0, "ci_high": 0.0}, 3) == "0.000 [0.000, 0.000]"
     assert evaluate._ci({"mean": 0.25, "ci_low": None, "ci_high": None}) == "0.2500"
-    assert "zone-aware planning is a later issue" in md
 
 
 def test_overall_uses_only_the_tasks_every_policy_ran(tiny, tmp_path):
