@@ -6,6 +6,9 @@ One module per job, smallest first (everything is re-exported here):
   ``"random"``, anything added with :func:`register_policy`) or a factory callable into a policy
   with ``act(observations) -> {agent: action}`` and, optionally, ``stats``;
   :class:`RandomPolicy` is the seeded random-waypoint baseline.
+* :mod:`.baselines` — the scripted frontier follower (``"frontier"``), uniform i.i.d. actions
+  (``"iid_random"``) and the saved-SB3-model adapter :class:`~.baselines.PPOFactory` used by
+  ``swarmcover evaluate``, ``baselines/evaluate.py`` and ``benchmarks/score_check.py``.
 * :mod:`.stats` — reads figures (Recovery share, solver fallbacks, the planner's reference
   point) from any policy's ``stats``.
 * :mod:`.runner` — :func:`run_episode` plays one episode and returns a result dict (SPEC §4
