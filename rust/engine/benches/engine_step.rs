@@ -123,25 +123,34 @@ fn bench(c: &mut Criterion) {
     compare_map_to_paper();
 }
 
-/// Seconds for 2000 steps (10 episodes' first 200) of `w`.
-fn time_early(w: &mut World, obs: &mut [f32]) -> f64 {
-    let t = std::time::Instant::now();
+/// Seconds for 2000 steps (10 episodes' first 200) of `w`, with or without the observations.
+fn time_early(w: &mut World, obs: &mut [f32], observe: bool) -> f64 {
+    let mut total = 0.0;
     for _ in 0..10 {
         w.reset(Some(1));
+        let t = std::time::Instant::now();
         for k in 0..EARLY_STEPS as usize {
-            black_box(step_and_observe(w, k, 3, obs));
+            if observe {
+                black_box(step_and_observe(w, k, 3, obs));
+            } else {
+                let a = sweep_action(w, k);
+                black_box(w.step(&[a; 3]).unwrap().reward);
+            }
         }
+        total += t.elapsed().as_secs_f64();
     }
-    t.elapsed().as_secs_f64()
+    total
 }
 
 /// Interleaved rounds in this process: the map's step + observe cost over the paper's.
 fn compare_map_to_paper() {
     let (mut paper, mut map) = (world_of(config(3, false), 0), world_of(config(3, true), 0));
     let (mut op, mut om) = (vec![0f32; 3 * paper.obs_dim()], vec![0f32; 3 * map.obs_dim()]);
-    let mut ratios: Vec<f64> = (0..15).map(|_| time_early(&mut map, &mut om) / time_early(&mut paper, &mut op)).collect();
-    ratios.sort_by(f64::total_cmp);
-    eprintln!("map8 / paper, N = 3, early step + observe: median ratio {:.3} (15 interleaved rounds; goal <= 1.3)", ratios[7]);
+    for (observe, what) in [(false, "step"), (true, "step + observe")] {
+        let mut ratios: Vec<f64> = (0..15).map(|_| time_early(&mut map, &mut om, observe) / time_early(&mut paper, &mut op, observe)).collect();
+        ratios.sort_by(f64::total_cmp);
+        eprintln!("map8 / paper, N = 3, early {what}: median ratio {:.3} (15 interleaved rounds; goal for the step <= 1.3)", ratios[7]);
+    }
 }
 
 criterion_group!(benches, bench);

@@ -48,15 +48,6 @@ impl KeepOutRules {
             heights: Vec::new(),
         }
     }
-
-    /// The lowest allowed altitude over `(x, y)` (∞ outside the grid).
-    fn height_at(&self, x: f64, y: f64) -> f32 {
-        if !(x >= 0.0 && y >= 0.0) {
-            return f32::INFINITY;
-        }
-        let (i, j) = ((x / self.grid_cell_m) as usize, (y / self.grid_cell_m) as usize);
-        if i >= self.nx || j >= self.ny { f32::INFINITY } else { self.heights[j * self.nx + i] }
-    }
 }
 
 impl Rules for KeepOutRules {
@@ -99,13 +90,27 @@ impl Rules for KeepOutRules {
         let half = (p / 2) as f64;
         let z = s[2] as f32;
         let patch = &mut out[3..3 + p * p];
-        for r in 0..p {
-            let y = s[1] + h * (half - r as f64);
-            for col in 0..p {
-                let x = s[0] + h * (col as f64 - half);
-                patch[r * p + col] = if z < self.height_at(x, y) { 1.0 } else { 0.0 };
+        // Grid column of each patch column and grid row of each patch row, once per drone
+        // (`usize::MAX` off the grid, where no drone may be).
+        let index = |v: f64, n: usize| if v >= 0.0 && ((v / self.grid_cell_m) as usize) < n { (v / self.grid_cell_m) as usize } else { usize::MAX };
+        crate::with_scratch(2 * p, 0usize, |idx| {
+            let (cols, rows) = idx.split_at_mut(p);
+            for k in 0..p {
+                cols[k] = index(s[0] + h * (k as f64 - half), self.nx);
+                rows[k] = index(s[1] + h * (half - k as f64), self.ny);
             }
-        }
+            for (r, &j) in rows.iter().enumerate() {
+                let row = &mut patch[r * p..(r + 1) * p];
+                if j == usize::MAX {
+                    row.fill(1.0);
+                    continue;
+                }
+                let line = &self.heights[j * self.nx..(j + 1) * self.nx];
+                for (v, &i) in row.iter_mut().zip(cols.iter()) {
+                    *v = if i == usize::MAX || z < line[i] { 1.0 } else { 0.0 };
+                }
+            }
+        });
     }
 
     fn metrics(&self, sim: &Sim, out: &mut BTreeMap<String, f64>) {
