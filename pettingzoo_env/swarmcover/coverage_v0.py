@@ -337,7 +337,7 @@ class CoverageEnv(ParallelEnv, EzPickle):
                     raise ActionError(f"unknown agent {a!r} in actions (agents are {agents[0]} … {agents[-1]})", agent=str(a))
             missing = [a for a in agents if a not in actions]
             raise ActionError(f"missing action for agent {missing[0]!r}", agent=missing[0])
-        batch = np.array([self._agent_array(a, actions[a]) for a in agents])  # np.stack costs 4 µs
+        batch = np.array([self._agent_array(a, actions[a]) for a in agents])
         try:
             return convert_actions(batch)
         except ActionRejected as e:

@@ -13,16 +13,13 @@
 //! | [`machine`] | Tracking/Recovery hysteresis | §II-C, SPEC §2 |
 //! | [`graph`] | chain graph of J_f | §II-C, SPEC §2.3 |
 //!
-//! ## Departures from the paper / SPEC, each measured (default config, seed 0)
+//! ## Departures from the paper / SPEC
 //!
-//! | where | departure | why (measurement) |
-//! |---|---|---|
-//! | J_l, J_f (13), (16) | R_i from the predicted altitude, a parameter ([`FormationAltitude::Decoupled`]) | with R_i a function of the decision z, followers meet the formation distance by climbing: altitude RMSE against the rate-limited reference 2.0–3.1 m for N = 6–10 (0.12 m for N = 3), mean quality 0.904 (N = 10); decoupled: 0.000 m and 0.956, missions 12–25 % longer for N ≥ 6 (lower, narrower swaths) |
-//! | ‖·‖ in J_l, J_f | smooth ν(d) = √(‖d‖² + ε²), ε = 1 cm | differentiable at 0; |ν − ‖·‖| ≤ ε |
-//! | detachment | MST bottleneck of ρ over all pairs, thresholds raised above the safety floor | SPEC's pairs kept N = 10 in Recovery for 99.8 % of the mission (6 % coverage), the chain alone 99.9 % (4 %) |
-//! | (5) | follower pairs: static buffered-Voronoi planes from the measured positions; leader rows soft (weight 0.1) | planes from the predictions let pairs close to 1.5 m; equal slack weights let follower pairs close to 1.95 m |
-//! | state bounds | the area is a state constraint of the QP | the engine clamps positions; unmodelled clamps broke the collision guarantee |
-//! | γ | kept at the paper's 15 | γ = 6 (descent ≈ 0.6·V) was slower: N = 3 1720 s vs 1408 s, N = 10 1078 s vs 1028 s (coupled form) |
+//! R_i of J_l, J_f from the predicted altitude (a parameter, [`FormationAltitude::Decoupled`]);
+//! a smooth norm √(‖d‖² + ε²), ε = 1 cm; detachment by the MST bottleneck of ρ over all pairs
+//! with thresholds above the safety floor; (5) as static buffered-Voronoi planes between
+//! followers and soft rows (weight 0.1) against the leader; the area as a state constraint;
+//! γ = 15 as in the paper. The measurements behind each are in `docs/decisions.md`.
 //!
 //! The **bandwidth-blind** variant ([`Variant::Blind`]) is identical except that every drone's
 //! reference altitude is fixed (`nmpc.blind_altitude_m`, default z_max) instead of H(b) (17).

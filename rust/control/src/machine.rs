@@ -6,13 +6,9 @@
 //! S→T when max ρ_ij < ρ_exit (0.6). ρ < 1 implies that the two (axis-aligned, square)
 //! footprints overlap; the nominal target is ρ = r = 0.4.
 //!
-//! **Departure (measured).** With the follower–leader pairs included, N = 10 never leaves S:
-//! at low bandwidth (z ≈ 6 m, R ≈ 3.5 m) ρ_i1 < 0.6 needs ‖X_i − X_1‖ < 4.2 m for all nine
-//! followers, while (5) keeps every pair 4 m apart, so the swarm stays in Recovery (measured:
-//! 99.8 % of 20000 steps in S, 6 % coverage). With the chain edges only, N = 10 still stayed
-//! in S (99.9 % of 20000 steps, 4 % coverage): from the start grid the chain neighbours 3 and 4
-//! are 16 m apart with other drones between them, and the collision planes (5) deadlock the
-//! crowd. What detachment endangers is stitching, i.e. a connected footprint-overlap graph, and
+//! **Departure.** The SPEC's pairs (chain edges and every follower–leader pair) kept N = 10 in
+//! Recovery for almost the whole mission (`docs/decisions.md`). What detachment endangers is
+//! stitching, i.e. a connected footprint-overlap graph, and
 //! ρ_ij < 1 implies that footprints i and j overlap. The default
 //! [`DetachmentPairs::SpanningTree`] therefore takes the bottleneck of the minimum spanning tree
 //! over all pairs (the smallest threshold at which the ρ-graph is connected, whatever the chain
@@ -75,10 +71,9 @@ pub const SAFETY_BAND: f64 = 0.1;
 /// Per-pair thresholds (enter_ij, exit_ij) with the safety floor ρ_s = 2R_safe/(R_i + R_j):
 /// exit_ij = max(ρ_exit, ρ_s + [`SAFETY_BAND`]), enter_ij = max(ρ_enter, exit_ij + ρ_enter − ρ_exit).
 ///
-/// **Departure (measured).** (5) forbids ρ_ij < ρ_s, and at z = 6 m (R = 3.46 m) ρ_s = 0.577,
-/// so S→T at ρ < 0.6 needs every chain pair within a 0.16 m band above the safety distance:
-/// N = 10 stayed in S for 78 % of a 20000-step mission with coverage 64 %. At z_max the
-/// thresholds are the SPEC's (ρ_s = 0.23).
+/// **Departure.** (5) forbids ρ_ij < ρ_s (0.577 at z = 6 m), so the SPEC's S→T at ρ < 0.6
+/// would leave a 0.16 m band above the safety distance (`docs/decisions.md`); the thresholds
+/// sit above the floor. At z_max they are the SPEC's (ρ_s = 0.23).
 pub fn pair_thresholds(rho_enter: f64, rho_exit: f64, r_safe: f64, r_sum: f64) -> (f64, f64) {
     let floor = 2.0 * r_safe / r_sum.max(1e-9);
     let exit = rho_exit.max(floor + SAFETY_BAND);

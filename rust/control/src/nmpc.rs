@@ -624,8 +624,7 @@ impl NmpcProblem {
                     // From the second QP on, the current point is feasible, so every point
                     // between it and the QP solution is (the constraints are linear): backtrack
                     // on the exact cost. A full Gauss–Newton step can overshoot when the
-                    // formation residual's curvature is large (measured: from 13.943 to 14.85
-                    // on a recorded follower problem whose first step was already at 13.943).
+                    // formation residual's curvature is large (docs/decisions.md).
                     if sol.qp_solves > 1 {
                         let c0 = self.cost(&u, &slack);
                         let mut lambda = 1.0;
@@ -754,12 +753,9 @@ pub fn box_active_set(p: &DMatrix<f64>, q: &DVector<f64>, u_max: &[f64; 3]) -> O
 }
 
 /// Slack-penalty multiplier of the rows against the leader. The leader ignores (5), so a follower
-/// caught between the leader and other followers cannot meet every row; with equal penalties
-/// the QP gave way on follower pairs as readily as on the leader (measured: follower pairs down
-/// to 1.95 m for N = 10). (5) binds follower pairs; against the leader it is the follower's
-/// courtesy, so those rows yield first. With the follower planes hard (current code), weight
-/// 1.0 was measured too: N = 10 min follower distance 3.85 m (0.1: 4.00 m), min leader distance
-/// 1.06 m (0.1: 1.05 m); N = 8 leader 1.39 m (0.1: 0.61 m). 0.1 keeps the asserted property.
+/// caught between the leader and other followers cannot meet every row. (5) binds follower
+/// pairs; against the leader it is the follower's courtesy, so those rows yield first (the
+/// weights compared are in `docs/decisions.md`).
 pub const LEADER_SLACK_WEIGHT: f64 = 0.1;
 
 /// Another drone, as an obstacle for (5): its predicted planar positions X̂_j(k), k = 1…N_p, and
@@ -781,14 +777,12 @@ pub struct Obstacle<'a> {
 /// on the *measured* positions both drones know: n = (s_i − s_j)/‖·‖ and
 /// nᵀX_i(k) ≥ nᵀ(s_i + s_j)/2 + R_safe for every k, so the two drones' rows together imply
 /// nᵀ(X_i − X_j) ≥ 2R_safe, and U = 0 satisfies them whenever the pair is 2R_safe apart now.
-/// (Built on the predicted trajectories instead, the planes of two drones pushing against each
-/// other were stale and mutually inconsistent: slacks became active and pairs closed to 1.5 m
-/// for N = 10, measured.) Against the leader, which ignores (5), the follower takes the whole
+/// (Planes from the predicted trajectories go stale between two drones pushing against each
+/// other: `docs/decisions.md`.) Against the leader, which ignores (5), the follower takes the whole
 /// margin along the leader's predicted trajectory: n_k = (X̂_i(k) − X̂_1(k))/‖·‖ (own prediction
 /// `own_pred` = the linearisation point) and n_kᵀX_i(k) ≥ n_kᵀX̂_1(k) + 2R_safe. Rows that cannot become active within the input box from
 /// s(0) are dropped (exactly redundant). Every leader row has its own slack: with one slack per
-/// obstacle, a row at k = N_p that cannot be met would relax the k = 1 row for free (measured:
-/// follower pairs down to 1 m apart for N = 10). Follower planes are hard when the pair meets
+/// obstacle, a row at k = N_p that cannot be met would relax the k = 1 row for free. Follower planes are hard when the pair meets
 /// them now (U = 0 is then feasible for them), else they share one slack. `salt` is drone i's
 /// index.
 #[allow(clippy::too_many_arguments)]

@@ -43,9 +43,8 @@ use crate::metrics::MetricsReport;
 use crate::world::{Phase, World};
 
 /// Below this many environments the batch is stepped on the calling thread only: a step of a
-/// smaller batch is too short (M = 64, N = 3: ~0.2 ms) for a second thread to pay for its
-/// wake-up and join (`benches/batch_step.rs`: M = 64 ran ~7x slower on 2 threads, M = 256 ~1.4x
-/// faster).
+/// smaller batch is too short for a second thread to pay for its wake-up and join (measured
+/// with `benches/batch_step.rs`: `docs/decisions.md`).
 pub const PARALLEL_MIN_ENVS: usize = 128;
 
 /// The batch is cut into about this many work items per thread (dynamic load balancing).
