@@ -201,17 +201,12 @@ def _play(pending: Sequence[tuple], jobs: int, on_record: Callable[[str, dict[st
         for spec in pending:
             on_record(*_episode(spec))
         return
+    from .bench.pool import managed_pool
+
     ctx = multiprocessing.get_context("spawn")
-    pool = ctx.Pool(min(jobs, len(pending)), initializer=_worker_init)
-    try:
+    with managed_pool(ctx, min(jobs, len(pending)), _worker_init) as pool:
         for key, rec in pool.imap_unordered(_episode, pending):
             on_record(key, rec)
-        pool.close()
-    except BaseException:
-        pool.terminate()
-        raise
-    finally:
-        pool.join()
 
 
 # -- the results file ---------------------------------------------------------------------------

@@ -8,9 +8,11 @@ exits at once with one message and no worker tracebacks.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import queue as queue_mod
 import signal
+from collections.abc import Iterator
 from typing import Any
 
 from .progress import ProgressBar
@@ -64,26 +66,34 @@ def _drain(q: Any, bar: ProgressBar) -> None:
             return
 
 
-def run_parallel(specs, horizons, bar: ProgressBar, on_result, jobs: int) -> list[dict[str, Any]]:
-    """Runs ``specs`` (as built by ``run_suite``) on ``jobs`` processes; results in spec order."""
-    ctx = multiprocessing.get_context("spawn")
-    q = ctx.Queue()
-    bar.describe(f"{len(specs)} runs on {jobs} processes")
+@contextlib.contextmanager
+def managed_pool(ctx: Any, jobs: int, initializer: Any, initargs: tuple = ()) -> Iterator[Any]:
+    """A process pool whose workers start with SIGINT blocked (a Ctrl-C reaches the parent
+    only, also one pressed while they start), closed after the body, terminated if it raises."""
     mask = _block_sigint()
     try:
-        pool = ctx.Pool(jobs, initializer=_worker_init, initargs=(q,))
+        pool = ctx.Pool(jobs, initializer=initializer, initargs=initargs)
     except BaseException:
         _restore_mask(mask)
         raise
     try:
         _restore_mask(mask)  # a Ctrl-C pressed while the workers started is raised here
-        results = _collect(pool, specs, horizons, bar, q, on_result)
+        yield pool
         pool.close()
     except BaseException:
         pool.terminate()
         raise
     finally:
         pool.join()
+
+
+def run_parallel(specs, horizons, bar: ProgressBar, on_result, jobs: int) -> list[dict[str, Any]]:
+    """Runs ``specs`` (as built by ``run_suite``) on ``jobs`` processes; results in spec order."""
+    ctx = multiprocessing.get_context("spawn")
+    q = ctx.Queue()
+    bar.describe(f"{len(specs)} runs on {jobs} processes")
+    with managed_pool(ctx, jobs, _worker_init, (q,)) as pool:
+        results = _collect(pool, specs, horizons, bar, q, on_result)
     _drain(q, bar)  # progress sent just before the last results
     bar.update(bar.total - bar.done)  # messages still in the queue's pipe at shutdown
     return results

@@ -180,14 +180,13 @@ impl BlockGrid {
 
     /// A block with `b` blocked cells of `full` closes once its coverable part reaches the
     /// threshold: at `b + ⌈open_below · (full − b)⌉` done cells (blocked cells count as done).
-    fn set_blocked(&mut self, nx: usize, ny: usize, blocked: Option<&CellBits>) {
+    fn set_blocked(&mut self, nx: usize, blocked: Option<&CellBits>) {
         let mut per_block = vec![0u32; self.nx * self.ny];
         if let Some(bits) = blocked {
             for idx in bits.ones() {
                 per_block[(idx / nx / self.k) * self.nx + self.col[idx % nx] as usize] += 1;
             }
         }
-        let _ = ny;
         for (b, &nb) in per_block.iter().enumerate() {
             let free = self.full[b] - nb;
             self.close_at[b] = (nb + (self.open_below * free as f64).ceil() as u32).max(1);
@@ -262,7 +261,7 @@ impl CoverageRaster {
     pub fn set_blocked(&mut self, blocked: Option<CellBits>) {
         self.coverable_cells = (self.nx * self.ny) as u64 - blocked.as_ref().map_or(0, |b| b.count() as u64);
         self.blocked = blocked;
-        self.blocks.set_blocked(self.nx, self.ny, self.blocked.as_ref());
+        self.blocks.set_blocked(self.nx, self.blocked.as_ref());
         self.reset();
     }
 
@@ -291,7 +290,7 @@ impl CoverageRaster {
     pub fn with_blocks(mut self, block_cell_m: f64, open_below: f64) -> Self {
         let k = ((block_cell_m / self.cell_m).round() as usize).max(1);
         self.blocks = BlockGrid::new(self.nx, self.ny, k, self.cell_m, open_below);
-        self.blocks.set_blocked(self.nx, self.ny, self.blocked.as_ref());
+        self.blocks.set_blocked(self.nx, self.blocked.as_ref());
         for j in 0..self.ny {
             let brow = (j / k) * self.blocks.nx;
             for i in 0..self.nx {
