@@ -175,6 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--markdown", action="store_true", help="print the table as Markdown")
     b.set_defaults(func=_bench, parser=b)
     _add_evaluate(sub)
+    _add_record(sub)
     return parser
 
 
@@ -457,6 +458,52 @@ def _evaluate(args: argparse.Namespace) -> int:
               "(run the same command again to resume)", file=sys.stderr)
         return 130
     print(evaluate.markdown(doc, command))
+    return 0
+
+
+def _add_record(sub: Any) -> None:
+    r = sub.add_parser(
+        "record",
+        help="record one episode of a policy on a task as MP4, GIF or a PNG filmstrip, with a HUD",
+        description=(
+            "Play one episode (the task's env on --split, the policy from the evaluate registry) and write "
+            "the rendered frames with a HUD (time, coverage, quality, stitchable, unsafe pairs) to --out: "
+            ".mp4 (needs swarmcover[video]), .gif or .png (a filmstrip)."
+        ),
+    )
+    r.add_argument("--policy", default="reference", metavar="POLICY",
+                   help="a policy name (reference, blind, frontier, random, iid_random) or a saved model.zip")
+    r.add_argument("--task", default="paper-n3", metavar="TASK", help="a task name (swarmcover.tasks.names())")
+    r.add_argument("--seed", type=int, metavar="S", help="episode seed of the split (default: its first seed)")
+    r.add_argument("--split", default="test", choices=("train", "test"), help="which seeds (default: test)")
+    r.add_argument("--out", required=True, metavar="FILE", help="output file: .mp4, .gif or .png")
+    r.add_argument("--every-s", type=float, default=5.0, metavar="SEC",
+                   help="simulated seconds between frames (default: 5)")
+    r.add_argument("--fps", type=float, default=20.0, help="frames per second of the video (default: 20)")
+    r.add_argument("--width", type=int, default=480, metavar="PX", help="frame's longer side in pixels (default: 480)")
+    r.add_argument("--filmstrip-frames", type=int, default=6, metavar="K", help="frames of a .png filmstrip (default: 6)")
+    r.set_defaults(func=_record, parser=r)
+
+
+def _record(args: argparse.Namespace) -> int:
+    from . import record
+    from .errors import ArgumentError, SwarmcoverError
+
+    parent = os.path.dirname(os.path.abspath(args.out))
+    if not os.path.isdir(parent):
+        raise _UsageError(f"--out: no such directory: {parent}")
+    try:
+        summary = record.record(args.policy, args.task, args.out, seed=args.seed, split=args.split, every_s=args.every_s,
+                                fps=args.fps, width_px=args.width, filmstrip_frames=args.filmstrip_frames)
+    except ArgumentError as err:
+        raise _UsageError(str(err)) from None
+    except (SwarmcoverError, RuntimeError, OSError) as err:
+        print(f"{PROG} record: error: {type(err).__name__}: {err}", file=sys.stderr)
+        return 1
+    hud = summary["hud"] or {}
+    print(f"wrote {summary['out']}: {summary['frames']} frames, {summary['policy']} on {summary['task']} "
+          f"({summary['split']} seed {summary['seed']}); end: coverage {100 * hud.get('coverage', 0):.1f} %, "
+          f"t {hud.get('t_s', 0):.1f} s")
     return 0
 
 
