@@ -70,6 +70,9 @@ class World:
     @property
     def coverage(self) -> float: ...
     @property
+    def agent_rewards(self) -> list[float]:
+        """Each drone's reward of the last step under ``reward.mode``."""
+    @property
     def states(self) -> npt.NDArray[np.float64]:
         """Positions (N, 3): x, y, z in metres."""
     @property
@@ -153,6 +156,9 @@ class BatchWorld:
         """(M, N, D); rows of finished environments hold their final observation."""
     @property
     def reward(self) -> npt.NDArray[np.float32]: ...
+    @property
+    def agent_reward(self) -> npt.NDArray[np.float32]:
+        """(M, N): each drone's reward under ``reward.mode`` (= ``reward`` in the shared mode)."""
     @property
     def terminated(self) -> npt.NDArray[np.bool_]: ...
     @property

@@ -72,7 +72,7 @@ class SB3VecEnv(_VecCore, VecEnv):
         a, self._actions = self._actions, None
         obs, rew, term, trunc = self.batch.step(a)
         n = self.batch.n_drones
-        rewards = np.repeat(rew, n)
+        rewards = self.batch.agent_reward.reshape(-1).copy()
         done_env = term | trunc
         dones = np.repeat(done_env, n)
         infos: list[dict[str, Any]] = [{} for _ in range(self._n_sub)]

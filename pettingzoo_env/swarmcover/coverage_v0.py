@@ -76,7 +76,7 @@ class CoverageEnv(ParallelEnv, EzPickle):
     normalised z, velocity / u_max (3), normalised bandwidth; coverage and progress; an S × S
     (16 × 16) coverage map of the whole area.
 
-    **Reward**: one shared team reward, the same for every agent:
+    **Reward** (``reward_mode="shared"``, the default): one team reward, the same for every agent:
 
         r = 100·(w_area·ΔA + w_quality·ΔQ)/A − w_altitude·mean_i(((z_i − H(b_i))/(z_max − z_min))²)
             − w_stitch·[footprint overlap graph not connected] − w_separation·#{pairs closer than 2·R_safe}
@@ -85,6 +85,13 @@ class CoverageEnv(ParallelEnv, EzPickle):
     quality, better revisits the difference), A the area. Defaults: w_area = w_quality = 1,
     w_altitude = 0.01, w_stitch = 0.01, w_separation = 0.1 (``reward_*`` keywords).
 
+    ``reward_mode`` (credit assignment; metrics and the score never depend on it): ``"shared"``
+    (the default, above), ``"individual"`` (drone i gets its own terms: the area and quality its
+    footprint added — a cell two footprints reach first in one step counts for the lower index —,
+    its own altitude error, −w_stitch if its footprint is not linked to the leader's, −w_separation
+    per drone closer than 2·R_safe to it, −w_geofence if stopped) or ``"mixed"``:
+    (1 − ``reward_mix``)·shared + ``reward_mix``·individual (``reward_mix`` ∈ [0, 1], default 0.5).
+
     **Episode end**: ``terminated`` when the covered fraction reaches ``coverage_target``
     (0.99); ``truncated`` after ``max_cycles`` steps (20 000 = 2000 s). All agents end together;
     ``agents`` is then empty and ``step`` raises :class:`swarmcover.StateError` until ``reset``.
@@ -92,7 +99,8 @@ class CoverageEnv(ParallelEnv, EzPickle):
     **Infos** (per agent, every step): ``coverage``, ``new_area_m2``, ``quality_gain_m2``,
     ``mean_quality``, ``stitchable``, ``min_distance_m``, ``unsafe_pairs``,
     ``altitude_rms_error_m``, ``geofence_hits`` (team figures) and ``bandwidth_kbps``, ``reference_altitude_m``,
-    ``altitude_error_m``, ``quality`` (the agent's own). ``env.unwrapped.metrics()`` returns the
+    ``altitude_error_m``, ``quality``, ``own_new_area_m2``, ``own_quality_gain_m2``, ``own_geofence_hit``
+    and ``reward`` (the agent's own; ``reward`` under ``reward_mode``). ``env.unwrapped.metrics()`` returns the
     SPEC §4 benchmark metrics of the episode so far.
 
     **Arguments**: ``n_drones``, ``max_cycles`` (a plain attribute, read at every reset),
@@ -130,6 +138,7 @@ class CoverageEnv(ParallelEnv, EzPickle):
         self.render_mode = render_mode
         self.engine = World(resolve_config(config, n_drones=n_drones, max_cycles=max_cycles, **fields))
         self.config: dict[str, Any] = json.loads(self.engine.config_json())
+        self._shared_reward = self.config["reward"]["mode"] == "shared"
         self.max_cycles = self.config["max_cycles"]
         n = self.engine.n_drones
         self.possible_agents = [f"drone_{i}" for i in range(n)]
@@ -198,7 +207,11 @@ class CoverageEnv(ParallelEnv, EzPickle):
         obs = self.engine.observe()
         agents = self.agents
         observations = {a: obs[i] for i, a in enumerate(agents)}
-        rewards = dict.fromkeys(agents, float(reward))
+        if self._shared_reward:
+            rewards = dict.fromkeys(agents, float(reward))
+        else:
+            own = self.engine.agent_rewards
+            rewards = {a: own[self._index[a]] for a in agents}
         terminations = dict.fromkeys(agents, bool(terminated))
         truncations = dict.fromkeys(agents, bool(truncated))
         infos = self._infos()

@@ -3,8 +3,9 @@
 M environments with N drones each are stepped in one Rust call (on ``threads`` cores when M ≥ 128); every
 drone of every environment is one *sub-env*, with index ``e·N + k`` (environment ``e``, drone
 ``k``), the layout of SuperSuit's ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``: one
-policy is shared by all drones (parameter sharing), and the team reward of environment ``e`` is
-the reward of each of its drones.
+policy is shared by all drones (parameter sharing), and sub-env ``e·N + k`` gets drone ``k``'s
+reward under ``reward.mode`` (the default ``"shared"``: the team reward of environment ``e``;
+``BatchCoverageEnv.agent_reward`` holds them, ``reward`` the team's).
 
 * :class:`BatchCoverageEnv`: the raw batch, numpy in and out, no copies (fastest; the arrays it
   returns are overwritten by the next call).
@@ -99,6 +100,8 @@ class BatchCoverageEnv:
         self.obs: np.ndarray = self.engine.obs
         self.terminal_obs: np.ndarray = self.engine.terminal_obs
         self.reward: np.ndarray = self.engine.reward
+        #: (M, N) each drone's reward under ``reward.mode`` (the team reward in the shared mode).
+        self.agent_reward: np.ndarray = self.engine.agent_reward
         self.terminated: np.ndarray = self.engine.terminated
         self.truncated: np.ndarray = self.engine.truncated
         self.coverage: np.ndarray = self.engine.coverage
@@ -371,7 +374,7 @@ class GymVectorEnv(_VecCore, gymnasium.vector.VectorEnv):
         a = self._check_actions(actions)
         obs, rew, term, trunc = self.batch.step(a)
         n = self.batch.n_drones
-        r = np.repeat(rew, n).astype(np.float64)
+        r = self.batch.agent_reward.reshape(-1).astype(np.float64)
         te = np.repeat(term, n)
         tr = np.repeat(trunc, n)
         infos: dict[str, Any] = {"coverage": np.repeat(self.batch.coverage, n).astype(np.float64)}

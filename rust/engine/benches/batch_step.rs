@@ -17,6 +17,7 @@ fn bench(c: &mut Criterion) {
             let mut obs = vec![0f32; m * n * d];
             let mut tobs = vec![0f32; m * n * d];
             let (mut rew, mut term, mut trunc, mut cov) = (vec![0f32; m], vec![0u8; m], vec![0u8; m], vec![0f32; m]);
+            let mut agent_rew = vec![0f32; m * n];
             b.reset(Some(0), &mut obs).unwrap();
             let mut rng = SimRng::seed_from_u64(1);
             let actions: Vec<Vec<f32>> = (0..64).map(|_| (0..m * n * 3).map(|_| rng.uniform_in(-1.0, 1.0) as f32).collect()).collect();
@@ -25,7 +26,7 @@ fn bench(c: &mut Criterion) {
             g.bench_function(BenchmarkId::new(format!("M{m}_N3_cell{cell_m}"), format!("threads{threads}")), |bch| {
                 bch.iter(|| {
                     i = (i + 1) % actions.len();
-                    b.step(&actions[i], StepBuffers { obs: &mut obs, reward: &mut rew, terminated: &mut term, truncated: &mut trunc, terminal_obs: &mut tobs, coverage: &mut cov }).unwrap();
+                    b.step(&actions[i], StepBuffers { obs: &mut obs, reward: &mut rew, agent_reward: &mut agent_rew, terminated: &mut term, truncated: &mut trunc, terminal_obs: &mut tobs, coverage: &mut cov }).unwrap();
                 })
             });
         }

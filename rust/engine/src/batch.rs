@@ -31,13 +31,13 @@
 //! b.reset(Some(1), &mut obs).unwrap();
 //! let actions = vec![0.5f32; m * n * 3];
 //! let (mut rew, mut term, mut trunc) = (vec![0f32; m], vec![0u8; m], vec![0u8; m]);
-//! let (mut tobs, mut cov) = (vec![0f32; m * n * d], vec![0f32; m]);
-//! b.step(&actions, StepBuffers { obs: &mut obs, reward: &mut rew, terminated: &mut term,
-//!     truncated: &mut trunc, terminal_obs: &mut tobs, coverage: &mut cov }).unwrap();
+//! let (mut tobs, mut cov, mut agent_rew) = (vec![0f32; m * n * d], vec![0f32; m], vec![0f32; m * n]);
+//! b.step(&actions, StepBuffers { obs: &mut obs, reward: &mut rew, agent_reward: &mut agent_rew,
+//!     terminated: &mut term, truncated: &mut trunc, terminal_obs: &mut tobs, coverage: &mut cov }).unwrap();
 //! assert!(cov.iter().all(|&c| c > 0.0));
 //! ```
 
-use crate::config::ScenarioConfig;
+use crate::config::{RewardMode, ScenarioConfig};
 use crate::error::{Error, Result};
 use crate::metrics::MetricsReport;
 use crate::world::{Phase, World};
@@ -96,6 +96,8 @@ pub struct StepBuffers<'a> {
     pub obs: &'a mut [f32],
     /// M: the shared team reward of each environment.
     pub reward: &'a mut [f32],
+    /// M·N: each drone's reward under `reward.mode` (the team reward in the shared mode).
+    pub agent_reward: &'a mut [f32],
     /// M: 1 where the episode terminated (coverage target reached).
     pub terminated: &'a mut [u8],
     /// M: 1 where the episode was truncated (max_cycles).
@@ -278,6 +280,7 @@ impl BatchWorld {
         Self::check_len("obs", out.obs.len(), m * n * d)?;
         Self::check_len("terminal_obs", out.terminal_obs.len(), m * n * d)?;
         Self::check_len("reward", out.reward.len(), m)?;
+        Self::check_len("agent_reward", out.agent_reward.len(), m * n)?;
         Self::check_len("terminated", out.terminated.len(), m)?;
         Self::check_len("truncated", out.truncated.len(), m)?;
         Self::check_len("coverage", out.coverage.len(), m)?;
@@ -291,9 +294,9 @@ impl BatchWorld {
         // thread descheduled by other load does not hold the step up. Which thread steps an env
         // never changes its result.
         let per = m.div_ceil(chunks * WORK_ITEMS_PER_THREAD).max(1);
-        let StepBuffers { obs, reward, terminated, truncated, terminal_obs, coverage } = out;
+        let StepBuffers { obs, reward, agent_reward, terminated, truncated, terminal_obs, coverage } = out;
         let mut items = Vec::with_capacity(m.div_ceil(per));
-        let mut rest = (&mut self.worlds[..], &mut self.slots[..], actions, obs, reward, terminated, truncated, terminal_obs, coverage);
+        let mut rest = (&mut self.worlds[..], &mut self.slots[..], actions, obs, reward, terminated, truncated, terminal_obs, coverage, agent_reward);
         while !rest.0.is_empty() {
             let k = per.min(rest.0.len());
             let (w, w2) = std::mem::take(&mut rest.0).split_at_mut(k);
@@ -305,8 +308,9 @@ impl BatchWorld {
             let (tr, tr2) = std::mem::take(&mut rest.6).split_at_mut(k);
             let (to, to2) = std::mem::take(&mut rest.7).split_at_mut(k * n * d);
             let (c, c2) = std::mem::take(&mut rest.8).split_at_mut(k);
-            rest = (w2, s2, a2, o2, r2, te2, tr2, to2, c2);
-            items.push((w, s, a, StepBuffers { obs: o, reward: r, terminated: te, truncated: tr, terminal_obs: to, coverage: c }));
+            let (ar, ar2) = std::mem::take(&mut rest.9).split_at_mut(k * n);
+            rest = (w2, s2, a2, o2, r2, te2, tr2, to2, c2, ar2);
+            items.push((w, s, a, StepBuffers { obs: o, reward: r, agent_reward: ar, terminated: te, truncated: tr, terminal_obs: to, coverage: c }));
         }
         items.reverse(); // popped from the back: lowest envs first
         let queue = std::sync::Mutex::new(items);
@@ -351,15 +355,26 @@ fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: St
         let a = &actions[e * n * 3..(e + 1) * n * 3];
         let mut rew = 0.0;
         let (mut term, mut trunc, mut cov) = (false, false, 0.0);
+        let agent_rew = &mut out.agent_reward[e * n..(e + 1) * n];
+        agent_rew.fill(0.0);
+        let shared = w.sim.cfg.reward.mode == RewardMode::Shared;
         for _ in 0..settings.repeat {
             let info = w.step_flat(a)?;
             rew += info.reward;
             (term, trunc, cov) = (info.terminated, info.truncated, info.coverage_fraction);
+            if !shared {
+                for (o, r) in agent_rew.iter_mut().zip(w.agent_rewards()) {
+                    *o += *r as f32;
+                }
+            }
             if term || trunc {
                 break;
             }
         }
         out.reward[e] = rew as f32;
+        if shared {
+            agent_rew.fill(rew as f32);
+        }
         out.terminated[e] = term as u8;
         out.truncated[e] = trunc as u8;
         out.coverage[e] = cov as f32;
@@ -397,6 +412,7 @@ mod tests {
     struct Out {
         obs: Vec<f32>,
         rew: Vec<f32>,
+        agent_rew: Vec<f32>,
         term: Vec<u8>,
         trunc: Vec<u8>,
         tobs: Vec<f32>,
@@ -406,10 +422,10 @@ mod tests {
     impl Out {
         fn new(b: &BatchWorld) -> Out {
             let (m, n, d) = (b.num_envs(), b.n_drones(), b.obs_dim());
-            Out { obs: vec![0.0; m * n * d], rew: vec![0.0; m], term: vec![0; m], trunc: vec![0; m], tobs: vec![0.0; m * n * d], cov: vec![0.0; m] }
+            Out { obs: vec![0.0; m * n * d], rew: vec![0.0; m], agent_rew: vec![0.0; m * n], term: vec![0; m], trunc: vec![0; m], tobs: vec![0.0; m * n * d], cov: vec![0.0; m] }
         }
         fn step(&mut self, b: &mut BatchWorld, a: &[f32]) -> Result<()> {
-            b.step(a, StepBuffers { obs: &mut self.obs, reward: &mut self.rew, terminated: &mut self.term, truncated: &mut self.trunc, terminal_obs: &mut self.tobs, coverage: &mut self.cov })
+            b.step(a, StepBuffers { obs: &mut self.obs, reward: &mut self.rew, agent_reward: &mut self.agent_rew, terminated: &mut self.term, truncated: &mut self.trunc, terminal_obs: &mut self.tobs, coverage: &mut self.cov })
         }
     }
 

@@ -345,6 +345,25 @@ pub struct RewardConfig {
     /// Penalty per drone stopped by the geofence in a step (border, zone or building). 0 by
     /// default so the paper scenario's reward is unchanged; the shipped maps set it.
     pub w_geofence: f64,
+    /// Who gets which reward (credit assignment); the metrics and the score never depend on it.
+    pub mode: RewardMode,
+    /// Weight λ ∈ [0, 1] of the individual reward in `mode = "mixed"`:
+    /// r_i = (1 − λ)·r_team + λ·r_i^own.
+    pub mix: f64,
+}
+
+/// How the reward is assigned to the drones ([`crate::rules::paper`] has the terms).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum RewardMode {
+    /// Every drone gets the team reward (the paper's, the default).
+    #[default]
+    Shared,
+    /// Each drone gets its own terms: the area and quality it added, its altitude error, its
+    /// separation from the leader's footprint component, its unsafe pairs and geofence stops.
+    Individual,
+    /// (1 − mix)·shared + mix·individual.
+    Mixed,
 }
 
 impl Default for RewardConfig {
@@ -357,6 +376,8 @@ impl Default for RewardConfig {
             w_stitch: 0.01,
             w_separation: 0.1,
             w_geofence: 0.0,
+            mode: RewardMode::Shared,
+            mix: 0.5,
         }
     }
 }
@@ -632,6 +653,9 @@ impl ScenarioConfig {
         non_negative("reward.w_stitch", r.w_stitch)?;
         non_negative("reward.w_separation", r.w_separation)?;
         non_negative("reward.w_geofence", r.w_geofence)?;
+        if !(r.mix.is_finite() && (0.0..=1.0).contains(&r.mix)) {
+            return Err(Error::config("reward.mix", format!("must be in [0, 1], got {}", num(r.mix))));
+        }
 
         let o = &self.observation;
         if o.n_neighbours > 64 {

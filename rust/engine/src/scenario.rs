@@ -66,6 +66,16 @@ pub trait Rules: std::fmt::Debug + Send + Sync {
         0.0
     }
 
+    /// Adds this rule's per-drone reward to `out` (one entry per drone), used when
+    /// `reward.mode` is `individual` or `mixed`. The default gives every drone this rule's team
+    /// term; a rule whose terms belong to single drones overrides it.
+    fn agent_rewards(&self, sim: &Sim, step: &Advance, out: &mut [f64]) {
+        let r = self.reward(sim, step);
+        if r != 0.0 {
+            out.iter_mut().for_each(|o| *o += r);
+        }
+    }
+
     /// Whether the episode is over (any rule may end it).
     fn terminated(&self, _sim: &Sim) -> bool {
         false

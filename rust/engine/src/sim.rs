@@ -54,6 +54,10 @@ pub struct Sim {
     pub(crate) ref_alt_m: Vec<f64>,
     pub(crate) qualities: Vec<f64>,
     pub(crate) geometry: SwarmGeometry,
+    /// Per drone, the coverage it added in the last step (cells reached by two footprints first
+    /// in the same step count for the lower index) and whether the geofence stopped it.
+    pub(crate) drone_delta: Vec<CoverageDelta>,
+    pub(crate) geofence_hit: Vec<bool>,
     pub(crate) step_count: u64,
     /// Exact coverable area of this episode's map, m².
     pub(crate) coverable_area_m2: f64,
@@ -95,6 +99,8 @@ impl Sim {
             ref_alt_m: vec![0.0; n],
             qualities: vec![0.0; n],
             geometry: SwarmGeometry::default(),
+            drone_delta: vec![CoverageDelta::default(); n],
+            geofence_hit: vec![false; n],
             step_count: 0,
             cfg,
         };
@@ -140,6 +146,7 @@ impl Sim {
     pub(crate) fn refresh_and_cover(&mut self) -> CoverageDelta {
         let t = self.step_count as f64 * self.cfg.dt_s;
         let mut delta = CoverageDelta::default();
+        self.drone_delta.fill(CoverageDelta::default());
         for k in 0..self.cfg.n_drones {
             let s = self.states[k];
             // = geometry::footprint(&s, fov), bit for bit: 2·z·tan(φ/2) in the same order.
@@ -151,7 +158,11 @@ impl Sim {
             self.ref_alt_m[k] = self.altmap.reference_altitude_m(b);
             self.qualities[k] = self.quality.quality(b, fp.width());
             if self.active[k] {
-                delta.add(self.raster.update(k, &fp, self.qualities[k], self.step_count as u32));
+                // Drones update in index order: a cell two footprints reach first in the same
+                // step is credited to the lower index.
+                let d = self.raster.update(k, &fp, self.qualities[k], self.step_count as u32);
+                self.drone_delta[k] = d;
+                delta.add(d);
             }
         }
         analyze_into(&self.xy, &self.footprints, self.cfg.drones.r_safe_m, &mut self.geometry);
@@ -165,6 +176,7 @@ impl Sim {
         let dt = self.cfg.dt_s;
         let mut out = Advance::default();
         for k in 0..self.cfg.n_drones {
+            self.geofence_hit[k] = false;
             if !self.active[k] {
                 self.velocities[k] = [0.0; 3];
                 continue;
@@ -177,6 +189,7 @@ impl Sim {
             };
             out.path_m += dt * (applied[0] * applied[0] + applied[1] * applied[1] + applied[2] * applied[2]).sqrt();
             out.geofence_hits += hit as usize;
+            self.geofence_hit[k] = hit;
             self.velocities[k] = applied;
         }
         self.step_count += 1;

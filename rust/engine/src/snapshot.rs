@@ -690,6 +690,8 @@ impl World {
         s.raster.apply_state(e.raster);
         crate::overlap::analyze_into(&s.xy, &s.footprints, s.cfg.drones.r_safe_m, &mut s.geometry);
         self.metrics = e.metrics;
+        // The blob keeps the last step's team reward, not its per-drone split.
+        self.agent_rewards.fill(e.last.reward);
         self.last = e.last;
         self.phase = if e.done { Phase::Done } else { Phase::Running };
     }

@@ -17,7 +17,7 @@
 use std::collections::BTreeMap;
 
 use crate::bandwidth::{AltitudeMap, BandwidthField};
-use crate::config::ScenarioConfig;
+use crate::config::{RewardMode, ScenarioConfig};
 use crate::coverage::CoverageRaster;
 use crate::error::{Error, Result};
 use crate::geometry::{Area, Rect};
@@ -25,7 +25,7 @@ use crate::map::Map;
 use crate::metrics::{Metrics, MetricsReport};
 use crate::overlap::SwarmGeometry;
 use crate::scenario::{ObsFrame, Rules};
-use crate::sim::Sim;
+use crate::sim::{Advance, Sim};
 
 /// Progress features in `state()` (coverage, time).
 pub const PROGRESS_FEATURES: usize = 2;
@@ -61,6 +61,23 @@ pub struct StepInfo {
     pub truncated: bool,
 }
 
+/// Fills `out` with each drone's reward: the team reward (shared), the rules' per-drone terms
+/// (individual) or their blend (mixed).
+fn assign_rewards(rules: &[Box<dyn Rules>], sim: &Sim, adv: &Advance, team: f64, out: &mut [f64]) {
+    let w = &sim.cfg.reward;
+    if w.mode == RewardMode::Shared {
+        out.fill(team);
+        return;
+    }
+    out.fill(0.0);
+    for r in rules {
+        r.agent_rewards(sim, adv, out);
+    }
+    if w.mode == RewardMode::Mixed {
+        out.iter_mut().for_each(|o| *o = (1.0 - w.mix) * team + w.mix * *o);
+    }
+}
+
 /// One block of the observation layout: `[start, start + len)` of every agent's vector.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LayoutEntry {
@@ -83,6 +100,9 @@ pub struct World {
     pub(crate) phase: Phase,
     pub(crate) metrics: Metrics,
     pub(crate) last: StepInfo,
+    /// Per drone, the reward of the last step under `reward.mode` (all equal to
+    /// `last.reward` in the shared mode).
+    pub(crate) agent_rewards: Vec<f64>,
 }
 
 impl World {
@@ -102,6 +122,7 @@ impl World {
             }
             rule_spans.push((first, start));
         }
+        let cfg_n = cfg.n_drones;
         Ok(World {
             max_cycles: cfg.max_cycles,
             sim: Sim::new(cfg),
@@ -112,6 +133,7 @@ impl World {
             phase: Phase::NeedsReset,
             metrics: Metrics::new(),
             last: StepInfo::default(),
+            agent_rewards: vec![0.0; cfg_n],
         })
     }
 
@@ -125,6 +147,7 @@ impl World {
         let starts = self.rules.iter().find_map(|r| r.spawn(&self.sim)).expect("the paper rules spawn");
         self.sim.place(&starts);
         self.metrics = Metrics::new();
+        self.agent_rewards.fill(0.0);
         let sim = &self.sim;
         self.last = StepInfo {
             coverage_fraction: sim.raster.covered_fraction(),
@@ -136,6 +159,22 @@ impl World {
             ..Default::default()
         };
         self.phase = Phase::Running;
+    }
+
+    /// Per drone, the reward of the last step under `reward.mode` (see
+    /// [`crate::config::RewardMode`]); equal to the team reward in the shared mode.
+    pub fn agent_rewards(&self) -> &[f64] {
+        &self.agent_rewards
+    }
+
+    /// Drone `k`'s own part of the last step: the area it covered first and the quality it
+    /// gained (m²; a cell two footprints reach first in the same step counts for the lower
+    /// index), and whether the geofence stopped it.
+    pub fn agent_terms(&self, k: usize) -> (f64, f64, bool) {
+        let s = &self.sim;
+        let cell_a = s.raster.cell_area_m2();
+        let d = s.drone_delta[k];
+        (d.new_cells as f64 * cell_a, d.quality_gain as f64 / crate::coverage::Q_FULL * cell_a, s.geofence_hit[k])
     }
 
     /// Checks a batch of normalised actions: right count, all finite.
@@ -170,6 +209,7 @@ impl World {
         for r in &self.rules[1..] {
             reward += r.reward(sim, &adv);
         }
+        assign_rewards(&self.rules, sim, &adv, reward, &mut self.agent_rewards);
         let coverage = sim.raster.covered_fraction();
         let terminated = self.rules.iter().any(|r| r.terminated(sim));
         let truncated = !terminated && sim.step_count >= self.max_cycles;

@@ -177,10 +177,12 @@ fn batch_step(b: &mut BatchWorld, acts: &[f32]) -> (Vec<f32>, Vec<f32>, Vec<u8>)
     let mut term_obs = vec![0f32; m * n * d];
     let (mut reward, mut cov) = (vec![0f32; m], vec![0f32; m]);
     let (mut te, mut tr) = (vec![0u8; m], vec![0u8; m]);
-    let out = StepBuffers { obs: &mut obs, reward: &mut reward, terminated: &mut te, truncated: &mut tr, terminal_obs: &mut term_obs, coverage: &mut cov };
+    let mut agent_reward = vec![0f32; m * n];
+    let out = StepBuffers { obs: &mut obs, reward: &mut reward, agent_reward: &mut agent_reward, terminated: &mut te, truncated: &mut tr, terminal_obs: &mut term_obs, coverage: &mut cov };
     b.step(acts, out).unwrap();
     te.extend(tr);
     reward.extend(cov);
+    reward.extend(agent_reward);
     (obs, reward, te)
 }
 

@@ -1,7 +1,7 @@
 //! `_engine.BatchWorld`: M environments stepped in one call (see `swarmcover::batch`).
 //!
 //! The output buffers are numpy arrays allocated once, owned by this object and exposed as
-//! attributes (`obs`, `reward`, `terminated`, `truncated`, `terminal_obs`, `coverage`): every
+//! attributes (`obs`, `reward`, `agent_reward`, `terminated`, `truncated`, `terminal_obs`, `coverage`): every
 //! `step` / `reset` writes into them in place, so Python reads the results without a copy. The
 //! GIL is released while the engine steps.
 
@@ -27,6 +27,9 @@ pub struct PyBatchWorld {
     /// (M,) float32
     #[pyo3(get)]
     reward: Py<PyArray1<f32>>,
+    /// (M, N) float32: each drone's reward under `reward.mode` (= `reward` in the shared mode).
+    #[pyo3(get)]
+    agent_reward: Py<PyArray2<f32>>,
     /// (M,) bool
     #[pyo3(get)]
     terminated: Py<PyArray1<bool>>,
@@ -59,6 +62,7 @@ impl PyBatchWorld {
             obs: PyArray3::zeros(py, [m, n, d], false).unbind(),
             terminal_obs: PyArray3::zeros(py, [m, n, d], false).unbind(),
             reward: PyArray1::zeros(py, m, false).unbind(),
+            agent_reward: PyArray2::zeros(py, [m, n], false).unbind(),
             terminated: PyArray1::from_vec(py, vec![false; m]).unbind(),
             truncated: PyArray1::from_vec(py, vec![false; m]).unbind(),
             coverage: PyArray1::zeros(py, m, false).unbind(),
@@ -101,6 +105,7 @@ impl PyBatchWorld {
         let mut obs = self.obs.bind(py).readwrite();
         let mut tobs = self.terminal_obs.bind(py).readwrite();
         let mut rew = self.reward.bind(py).readwrite();
+        let mut agent_rew = self.agent_reward.bind(py).readwrite();
         let mut term = self.terminated.bind(py).readwrite();
         let mut trunc = self.truncated.bind(py).readwrite();
         let mut cov = self.coverage.bind(py).readwrite();
@@ -108,6 +113,7 @@ impl PyBatchWorld {
             obs: obs.as_slice_mut().expect("contiguous"),
             terminal_obs: tobs.as_slice_mut().expect("contiguous"),
             reward: rew.as_slice_mut().expect("contiguous"),
+            agent_reward: agent_rew.as_slice_mut().expect("contiguous"),
             terminated: bool_as_u8(term.as_slice_mut().expect("contiguous")),
             truncated: bool_as_u8(trunc.as_slice_mut().expect("contiguous")),
             coverage: cov.as_slice_mut().expect("contiguous"),

@@ -135,6 +135,12 @@ impl PyWorld {
         Ok((info.reward, info.terminated, info.truncated))
     }
 
+    /// Each drone's reward of the last step under `reward.mode` (the team reward in the shared mode).
+    #[getter]
+    fn agent_rewards(&self) -> Vec<f64> {
+        self.inner.agent_rewards().to_vec()
+    }
+
     /// Observations of all agents, shape (N, obs_dim), float32 (a new array each call).
     fn observe<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
         let (n, d) = (self.inner.n_drones(), self.inner.obs_dim());
@@ -165,8 +171,10 @@ impl PyWorld {
         Ok(d)
     }
 
-    /// One info dict per drone: the team figures of [`PyWorld::info`] (without the reward) plus
-    /// the drone's own `bandwidth_kbps`, `reference_altitude_m`, `altitude_error_m`, `quality`.
+    /// One info dict per drone: the team figures of [`PyWorld::info`] (without the team reward)
+    /// plus the drone's own `bandwidth_kbps`, `reference_altitude_m`, `altitude_error_m`,
+    /// `quality`, `own_new_area_m2`, `own_quality_gain_m2`, `own_geofence_hit` and `reward` (its
+    /// reward under `reward.mode`).
     fn agent_infos<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
         let team = self.info(py)?;
         team.del_item("reward")?;
@@ -178,6 +186,11 @@ impl PyWorld {
                 d.set_item(pyo3::intern!(py, "reference_altitude_m"), w.reference_altitudes_m()[k])?;
                 d.set_item(pyo3::intern!(py, "altitude_error_m"), w.states()[k][2] - w.reference_altitudes_m()[k])?;
                 d.set_item(pyo3::intern!(py, "quality"), w.qualities()[k])?;
+                let (area, gain, hit) = w.agent_terms(k);
+                d.set_item(pyo3::intern!(py, "own_new_area_m2"), area)?;
+                d.set_item(pyo3::intern!(py, "own_quality_gain_m2"), gain)?;
+                d.set_item(pyo3::intern!(py, "own_geofence_hit"), hit)?;
+                d.set_item(pyo3::intern!(py, "reward"), w.agent_rewards()[k])?;
                 Ok(d)
             })
             .collect()

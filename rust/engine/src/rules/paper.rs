@@ -9,6 +9,17 @@
 //!
 //! with ΔA the newly covered area, ΔQ = Σ_cells Δq_best·h² the area-weighted quality gained (a
 //! first visit gains its quality, a better revisit the difference) and A the coverable area.
+//!
+//! Individual reward of drone i (`reward.mode = "individual"`; `"mixed"` blends it with the
+//! team reward), its own share of every term:
+//!
+//! r_i = scale·(w_area·ΔA_i + w_quality·ΔQ_i)/A − w_altitude·((z_i − H(b_i))/(z_max − z_min))²
+//!       − w_stitch·[i's footprint not connected to the leader's] − w_separation·#{j : ‖X_i − X_j‖ < 2·R_safe}
+//!       − w_geofence·[i stopped by the geofence]
+//!
+//! with ΔA_i, ΔQ_i what drone i's footprint added (a cell two footprints reach first in the
+//! same step counts for the lower index), so Σ_i of the coverage terms is the team's, and the
+//! leader's footprint component taken over the overlap graph of the footprints.
 
 use crate::config::ScenarioConfig;
 use crate::coverage::Q_FULL;
@@ -108,6 +119,29 @@ impl Rules for PaperRules {
         if w.w_geofence > 0.0 { r - w.w_geofence * step.geofence_hits as f64 } else { r }
     }
 
+    fn agent_rewards(&self, sim: &Sim, _step: &Advance, out: &mut [f64]) {
+        let cfg = &sim.cfg;
+        let w = &cfg.reward;
+        let cell_a = sim.raster.cell_area_m2();
+        let z_span = cfg.drones.z_max_m - cfg.drones.z_min_m;
+        let linked = leader_component(&sim.footprints);
+        let d_safe2 = 4.0 * cfg.drones.r_safe_m * cfg.drones.r_safe_m;
+        for (k, o) in out.iter_mut().enumerate() {
+            let d = sim.drone_delta[k];
+            let area = d.new_cells as f64 * cell_a;
+            let q_gain = d.quality_gain as f64 / Q_FULL * cell_a;
+            let alt = ((sim.states[k][2] - sim.ref_alt_m[k]) / z_span).powi(2);
+            let close = sim.xy.iter().enumerate().filter(|&(j, p)| j != k && dist2(p, &sim.xy[k]) < d_safe2).count();
+            let mut r = w.scale * (w.w_area * area + w.w_quality * q_gain) / sim.coverable_area_m2 - w.w_altitude * alt
+                - if linked[k] { 0.0 } else { w.w_stitch }
+                - w.w_separation * close as f64;
+            if w.w_geofence > 0.0 && sim.geofence_hit[k] {
+                r -= w.w_geofence;
+            }
+            *o += r;
+        }
+    }
+
     fn terminated(&self, sim: &Sim) -> bool {
         sim.raster.covered_fraction() >= sim.cfg.coverage_target
     }
@@ -141,6 +175,30 @@ impl Rules for PaperRules {
         let pc = o.patch_cells;
         sim.raster.patch_into(s[0], s[1], pc, o.patch_cell_m, &mut out[p0 + 6..p0 + 6 + pc * pc]);
     }
+}
+
+fn dist2(a: &[f64; 2], b: &[f64; 2]) -> f64 {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)
+}
+
+/// Per drone, whether its footprint is linked to the leader's (drone 0) through a chain of
+/// overlapping footprints (the overlap graph of (7)); O(N²), only in the individual modes.
+fn leader_component(footprints: &[crate::geometry::Rect]) -> Vec<bool> {
+    let n = footprints.len();
+    let mut linked = vec![false; n];
+    let mut stack = vec![0usize];
+    if n > 0 {
+        linked[0] = true;
+    }
+    while let Some(i) = stack.pop() {
+        for j in 0..n {
+            if !linked[j] && crate::overlap::overlap_fraction(&footprints[i], &footprints[j]) > 0.0 {
+                linked[j] = true;
+                stack.push(j);
+            }
+        }
+    }
+    linked
 }
 
 /// K nearest neighbours by planar distance, ties by index (deterministic).
