@@ -398,7 +398,8 @@ def _add_evaluate(sub: Any) -> None:
     which.add_argument("--tasks", nargs="+", metavar="TASK", help="task names or ids (default: every registered task)")
     which.add_argument("--tier", help="every task of this tier: easy | standard | hard")
     e.add_argument("--policies", nargs="+", metavar="POLICY", default=["reference"],
-                   help="policy names (reference, blind, frontier, random, iid_random) or paths to a saved model.zip")
+                   help="policy names (reference, blind, frontier, random, iid_random), paths to a saved model.zip, "
+                        "or benchmarl:DIR (a policy exported by baselines/train_benchmarl.py)")
     e.add_argument("--seeds", type=int, metavar="N", help="the first N test seeds of each task (default: all)")
     e.add_argument("--jobs", type=int, default=1, metavar="K", help="worker processes (results do not depend on K)")
     e.add_argument("--out", default="evaluate_out", metavar="DIR", help="results directory (default: evaluate_out/)")

@@ -16,8 +16,9 @@ task, plus an ``overall`` row over the tasks every policy ran) and
 entirely above), written as ``OUT/leaderboard.json`` and ``OUT/leaderboard.md``.
 
 Policies are the names of :data:`swarmcover.bench.POLICIES` (``reference``, ``blind``,
-``frontier``, ``random``, ``iid_random``, …) or paths to saved SB3 PPO models (``model.zip``
-or its directory; :mod:`swarmcover.bench.baselines`). Results do not depend on ``jobs``.
+``frontier``, ``random``, ``iid_random``, …), paths to saved SB3 PPO models (``model.zip``
+or its directory) or ``benchmarl:DIR`` (a BenchMARL policy exported by
+``baselines/train_benchmarl.py``; :mod:`swarmcover.bench.baselines`). Results do not depend on ``jobs``.
 """
 
 from __future__ import annotations
@@ -77,12 +78,19 @@ def resolve_policies(specs: Iterable[str]) -> list[tuple[str, Any]]:
     ``policy`` is the name itself (a registered policy) or a picklable PPO factory.
     """
     from .bench import POLICIES
-    from .bench.baselines import is_model_path, ppo_factory
+    from .bench.baselines import benchmarl_factory, is_benchmarl_spec, is_model_path, ppo_factory
 
     out: dict[str, Any] = {}
     for spec in specs:
         if spec in POLICIES:
             out[spec] = spec
+        elif is_benchmarl_spec(spec):
+            bm = benchmarl_factory(spec)
+            for f in ("policy.pt", "config.json"):
+                if not os.path.isfile(os.path.join(bm.path, f)):
+                    raise ArgumentError(f"policy {spec!r}: no {f} in {bm.path} (export it with baselines/train_benchmarl.py)",
+                                        name="policies")
+            out[bm.__name__] = bm
         elif is_model_path(spec):
             factory = ppo_factory(spec)
             if not os.path.isfile(factory.path):
@@ -90,7 +98,7 @@ def resolve_policies(specs: Iterable[str]) -> list[tuple[str, Any]]:
             out[factory.__name__] = factory
         else:
             raise ArgumentError(
-                f"unknown policy {spec!r}; choose from {', '.join(sorted(POLICIES))} or a path to a saved model.zip",
+                f"unknown policy {spec!r}; choose from {', '.join(sorted(POLICIES))}, a path to a saved model.zip or benchmarl:DIR",
                 name="policies",
             )
     if not out:
@@ -128,9 +136,9 @@ def _observation_size(task: tasks.Task) -> int:
 def check_fit(task_list: Sequence[tasks.Task], policies: Sequence[tuple[str, Any]]) -> None:
     """Raises :class:`ArgumentError` when a saved model's observation size is not a task's
     (the PPO models of ``baselines/models`` know the paper's 163 features, not the maps' 287)."""
-    from .bench.baselines import PPOFactory
+    from .bench.baselines import BenchmarlFactory, PPOFactory
 
-    models = [(label, p) for label, p in policies if isinstance(p, PPOFactory)]
+    models = [(label, p) for label, p in policies if isinstance(p, (PPOFactory, BenchmarlFactory))]
     if not models:
         return
     sizes = {t.name: _observation_size(t) for t in task_list}

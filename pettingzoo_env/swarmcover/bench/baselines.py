@@ -15,8 +15,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FrontierPolicy", "IIDRandomPolicy", "PPOPolicy", "PPOFactory", "frontier", "iid_random",
-           "ppo_label", "ppo_factory", "is_model_path"]
+__all__ = ["FrontierPolicy", "IIDRandomPolicy", "HeldActionPolicy", "PPOPolicy", "PPOFactory", "BenchmarlPolicy",
+           "BenchmarlFactory", "BENCHMARL_PREFIX", "frontier", "iid_random", "ppo_label", "ppo_factory", "is_model_path",
+           "is_benchmarl_spec", "benchmarl_factory"]
 
 
 class IIDRandomPolicy:
@@ -64,33 +65,46 @@ def frontier(env: Any, seed: int | None = None) -> FrontierPolicy:
     return FrontierPolicy(env, seed)
 
 
-class PPOPolicy:
-    """A saved SB3 PPO model acting for every drone of a CoverageEnv (shared policy,
-    deterministic actions).
+class HeldActionPolicy:
+    """A shared policy over every drone that decides every ``action_repeat``-th step and holds
+    its actions in between, exactly as the batch trains with ``action_repeat = k``
+    (``swarmcover.vector.BatchCoverageEnv``). Subclasses implement ``decide(obs (n, D)) ->
+    actions (n, 3)`` for the drones present, in agent order."""
 
-    A model trained with ``action_repeat = k`` (``config.json`` beside ``model.zip``; 1 when
-    absent) decides every k-th step and its action is held in between, exactly as in training
-    (``swarmcover.vector.BatchCoverageEnv``)."""
-
-    def __init__(self, env: Any, path: str):
-        from stable_baselines3 import PPO
-
-        self.model = PPO.load(path, device="cpu")
+    def __init__(self, env: Any, action_repeat: int):
         self.agents = list(env.possible_agents)
-        if self.model.observation_space.shape != env.observation_space(self.agents[0]).shape:
-            raise ValueError(f"{path}: model observations {self.model.observation_space.shape} do not fit the env's")
-        self.action_repeat = _action_repeat(path)
+        self.action_repeat = int(action_repeat)
         self._held: dict[str, np.ndarray] = {}
         self._t = 0
+
+    def decide(self, obs: np.ndarray, agents: list[str]) -> np.ndarray:
+        raise NotImplementedError
 
     def act(self, observations):
         agents = [a for a in self.agents if a in observations]
         if self._t % self.action_repeat == 0 or any(a not in self._held for a in agents):
-            obs = np.stack([observations[a] for a in agents])
-            act, _ = self.model.predict(obs, deterministic=True)
+            act = self.decide(np.stack([observations[a] for a in agents]), agents)
             self._held = {a: act[i] for i, a in enumerate(agents)}
         self._t += 1
         return {a: self._held[a] for a in agents}
+
+
+class PPOPolicy(HeldActionPolicy):
+    """A saved SB3 PPO model acting for every drone of a CoverageEnv (shared policy,
+    deterministic actions); ``action_repeat`` from ``config.json`` beside ``model.zip`` (1 when
+    absent)."""
+
+    def __init__(self, env: Any, path: str):
+        from stable_baselines3 import PPO
+
+        super().__init__(env, _action_repeat(path))
+        self.model = PPO.load(path, device="cpu")
+        if self.model.observation_space.shape != env.observation_space(self.agents[0]).shape:
+            raise ValueError(f"{path}: model observations {self.model.observation_space.shape} do not fit the env's")
+
+    def decide(self, obs: np.ndarray, agents: list[str]) -> np.ndarray:
+        act, _ = self.model.predict(obs, deterministic=True)
+        return act
 
 
 def _action_repeat(path: str) -> int:
@@ -144,3 +158,79 @@ def ppo_factory(spec: str) -> PPOFactory:
     """A :class:`PPOFactory` for ``model.zip`` or a directory holding one."""
     path = os.path.join(spec, "model.zip") if os.path.isdir(spec) else spec
     return PPOFactory(path, ppo_label(path))
+
+
+# -- BenchMARL policies (exported by baselines/train_benchmarl.py) ------------------------------
+
+#: ``--policies benchmarl:DIR`` names a directory written by ``swarmcover.benchmarl.export_policy``.
+BENCHMARL_PREFIX = "benchmarl:"
+
+
+def _benchmarl_info(directory: str) -> dict[str, Any]:
+    with open(os.path.join(directory, "config.json")) as f:
+        return json.load(f)
+
+
+class BenchmarlPolicy(HeldActionPolicy):
+    """An exported BenchMARL policy (MAPPO, IPPO, MASAC, …) acting for every drone,
+    deterministically (the distribution's mode), one decision every ``action_repeat`` steps.
+
+    With shared parameters (BenchMARL's default) each drone's action depends only on its own
+    observation, so the drones are fed in groups of the trained swarm size (zero-padded), and a
+    policy trained with N drones plays any N; with per-agent parameters N must match."""
+
+    def __init__(self, env: Any, directory: str):
+        import torch
+
+        info = _benchmarl_info(directory)
+        super().__init__(env, int(info.get("action_repeat", 1)))
+        self.group_size = int(info["n_drones"])
+        self.obs_dim = int(info["obs_dim"])
+        if env.observation_space(self.agents[0]).shape != (self.obs_dim,):
+            raise ValueError(f"{directory}: policy observations ({self.obs_dim},) do not fit the env's")
+        if not info.get("share_policy_params", True) and len(self.agents) != self.group_size:
+            raise ValueError(f"{directory}: per-agent parameters for {self.group_size} drones, the env has {len(self.agents)}")
+        self.module = torch.load(os.path.join(directory, "policy.pt"), map_location="cpu", weights_only=False)
+
+    def decide(self, obs: np.ndarray, agents: list[str]) -> np.ndarray:
+        import torch
+        from tensordict import TensorDict
+        from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+        idx = [self.agents.index(a) for a in agents]
+        g = self.group_size
+        rows = -(-len(self.agents) // g)
+        full = np.zeros((rows * g, self.obs_dim), dtype=np.float32)
+        full[idx] = obs
+        td = TensorDict({("drone", "observation"): torch.from_numpy(full.reshape(rows, g, self.obs_dim))}, batch_size=[rows])
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            act = self.module(td).get(("drone", "action")).reshape(rows * g, -1).numpy()
+        return np.clip(act[idx], -1.0, 1.0)
+
+
+class BenchmarlFactory:
+    """Picklable ``factory(env, seed)`` for an exported BenchMARL policy directory."""
+
+    def __init__(self, directory: str, label: str):
+        self.path = directory
+        self.__name__ = label
+
+    def observation_size(self) -> int:
+        return int(_benchmarl_info(self.path)["obs_dim"])
+
+    def __call__(self, env: Any, seed: int | None = None) -> BenchmarlPolicy:
+        import torch
+
+        torch.set_num_threads(1)
+        return BenchmarlPolicy(env, self.path)
+
+
+def is_benchmarl_spec(spec: str) -> bool:
+    """Whether ``spec`` is ``benchmarl:DIR``."""
+    return spec.startswith(BENCHMARL_PREFIX)
+
+
+def benchmarl_factory(spec: str) -> BenchmarlFactory:
+    """The factory of ``benchmarl:DIR``, reported under the directory's name."""
+    directory = os.path.abspath(spec[len(BENCHMARL_PREFIX):])
+    return BenchmarlFactory(directory, os.path.basename(directory.rstrip(os.sep)))
