@@ -3,4 +3,4 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo test --workspace --release
-python -m pytest -q tests
+python -m pytest -q -rs tests
