@@ -170,12 +170,33 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default="bench_out", metavar="DIR", help="output directory (default: bench_out/)")
     b.add_argument("--jobs", type=int, default=1, metavar="K",
                    help="run episodes in K worker processes (default: 1; results do not depend on K)")
+    _add_ray(b)
     b.add_argument("--no-figures", action="store_true", help="skip the PNG figures (no matplotlib needed)")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
     b.add_argument("--markdown", action="store_true", help="print the table as Markdown")
     b.set_defaults(func=_bench, parser=b)
     _add_evaluate(sub)
     return parser
+
+
+def _add_ray(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--ray", metavar="ADDRESS",
+                   help="run every episode as a task on this Ray cluster: auto (the one `ray start` runs here, or "
+                        "RAY_ADDRESS) or HOST:PORT; needs the ray extra (results do not depend on it)")
+
+
+def _check_ray(args: argparse.Namespace) -> None:
+    """``--ray`` excludes ``--jobs`` and needs the ``ray`` extra; raises :class:`_UsageError`."""
+    if args.ray is None:
+        return
+    if args.jobs != 1:
+        raise _UsageError("--ray and --jobs exclude each other (on Ray every episode is a one-CPU task)")
+    if not args.ray.strip():
+        raise _UsageError("--ray must be 'auto' or a cluster address HOST:PORT")
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        raise _UsageError('--ray needs Ray: pip install "swarmcover[ray]"') from None
 
 
 def _err(msg: str) -> None:
@@ -193,6 +214,7 @@ def _check_options(args: argparse.Namespace) -> None:
         raise _UsageError(f"--max-cycles must be at least 1, got {args.max_cycles}")
     if args.jobs < 1:
         raise _UsageError(f"--jobs must be at least 1, got {args.jobs}")
+    _check_ray(args)
     if args.config is not None and not os.path.isfile(args.config):
         raise _UsageError(f"--config: no such file: {args.config}")
     if args.scenario is not None:
@@ -292,6 +314,7 @@ def _meta(args: argparse.Namespace, drones, seeds, policies, overrides) -> dict[
         overrides=overrides,
         max_cycles=args.max_cycles,
         jobs=args.jobs,
+        ray=args.ray,
         scenario_config=_scenario_config(args, overrides, drones[0]),
     )
 
@@ -318,7 +341,8 @@ def _run_and_report(args: argparse.Namespace, drones, seeds, policies, overrides
     try:
         results = bench.run_suite(drones=drones, policies=policies, seeds=seeds, config=args.config,
                                   max_cycles=args.max_cycles, record=record, progress=not args.no_progress,
-                                  env_overrides=_env_keywords(args, overrides), on_result=checkpoint, jobs=args.jobs)
+                                  env_overrides=_env_keywords(args, overrides), on_result=checkpoint, jobs=args.jobs,
+                                  ray=args.ray)
     except ConfigError as e:
         _err(_config_message(e))
         return 2
@@ -397,9 +421,11 @@ def _add_evaluate(sub: Any) -> None:
     which.add_argument("--tasks", nargs="+", metavar="TASK", help="task names or ids (default: every registered task)")
     which.add_argument("--tier", help="every task of this tier: easy | standard | hard")
     e.add_argument("--policies", nargs="+", metavar="POLICY", default=["reference"],
-                   help="policy names (reference, blind, frontier, random, iid_random) or paths to a saved model.zip")
+                   help="policy names (reference, blind, frontier, random, iid_random), paths to a saved model.zip, "
+                        "ppo:PATH or rllib:CHECKPOINT (a baselines/train_rllib.py checkpoint; needs the ray extra)")
     e.add_argument("--seeds", type=int, metavar="N", help="the first N test seeds of each task (default: all)")
     e.add_argument("--jobs", type=int, default=1, metavar="K", help="worker processes (results do not depend on K)")
+    _add_ray(e)
     e.add_argument("--out", default="evaluate_out", metavar="DIR", help="results directory (default: evaluate_out/)")
     e.add_argument("--report", action="store_true",
                    help="play nothing: rebuild the leaderboard from the episodes already in OUT/episodes.json")
@@ -415,6 +441,8 @@ def _evaluate_checks(args: argparse.Namespace) -> None:
 
     if args.jobs < 1:
         raise _UsageError(f"--jobs must be at least 1, got {args.jobs}")
+    if not args.report:
+        _check_ray(args)
     if args.readme is not None and not os.path.isfile(args.readme):
         raise _UsageError(f"--readme: no such file: {args.readme}")
     try:
@@ -445,7 +473,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             doc = evaluate.write_report(args.out, evaluate.load_episodes(args.out), readme=args.readme, command=command)
         else:
             doc = evaluate.run(args.tasks, args.policies, seeds=args.seeds, jobs=args.jobs, out=args.out, tier=args.tier,
-                               progress=not args.no_progress, readme=args.readme, command=command)
+                               progress=not args.no_progress, readme=args.readme, command=command, ray=args.ray)
     except ArgumentError as err:
         raise _UsageError(str(err)) from None
     except (SwarmcoverError, RuntimeError, ValueError, OSError) as err:

@@ -17,7 +17,9 @@ entirely above), written as ``OUT/leaderboard.json`` and ``OUT/leaderboard.md``.
 
 Policies are the names of :data:`swarmcover.bench.POLICIES` (``reference``, ``blind``,
 ``frontier``, ``random``, ``iid_random``, …) or paths to saved SB3 PPO models (``model.zip``
-or its directory; :mod:`swarmcover.bench.baselines`). Results do not depend on ``jobs``.
+or its directory; :mod:`swarmcover.bench.baselines`), or ``SCHEME:ARG`` of a registered policy
+scheme (``ppo:PATH``, ``rllib:CHECKPOINT``; :func:`swarmcover.bench.register_policy_scheme`).
+Results do not depend on ``jobs``, nor on whether the episodes ran as Ray tasks (``ray``).
 """
 
 from __future__ import annotations
@@ -76,21 +78,23 @@ def resolve_policies(specs: Iterable[str]) -> list[tuple[str, Any]]:
 
     ``policy`` is the name itself (a registered policy) or a picklable PPO factory.
     """
-    from .bench import POLICIES
-    from .bench.baselines import is_model_path, ppo_factory
+    from .bench import POLICIES, SCHEMES, policy_scheme
+    from .bench.baselines import checked_ppo_factory, is_model_path
 
     out: dict[str, Any] = {}
     for spec in specs:
+        factory = None if spec in POLICIES else policy_scheme(spec)
         if spec in POLICIES:
             out[spec] = spec
+        elif factory is not None:
+            out[factory.__name__] = factory
         elif is_model_path(spec):
-            factory = ppo_factory(spec)
-            if not os.path.isfile(factory.path):
-                raise ArgumentError(f"policy {spec!r}: no such model file {factory.path}", name="policies")
+            factory = checked_ppo_factory(spec)
             out[factory.__name__] = factory
         else:
             raise ArgumentError(
-                f"unknown policy {spec!r}; choose from {', '.join(sorted(POLICIES))} or a path to a saved model.zip",
+                f"unknown policy {spec!r}; choose from {', '.join(sorted(POLICIES))}, a path to a saved model.zip "
+                f"or SCHEME:PATH ({', '.join(f'{s}:' for s in sorted(SCHEMES))})",
                 name="policies",
             )
     if not out:
@@ -126,11 +130,10 @@ def _observation_size(task: tasks.Task) -> int:
 
 
 def check_fit(task_list: Sequence[tasks.Task], policies: Sequence[tuple[str, Any]]) -> None:
-    """Raises :class:`ArgumentError` when a saved model's observation size is not a task's
-    (the PPO models of ``baselines/models`` know the paper's 163 features, not the maps' 287)."""
-    from .bench.baselines import PPOFactory
-
-    models = [(label, p) for label, p in policies if isinstance(p, PPOFactory)]
+    """Raises :class:`ArgumentError` when a saved model's observation size (a factory's
+    ``observation_size()``) is not a task's (the PPO models of ``baselines/models`` know the
+    paper's 163 features, not the maps' 287)."""
+    models = [(label, p) for label, p in policies if callable(getattr(p, "observation_size", None))]
     if not models:
         return
     sizes = {t.name: _observation_size(t) for t in task_list}
@@ -185,6 +188,14 @@ def _record(task: tasks.Task, label: str, seed: int, result: Mapping[str, Any]) 
     }
 
 
+def _shipped_episode(spec: tuple, payload: Any) -> tuple[str, dict[str, Any]]:
+    """:func:`_episode` in a Ray worker: a learned model's factory gets its shipped payload."""
+    if payload is not None:
+        key, task, label, policy, seed = spec
+        spec = (key, task, label, policy.shipped(payload), seed)
+    return _episode(spec)
+
+
 def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # only the parent reacts to Ctrl-C
     try:
@@ -195,18 +206,28 @@ def _worker_init() -> None:
         pass
 
 
-def _play(pending: Sequence[tuple], jobs: int, on_record: Callable[[str, dict[str, Any]], None]) -> None:
-    """Plays ``pending`` serially or on ``jobs`` spawned processes, ``on_record`` after each."""
+def _play(pending: Sequence[tuple], jobs: int, on_record: Callable[[str, dict[str, Any]], None],
+          ray: str | None = None) -> dict[str, int] | None:
+    """Plays ``pending`` serially, on ``jobs`` spawned processes or as tasks on the Ray cluster at
+    ``ray``, ``on_record`` after each; returns the Ray episodes per node (None off Ray)."""
+    if ray is not None:
+        from . import distributed
+
+        if not pending:
+            return {}
+        return distributed.map_unordered(ray, _shipped_episode, [((spec,), spec[3]) for spec in pending],
+                                         lambda _i, result: on_record(*result))
     if jobs <= 1 or len(pending) <= 1:
         for spec in pending:
             on_record(*_episode(spec))
-        return
+        return None
     from .bench.pool import managed_pool
 
     ctx = multiprocessing.get_context("spawn")
     with managed_pool(ctx, min(jobs, len(pending)), _worker_init) as pool:
         for key, rec in pool.imap_unordered(_episode, pending):
             on_record(key, rec)
+    return None
 
 
 # -- the results file ---------------------------------------------------------------------------
@@ -270,9 +291,14 @@ def run(
     progress: bool = True,
     readme: str | None = None,
     command: str | None = None,
+    ray: str | None = None,
 ) -> dict[str, Any]:
     """Plays the missing episodes of policies × tasks × the first ``seeds`` test seeds (all by
-    default), then writes and returns the leaderboard document (:func:`report`)."""
+    default), then writes and returns the leaderboard document (:func:`report`).
+
+    ``ray`` (``"auto"`` or ``HOST:PORT``) plays them as tasks on that Ray cluster instead of
+    ``jobs`` local processes (:mod:`swarmcover.distributed`); the returned document then also
+    has ``ray_nodes``, the episodes each node played (most first; not written to the files)."""
     task_list = resolve_tasks(None if task_names is None else list(task_names), tier)
     resolved = resolve_policies(policies)
     check_fit(task_list, resolved)
@@ -287,8 +313,15 @@ def run(
         _write_episodes(out, done)
         log.episode(rec)
 
-    _play(pending, int(jobs), on_record)
-    return write_report(out, list(done.values()), readme=readme, command=command)
+    nodes = _play(pending, int(jobs), on_record, ray)
+    doc = write_report(out, list(done.values()), readme=readme, command=command)
+    if nodes is not None:
+        from .distributed import node_counts, node_counts_text
+
+        doc["ray_nodes"] = node_counts(nodes)
+        if progress:
+            print(f"evaluate: {node_counts_text(nodes)}", file=sys.stderr)
+    return doc
 
 
 class _Log:

@@ -5,6 +5,8 @@ One module per job, smallest first (everything is re-exported here):
 * :mod:`.policies` — :func:`make_policy` turns a name (``"reference"``, ``"blind"``,
   ``"random"``, anything added with :func:`register_policy`) or a factory callable into a policy
   with ``act(observations) -> {agent: action}`` and, optionally, ``stats``;
+  :func:`register_policy_scheme` adds ``SCHEME:PATH`` specs for learned models (``ppo:``,
+  ``rllib:``);
   :class:`RandomPolicy` is the seeded random-waypoint baseline.
 * :mod:`.baselines` — the scripted frontier follower (``"frontier"``), uniform i.i.d. actions
   (``"iid_random"``) and the saved-SB3-model adapter :class:`~.baselines.PPOFactory` used by
@@ -31,7 +33,8 @@ from __future__ import annotations
 
 from .figures import draw_map, figure_runs, plot_altitude_error, plot_coverage, plot_trajectories, write_figures
 from .io import check_writable, jsonable, results_document, write_json_atomic, write_text_atomic
-from .policies import POLICIES, RandomPolicy, make_policy, policy_label, register_policy
+from .policies import (POLICIES, SCHEMES, RandomPolicy, make_policy, policy_label, policy_scheme, register_policy,
+                       register_policy_scheme)
 from .runner import CURVE_DT_S, PAPER_DRONES, run_episode, run_suite
 from .tables import COLUMNS, METRIC_COLUMNS, Column, format_table, metric_columns, summarise
 
@@ -41,6 +44,9 @@ __all__ = [
     "POLICIES",
     "RandomPolicy",
     "register_policy",
+    "SCHEMES",
+    "register_policy_scheme",
+    "policy_scheme",
     "make_policy",
     "policy_label",
     "run_episode",

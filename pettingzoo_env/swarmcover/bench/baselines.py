@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["FrontierPolicy", "IIDRandomPolicy", "PPOPolicy", "PPOFactory", "frontier", "iid_random",
-           "ppo_label", "ppo_factory", "is_model_path"]
+           "ppo_label", "ppo_factory", "checked_ppo_factory", "is_model_path"]
 
 
 class IIDRandomPolicy:
@@ -72,14 +72,16 @@ class PPOPolicy:
     absent) decides every k-th step and its action is held in between, exactly as in training
     (``swarmcover.vector.BatchCoverageEnv``)."""
 
-    def __init__(self, env: Any, path: str):
+    def __init__(self, env: Any, path: str, model: bytes | None = None, action_repeat: int | None = None):
+        import io
+
         from stable_baselines3 import PPO
 
-        self.model = PPO.load(path, device="cpu")
+        self.model = PPO.load(io.BytesIO(model) if model is not None else path, device="cpu")
         self.agents = list(env.possible_agents)
         if self.model.observation_space.shape != env.observation_space(self.agents[0]).shape:
             raise ValueError(f"{path}: model observations {self.model.observation_space.shape} do not fit the env's")
-        self.action_repeat = _action_repeat(path)
+        self.action_repeat = _action_repeat(path) if action_repeat is None else int(action_repeat)
         self._held: dict[str, np.ndarray] = {}
         self._t = 0
 
@@ -102,11 +104,22 @@ def _action_repeat(path: str) -> int:
 
 
 class PPOFactory:
-    """Picklable ``factory(env, seed)`` for ``bench.run_suite`` (also in worker processes)."""
+    """Picklable ``factory(env, seed)`` for ``bench.run_suite`` (also in worker processes).
 
-    def __init__(self, path: str, label: str):
+    :meth:`payload` is the model's bytes (and action repeat) to ship to Ray workers once;
+    :meth:`shipped` is the factory that plays from them instead of reading ``path``."""
+
+    def __init__(self, path: str, label: str, shipped: dict[str, Any] | None = None):
         self.path = path
         self.__name__ = label
+        self._shipped = shipped
+
+    def payload(self) -> dict[str, Any]:
+        with open(self.path, "rb") as f:
+            return {"model": f.read(), "action_repeat": _action_repeat(self.path)}
+
+    def shipped(self, payload: dict[str, Any]) -> PPOFactory:
+        return PPOFactory(self.path, self.__name__, payload)
 
     def observation_size(self) -> int:
         """The number of observation features the saved model takes (read from the zip's
@@ -117,6 +130,8 @@ class PPOFactory:
         import torch
 
         torch.set_num_threads(1)
+        if self._shipped is not None:
+            return PPOPolicy(env, self.path, self._shipped["model"], self._shipped["action_repeat"])
         return PPOPolicy(env, self.path)
 
 
@@ -144,3 +159,13 @@ def ppo_factory(spec: str) -> PPOFactory:
     """A :class:`PPOFactory` for ``model.zip`` or a directory holding one."""
     path = os.path.join(spec, "model.zip") if os.path.isdir(spec) else spec
     return PPOFactory(path, ppo_label(path))
+
+
+def checked_ppo_factory(spec: str) -> PPOFactory:
+    """:func:`ppo_factory`; a missing model file is an :class:`~swarmcover.ArgumentError`."""
+    from ..errors import ArgumentError
+
+    factory = ppo_factory(spec)
+    if not os.path.isfile(factory.path):
+        raise ArgumentError(f"policy {spec!r}: no such model file {factory.path}", name="policies")
+    return factory

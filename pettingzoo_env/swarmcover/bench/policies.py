@@ -11,7 +11,8 @@ import numpy as np
 from ..coverage_v0 import CoverageEnv
 from .baselines import frontier, iid_random
 
-__all__ = ["POLICIES", "RandomPolicy", "make_policy", "policy_label", "register_policy"]
+__all__ = ["POLICIES", "SCHEMES", "RandomPolicy", "make_policy", "policy_label", "policy_scheme", "register_policy",
+           "register_policy_scheme"]
 
 
 class RandomPolicy:
@@ -86,19 +87,55 @@ def register_policy(name: str, factory: Callable[..., Any]) -> None:
     POLICIES[name] = factory
 
 
+def _ppo_scheme(path: str) -> Callable[..., Any]:
+    from .baselines import checked_ppo_factory
+
+    return checked_ppo_factory(path)
+
+
+def _rllib_scheme(path: str) -> Callable[..., Any]:
+    from ..rllib_policy import rllib_factory
+
+    return rllib_factory(path)
+
+
+#: Policy schemes by prefix: ``maker(arg) -> factory`` for specs ``SCHEME:ARG`` (a learned model
+#: at a path). The factory is picklable, its ``__name__`` is the label results are stored under.
+SCHEMES: dict[str, Callable[[str], Callable[..., Any]]] = {"ppo": _ppo_scheme, "rllib": _rllib_scheme}
+
+
+def register_policy_scheme(scheme: str, maker: Callable[[str], Callable[..., Any]]) -> None:
+    """Makes ``SCHEME:ARG`` a policy for ``evaluate`` and :func:`make_policy`: ``maker(ARG)``
+    returns a picklable factory ``f(env, seed) -> policy`` whose ``__name__`` is its label.
+    A factory with ``payload()`` and ``shipped(payload)`` is sent to Ray workers once."""
+    if not scheme.isidentifier():
+        raise ValueError(f"policy scheme must be an identifier, got {scheme!r}")
+    SCHEMES[scheme] = maker
+
+
+def policy_scheme(spec: str) -> Callable[..., Any] | None:
+    """The factory of ``SCHEME:ARG`` for a registered scheme, else None (a bad ARG raises the
+    scheme's :class:`~swarmcover.ArgumentError`)."""
+    scheme, sep, arg = spec.partition(":")
+    if not sep or scheme not in SCHEMES:
+        return None
+    return SCHEMES[scheme](arg)
+
+
 def make_policy(name: str | Callable[..., Any], env: CoverageEnv, seed: int | None = None) -> Any:
     """A policy for ``env``: a registered name or a factory ``f(env, seed)`` / ``f(env)``.
 
     ``"reference"`` and ``"blind"`` are ``swarmcover.ReferencePolicy(env, variant=name)``;
     ``"random"`` is :class:`RandomPolicy` seeded with ``seed``; ``"frontier"`` and
-    ``"iid_random"`` are the baselines of :mod:`swarmcover.bench.baselines`. The result must have
+    ``"iid_random"`` are the baselines of :mod:`swarmcover.bench.baselines`; ``"SCHEME:ARG"`` a
+    registered scheme's model (:func:`register_policy_scheme`). The result must have
     ``act(observations)``.
     """
     if isinstance(name, str):
-        try:
-            factory = POLICIES[name]
-        except KeyError:
-            raise ValueError(f"unknown policy {name!r}; known: {', '.join(sorted(POLICIES))}") from None
+        factory = POLICIES.get(name) or policy_scheme(name)
+        if factory is None:
+            raise ValueError(f"unknown policy {name!r}; known: {', '.join(sorted(POLICIES))} "
+                             f"and {', '.join(f'{s}:PATH' for s in sorted(SCHEMES))}")
     elif callable(name):
         factory = name
     else:

@@ -224,6 +224,7 @@ def run_suite(
     env_overrides: Mapping[str, Any] | None = None,
     on_result: Callable[[dict[str, Any]], None] | None = None,
     jobs: int = 1,
+    ray: str | None = None,
 ) -> list[dict[str, Any]]:
     """Runs every (policy, N, seed) episode; returns the results of :func:`run_episode` in
     (policy, N, seed) order.
@@ -233,7 +234,9 @@ def run_suite(
     plain counter on stderr without tqdm). ``on_result`` is called after each run (in completion
     order when ``jobs > 1``). ``jobs > 1`` runs episodes in that many worker processes; the
     results are identical to a serial run (each episode is seeded on its own). Policies given as
-    callables must then be picklable (module-level).
+    callables must then be picklable (module-level). ``ray`` (``"auto"`` or ``HOST:PORT``) runs
+    every episode as a task on that Ray cluster instead (:mod:`swarmcover.distributed`), with the
+    same results.
     """
     drones = [int(n) for n in drones]
     seeds = [int(s) for s in seeds]
@@ -249,6 +252,8 @@ def run_suite(
                 specs.append((env_kwargs, p, s, keep, label))
     bar = ProgressBar(sum(horizons[spec[0]["n_drones"]] for spec in specs), enabled=progress)
     try:
+        if ray is not None:
+            return _run_ray(specs, horizons, bar, on_result, ray)
         if jobs > 1 and len(specs) > 1:
             from .pool import run_parallel
 
@@ -278,3 +283,27 @@ def _run_serial(specs, horizons, bar: ProgressBar, on_result) -> list[dict[str, 
         if on_result is not None:
             on_result(res)
     return results
+
+
+def _run_ray(specs, horizons, bar: ProgressBar, on_result, address: str) -> list[dict[str, Any]]:
+    """Runs ``specs`` as Ray tasks; results in spec order, ``on_result`` in completion order."""
+    from ..distributed import map_unordered
+
+    results: list[dict[str, Any] | None] = [None] * len(specs)
+    bar.describe(f"{len(specs)} runs as Ray tasks")
+
+    def finished(i: int, res: dict[str, Any]) -> None:
+        results[i] = res
+        bar.update(horizons[specs[i][0]["n_drones"]])
+        if on_result is not None:
+            on_result(res)
+
+    map_unordered(address, _ray_episode, [((env_kwargs, p, s, keep), p) for env_kwargs, p, s, keep, _ in specs], finished)
+    return [r for r in results if r is not None]
+
+
+def _ray_episode(env_kwargs: dict[str, Any], policy: Any, seed: int, keep: bool, payload: Any) -> dict[str, Any]:
+    """:func:`run_episode` in a Ray worker; a learned model's factory gets its shipped payload."""
+    if payload is not None:
+        policy = policy.shipped(payload)
+    return run_episode(env_kwargs, policy, seed, record=keep)
