@@ -29,6 +29,8 @@ import time
 
 import numpy as np
 
+from swarmcover._train_cli import add_ppo_arguments, env_pairs
+
 
 def parse(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -47,14 +49,8 @@ def parse(argv=None):
     ap.add_argument("--n-steps", type=int, default=512, help="PPO rollout length per sub-env")
     ap.add_argument("--batch-size", type=int, default=2048)
     ap.add_argument("--n-epochs", type=int, default=5)
-    ap.add_argument("--lr", type=float, default=3e-4)
-    ap.add_argument("--gamma", type=float, default=0.99)
-    ap.add_argument("--gae-lambda", type=float, default=0.95)
-    ap.add_argument("--ent-coef", type=float, default=0.01)
-    ap.add_argument("--net", type=int, nargs="+", default=[64, 64], help="hidden layer sizes (policy and value)")
+    add_ppo_arguments(ap)
     ap.add_argument("--config", default=None, help="scenario config file (TOML/JSON) as for CoverageEnv")
-    ap.add_argument("--env", nargs="*", default=[], metavar="KEY=VALUE",
-                    help="scenario keywords as for CoverageEnv, e.g. reward_scale=1000 (values parsed as JSON, else strings)")
     return ap.parse_args(argv)
 
 
@@ -70,13 +66,7 @@ def main(argv=None):
 
     torch.set_num_threads(a.torch_threads)
     os.makedirs(a.out, exist_ok=True)
-    extra = {}
-    for kv in a.env:
-        k, _, v = kv.partition("=")
-        try:
-            extra[k] = json.loads(v)
-        except ValueError:
-            extra[k] = v
+    extra = env_pairs(a.env)
     env = vector.make_sb3_vec_env(
         a.num_envs, n_drones=a.drones, raster_cell_m=a.raster_cell, max_cycles=a.max_cycles, threads=a.threads, config=a.config,
         action_repeat=a.action_repeat, **extra

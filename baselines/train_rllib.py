@@ -28,6 +28,8 @@ import platform
 import shlex
 import sys
 
+from swarmcover._train_cli import add_ppo_arguments, env_pairs
+
 
 def parse(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -45,16 +47,10 @@ def parse(argv=None):
     ap.add_argument("--train-batch", type=int, default=4000, help="env steps per training batch")
     ap.add_argument("--minibatch", type=int, default=500)
     ap.add_argument("--epochs", type=int, default=5)
-    ap.add_argument("--lr", type=float, default=3e-4)
-    ap.add_argument("--gamma", type=float, default=0.99)
-    ap.add_argument("--gae-lambda", type=float, default=0.95)
-    ap.add_argument("--ent-coef", type=float, default=0.01)
-    ap.add_argument("--net", type=int, nargs="+", default=[64, 64], help="hidden layer sizes (policy and value)")
+    add_ppo_arguments(ap)
     ap.add_argument("--checkpoint-every", type=int, default=10, help="iterations between checkpoints (0: only at the end)")
     ap.add_argument("--ray", default=None, metavar="ADDRESS", help="join this Ray cluster (auto | HOST:PORT)")
     ap.add_argument("--num-cpus", type=int, default=None, help="CPUs of the private Ray instance (default: all)")
-    ap.add_argument("--env", nargs="*", default=[], metavar="KEY=VALUE",
-                    help="scenario keywords as for CoverageEnv, e.g. reward_scale=1000 (values parsed as JSON, else strings)")
     a = ap.parse_args(argv)
     for name in ("drones", "iterations", "envs_per_runner", "action_repeat", "train_batch", "minibatch", "epochs"):
         if getattr(a, name) < 1:
@@ -65,14 +61,7 @@ def parse(argv=None):
 
 
 def env_kwargs(a) -> dict:
-    extra = {}
-    for kv in a.env:
-        k, _, v = kv.partition("=")
-        try:
-            extra[k] = json.loads(v)
-        except ValueError:
-            extra[k] = v
-    kw = {"n_drones": a.drones, "raster_cell_m": a.raster_cell, **extra}
+    kw = {"n_drones": a.drones, "raster_cell_m": a.raster_cell, **env_pairs(a.env)}
     if a.max_cycles is not None:
         kw["max_cycles"] = a.max_cycles
     return kw

@@ -16,8 +16,9 @@ SWEEP_TASK = tasks.Task("ray-tiny-n3", 1, "easy", "a short episode for the Ray t
 KILL_TASK = tasks.Task("ray-long-n3", 1, "easy", "full-length episodes for the worker-kill test", n_drones=3,
                        n_test_seeds=4)
 SWEEP_POLICIES = ["frontier", "random", str(ROOT / "baselines" / "models" / "ppo_n3_seed0" / "model.zip")]
-RLLIB_KW = dict(env_kwargs=SWEEP_TASK.env_kwargs(), action_repeat=10, layout="role", env_runners=2, envs_per_runner=1,
-                train_batch=200, minibatch=100, epochs=1)
+#: baselines/train_rllib.py's options besides the scenario (one policy per role; a runner per node).
+RLLIB_ARGS = ["--layout", "role", "--env-runners", "2", "--envs-per-runner", "1", "--train-batch", "200",
+              "--minibatch", "100", "--epochs", "1"]
 BENCH_KW = dict(drones=[3], policies=["frontier", "random"], seeds=[0, 1], max_cycles=300,
                 env_overrides={"raster_cell_m": 0.5})
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -24,7 +23,7 @@ import pytest
 from swarmcover import bench, cli, evaluate, tasks
 from swarmcover.errors import ArgumentError
 
-from ray_shared import BENCH_KW, KILL_TASK, ROOT, RLLIB_KW, SWEEP_POLICIES, SWEEP_TASK, register_tasks
+from ray_shared import BENCH_KW, KILL_TASK, ROOT, SWEEP_POLICIES, SWEEP_TASK, register_tasks
 
 try:
     import ray  # noqa: F401
@@ -35,7 +34,6 @@ except ImportError as e:
 
 needs_ray = pytest.mark.skipif(RAY_MISSING is not None, reason=RAY_MISSING or "")
 JOB = Path(__file__).with_name("ray_cluster_job.py")
-UNSHARE = ["unshare", "--user", "--map-root-user", "--net", "--"]
 
 
 @pytest.fixture
@@ -155,16 +153,15 @@ def _isolation() -> list[str]:
     """The command prefix that runs the cluster in a loopback-only network namespace; skips
     (with the reason) when this machine cannot make one. SWARMCOVER_RAY_TEST_NETWORK=host runs
     it on the host's network instead (Ray then listens on every interface)."""
+    from swarmcover import distributed
+
     if os.environ.get("SWARMCOVER_RAY_TEST_NETWORK") == "host":
         return []
-    if shutil.which("unshare") is None:
-        pytest.skip("no `unshare` to give the Ray cluster a loopback-only network namespace "
-                    "(set SWARMCOVER_RAY_TEST_NETWORK=host to run it on the host network)")
-    probe = subprocess.run([*UNSHARE, sys.executable, "-c", "pass"], capture_output=True, text=True)
-    if probe.returncode != 0:
-        pytest.skip(f"cannot create a network namespace for the Ray cluster ({probe.stderr.strip()}); "
-                    "set SWARMCOVER_RAY_TEST_NETWORK=host to run it on the host network")
-    return UNSHARE
+    why = distributed.isolation_error()
+    if why is not None:
+        pytest.skip(f"cannot give the Ray cluster a loopback-only network namespace: {why} "
+                    "(SWARMCOVER_RAY_TEST_NETWORK=host runs it on the host network)")
+    return list(distributed.UNSHARE)
 
 
 @pytest.fixture(scope="module")
@@ -195,6 +192,7 @@ def test_a_ray_sweep_uses_both_nodes_and_matches_the_local_run(cluster_run, regi
     work, summary, _ = cluster_run
     sweep = summary["sweep"]
     assert len(sweep["ray_nodes"]) == 2 and sum(sweep["ray_nodes"]) == 2 * len(sweep["policies"])
+    assert sweep["ray_put_calls"] == ["dict", "dict"]  # each learned model (SB3, RLlib) put once, for 2 episodes each
     evaluate.run([SWEEP_TASK.name], sweep["policies"], seeds=2, out=str(tmp_path), progress=False)
     remote = _stable(evaluate.load_episodes(str(work / "sweep")))
     local = _stable(evaluate.load_episodes(str(tmp_path)))
@@ -213,6 +211,13 @@ def test_bench_on_ray_matches_the_local_run(cluster_run):
         [{k: v for k, v in r.items() if k not in timing} for r in local]
 
 
+def test_the_bench_command_runs_on_ray(cluster_run):
+    work, summary, _ = cluster_run
+    assert summary["bench_cli_exit"] == 0
+    doc = json.loads((work / "bench_cli" / "results.json").read_text())
+    assert doc["complete"] and doc["ray"].startswith("127.0.0.1:") and [r["seed"] for r in doc["runs"]] == [0, 1]
+
+
 def test_a_killed_worker_loses_no_finished_episode(cluster_run, registered, tmp_path):
     work, summary, _ = cluster_run
     killed = summary["killed"]
@@ -227,6 +232,8 @@ def test_a_killed_worker_loses_no_finished_episode(cluster_run, registered, tmp_
 def test_one_rllib_iteration_trains_and_checkpoints(cluster_run):
     work, summary, _ = cluster_run
     rllib = summary["rllib"]
-    assert rllib["iterations"] == 1 and rllib["agent_steps"] >= RLLIB_KW["train_batch"] * SWEEP_TASK.n_drones
+    assert rllib["iterations"] == 1 and rllib["agent_steps"] >= 200 * SWEEP_TASK.n_drones  # --train-batch 200 env steps
     meta = json.loads((work / "rllib" / "checkpoint" / "swarmcover_policy.json").read_text())
     assert meta["layout"] == "role" and meta["modules"] == ["leader", "follower"] and meta["action_repeat"] == 10
+    config = json.loads((work / "rllib" / "config.json").read_text())
+    assert config["env_runners"] == 2 and "train_rllib.py" in config["command"] and len(config["history"]) == 1

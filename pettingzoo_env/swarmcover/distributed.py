@@ -26,7 +26,8 @@ from typing import Any
 
 from .errors import ArgumentError
 
-__all__ = ["MAX_RETRIES", "TASK_NAME", "LocalCluster", "connect", "map_unordered", "node_counts", "node_counts_text"]
+__all__ = ["MAX_RETRIES", "TASK_NAME", "UNSHARE", "LocalCluster", "connect", "map_unordered", "node_counts",
+           "node_counts_text", "isolation_error", "loopback_up", "interfaces"]
 
 #: How often a task is re-run after its worker process (or node) died.
 MAX_RETRIES = 3
@@ -144,8 +145,10 @@ class LocalCluster:
     """A Ray cluster of ``nodes`` nodes on this machine, all on 127.0.0.1: ``ray start --head
     --port PORT`` then ``ray start --address 127.0.0.1:PORT`` for each further node (``--block``,
     so each node's processes belong to one command), dashboard off, session files under
-    ``temp_dir``. :meth:`stop` ends exactly those processes (SIGTERM to each command, which
-    stops its node; SIGKILL to its process group after ``timeout_s``). A context manager.
+    ``temp_dir``. Each node is a process group of its own in the caller's session (a session of
+    its own would also give it a CPU-scheduler autogroup of its own: docs/decisions.md).
+    :meth:`stop` ends exactly those processes (SIGTERM to each command, which stops its node;
+    SIGKILL to its process group after ``timeout_s``). A context manager.
 
     Ray's GCS server and raylets listen on every interface whatever ``--node-ip-address`` says
     (measured with ray 2.60): run it inside a network namespace with only loopback (``unshare
@@ -181,7 +184,7 @@ class LocalCluster:
         cmd = [os.path.join(os.path.dirname(sys.executable), "ray"), "start", *args, "--node-ip-address", "127.0.0.1",
                "--num-cpus", str(self.cpus_per_node), "--disable-usage-stats", "--block"]
         with open(log, "w") as out:
-            proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+            proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, process_group=0)
         self.procs.append(proc)
         deadline = time.monotonic() + self.timeout_s
         while time.monotonic() < deadline:
@@ -214,3 +217,37 @@ class LocalCluster:
 
     def __exit__(self, *exc: Any) -> None:
         self.stop()
+
+
+#: Runs a command in new user and network namespaces: only a loopback interface, so nothing a
+#: local cluster listens on is reachable from outside (util-linux ``unshare``; no root needed
+#: where unprivileged user namespaces are allowed).
+UNSHARE = ("unshare", "--user", "--map-root-user", "--net", "--")
+
+
+def isolation_error() -> str | None:
+    """Why :data:`UNSHARE` cannot run here (None when it can)."""
+    import shutil
+
+    if shutil.which(UNSHARE[0]) is None:
+        return "no `unshare` command (util-linux)"
+    probe = subprocess.run([*UNSHARE, sys.executable, "-c", "pass"], capture_output=True, text=True)
+    return None if probe.returncode == 0 else f"`unshare --user --net` failed: {probe.stderr.strip() or probe.returncode}"
+
+
+def loopback_up() -> None:
+    """Brings ``lo`` up (a new network namespace starts with it down); harmless when it is up."""
+    import fcntl
+    import socket
+    import struct
+
+    iff_up, iff_loopback, iff_running, siocsifflags = 0x1, 0x8, 0x40, 0x8914
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s, contextlib.suppress(OSError):
+        fcntl.ioctl(s, siocsifflags, struct.pack("16sH14x", b"lo", iff_up | iff_loopback | iff_running))
+
+
+def interfaces() -> list[str]:
+    """The network interfaces this process sees (``["lo"]`` inside :data:`UNSHARE`)."""
+    import socket
+
+    return sorted(name for _, name in socket.if_nameindex())

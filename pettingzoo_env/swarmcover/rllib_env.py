@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from ray.rllib.env.multi_agent_env import MultiAgentEnv
 
+from ._checks import entropy_seed
 from ._engine import episode_seed
 from .coverage_v0 import CoverageEnv
 from .tasks import TRAIN_SEED_END
@@ -59,8 +60,8 @@ class CoverageMultiAgentEnv(MultiAgentEnv):
         self.env = CoverageEnv(**dict(config.get("env_kwargs", {})))
         self.possible_agents = list(self.env.possible_agents)
         self.agents = list(self.possible_agents)
-        self.observation_spaces = dict(self.env.observation_spaces)
-        self.action_spaces = dict(self.env.action_spaces)
+        self.observation_spaces: dict[Any, Any] = dict(self.env.observation_spaces)
+        self.action_spaces: dict[Any, Any] = dict(self.env.action_spaces)
         self._base: int | None = None
         self._episode = 0
 
@@ -68,14 +69,14 @@ class CoverageMultiAgentEnv(MultiAgentEnv):
         if seed is not None:
             self._base, self._episode = episode_seed(int(seed), self.worker_index), 0
         elif self._base is None:
-            self._base, self._episode = int(np.random.SeedSequence().entropy % 2**64), 0
+            self._base, self._episode = entropy_seed(), 0
         else:
             self._episode += 1
         obs, infos = self.env.reset(seed=episode_seed(self._base, self._episode) % TRAIN_SEED_END)
         self.agents = list(self.env.agents)
         return obs, infos
 
-    def step(self, action_dict: Mapping[str, Any]):
+    def step(self, action_dict: dict[Any, Any]):
         total = 0.0
         for _ in range(self.action_repeat):
             obs, rewards, terms, truncs, infos = self.env.step(action_dict)

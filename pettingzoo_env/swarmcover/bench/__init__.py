@@ -17,7 +17,8 @@ One module per job, smallest first (everything is re-exported here):
   metrics, wall time, simulated seconds per wall second, the policy's stats and, with
   ``record=True``, the trajectories the figures need); :func:`run_suite` runs every
   (policy, N, seed) combination with a progress bar (:mod:`.progress`), on worker processes
-  with ``jobs > 1`` (:mod:`.pool`).
+  with ``jobs > 1`` (:mod:`.pool`) or as tasks on a Ray cluster with ``ray=ADDRESS``
+  (:mod:`swarmcover.distributed`).
 * :mod:`.tables` — the column definitions (shared with ``baselines/evaluate.py``),
   :func:`summarise` and :func:`format_table`.
 * :mod:`.io` — :func:`results_document`, :func:`write_json_atomic`, :func:`write_text_atomic`.
