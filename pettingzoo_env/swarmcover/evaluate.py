@@ -18,7 +18,8 @@ entirely above), written as ``OUT/leaderboard.json`` and ``OUT/leaderboard.md``.
 Policies are the names of :data:`swarmcover.bench.POLICIES` (``reference``, ``blind``,
 ``frontier``, ``random``, ``iid_random``, …) or paths to saved SB3 PPO models (``model.zip``
 or its directory; :mod:`swarmcover.bench.baselines`), or ``SCHEME:ARG`` of a registered policy
-scheme (``ppo:PATH``, ``rllib:CHECKPOINT``; :func:`swarmcover.bench.register_policy_scheme`).
+scheme (``ppo:PATH``, ``benchmarl:DIR`` exported by ``baselines/train_benchmarl.py``,
+``rllib:CHECKPOINT`` from ``baselines/train_rllib.py``; :func:`swarmcover.bench.register_policy_scheme`).
 Results do not depend on ``jobs``, nor on whether the episodes ran as Ray tasks (``ray``).
 """
 

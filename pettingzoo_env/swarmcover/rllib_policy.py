@@ -12,15 +12,14 @@ core count. Needs the ``ray`` extra; reading the metadata does not.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
-import tempfile
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from .bench.baselines import HeldActionPolicy, unpack_files
 from .errors import ArgumentError
 
 __all__ = ["META_FILE", "RLlibFactory", "RLlibPolicy", "rllib_factory", "write_meta", "module_dir"]
@@ -96,7 +95,7 @@ class RLlibFactory:
         return RLlibFactory(self.checkpoint, self.__name__, self.meta, files)
 
     def __call__(self, env: Any, seed: int | None = None) -> RLlibPolicy:
-        root = self.checkpoint if self._files is None else _unpacked(self._files)
+        root = self.checkpoint if self._files is None else unpack_files(self._files)
         return RLlibPolicy(env, _modules(root, tuple(self.meta["modules"])), self.meta)
 
 
@@ -115,45 +114,25 @@ def _modules(root: str, module_ids: tuple[str, ...]) -> dict[str, Any]:
     return _LOADED[key]
 
 
-def _unpacked(files: dict[str, bytes]) -> str:
-    """Writes shipped module files once per process into a temporary directory (named by their
-    hash, so a second policy from the same payload reuses it); returns that directory."""
-    digest = hashlib.sha256(b"".join(k.encode() + v for k, v in sorted(files.items()))).hexdigest()[:16]
-    root = os.path.join(tempfile.gettempdir(), f"swarmcover-rllib-{os.getpid()}-{digest}")
-    if not os.path.isdir(root):
-        for rel, data in files.items():
-            os.makedirs(os.path.join(root, os.path.dirname(rel)), exist_ok=True)
-            with open(os.path.join(root, rel), "wb") as f:
-                f.write(data)
-    return root
-
-
-class RLlibPolicy:
+class RLlibPolicy(HeldActionPolicy):
     """RL modules acting for every drone of a CoverageEnv (deterministic, held ``action_repeat``
     engine steps)."""
 
     def __init__(self, env: Any, modules: dict[str, Any], meta: Mapping[str, Any]):
-        self.agents = list(env.possible_agents)
+        super().__init__(env, int(meta["action_repeat"]))
         size = int(env.observation_space(self.agents[0]).shape[0])
         if size != int(meta["observation_size"]):
             raise ValueError(f"RLlib model takes {meta['observation_size']} observation features, the env gives {size}")
         role = meta["layout"] == "role"
         self.module_of = {a: ("leader" if i == 0 else "follower") if role else "shared" for i, a in enumerate(self.agents)}
         self.modules = modules
-        self.action_repeat = int(meta["action_repeat"])
-        self._held: dict[str, np.ndarray] = {}
-        self._t = 0
 
-    def act(self, observations: Mapping[str, Any]) -> dict[str, np.ndarray]:
-        agents = [a for a in self.agents if a in observations]
-        if self._t % self.action_repeat == 0 or any(a not in self._held for a in agents):
-            self._held = {}
-            for m in dict.fromkeys(self.module_of[a] for a in agents):
-                group = [a for a in agents if self.module_of[a] == m]
-                actions = self._actions(self.modules[m], np.stack([observations[a] for a in group]))
-                self._held.update(zip(group, actions))
-        self._t += 1
-        return {a: self._held[a] for a in agents}
+    def decide(self, obs: np.ndarray, agents: list[str]) -> np.ndarray:
+        out = np.zeros((len(agents), 3), dtype=np.float32)
+        for m in dict.fromkeys(self.module_of[a] for a in agents):
+            rows = [i for i, a in enumerate(agents) if self.module_of[a] == m]
+            out[rows] = self._actions(self.modules[m], obs[rows])
+        return out
 
     @staticmethod
     def _actions(module: Any, obs: np.ndarray) -> np.ndarray:

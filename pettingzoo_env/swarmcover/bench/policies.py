@@ -93,6 +93,12 @@ def _ppo_scheme(path: str) -> Callable[..., Any]:
     return checked_ppo_factory(path)
 
 
+def _benchmarl_scheme(path: str) -> Callable[..., Any]:
+    from .baselines import checked_benchmarl_factory
+
+    return checked_benchmarl_factory(path)
+
+
 def _rllib_scheme(path: str) -> Callable[..., Any]:
     from ..rllib_policy import rllib_factory
 
@@ -101,7 +107,8 @@ def _rllib_scheme(path: str) -> Callable[..., Any]:
 
 #: Policy schemes by prefix: ``maker(arg) -> factory`` for specs ``SCHEME:ARG`` (a learned model
 #: at a path). The factory is picklable, its ``__name__`` is the label results are stored under.
-SCHEMES: dict[str, Callable[[str], Callable[..., Any]]] = {"ppo": _ppo_scheme, "rllib": _rllib_scheme}
+SCHEMES: dict[str, Callable[[str], Callable[..., Any]]] = {"ppo": _ppo_scheme, "benchmarl": _benchmarl_scheme,
+                                                          "rllib": _rllib_scheme}
 
 
 def register_policy_scheme(scheme: str, maker: Callable[[str], Callable[..., Any]]) -> None:
