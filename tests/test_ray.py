@@ -129,9 +129,9 @@ def test_truncation_returns_every_agents_final_observation_and_summed_reward():
     action = {a: np.full(3, 0.5, np.float32) for a in env.possible_agents}
     for k, repeat in enumerate((10, 10, 5)):
         obs, rew, term, trunc, _ = env.step(action)
-        expected = sum(twin.step(action)[1]["drone_0"] for _ in range(repeat))
+        steps = [twin.step(action)[1] for _ in range(repeat)]
         assert set(obs) == set(rew) == set(env.possible_agents)
-        assert all(r == pytest.approx(expected, rel=0, abs=1e-9) for r in rew.values())
+        assert all(rew[a] == pytest.approx(sum(s[a] for s in steps), rel=0, abs=1e-9) for a in env.possible_agents)
         assert trunc["__all__"] == (k == 2) and not term["__all__"]
     assert all(trunc[a] for a in env.possible_agents) and env.agents == []
 

@@ -44,7 +44,7 @@ LAYOUTS = {"shared": ("shared",), "role": ("leader", "follower")}
 
 class CoverageMultiAgentEnv(MultiAgentEnv):
     """``CoverageEnv(**env_kwargs)`` as an RLlib ``MultiAgentEnv``; one RLlib step holds the
-    actions for ``action_repeat`` engine steps and returns the summed team reward.
+    actions for ``action_repeat`` engine steps and returns each agent's summed reward.
 
     ``config``: ``env_kwargs`` (keywords of ``CoverageEnv``), ``action_repeat`` (≥ 1, default 1);
     RLlib's ``EnvContext`` adds ``worker_index``.
@@ -77,14 +77,15 @@ class CoverageMultiAgentEnv(MultiAgentEnv):
         return obs, infos
 
     def step(self, action_dict: dict[Any, Any]):
-        total = 0.0
+        totals = dict.fromkeys(self.agents, 0.0)
         for _ in range(self.action_repeat):
             obs, rewards, terms, truncs, infos = self.env.step(action_dict)
-            total += next(iter(rewards.values()))
+            for agent, r in rewards.items():  # each agent's own reward (the team's in the shared mode)
+                totals[agent] += r
             if not self.env.agents:
                 break
         self.agents = list(self.env.agents)
-        rewards = dict.fromkeys(obs, total)
+        rewards = totals
         terms["__all__"] = all(terms.values())
         truncs["__all__"] = all(truncs.values())
         return obs, rewards, terms, truncs, infos
