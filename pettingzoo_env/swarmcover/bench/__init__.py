@@ -5,6 +5,8 @@ One module per job, smallest first (everything is re-exported here):
 * :mod:`.policies` — :func:`make_policy` turns a name (``"reference"``, ``"blind"``,
   ``"random"``, anything added with :func:`register_policy`) or a factory callable into a policy
   with ``act(observations) -> {agent: action}`` and, optionally, ``stats``;
+  :func:`register_policy_scheme` adds ``SCHEME:PATH`` specs for learned models (``ppo:``,
+  ``rllib:``);
   :class:`RandomPolicy` is the seeded random-waypoint baseline.
 * :mod:`.baselines` — the scripted frontier follower (``"frontier"``), uniform i.i.d. actions
   (``"iid_random"``) and the saved-SB3-model adapter :class:`~.baselines.PPOFactory` used by
@@ -15,7 +17,8 @@ One module per job, smallest first (everything is re-exported here):
   metrics, wall time, simulated seconds per wall second, the policy's stats and, with
   ``record=True``, the trajectories the figures need); :func:`run_suite` runs every
   (policy, N, seed) combination with a progress bar (:mod:`.progress`), on worker processes
-  with ``jobs > 1`` (:mod:`.pool`).
+  with ``jobs > 1`` (:mod:`.pool`) or as tasks on a Ray cluster with ``ray=ADDRESS``
+  (:mod:`swarmcover.distributed`).
 * :mod:`.tables` — the column definitions (shared with ``baselines/evaluate.py``),
   :func:`summarise` and :func:`format_table`.
 * :mod:`.io` — :func:`results_document`, :func:`write_json_atomic`, :func:`write_text_atomic`.
@@ -31,7 +34,8 @@ from __future__ import annotations
 
 from .figures import draw_map, figure_runs, plot_altitude_error, plot_coverage, plot_trajectories, write_figures
 from .io import check_writable, jsonable, results_document, write_json_atomic, write_text_atomic
-from .policies import POLICIES, RandomPolicy, make_policy, policy_label, register_policy
+from .policies import (POLICIES, SCHEMES, RandomPolicy, make_policy, policy_label, policy_scheme, register_policy,
+                       register_policy_scheme)
 from .runner import CURVE_DT_S, PAPER_DRONES, run_episode, run_suite
 from .tables import COLUMNS, METRIC_COLUMNS, Column, format_table, metric_columns, summarise
 
@@ -41,6 +45,9 @@ __all__ = [
     "POLICIES",
     "RandomPolicy",
     "register_policy",
+    "SCHEMES",
+    "register_policy_scheme",
+    "policy_scheme",
     "make_policy",
     "policy_label",
     "run_episode",

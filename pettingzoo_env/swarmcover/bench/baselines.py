@@ -16,8 +16,9 @@ from typing import Any
 import numpy as np
 
 __all__ = ["FrontierPolicy", "IIDRandomPolicy", "HeldActionPolicy", "PPOPolicy", "PPOFactory", "BenchmarlPolicy",
-           "BenchmarlFactory", "BENCHMARL_PREFIX", "frontier", "iid_random", "ppo_label", "ppo_factory", "is_model_path",
-           "is_benchmarl_spec", "benchmarl_factory"]
+           "BenchmarlFactory", "BENCHMARL_PREFIX", "frontier", "iid_random", "ppo_label", "ppo_factory", "checked_ppo_factory",
+           "is_model_path", "is_benchmarl_spec", "benchmarl_factory", "checked_benchmarl_factory",
+           "unpack_files"]
 
 
 class IIDRandomPolicy:
@@ -94,11 +95,13 @@ class PPOPolicy(HeldActionPolicy):
     deterministic actions); ``action_repeat`` from ``config.json`` beside ``model.zip`` (1 when
     absent)."""
 
-    def __init__(self, env: Any, path: str):
+    def __init__(self, env: Any, path: str, model: bytes | None = None, action_repeat: int | None = None):
+        import io
+
         from stable_baselines3 import PPO
 
-        super().__init__(env, _action_repeat(path))
-        self.model = PPO.load(path, device="cpu")
+        super().__init__(env, _action_repeat(path) if action_repeat is None else action_repeat)
+        self.model = PPO.load(io.BytesIO(model) if model is not None else path, device="cpu")
         if self.model.observation_space.shape != env.observation_space(self.agents[0]).shape:
             raise ValueError(f"{path}: model observations {self.model.observation_space.shape} do not fit the env's")
 
@@ -116,11 +119,22 @@ def _action_repeat(path: str) -> int:
 
 
 class PPOFactory:
-    """Picklable ``factory(env, seed)`` for ``bench.run_suite`` (also in worker processes)."""
+    """Picklable ``factory(env, seed)`` for ``bench.run_suite`` (also in worker processes).
 
-    def __init__(self, path: str, label: str):
+    :meth:`payload` is the model's bytes (and action repeat) to ship to Ray workers once;
+    :meth:`shipped` is the factory that plays from them instead of reading ``path``."""
+
+    def __init__(self, path: str, label: str, shipped: dict[str, Any] | None = None):
         self.path = path
         self.__name__ = label
+        self._shipped = shipped
+
+    def payload(self) -> dict[str, Any]:
+        with open(self.path, "rb") as f:
+            return {"model": f.read(), "action_repeat": _action_repeat(self.path)}
+
+    def shipped(self, payload: dict[str, Any]) -> PPOFactory:
+        return PPOFactory(self.path, self.__name__, payload)
 
     def observation_size(self) -> int:
         """The number of observation features the saved model takes (read from the zip's
@@ -131,6 +145,8 @@ class PPOFactory:
         import torch
 
         torch.set_num_threads(1)
+        if self._shipped is not None:
+            return PPOPolicy(env, self.path, self._shipped["model"], self._shipped["action_repeat"])
         return PPOPolicy(env, self.path)
 
 
@@ -158,6 +174,16 @@ def ppo_factory(spec: str) -> PPOFactory:
     """A :class:`PPOFactory` for ``model.zip`` or a directory holding one."""
     path = os.path.join(spec, "model.zip") if os.path.isdir(spec) else spec
     return PPOFactory(path, ppo_label(path))
+
+
+def checked_ppo_factory(spec: str) -> PPOFactory:
+    """:func:`ppo_factory`; a missing model file is an :class:`~swarmcover.ArgumentError`."""
+    from ..errors import ArgumentError
+
+    factory = ppo_factory(spec)
+    if not os.path.isfile(factory.path):
+        raise ArgumentError(f"policy {spec!r}: no such model file {factory.path}", name="policies")
+    return factory
 
 
 # -- BenchMARL policies (exported by baselines/train_benchmarl.py) ------------------------------
@@ -209,11 +235,22 @@ class BenchmarlPolicy(HeldActionPolicy):
 
 
 class BenchmarlFactory:
-    """Picklable ``factory(env, seed)`` for an exported BenchMARL policy directory."""
+    """Picklable ``factory(env, seed)`` for an exported BenchMARL policy directory;
+    :meth:`payload` holds its two files for Ray workers."""
 
     def __init__(self, directory: str, label: str):
         self.path = directory
         self.__name__ = label
+
+    def payload(self) -> dict[str, bytes]:
+        files = {}
+        for name in ("policy.pt", "config.json"):
+            with open(os.path.join(self.path, name), "rb") as f:
+                files[name] = f.read()
+        return files
+
+    def shipped(self, files: dict[str, bytes]) -> BenchmarlFactory:
+        return BenchmarlFactory(unpack_files(files), self.__name__)
 
     def observation_size(self) -> int:
         return int(_benchmarl_info(self.path)["obs_dim"])
@@ -234,3 +271,32 @@ def benchmarl_factory(spec: str) -> BenchmarlFactory:
     """The factory of ``benchmarl:DIR``, reported under the directory's name."""
     directory = os.path.abspath(spec[len(BENCHMARL_PREFIX):])
     return BenchmarlFactory(directory, os.path.basename(directory.rstrip(os.sep)))
+
+
+def checked_benchmarl_factory(directory: str) -> BenchmarlFactory:
+    """:func:`benchmarl_factory` of ``benchmarl:DIRECTORY``; a missing export is an
+    :class:`~swarmcover.ArgumentError`."""
+    from ..errors import ArgumentError
+
+    bm = benchmarl_factory(BENCHMARL_PREFIX + directory)
+    for f in ("policy.pt", "config.json"):
+        if not os.path.isfile(os.path.join(bm.path, f)):
+            raise ArgumentError(f"policy benchmarl:{directory}: no {f} in {bm.path} (export it with "
+                                "baselines/train_benchmarl.py)", name="policies")
+    return bm
+
+
+def unpack_files(files: dict[str, bytes]) -> str:
+    """Writes shipped model files (relative path → bytes) once per process into a temporary
+    directory named by their hash (a second policy from the same payload reuses it); returns it."""
+    import hashlib
+    import tempfile
+
+    digest = hashlib.sha256(b"".join(k.encode() + v for k, v in sorted(files.items()))).hexdigest()[:16]
+    root = os.path.join(tempfile.gettempdir(), f"swarmcover-model-{os.getpid()}-{digest}")
+    if not os.path.isdir(root):
+        for rel, data in files.items():
+            os.makedirs(os.path.join(root, os.path.dirname(rel)), exist_ok=True)
+            with open(os.path.join(root, rel), "wb") as f:
+                f.write(data)
+    return root
