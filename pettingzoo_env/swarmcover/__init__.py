@@ -20,7 +20,7 @@ import pettingzoo as _pz
 from . import coverage_v0
 from .config import default_config, resolve_config
 from .coverage_v0 import CoverageEnv
-from .errors import ActionError, ArgumentError, ConfigError, ControlError, StateError, SwarmcoverError
+from .errors import ActionError, ArgumentError, ConfigError, ControlError, PlanError, StateError, SwarmcoverError
 
 __version__ = "0.1.0"
 
@@ -60,6 +60,7 @@ __all__ = [
     "StateError",
     "ArgumentError",
     "ControlError",
+    "PlanError",
     "ReferencePolicy",
     "run_episode",
     "score",

@@ -16,6 +16,10 @@ class                 also a             raised for
                                          (``.name``)
 ``ControlError``      ``ValueError``     the reference controller rejected its input
                                          (``.kind``: ``"config"``, ``"world"``, ``"problem"``)
+``PlanError``         ``ControlError``   the planner finds no cover for the map (no
+                                         footprint at z_min fits its free space) or
+                                         the map is too large for its grids
+                                         (``.kind = "plan"``)
 ====================  =================  ==========================================
 
 A call that raises one of these leaves the object as it was (README "Reliability").
@@ -85,4 +89,13 @@ class ControlError(SwarmcoverError, ValueError):
             self.kind = kind
 
 
-__all__ = ["SwarmcoverError", "ConfigError", "ActionError", "StateError", "ArgumentError", "ControlError"]
+class PlanError(ControlError):
+    """The reference controller's planner finds no cover for the map (``kind = "plan"``): the free
+    space, less half a footprint at z_min from the outline and every no-fly zone, is empty, or the
+    map's extent is above the planner's tile limit. Raised when the controller is built (or, on
+    procedural maps, at the first ``act`` of an episode whose drawn zones leave no cover)."""
+
+    kind: str | None = "plan"
+
+
+__all__ = ["SwarmcoverError", "ConfigError", "ActionError", "StateError", "ArgumentError", "ControlError", "PlanError"]

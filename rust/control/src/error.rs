@@ -13,6 +13,10 @@ pub enum ControlError {
     /// The world passed to `act` does not match the controller (size, state).
     #[error("world mismatch: {0}")]
     World(String),
+    /// The planner finds no cover for the map (the free space holds no footprint at z_min), or
+    /// the map is too large for its grids.
+    #[error("no plan: {0}")]
+    Plan(String),
     /// An NMPC problem has inconsistent or non-finite data.
     #[error("invalid NMPC problem: {0}")]
     Problem(String),

@@ -9,7 +9,7 @@
 //! | module | what | paper |
 //! |---|---|---|
 //! | [`nmpc`] | condensed Gauss–Newton QP, Clarabel, fallback | (2)–(16) |
-//! | [`planner`] | union shape, explored polygon, p, d_x/d_y, turning, flip | Algorithm 1, §III |
+//! | [`planner`] | union shape, explored polygon, p, d_x/d_y, turning, flip; cells, tour and transits on maps | Algorithm 1, §III |
 //! | [`machine`] | Tracking/Recovery hysteresis | §II-C, SPEC §2 |
 //! | [`graph`] | chain graph of J_f | §II-C, SPEC §2.3 |
 //!
@@ -107,6 +107,12 @@ pub struct ControllerStats {
     /// every 50 steps).
     pub explored_area_m2: f64,
     pub explored_vertices: u64,
+    /// The map planner's tour: cells of the decomposition, cells swept, cells skipped as
+    /// unreachable, steps spent in transit between cells (all 0 on the plain rectangle).
+    pub plan_cells: u64,
+    pub plan_cells_done: u64,
+    pub plan_cells_unreachable: u64,
+    pub transit_steps: u64,
     /// Wall time spent in the planner and in the NMPC solves, seconds (profiling only; never
     /// used in a decision).
     pub planner_time_s: f64,
@@ -181,12 +187,9 @@ impl ReferenceController {
                 qp_iterations: m.qp_iterations,
                 step_tol: 1e-9,
             },
-            // The planner sweeps the area's extent (a polygon's bounding box); on maps with
-            // zones the geofence stops what the sweep asks for (zone-aware planning: issue 9).
-            planner: {
-                let [w, h] = swarmcover::map::validate::bounds(&cfg.area);
-                Planner::new(&cfg.planner, w, h)
-            },
+            // Built for the static map; procedural zones are drawn at reset, and `act` rebuilds
+            // the planner when the world's map differs.
+            planner: Planner::new(cfg, &swarmcover::map::Map::from_config(cfg))?,
             machine: StateMachine::new(m.rho_enter, m.rho_exit),
             plans: vec![vec![0.0; 3 * m.n_c]; n],
             applied: vec![[0.0; 3]; n],
@@ -313,6 +316,11 @@ impl ReferenceController {
             }
         }
         self.last_world_step = Some(ws);
+        if !self.planner.is_for(world.map()) {
+            self.planner = Planner::new(&self.cfg, world.map())?;
+            self.reset();
+            self.last_world_step = Some(ws);
+        }
         let cfg = &self.cfg;
         let m = &cfg.nmpc;
         let d = &cfg.drones;
@@ -343,24 +351,25 @@ impl ReferenceController {
 
         // Planner (the leader's step; frozen in Recovery).
         let t_plan = std::time::Instant::now();
-        let po = self.planner.step(fps, tracking);
+        let s1 = states[0];
+        let po = self.planner.step([s1[0], s1[1]], fps, tracking);
+        let x_ref = self.planner.reference([s1[0], s1[1]], &po, m.n_p);
         self.stats.planner_time_s += t_plan.elapsed().as_secs_f64();
         let b = world.area().bounds();
-        let s1 = states[0];
-        let x_ref: Vec<[f64; 2]> = (1..=m.n_p)
-            .map(|k| {
-                [
-                    (s1[0] + k as f64 * po.dx).clamp(b.x0, b.x1),
-                    (s1[1] + k as f64 * po.dy).clamp(b.y0, b.y1),
-                ]
-            })
-            .collect();
 
-        // Reference altitudes.
-        let z_refs: Vec<f64> = match self.variant {
+        // Reference altitudes, raised over the buildings the planner overflies.
+        let mut z_refs: Vec<f64> = match self.variant {
             Variant::BandwidthAware => world.reference_altitudes_m().to_vec(),
             Variant::Blind => vec![m.blind_altitude_m.unwrap_or(d.z_max_m); self.n],
         };
+        if !world.map().plain {
+            let vel = world.velocities();
+            for (i, z) in z_refs.iter_mut().enumerate() {
+                let speed = vel[i][0].hypot(vel[i][1]);
+                let floor = planner::altitude::roof_floor_m(world.map(), &states[i], speed, d.u_max_z_mps, d.z_max_m);
+                *z = z.max(floor).min(d.z_max_m);
+            }
+        }
 
         let preds: Vec<Vec<[f64; 3]>> = (0..self.n)
             .map(|j| self.prediction(&states[j], &self.plans[j]))
@@ -521,6 +530,11 @@ impl ReferenceController {
         s.turning = po.turning;
         s.flip = po.flip;
         s.explored_area_m2 = self.planner.explored().area_m2();
+        let tour = self.planner.tour();
+        s.plan_cells = tour.cells as u64;
+        s.plan_cells_done = tour.cells_done as u64;
+        s.plan_cells_unreachable = tour.cells_unreachable as u64;
+        s.transit_steps = tour.transit_steps;
         if s.steps % 50 == 1 {
             s.explored_vertices = self.planner.explored().vertex_count() as u64;
         }

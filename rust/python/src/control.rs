@@ -7,13 +7,14 @@
 //! | `ControlError::Config` | `ControlError` (`.kind = "config"`) |
 //! | `ControlError::World` | `ControlError` (`.kind = "world"`) |
 //! | `ControlError::Problem` | `ControlError` (`.kind = "problem"`) |
+//! | `ControlError::Plan` | `PlanError`, a `ControlError` (`.kind = "plan"`) |
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use swarmcover_control::nmpc::{NmpcProblem, SolverSettings};
 use swarmcover_control::{ControlError, ReferenceController, Variant};
 
-use crate::errors::{control_err, to_py_err};
+use crate::errors::{control_err, control_err_of, to_py_err};
 use crate::world::PyWorld;
 
 fn ctl_err(e: ControlError) -> PyErr {
@@ -22,6 +23,7 @@ fn ctl_err(e: ControlError) -> PyErr {
         ControlError::Config(_) => "config",
         ControlError::World(_) => "world",
         ControlError::Problem(_) => "problem",
+        ControlError::Plan(_) => return control_err_of("PlanError", "plan", e.to_string()),
     };
     control_err(kind, e.to_string())
 }

@@ -53,8 +53,13 @@ pub fn to_py_err(e: Error) -> PyErr {
 /// A reference-controller error → `swarmcover.ControlError` with `.kind` (`"config"`,
 /// `"world"` or `"problem"`).
 pub fn control_err(kind: &'static str, msg: String) -> PyErr {
+    control_err_of("ControlError", kind, msg)
+}
+
+/// A reference-controller error of class `class` (`ControlError` or a subclass) with `.kind`.
+pub fn control_err_of(class: &str, kind: &'static str, msg: String) -> PyErr {
     Python::attach(|py| {
-        build(py, "ControlError", msg.clone(), Attr::Str("kind", kind.to_string()))
+        build(py, class, msg.clone(), Attr::Str("kind", kind.to_string()))
             .unwrap_or_else(|_| PyValueError::new_err(msg))
     })
 }

@@ -28,6 +28,10 @@
 //! area(P ∩ explored) = Σ_tiles area(P ∩ tile), and a step only touches the few tiles under the
 //! union shape: the cost does not grow with the explored area (measured in `benches/planner.rs`).
 //! Every polygon is built counter-clockwise (`Rect::to_polygon`), which `unary_union` requires.
+//!
+//! **Frames.** The borders of Algorithm 1 (the lateral borders where a pass ends, the top border
+//! whose far side counts as overlap) are a [`Frame`] passed at every step: the area's rectangle
+//! on the paper scenario, a cell of the decomposition on maps ([`super::cells`]).
 
 use std::collections::VecDeque;
 
@@ -203,6 +207,15 @@ pub fn overlap_pct_on(
     100.0 * ((explored.overlap_area_m2(&proj) + above) / total).min(1.0)
 }
 
+/// The borders Algorithm 1 sweeps between at one step: a pass ends where the union shape
+/// reaches `x_lo` (leftward) or `x_hi` (rightward); ground above `y_top` counts as overlap in p.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frame {
+    pub x_lo: f64,
+    pub x_hi: f64,
+    pub y_top: f64,
+}
+
 /// What the planner decided at one step.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PlannerOutput {
@@ -216,11 +229,11 @@ pub struct PlannerOutput {
 
 /// Algorithm 1's state.
 #[derive(Clone, Debug)]
-pub struct Planner {
+pub struct Lawnmower {
     cfg: PlannerConfig,
-    w: f64,
-    h: f64,
     flip: u64,
+    /// Passes that reached their lateral border (each starts a turning phase).
+    passes_ended: u64,
     turn_left: u64,
     step: u64,
     recent: VecDeque<(u64, [f64; 4], MultiPolygon<f64>)>,
@@ -230,13 +243,14 @@ pub struct Planner {
     last: PlannerOutput,
 }
 
-impl Planner {
+impl Lawnmower {
+    /// Algorithm 1 over an area of `width_m` × `height_m` (the explored polygon's extent; the
+    /// tile count is checked by the caller, [`super::check_plan_size`]).
     pub fn new(cfg: &PlannerConfig, width_m: f64, height_m: f64) -> Self {
-        Planner {
+        Lawnmower {
             cfg: cfg.clone(),
-            w: width_m,
-            h: height_m,
             flip: 0,
+            passes_ended: 0,
             turn_left: 0,
             step: 0,
             recent: VecDeque::new(),
@@ -253,6 +267,7 @@ impl Planner {
     }
     pub fn reset(&mut self) {
         self.flip = 0;
+        self.passes_ended = 0;
         self.turn_left = 0;
         self.step = 0;
         self.recent.clear();
@@ -285,17 +300,59 @@ impl Planner {
     pub fn recent_len(&self) -> usize {
         self.recent.len()
     }
-
-    /// p of Algorithm 1 for the current union shape projected by `dx`: the percentage of it in
-    /// the explored polygon or beyond the top border.
-    pub fn overlap_pct(&self, shape: &MultiPolygon<f64>, dx: f64) -> f64 {
-        overlap_pct_on(&self.explored, self.h, shape, dx)
+    pub fn passes_ended(&self) -> u64 {
+        self.passes_ended
+    }
+    /// Whether the current pass runs toward +x.
+    pub fn rightward(&self) -> bool {
+        self.flip.is_multiple_of(2)
+    }
+    /// Starts a new pass toward +x (`rightward`) or −x, ending any turning phase (a new cell).
+    pub fn start_pass(&mut self, rightward: bool) {
+        self.turn_left = 0;
+        if self.rightward() != rightward {
+            self.flip += 1;
+        }
+    }
+    /// Records the union shape of a step that Algorithm 1 does not plan (a transit between
+    /// cells): what the swarm sees on the way is explored all the same.
+    pub fn observe(&mut self, footprints: &[FRect]) {
+        self.step += 1;
+        let shape = union_shape(footprints);
+        if let Some(b) = bbox(&shape) {
+            self.release_recent(&b);
+            self.recent.push_back((self.step, b, shape));
+        }
     }
 
-    /// One step of Algorithm 1 for the current footprints. With `advance = false` (Recovery:
-    /// the leader waits) the shape is recorded but the lawnmower state does not move and the
-    /// step is zero.
-    pub fn step(&mut self, footprints: &[FRect], advance: bool) -> PlannerOutput {
+    /// Commits the buffered shapes that are old enough and no longer meet the current one's
+    /// bounding box `b`.
+    fn release_recent(&mut self, b: &[f64; 4]) {
+        let min_age = self.cfg.recent_steps as u64;
+        let mut keep = VecDeque::with_capacity(self.recent.len());
+        while let Some((s, rb, poly)) = self.recent.pop_front() {
+            if self.step - s >= min_age && !boxes_meet(&rb, b) {
+                self.pending.push(poly);
+            } else {
+                keep.push_back((s, rb, poly));
+            }
+        }
+        self.recent = keep;
+        if self.pending.len() >= COMMIT_BATCH {
+            self.flush_pending();
+        }
+    }
+
+    /// p of Algorithm 1 for the current union shape projected by `dx`: the percentage of it in
+    /// the explored polygon or beyond the top border `y_top`.
+    pub fn overlap_pct(&self, shape: &MultiPolygon<f64>, dx: f64, y_top: f64) -> f64 {
+        overlap_pct_on(&self.explored, y_top, shape, dx)
+    }
+
+    /// One step of Algorithm 1 for the current footprints within `frame`. With `advance = false`
+    /// (Recovery: the leader waits) the shape is recorded but the lawnmower state does not move
+    /// and the step is zero.
+    pub fn step(&mut self, footprints: &[FRect], advance: bool, frame: &Frame) -> PlannerOutput {
         self.step += 1;
         let shape = union_shape(footprints);
         let Some(b) = bbox(&shape) else {
@@ -308,20 +365,7 @@ impl Planner {
             };
             return self.last;
         };
-        // Commit the buffered shapes that are old enough and no longer meet the current one.
-        let min_age = self.cfg.recent_steps as u64;
-        let mut keep = VecDeque::with_capacity(self.recent.len());
-        while let Some((s, rb, poly)) = self.recent.pop_front() {
-            if self.step - s >= min_age && !boxes_meet(&rb, &b) {
-                self.pending.push(poly);
-            } else {
-                keep.push_back((s, rb, poly));
-            }
-        }
-        self.recent = keep;
-        if self.pending.len() >= COMMIT_BATCH {
-            self.flush_pending();
-        }
+        self.release_recent(&b);
 
         let dir = if self.flip.is_multiple_of(2) { 1.0 } else { -1.0 };
         let c = &self.cfg;
@@ -337,16 +381,16 @@ impl Planner {
             // Turning phase: down at d_ymax, d_x pushes the part beyond the lateral border back.
             let area = shape.unsigned_area().max(1e-12);
             let beyond = if dir > 0.0 {
-                if b[2] > self.w {
+                if b[2] > frame.x_hi {
                     shape
-                        .intersection(&rect_poly(self.w, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0))
+                        .intersection(&rect_poly(frame.x_hi, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0))
                         .unsigned_area()
                 } else {
                     0.0
                 }
-            } else if b[0] < 0.0 {
+            } else if b[0] < frame.x_lo {
                 shape
-                    .intersection(&rect_poly(b[0] - 1.0, b[1] - 1.0, 0.0, b[3] + 1.0))
+                    .intersection(&rect_poly(b[0] - 1.0, b[1] - 1.0, frame.x_lo, b[3] + 1.0))
                     .unsigned_area()
             } else {
                 0.0
@@ -364,7 +408,7 @@ impl Planner {
             }
         } else {
             let dx = dir * c.dx_max_m;
-            let p = self.overlap_pct(&shape, dx);
+            let p = self.overlap_pct(&shape, dx, frame.y_top);
             let dy = if p < c.l_p_pct {
                 c.dy_max_m * (1.0 - p / c.l_p_pct)
             } else if p > c.h_p_pct {
@@ -373,11 +417,12 @@ impl Planner {
                 0.0
             };
             let at_border = if dir > 0.0 {
-                b[2] >= self.w
+                b[2] >= frame.x_hi
             } else {
-                b[0] <= 0.0
+                b[0] <= frame.x_lo
             };
             if at_border {
+                self.passes_ended += 1;
                 let v = b[3] - b[1];
                 self.turn_left = (c.gamma * v).floor().max(0.0) as u64;
                 if self.turn_left == 0 {
@@ -401,6 +446,12 @@ impl Planner {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const RECT: Frame = Frame {
+        x_lo: 0.0,
+        x_hi: 100.0,
+        y_top: 100.0,
+    };
 
     fn cfg() -> PlannerConfig {
         PlannerConfig::default()
@@ -450,17 +501,18 @@ mod tests {
 
     #[test]
     fn algorithm1_dy_rules() {
-        let mut p = Planner::new(&cfg(), 100.0, 100.0);
+        let mut p = Lawnmower::new(&cfg(), 100.0, 100.0);
+        let f = RECT;
         // Nothing explored, shape well inside: p = 0 < L_p → move toward the explored side at full d_ymax.
-        let o = p.step(&[FRect::square(20.0, 50.0, 10.0)], true);
+        let o = p.step(&[FRect::square(20.0, 50.0, 10.0)], true, &f);
         assert_eq!(o.p, 0.0);
         assert!((o.dy - 0.1).abs() < 1e-12 && (o.dx - 0.1).abs() < 1e-12);
         // Half the shape beyond the top border: p = 50 → within [20, 60] → dy = 0.
-        let o = p.step(&[FRect::square(20.0, 100.0, 10.0)], true);
+        let o = p.step(&[FRect::square(20.0, 100.0, 10.0)], true, &f);
         assert!((o.p - 50.0).abs() < 1e-9, "{}", o.p);
         assert_eq!(o.dy, 0.0);
         // 80 % beyond → dy = −0.1·0.8.
-        let o = p.step(&[FRect::square(20.0, 103.0, 10.0)], true);
+        let o = p.step(&[FRect::square(20.0, 103.0, 10.0)], true, &f);
         assert!((o.p - 80.0).abs() < 1e-9);
         assert!((o.dy + 0.08).abs() < 1e-12);
     }
@@ -469,12 +521,13 @@ mod tests {
     fn turning_phase_lasts_floor_gamma_v_and_flips() {
         let mut c = cfg();
         c.gamma = 2.0;
-        let mut p = Planner::new(&c, 100.0, 100.0);
-        let o = p.step(&[FRect::square(96.0, 50.0, 10.0)], true);
+        let mut p = Lawnmower::new(&c, 100.0, 100.0);
+        let f = RECT;
+        let o = p.step(&[FRect::square(96.0, 50.0, 10.0)], true, &f);
         assert!(!o.turning);
         let mut n = 0;
         loop {
-            let o = p.step(&[FRect::square(95.0, 50.0 - 0.1 * n as f64, 10.0)], true);
+            let o = p.step(&[FRect::square(95.0, 50.0 - 0.1 * n as f64, 10.0)], true, &f);
             if !o.turning {
                 assert!(o.dx < 0.0, "flipped to right→left");
                 break;

@@ -1,0 +1,146 @@
+//! The leader's planner: the paper's adaptive lawnmower (Algorithm 1) on the rectangle, and on
+//! maps inside the cells of a boustrophedon decomposition of the free space.
+//!
+//! | file | what |
+//! |---|---|
+//! | [`lawnmower`] | Algorithm 1: union shape, explored polygon, p, d_x/d_y, turning, flip, in a [`Frame`] |
+//! | [`decompose`] | free space E eroded by β on rows, boustrophedon cells and their adjacency |
+//! | [`transit`] | shortest paths through E (Dijkstra on δ nodes, string pulling) |
+//! | [`cells`] | the tour over the cells, transits, Algorithm 1 per cell |
+//! | [`altitude`] | which buildings are overflown and the roof altitude floor |
+//!
+//! The paper's plain rectangle keeps the original planner, step for step: one frame (the
+//! area), the reference clamped to the area. Every other map gets a [`CellPlanner`].
+
+pub mod altitude;
+pub mod cells;
+pub mod decompose;
+pub mod lawnmower;
+pub mod transit;
+
+pub use cells::{CellPlanner, TourCounts};
+pub use lawnmower::{overlap_pct_on, union_shape, ExploredTiles, Frame, Lawnmower, PlannerOutput, COMMIT_BATCH, TILE_M};
+
+use swarmcover::geometry::Rect as FRect;
+use swarmcover::map::Map;
+use swarmcover::ScenarioConfig;
+
+use crate::error::ControlError;
+use decompose::{Decomposition, Obstacles};
+
+/// Largest number of explored-polygon tiles (`TILE_M` squares over the area's extent).
+pub const MAX_PLANNER_TILES: f64 = 4.0e6;
+/// Most rows × columns of the decomposition and transit grid; δ grows to stay below.
+pub const MAX_PLAN_NODES: f64 = 2.0e6;
+/// Finest row height δ of the decomposition, metres.
+pub const MIN_ROW_M: f64 = 0.5;
+
+/// Checks the explored-polygon tile grid of a `width_m` × `height_m` extent against its limit.
+pub fn check_plan_size(width_m: f64, height_m: f64) -> Result<(), ControlError> {
+    let tiles = (width_m / TILE_M).ceil().max(1.0) * (height_m / TILE_M).ceil().max(1.0);
+    if tiles > MAX_PLANNER_TILES {
+        return Err(ControlError::Plan(format!(
+            "the area's extent {width_m} m x {height_m} m needs {tiles:.0} planner tiles of {TILE_M} m, above the limit of {MAX_PLANNER_TILES:.0}"
+        )));
+    }
+    Ok(())
+}
+
+/// The erosion β of the leader's free space: half a footprint at z_min (one footprint fits
+/// across the free space) and at least R_safe, metres.
+pub fn erosion_m(cfg: &ScenarioConfig) -> f64 {
+    let tan_half = (0.5 * cfg.drones.fov_deg.to_radians()).tan();
+    (cfg.drones.z_min_m * tan_half).max(cfg.drones.r_safe_m)
+}
+
+/// Row height δ for an extent: [`MIN_ROW_M`], coarser where the grid would exceed [`MAX_PLAN_NODES`].
+pub fn row_height_m(width_m: f64, height_m: f64) -> f64 {
+    MIN_ROW_M.max((width_m * height_m / MAX_PLAN_NODES).sqrt())
+}
+
+/// The planner of one map.
+#[derive(Clone, Debug)]
+pub enum Planner {
+    /// The plain rectangle: Algorithm 1 in the area's frame (the paper).
+    Rect { lawn: Lawnmower, bounds: FRect },
+    /// Any other map: Algorithm 1 per cell.
+    Cells { plan: Box<CellPlanner>, map: Box<Map> },
+}
+
+impl Planner {
+    /// The planner for `map` under `cfg`; a map whose free space holds no footprint at z_min is
+    /// [`ControlError::Plan`].
+    pub fn new(cfg: &ScenarioConfig, map: &Map) -> Result<Planner, ControlError> {
+        let bounds = map.bounds();
+        check_plan_size(bounds.x1, bounds.y1)?;
+        let lawn = Lawnmower::new(&cfg.planner, bounds.x1, bounds.y1);
+        if map.plain {
+            return Ok(Planner::Rect { lawn, bounds });
+        }
+        let beta = erosion_m(cfg);
+        let z_max = cfg.drones.z_max_m;
+        let obs = Obstacles::of_map(map, beta, |h| altitude::overflown(h, z_max));
+        let dec = Decomposition::new(&obs, bounds.y1, row_height_m(bounds.x1, bounds.y1));
+        if dec.cells.is_empty() {
+            return Err(ControlError::Plan(format!(
+                "no cover: the free space is nowhere wide enough for the leader's footprint at z_min (needs {:.2} m clear of the outline and every no-fly zone)",
+                2.0 * beta
+            )));
+        }
+        Ok(Planner::Cells { plan: Box::new(CellPlanner::new(&cfg.planner, dec, lawn)), map: Box::new(map.clone()) })
+    }
+
+    /// Whether this planner was built for `map`.
+    pub fn is_for(&self, map: &Map) -> bool {
+        match self {
+            Planner::Rect { .. } => map.plain,
+            Planner::Cells { map: m, .. } => **m == *map,
+        }
+    }
+
+    pub fn reset(&mut self) {
+        match self {
+            Planner::Rect { lawn, .. } => lawn.reset(),
+            Planner::Cells { plan, .. } => plan.reset(),
+        }
+    }
+
+    pub fn lawnmower(&self) -> &Lawnmower {
+        match self {
+            Planner::Rect { lawn, .. } => lawn,
+            Planner::Cells { plan, .. } => plan.lawnmower(),
+        }
+    }
+    pub fn explored(&self) -> &ExploredTiles {
+        self.lawnmower().explored()
+    }
+    /// The map planner's tour counts (zero on the rectangle).
+    pub fn tour(&self) -> TourCounts {
+        match self {
+            Planner::Rect { .. } => TourCounts::default(),
+            Planner::Cells { plan, .. } => plan.counts(),
+        }
+    }
+
+    /// One step for the leader at `at` and the current footprints (`advance = false`: Recovery).
+    pub fn step(&mut self, at: [f64; 2], footprints: &[FRect], advance: bool) -> PlannerOutput {
+        match self {
+            Planner::Rect { lawn, bounds } => {
+                let frame = Frame { x_lo: 0.0, x_hi: bounds.x1, y_top: bounds.y1 };
+                lawn.step(footprints, advance, &frame)
+            }
+            Planner::Cells { plan, .. } => plan.step(at, footprints, advance),
+        }
+    }
+
+    /// The reference X̄(t + k), k = 1…n_p: on the rectangle the step extrapolated and clamped
+    /// to the area.
+    pub fn reference(&self, at: [f64; 2], po: &PlannerOutput, n_p: usize) -> Vec<[f64; 2]> {
+        match self {
+            Planner::Rect { bounds: b, .. } => (1..=n_p)
+                .map(|k| [(at[0] + k as f64 * po.dx).clamp(b.x0, b.x1), (at[1] + k as f64 * po.dy).clamp(b.y0, b.y1)])
+                .collect(),
+            Planner::Cells { plan, .. } => plan.reference(at, po, n_p),
+        }
+    }
+}

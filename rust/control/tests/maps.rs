@@ -1,0 +1,68 @@
+//! The planner on maps: cells around no-fly zones, the plan errors, the tile limit.
+
+use swarmcover::{ScenarioConfig, World};
+use swarmcover_control::planner::{check_plan_size, Planner};
+use swarmcover_control::{ControlError, ReferenceController, Variant};
+
+fn cfg(toml: &str) -> ScenarioConfig {
+    ScenarioConfig::from_toml_str(toml).unwrap()
+}
+
+const SMALL_MAP: &str = "n_drones = 3\nmax_cycles = 12000\n[area]\nwidth_m = 60.0\nheight_m = 40.0\n\
+    [[no_fly]]\npolygon = [[25, 12], [35, 12], [35, 26], [25, 26]]\n";
+
+#[test]
+fn a_zone_splits_the_area_into_cells_that_are_all_swept() {
+    let c = cfg(SMALL_MAP);
+    let mut world = World::new(c.clone()).unwrap();
+    world.reset(Some(0));
+    let mut ctl = ReferenceController::new(&c, Variant::BandwidthAware).unwrap();
+    let terminated = loop {
+        let a = ctl.act(&world).unwrap();
+        let info = world.step(&a).unwrap();
+        if info.terminated || info.truncated {
+            break info.terminated;
+        }
+    };
+    let s = ctl.stats();
+    let m = world.metrics();
+    // The coverage target ends the episode, at the latest in the last cell.
+    assert!(terminated, "truncated at {} steps", m.steps);
+    assert_eq!(s.plan_cells, 4, "above, left, right, below the zone");
+    assert!(s.plan_cells_done >= 3 && s.plan_cells_unreachable == 0 && s.fallbacks == 0, "{s:?}");
+    assert!(s.transit_steps > 0);
+    assert!(m.coverage >= 0.97, "coverage {}", m.coverage);
+    assert_eq!(m.geofence_hits, 0);
+}
+
+#[test]
+fn free_space_narrower_than_a_footprint_is_a_plan_error() {
+    // A 4 m strip beside a zone: half a footprint at z_min = 6 m is 3.46 m, so no leader fits.
+    let c = cfg("n_drones = 1\n[area]\nwidth_m = 60.0\nheight_m = 40.0\n[drones]\nstart_xy_m = [2.0, 38.0]\n\
+        [[no_fly]]\npolygon = [[4, 0], [60, 0], [60, 40], [4, 40]]\n");
+    let err = ReferenceController::new(&c, Variant::BandwidthAware).unwrap_err();
+    match err {
+        ControlError::Plan(msg) => assert!(msg.contains("no cover") && msg.contains("6.93"), "{msg}"),
+        e => panic!("expected a plan error, got {e:?}"),
+    }
+}
+
+#[test]
+fn the_tile_grid_is_bounded() {
+    assert!(check_plan_size(1.0e4, 1.0e4).is_ok());
+    let e = check_plan_size(1.0e5, 1.0e5).unwrap_err();
+    assert!(matches!(&e, ControlError::Plan(m) if m.contains("tiles")), "{e:?}");
+    // A config the engine accepts (coarse cells) but the planner's tiles would not fit.
+    let c = cfg("n_drones = 1\n[area]\nwidth_m = 1.0e5\nheight_m = 1.0e5\n[coverage]\ncell_m = 100.0\nmap_cell_m = 100.0\n\
+        [bandwidth]\ncell_m = 1000.0\n[observation]\nfrontier_cell_m = 100.0\n");
+    c.validate().unwrap();
+    let e = ReferenceController::new(&c, Variant::BandwidthAware).unwrap_err();
+    assert!(matches!(e, ControlError::Plan(_)), "{e:?}");
+}
+
+#[test]
+fn the_paper_rectangle_keeps_the_original_planner() {
+    let c = ScenarioConfig::default();
+    let p = Planner::new(&c, &swarmcover::map::Map::from_config(&c)).unwrap();
+    assert!(matches!(p, Planner::Rect { .. }));
+}
