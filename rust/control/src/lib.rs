@@ -113,6 +113,8 @@ pub struct ControllerStats {
     pub plan_cells_done: u64,
     pub plan_cells_unreachable: u64,
     pub transit_steps: u64,
+    /// Clean-up goals (the leader's frontier targets) flown to after the tour.
+    pub cleanup_goals: u64,
     /// Wall time spent in the planner and in the NMPC solves, seconds (profiling only; never
     /// used in a decision).
     pub planner_time_s: f64,
@@ -352,7 +354,8 @@ impl ReferenceController {
         // Planner (the leader's step; frozen in Recovery).
         let t_plan = std::time::Instant::now();
         let s1 = states[0];
-        let po = self.planner.step([s1[0], s1[1]], fps, tracking);
+        let goal = if self.planner.wants_goal() { world.frontier_targets()[0] } else { None };
+        let po = self.planner.step([s1[0], s1[1]], fps, tracking, goal);
         let x_ref = self.planner.reference([s1[0], s1[1]], &po, m.n_p);
         self.stats.planner_time_s += t_plan.elapsed().as_secs_f64();
         let b = world.area().bounds();
@@ -535,6 +538,7 @@ impl ReferenceController {
         s.plan_cells_done = tour.cells_done as u64;
         s.plan_cells_unreachable = tour.cells_unreachable as u64;
         s.transit_steps = tour.transit_steps;
+        s.cleanup_goals = tour.cleanup_goals;
         if s.steps % 50 == 1 {
             s.explored_vertices = self.planner.explored().vertex_count() as u64;
         }

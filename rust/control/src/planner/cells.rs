@@ -15,6 +15,10 @@
 //!   skipped and counted.
 //! - **Transit.** The leader follows the waypoints at d_xmax per step; what the swarm sees on
 //!   the way joins the explored polygon.
+//! - **Clean-up.** After the tour, the leader flies to the engine's frontier target (the
+//!   nearest unfinished ground, [`swarmcover::frontier`]) one goal after the other, until the
+//!   episode ends, a goal repeats (ground the free space cannot finish) or
+//!   [`MAX_CLEANUP_GOALS`].
 
 use swarmcover::config::PlannerConfig;
 use swarmcover::geometry::Rect as FRect;
@@ -30,10 +34,18 @@ const WAYPOINT_TOL_M: f64 = 0.5;
 enum Phase {
     /// No cell chosen yet (episode start).
     Start,
-    Transit { cell: usize, path: Vec<[f64; 2]>, next: usize, rightward: bool },
+    /// To the entry of `cell` (None: to a clean-up goal).
+    Transit { cell: Option<usize>, path: Vec<[f64; 2]>, next: usize, rightward: bool },
     Sweep { cell: usize },
+    /// Every cell swept or skipped: waiting for a clean-up goal.
     Done,
 }
+
+/// Clean-up goals at most per episode, after the tour.
+pub const MAX_CLEANUP_GOALS: u64 = 500;
+/// A clean-up goal this close to the previous one (metres) ends the clean-up: the swarm cannot
+/// finish that ground from the free space.
+const CLEANUP_REPEAT_M: f64 = 1.0;
 
 /// Counts of the map planner, for the controller's stats.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -42,6 +54,8 @@ pub struct TourCounts {
     pub cells_done: usize,
     pub cells_unreachable: usize,
     pub transit_steps: u64,
+    /// Clean-up goals (frontier targets) visited after the tour.
+    pub cleanup_goals: u64,
 }
 
 /// Algorithm 1 over the cells of a map.
@@ -53,6 +67,8 @@ pub struct CellPlanner {
     phase: Phase,
     visited: Vec<bool>,
     counts: TourCounts,
+    last_goal: Option<[f64; 2]>,
+    cleanup_over: bool,
 }
 
 fn footprint_bbox(fps: &[FRect]) -> [f64; 4] {
@@ -71,6 +87,8 @@ impl CellPlanner {
             phase: Phase::Start,
             visited: vec![false; n],
             counts: TourCounts { cells: n, ..TourCounts::default() },
+            last_goal: None,
+            cleanup_over: false,
         }
     }
     pub fn reset(&mut self) {
@@ -78,6 +96,28 @@ impl CellPlanner {
         self.phase = Phase::Start;
         self.visited.fill(false);
         self.counts = TourCounts { cells: self.dec.cells.len(), ..TourCounts::default() };
+        self.last_goal = None;
+        self.cleanup_over = false;
+    }
+
+    /// Whether the next step wants a clean-up goal: the tour is over and ground is left.
+    pub fn wants_goal(&self) -> bool {
+        self.phase == Phase::Done && !self.cleanup_over && self.counts.cleanup_goals < MAX_CLEANUP_GOALS
+    }
+
+    /// Starts the transit to clean-up goal `goal` (the nearest unfinished ground); a goal that
+    /// repeats the last one, or that E cannot reach, ends the clean-up.
+    fn start_cleanup(&mut self, at: [f64; 2], goal: [f64; 2]) {
+        let repeat = self.last_goal.is_some_and(|g| (g[0] - goal[0]).hypot(g[1] - goal[1]) < CLEANUP_REPEAT_M);
+        self.last_goal = Some(goal);
+        let path = if repeat { None } else { DistanceField::new(&self.dec, at).and_then(|f| f.path_to(&self.dec, at, goal)) };
+        match path {
+            Some(path) => {
+                self.counts.cleanup_goals += 1;
+                self.phase = Phase::Transit { cell: None, path, next: 0, rightward: true };
+            }
+            None => self.cleanup_over = true,
+        }
     }
     pub fn lawnmower(&self) -> &Lawnmower {
         &self.lawn
@@ -135,7 +175,7 @@ impl CellPlanner {
         };
         let entry = self.entries(cell)[usize::from(!rightward)];
         match field.path_to(&self.dec, at, entry) {
-            Some(path) => self.phase = Phase::Transit { cell, path, next: 0, rightward },
+            Some(path) => self.phase = Phase::Transit { cell: Some(cell), path, next: 0, rightward },
             None => self.skip_remaining(),
         }
     }
@@ -145,14 +185,36 @@ impl CellPlanner {
         self.phase = Phase::Done;
     }
 
-    /// The frame of cell `c` for a union shape with bounding box `b`, the leader at `at` with
-    /// footprint `own_fp`: the lateral borders are the narrowest of the cell's rows under the
-    /// leader's footprint (a cell that widens below, as an L does, is swept to its full width).
-    fn frame(&self, c: usize, b: &[f64; 4], at: [f64; 2], own_fp: &FRect) -> Frame {
+    /// The rows `[ka, kb]` of cell `c` around the leader at `at`: from the leader's row, the
+    /// unbroken run up to `y_up` and down to `y_down` whose spans hold the leader's x (on an
+    /// L-shaped cell's wide side the narrow rows above do not count).
+    fn rows_around(&self, c: usize, at: [f64; 2], y_up: f64, y_down: f64) -> (usize, usize) {
         let cell = &self.dec.cells[c];
         let last = cell.k0 + cell.spans.len() - 1;
-        let ka = self.dec.row_of(own_fp.y1).clamp(cell.k0, last);
-        let kb = self.dec.row_of(own_fp.y0).clamp(cell.k0, last);
+        let k = self.dec.row_of(at[1]).clamp(cell.k0, last);
+        let x = at[0].clamp(cell.spans[k - cell.k0][0], cell.spans[k - cell.k0][1]);
+        let holds = |k: usize| {
+            let s = cell.spans[k - cell.k0];
+            x >= s[0] && x <= s[1]
+        };
+        let (top, bottom) = (self.dec.row_of(y_up).max(cell.k0), self.dec.row_of(y_down).min(last));
+        let mut ka = k;
+        while ka > top && holds(ka - 1) {
+            ka -= 1;
+        }
+        let mut kb = k;
+        while kb < bottom && holds(kb + 1) {
+            kb += 1;
+        }
+        (ka, kb)
+    }
+
+    /// The frame of cell `c` for a union shape with bounding box `b`, the leader at `at` with
+    /// footprint `own_fp`: the lateral borders are the narrowest of the cell's rows under the
+    /// leader's footprint ([`Self::rows_around`]); the top is the cell's top above the leader.
+    fn frame(&self, c: usize, b: &[f64; 4], at: [f64; 2], own_fp: &FRect) -> Frame {
+        let cell = &self.dec.cells[c];
+        let (ka, kb) = self.rows_around(c, at, own_fp.y1, own_fp.y0);
         let beta = self.dec.beta_m;
         let spans = &cell.spans[ka - cell.k0..=kb - cell.k0];
         let mut x_lo = spans.iter().map(|s| s[0]).fold(f64::NEG_INFINITY, f64::max) - beta;
@@ -168,28 +230,23 @@ impl CellPlanner {
         Frame { x_lo, x_hi, y_top: self.top_above(c, at) + beta }
     }
 
-    /// The top of cell `c` above the leader at `at`: the highest row of the unbroken run of the
-    /// cell's rows, from the leader's up, whose spans hold the leader's x (an L-shaped cell's top
-    /// is lower on its wide side).
+    /// The top of cell `c` above the leader at `at`, metres (see [`Self::rows_around`]).
     fn top_above(&self, c: usize, at: [f64; 2]) -> f64 {
-        let cell = &self.dec.cells[c];
-        let last = cell.k0 + cell.spans.len() - 1;
-        let mut k = self.dec.row_of(at[1]).clamp(cell.k0, last);
-        let x = at[0].clamp(cell.spans[k - cell.k0][0], cell.spans[k - cell.k0][1]);
-        while k > cell.k0 {
-            let s = cell.spans[k - 1 - cell.k0];
-            if x < s[0] || x > s[1] {
-                break;
-            }
-            k -= 1;
-        }
-        self.dec.row_top(k)
+        let (ka, _) = self.rows_around(c, at, f64::INFINITY, at[1]);
+        self.dec.row_top(ka)
     }
 
-    /// One planner step for the leader at `at` and the current footprints.
-    pub fn step(&mut self, at: [f64; 2], footprints: &[FRect], advance: bool) -> PlannerOutput {
+    /// One planner step for the leader at `at` and the current footprints; `goal` is the
+    /// clean-up goal when [`Self::wants_goal`] asked for one.
+    pub fn step(&mut self, at: [f64; 2], footprints: &[FRect], advance: bool, goal: Option<[f64; 2]>) -> PlannerOutput {
         if self.phase == Phase::Start {
             self.next_cell(at, None);
+        }
+        if self.wants_goal() {
+            match goal {
+                Some(g) => self.start_cleanup(at, g),
+                None => self.cleanup_over = true,
+            }
         }
         if let Phase::Transit { .. } = self.phase {
             if let Some(out) = self.transit_step(at, footprints, advance) {
@@ -228,6 +285,12 @@ impl CellPlanner {
         let target = path[*next];
         if *next + 1 == path.len() && dist(target) < WAYPOINT_TOL_M {
             let (c, r) = (*cell, *rightward);
+            let Some(c) = c else {
+                // A clean-up goal reached: the next step asks for the next one.
+                self.phase = Phase::Done;
+                self.lawn.observe(footprints);
+                return Some(self.idle(f64::NAN));
+            };
             self.lawn.start_pass(r);
             self.phase = Phase::Sweep { cell: c };
             return None;
@@ -254,7 +317,8 @@ impl CellPlanner {
     pub fn reference(&self, at: [f64; 2], po: &PlannerOutput, n_p: usize) -> Vec<[f64; 2]> {
         match &self.phase {
             Phase::Sweep { cell } => {
-                let [y_bot, y_top] = self.cell_y(*cell);
+                let y_bot = self.cell_y(*cell)[0];
+                let y_top = self.top_above(*cell, at) - 0.5 * self.dec.delta_m;
                 (1..=n_p)
                     .map(|k| {
                         let y = (at[1] + k as f64 * po.dy).clamp(y_bot, y_top);
@@ -276,5 +340,44 @@ impl CellPlanner {
             }
             Phase::Start | Phase::Done => vec![at; n_p],
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::decompose::Obstacles;
+    use super::*;
+    use swarmcover::map::Ring;
+
+    fn l_field() -> CellPlanner {
+        let outline = Ring::new(vec![[0.0, 0.0], [120.0, 0.0], [120.0, 40.0], [60.0, 40.0], [60.0, 100.0], [0.0, 100.0]]);
+        let obs = Obstacles { outline, zones: vec![], beta_m: 3.0 };
+        let cfg = PlannerConfig::default();
+        let dec = Decomposition::new(&obs, 100.0, 0.5);
+        CellPlanner::new(&cfg, dec, Lawnmower::new(&cfg, 120.0, 100.0))
+    }
+
+    #[test]
+    fn an_l_shaped_cell_is_swept_to_its_full_width_below_the_corner() {
+        let p = l_field();
+        assert_eq!(p.dec.cells.len(), 1);
+        let fp = FRect::square(90.0, 25.0, 10.0);
+        let f = p.frame(0, &[85.0, 20.0, 95.0, 30.0], [90.0, 25.0], &fp);
+        assert_eq!((f.x_lo, f.x_hi), (0.0, 120.0));
+        assert!((f.y_top - 40.0).abs() < 0.6, "{f:?}");
+        // Near the corner the footprint reaches above the wide part's top: still the full width.
+        let fp = FRect::square(85.0, 32.0, 14.0);
+        let f = p.frame(0, &[78.0, 25.0, 92.0, 39.0], [85.0, 32.0], &fp);
+        assert_eq!((f.x_lo, f.x_hi), (0.0, 120.0));
+        let fp = FRect::square(30.0, 70.0, 10.0);
+        let f = p.frame(0, &[25.0, 65.0, 35.0, 75.0], [30.0, 70.0], &fp);
+        assert_eq!((f.x_lo, f.x_hi), (0.0, 60.0));
+        assert!((f.y_top - 100.0).abs() < 0.6, "{f:?}");
+        // The reference in the wide part is clamped to the wide span, not the narrow one.
+        let po = PlannerOutput { dx: 0.1, dy: 0.1, p: 0.0, turning: false, flip: 0 };
+        let mut q = p.clone();
+        q.phase = Phase::Sweep { cell: 0 };
+        let r = q.reference([116.9, 25.0], &po, 5);
+        assert!(r.iter().all(|x| x[0] <= 117.0 && x[0] > 116.9), "{r:?}");
     }
 }

@@ -122,14 +122,20 @@ impl Planner {
         }
     }
 
-    /// One step for the leader at `at` and the current footprints (`advance = false`: Recovery).
-    pub fn step(&mut self, at: [f64; 2], footprints: &[FRect], advance: bool) -> PlannerOutput {
+    /// Whether the next step wants a clean-up goal (the map planner's tour is over).
+    pub fn wants_goal(&self) -> bool {
+        matches!(self, Planner::Cells { plan, .. } if plan.wants_goal())
+    }
+
+    /// One step for the leader at `at` and the current footprints (`advance = false`:
+    /// Recovery); `goal`: the clean-up goal when [`Self::wants_goal`].
+    pub fn step(&mut self, at: [f64; 2], footprints: &[FRect], advance: bool, goal: Option<[f64; 2]>) -> PlannerOutput {
         match self {
             Planner::Rect { lawn, bounds } => {
                 let frame = Frame { x_lo: 0.0, x_hi: bounds.x1, y_top: bounds.y1 };
                 lawn.step(footprints, advance, &frame)
             }
-            Planner::Cells { plan, .. } => plan.step(at, footprints, advance),
+            Planner::Cells { plan, .. } => plan.step(at, footprints, advance, goal),
         }
     }
 

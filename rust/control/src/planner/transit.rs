@@ -21,6 +21,9 @@ pub struct DistanceField {
 
 const NONE: u32 = u32::MAX;
 
+/// How far (in nodes) a goal outside E is moved to the nearest free node.
+const GOAL_RINGS: usize = 64;
+
 /// The node grid of a decomposition: columns over `[x_min, x_max]`.
 pub fn grid_size(d: &Decomposition) -> (usize, usize) {
     let nx = (((d.x_max_m - d.x_min_m) / d.delta_m).ceil() as usize).max(1);
@@ -123,12 +126,14 @@ impl DistanceField {
         }
     }
 
-    /// Waypoints from the source to `to` (ending at `to` itself), shortened by line of sight.
+    /// Waypoints from the source to `to` (ending at `to`, or at the free node nearest to it
+    /// when `to` is not in E), shortened by line of sight.
     pub fn path_to(&self, d: &Decomposition, from: [f64; 2], to: [f64; 2]) -> Option<Vec<[f64; 2]>> {
-        let goal = nearest_free_node(d, to, 4)?;
+        let goal = nearest_free_node(d, to, GOAL_RINGS)?;
         if !self.dist[goal].is_finite() {
             return None;
         }
+        let to = if d.free(to[0], to[1]) { to } else { node_xy(d, self.nx, goal) };
         let mut nodes = vec![goal];
         while self.parent[*nodes.last().unwrap()] != NONE {
             nodes.push(self.parent[*nodes.last().unwrap()] as usize);
