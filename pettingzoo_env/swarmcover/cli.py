@@ -9,9 +9,10 @@ and ``table.md``, and draws the paper's Figs. 4–7 as PNGs into ``--out`` (``be
     swarmcover bench --drones 3 --policy random --max-cycles 3000 --config small.toml
     swarmcover bench --scenario campus --drones 3,6          # a shipped map as the base config
 
-On a map the reference controller still plans its lawnmower on the area's bounding box; the
-geofence stops the drones at the outline and at keep-out zones (zone-aware planning is a later
-issue), so its coverage there is a baseline, not the paper's result.
+On a map the reference controller sweeps the cells of the free space around the no-fly zones
+(Algorithm 1 per cell, a tour of the cells, shortest transits; buildings lower than z_max − 0.5 m
+are overflown), then flies to the nearest unfinished ground; maps take longer than the default
+cap of 2000 s, so pass ``--max-cycles`` (README "The reference policy on maps").
 
 Exit codes: 0 success, 1 a run failed, 2 bad arguments or an invalid configuration (the
 message names the field), 130 interrupted.
@@ -271,8 +272,9 @@ def _env_keywords(args: argparse.Namespace, overrides: dict[str, Any]) -> dict[s
 
 
 #: Printed before a run of the reference controller on a map (README, "Scenarios").
-MAP_NOTE = ("note: the reference controller plans on the area's bounding box; on this map the geofence stops its "
-            "drones at the outline and keep-out zones (zone-aware planning is a later issue)")
+MAP_NOTE = ("note: on this map the reference controller sweeps the cells of the free space around the no-fly zones "
+            "and overflies buildings lower than z_max - 0.5 m; missions on maps usually outlast the default "
+            "2000 s cap (--max-cycles)")
 
 
 def _map_note(args: argparse.Namespace, policies: list[str]) -> None:
