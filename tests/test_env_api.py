@@ -133,6 +133,23 @@ def test_infos_and_metrics():
     assert m["altitude_rmse_m"] is not None  # 30 s > the 20 s climb window
     assert len(m["coverage_curve"]) == 300 and all(np.diff(m["coverage_curve"]) >= 0)
     assert 0 <= m["stitchable_fraction"] <= 1 and m["path_length_m"] > 0
+    # A straight diagonal: no turns; the followers on the same heading may enter ground the
+    # leader covered, so redundant coverage is only bounded.
+    assert m["leader_turns"] == 0 and 0 <= m["redundant_coverage"] <= m["coverage"]
+
+
+def test_planner_metrics_count_a_square_path():
+    env = coverage_v0.parallel_env(n_drones=3)
+    env.reset(seed=2)
+    for leg in ([1, 0], [0, -1], [-1, 0], [0, 1]):
+        for _ in range(80):
+            act = {a: np.zeros(3, np.float32) for a in env.agents}
+            act["drone_0"] = np.array([*leg, 0.0], np.float32)
+            env.step(act)
+    m = env.metrics()
+    # Three corners; the fourth leg runs back over the start of the first.
+    assert m["leader_turns"] == 3
+    assert 0.0 < m["redundant_coverage"] < m["coverage"]
 
 
 def test_raster_coverage_agrees_with_exact_union_oracle():

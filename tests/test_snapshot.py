@@ -129,8 +129,8 @@ def test_bad_blobs_raise_our_error_and_leave_the_env_unchanged():
     other.reset(seed=0)
     _bad(env, other.snapshot(), ["config mismatch"])
     versioned = bytearray(blob)
-    versioned[8] = 2
-    _bad(env, bytes(versioned), ["version 2"])
+    versioned[8] = 99
+    _bad(env, bytes(versioned), ["version 99"])
     _bad(env, env.engine.snapshot(), ["CoverageEnv"])  # the bare engine: no shell state
     rng = np.random.default_rng(5)
     for _ in range(50):

@@ -125,6 +125,11 @@ pub struct CoverageRaster {
     blocked: Option<CellBits>,
     /// Cells that count toward coverage.
     coverable_cells: u64,
+    /// One bit per cell (row-major, 64 per word): the cell was *seen again*, i.e. it entered
+    /// some drone's footprint at a step after the step it was first covered at.
+    seen_again: Vec<u64>,
+    /// Set bits of `seen_again`.
+    seen_again_cells: u64,
 }
 
 /// Covered-cell counts over square blocks of `k` × `k` raster cells (the last row and column
@@ -253,6 +258,8 @@ impl CoverageRaster {
             floor: vec![None; n_drones],
             blocked: None,
             coverable_cells: (nx * ny) as u64,
+            seen_again: vec![0; (nx * ny).div_ceil(64)],
+            seen_again_cells: 0,
         }
     }
 
@@ -316,6 +323,8 @@ impl CoverageRaster {
         self.blocks.clear();
         self.covered_cells = 0;
         self.quality_sum = 0;
+        self.seen_again.fill(0);
+        self.seen_again_cells = 0;
         self.prev.iter_mut().for_each(|p| *p = None);
         self.floor.iter_mut().for_each(|p| *p = None);
         self.apply_blocked();
@@ -350,6 +359,13 @@ impl CoverageRaster {
     /// Area-weighted quality integral Σ q·h², m².
     pub fn quality_integral_m2(&self) -> f64 {
         self.quality_sum as f64 / Q_FULL * self.cell_area_m2()
+    }
+    /// Coverable cells seen again: cells that entered some drone's footprint (inside it at step
+    /// t, not inside that drone's footprint at step t − 1) at a step t after the step they were
+    /// first covered at. Staying under a footprint for several steps is one sighting; a second
+    /// pass, or another drone arriving later, is a second one.
+    pub fn seen_again_cells(&self) -> u64 {
+        self.seen_again_cells
     }
     /// Quantised best quality per cell, row-major with row 0 at y = 0.
     pub fn best_quality(&self) -> &[u16] {
@@ -444,6 +460,11 @@ impl CoverageRaster {
                     let b = brow + self.blocks.col[i] as usize;
                     self.blocks.add(b);
                     d.new_cells += 1;
+                } else if self.first_step[idx] < step {
+                    // Entered this footprint after its first step (blocked cells are NEVER).
+                    let (w, bit) = (idx >> 6, 1u64 << (idx & 63));
+                    self.seen_again_cells += (self.seen_again[w] & bit == 0) as u64;
+                    self.seen_again[w] |= bit;
                 }
                 if old < q {
                     d.quality_gain += (q - old) as u64;
@@ -631,6 +652,8 @@ pub(crate) struct RasterState {
     map_counts: Vec<u32>,
     block_counts: Vec<u32>,
     open: Vec<u32>,
+    seen_again: Vec<u64>,
+    seen_again_cells: u64,
     prev: Vec<Option<(CellRange, u16)>>,
     floor: Vec<Option<(CellRange, u16)>>,
 }
@@ -645,6 +668,8 @@ impl CoverageRaster {
         w.cells(&self.map_counts);
         w.cells(&self.blocks.counts);
         w.u32s(&self.blocks.open);
+        w.cells(&self.seen_again);
+        w.u64(self.seen_again_cells);
         for r in self.prev.iter().chain(&self.floor) {
             save_range(w, r);
         }
@@ -673,13 +698,20 @@ impl CoverageRaster {
         }
         let open = r.u32s(self.blocks.counts.len(), "raster.open_blocks")?;
         self.check_open(&block_counts, &open).map_err(|m| r.bad("raster.open_blocks", m))?;
+        let seen_again: Vec<u64> = r.cells(self.seen_again.len(), "raster.seen_again")?;
+        let seen_again_cells = r.u64()?;
+        let ones: u64 = seen_again.iter().map(|w| w.count_ones() as u64).sum();
+        let tail = cells % 64;
+        if ones != seen_again_cells || ones > covered_cells || (tail != 0 && seen_again.last().is_some_and(|&w| w >> tail != 0)) {
+            return Err(r.bad("raster.seen_again", "its count disagrees with its bits or the covered cells"));
+        }
         let n = self.prev.len();
         let mut ranges = Vec::with_capacity(2 * n);
         for _ in 0..2 * n {
             ranges.push(load_range(r, self.nx, self.ny)?);
         }
         let floor = ranges.split_off(n);
-        Ok(RasterState { best_q, first_step, covered_cells, quality_sum, map_counts, block_counts, open, prev: ranges, floor })
+        Ok(RasterState { best_q, first_step, covered_cells, quality_sum, map_counts, block_counts, open, seen_again, seen_again_cells, prev: ranges, floor })
     }
 
     /// The open list must hold exactly the blocks whose counts are below their thresholds, once.
@@ -712,6 +744,8 @@ impl CoverageRaster {
             self.blocks.pos[b as usize] = p as u32;
         }
         self.blocks.open = s.open;
+        self.seen_again = s.seen_again;
+        self.seen_again_cells = s.seen_again_cells;
         self.prev = s.prev;
         self.floor = s.floor;
     }

@@ -24,6 +24,9 @@ pub struct Metrics {
     pub(crate) unsafe_steps: u64,
     pub(crate) path_length_m: f64,
     pub(crate) geofence_hits: u64,
+    pub(crate) leader_turns: u64,
+    /// Heading of the leader's path since its last turn, radians (`None` before it moved).
+    pub(crate) leader_heading_ref: Option<f64>,
 }
 
 /// The SPEC §4 metrics of an episode so far.
@@ -70,6 +73,12 @@ pub struct MetricsReport {
     pub coverable_area_m2: f64,
     /// Drone-steps in which the geofence stopped a drone (the border, a zone or a building).
     pub geofence_hits: u64,
+    /// Turns of the leader's (agent 0) horizontal path: see [`LEADER_TURN_RAD`].
+    pub leader_turns: u64,
+    /// Coverable area seen more than once / coverable area: the cells that entered a drone's
+    /// footprint at a step after the step they were first covered at (a second pass, or another
+    /// drone arriving later; hovering over covered ground is not a second sighting). In [0, 1].
+    pub redundant_coverage: f64,
     /// Metrics of the scenario rules beyond the paper's (e.g. `zones`), by name.
     #[serde(flatten)]
     pub extra: BTreeMap<String, f64>,
@@ -77,6 +86,29 @@ pub struct MetricsReport {
 
 /// Time after which altitude errors count toward the RMSE (SPEC §4: the first 20 s are the climb).
 pub const ALTITUDE_RMSE_AFTER_S: f64 = 20.0;
+
+/// A turn of the leader's path: while the leader moves (horizontal speed at least
+/// [`LEADER_MOVING_FRACTION`] of its u_max), its heading is compared with the heading it had
+/// after its last turn (its first moving heading at the start); a difference above 45° is one
+/// turn and becomes the new reference. A 90° corner is one turn, a sharp reversal one, a smooth
+/// 180° arc three or four; a wobble below 45° around a straight line none.
+pub const LEADER_TURN_RAD: f64 = std::f64::consts::FRAC_PI_4;
+/// Below this fraction of its horizontal u_max the leader counts as not moving (no heading).
+pub const LEADER_MOVING_FRACTION: f64 = 0.1;
+
+/// Counts a turn when `heading` differs from `reference` by more than [`LEADER_TURN_RAD`].
+fn turn_step(reference: &mut Option<f64>, heading: f64) -> bool {
+    let Some(r) = *reference else {
+        *reference = Some(heading);
+        return false;
+    };
+    let d = (heading - r + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    let turned = d.abs() > LEADER_TURN_RAD;
+    if turned {
+        *reference = Some(heading);
+    }
+    turned
+}
 
 impl Metrics {
     pub(crate) fn new() -> Self {
@@ -103,6 +135,10 @@ impl Metrics {
         self.unsafe_steps += (g.unsafe_pairs > 0) as u64;
         self.path_length_m += step.path_m;
         self.geofence_hits += step.geofence_hits as u64;
+        let v = sim.velocities[0];
+        if v[0].hypot(v[1]) >= LEADER_MOVING_FRACTION * sim.u_max[0][0] {
+            self.leader_turns += turn_step(&mut self.leader_heading_ref, v[1].atan2(v[0])) as u64;
+        }
     }
 
     /// The report after `sim.step_count` steps of an episode truncated at `max_cycles`.
@@ -142,7 +178,89 @@ impl Metrics {
             coverage_curve: self.coverage_curve.clone(),
             coverable_area_m2: sim.coverable_area_m2,
             geofence_hits: self.geofence_hits,
+            leader_turns: self.leader_turns,
+            redundant_coverage: sim.raster.seen_again_cells() as f64 / sim.raster.total_cells() as f64,
             extra,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::ScenarioConfig;
+    use crate::world::World;
+
+    fn turns(headings_deg: &[f64]) -> u64 {
+        let mut r = None;
+        headings_deg.iter().map(|h| turn_step(&mut r, h.to_radians()) as u64).sum()
+    }
+
+    #[test]
+    fn turns_count_heading_changes_over_45_degrees() {
+        assert_eq!(turns(&[0.0, 0.0, 30.0, -30.0, 0.0]), 0, "wobble");
+        assert_eq!(turns(&[0.0, 90.0, 90.0]), 1, "corner");
+        assert_eq!(turns(&[0.0, 90.0, 180.0, 180.0]), 2, "lawnmower U-turn of two corners");
+        assert_eq!(turns(&[170.0, -170.0, -100.0]), 1, "across ±180°");
+        assert_eq!(turns(&[0.0, 180.0]), 1, "reversal");
+        let arc: Vec<f64> = (0..=180).map(f64::from).collect();
+        assert_eq!(turns(&arc), 3, "a smooth half circle");
+    }
+
+    /// Drives the leader along a square path; followers hover. Four legs: three turns.
+    #[test]
+    fn leader_turns_and_redundant_coverage_in_metrics() {
+        let mut w = World::new(ScenarioConfig::default()).unwrap();
+        w.reset(Some(3));
+        let legs = [[1.0, 0.0], [0.0, -1.0], [-1.0, 0.0], [0.0, 1.0]];
+        for leg in legs {
+            for _ in 0..60 {
+                w.step(&[[leg[0], leg[1], 0.0], [0.0; 3], [0.0; 3]]).unwrap();
+            }
+        }
+        let m = w.metrics();
+        assert_eq!(m.leader_turns, 3);
+        // The square closes on its start: the last leg re-enters ground of the first.
+        assert!(m.redundant_coverage > 0.0 && m.redundant_coverage < m.coverage, "{} {}", m.redundant_coverage, m.coverage);
+    }
+
+    /// Hovering (and sweeping new ground once) sees nothing twice; a return pass over the same
+    /// strip sees exactly that strip again.
+    #[test]
+    fn redundant_coverage_counts_second_passes_exactly() {
+        let cfg = ScenarioConfig { n_drones: 1, ..Default::default() };
+        let mut w = World::new(cfg).unwrap();
+        w.reset(Some(1));
+        for _ in 0..50 {
+            w.step(&[[0.0; 3]]).unwrap();
+        }
+        assert_eq!(w.raster().seen_again_cells(), 0, "hovering");
+        for _ in 0..40 {
+            w.step(&[[1.0, 0.0, 0.0]]).unwrap();
+        }
+        assert_eq!(w.raster().seen_again_cells(), 0, "one straight pass");
+        let covered = w.raster().covered_cells();
+        // Moving back monotonically, a cell enters the footprint once: the cells seen again are
+        // those of the return footprints outside the footprint at the reversal.
+        let (nx, ny) = w.raster().dims();
+        let mut mark = vec![0u8; nx * ny];
+        let mut paint = |w: &World, v: u8| {
+            let r = w.raster().cell_range(&w.footprints()[0]);
+            for j in r.j0..r.j1 {
+                for i in r.i0..r.i1 {
+                    mark[j * nx + i] |= v;
+                }
+            }
+        };
+        paint(&w, 1);
+        for _ in 0..40 {
+            w.step(&[[-1.0, 0.0, 0.0]]).unwrap();
+            paint(&w, 2);
+        }
+        let again = w.raster().seen_again_cells();
+        assert_eq!(w.raster().covered_cells(), covered, "the return pass covers nothing new");
+        let brute = mark.iter().filter(|&&m| m == 2).count() as u64;
+        assert_eq!(again, brute);
+        assert!(again > 0);
     }
 }

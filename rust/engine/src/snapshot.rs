@@ -46,7 +46,7 @@ use crate::world::{Phase, StepInfo, World};
 /// The first eight bytes of every snapshot.
 pub const MAGIC: &[u8; 8] = b"SWCSNAP\0";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 const HEADER: usize = 8 + 4 + 1 + 8 + 8;
 const TRAILER: usize = 8;
 
@@ -526,6 +526,8 @@ fn put_metrics(w: &mut Writer, m: &Metrics) {
     w.u64(m.unsafe_steps);
     w.f64(m.path_length_m);
     w.u64(m.geofence_hits);
+    w.u64(m.leader_turns);
+    w.opt_f64(m.leader_heading_ref);
 }
 
 fn get_metrics(r: &mut Reader<'_>, steps: u64) -> Result<Metrics> {
@@ -553,6 +555,8 @@ fn get_metrics(r: &mut Reader<'_>, steps: u64) -> Result<Metrics> {
         unsafe_steps: r.u64()?,
         path_length_m: r.f64()?,
         geofence_hits: r.u64()?,
+        leader_turns: r.u64()?,
+        leader_heading_ref: r.opt_f64("metrics.leader_heading")?,
     })
 }
 
