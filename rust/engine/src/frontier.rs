@@ -32,11 +32,13 @@
 //! ```
 
 use crate::coverage::CoverageRaster;
+use crate::spatial::{dist2, DroneGrid};
 
 /// Below this many (open block, drone) pairs the open-block list is scanned directly.
 const LIST_SCAN_MAX_PAIRS: usize = 512;
 
-/// Up to this many drones the ring search bounds each drone's Voronoi cell (O(N²) per drone).
+/// Up to this many drones the owner of a block is found by a scan over all drones and each
+/// drone's Voronoi cell is clipped by all others; above it through the [`DroneGrid`].
 const VORONOI_MAX_DRONES: usize = 16;
 
 /// How [`targets_into`] searches; both give the same result.
@@ -57,26 +59,33 @@ enum Search {
 /// blocks in Chebyshev rings around its own and stops once no block of the next ring can be
 /// nearer than the best one found (ring r lies at least (r − ½)·block away), so early in an
 /// episode it looks at a few blocks only.
-pub fn targets_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], out: &mut [Option<[f64; 2]>]) {
-    search_into(raster, xy, active, out, Search::Auto)
+///
+/// `grid` holds the same positions ([`DroneGrid::rebuild`]); above [`VORONOI_MAX_DRONES`] drones
+/// it answers "who owns this block" and bounds each Voronoi cell by the nearest drones, so a
+/// drone's search costs about the same at any N.
+pub fn targets_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], grid: &DroneGrid, out: &mut [Option<[f64; 2]>]) {
+    search_into(raster, xy, active, grid, out, Search::Auto)
 }
 
-fn search_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], out: &mut [Option<[f64; 2]>], how: Search) {
+fn search_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], grid: &DroneGrid, out: &mut [Option<[f64; 2]>], how: Search) {
     let n = xy.len();
     debug_assert!(active.len() == n && out.len() == n);
     let none = (f64::INFINITY, usize::MAX);
+    let grid = (n > VORONOI_MAX_DRONES).then_some(grid);
     crate::with_scratch(2 * n, none, |best| {
         let (own, any) = best.split_at_mut(n);
-        search_with(raster, xy, active, out, how, own, any)
+        search_with(raster, xy, active, grid, out, how, own, any)
     })
 }
 
 /// [`search_into`] with its per-drone (squared distance, block) scratch: the nearest owned and
 /// the nearest open block.
+#[allow(clippy::too_many_arguments)]
 fn search_with(
     raster: &CoverageRaster,
     xy: &[[f64; 2]],
     active: &[bool],
+    grid: Option<&DroneGrid>,
     out: &mut [Option<[f64; 2]>],
     how: Search,
     own: &mut [(f64, usize)],
@@ -90,6 +99,9 @@ fn search_with(
     let better = |a: (f64, usize), b: (f64, usize)| a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
     // The owner of a block: the active drone nearest to its centre, ties to the lowest index.
     let owner = |c: [f64; 2]| {
+        if let Some(dg) = grid {
+            return dg.nearest(xy, c, |k| active[k]).1;
+        }
         let mut best = (f64::INFINITY, usize::MAX);
         for k in (0..n).filter(|&k| active[k]) {
             let d = d2(c, xy[k]);
@@ -123,13 +135,12 @@ fn search_with(
             }
         }
     } else {
-        let voronoi = n <= VORONOI_MAX_DRONES;
         for k in 0..n {
             let p = xy[k];
             // Squared radius beyond which no block centre is k's: computed only when the search
             // would otherwise have to go on for lack of an owned block (∞ until then).
             let mut reach = if active[k] { f64::INFINITY } else { -1.0 };
-            let mut reach_known = !(active[k] && voronoi);
+            let mut reach_known = !active[k];
             let bi = ((p[0] / g.cell_m).floor().max(0.0) as usize).min(g.nx - 1);
             let bj = ((p[1] / g.cell_m).floor().max(0.0) as usize).min(g.ny - 1);
             let r_max = bi.max(g.nx - 1 - bi).max(bj).max(g.ny - 1 - bj);
@@ -138,7 +149,7 @@ fn search_with(
                 // Done once the owned block is certain, or once none can be owned any more
                 // and the nearest open block overall is certain.
                 if bound > any[k].0 && own[k].1 == usize::MAX && !reach_known {
-                    reach = voronoi_reach2(g, xy, active, k);
+                    reach = voronoi_reach2(g, xy, active, grid, k);
                     reach_known = true;
                 }
                 if bound > any[k].0 && (bound > reach || bound > own[k].0) {
@@ -146,25 +157,32 @@ fn search_with(
                 }
                 let (i0, i1) = (bi as isize - r as isize, bi as isize + r as isize);
                 let (j0, j1) = (bj as isize - r as isize, bj as isize + r as isize);
-                for j in j0.max(0)..=j1.min(g.ny as isize - 1) {
-                    // Whole first and last rows of the ring, only its two ends in between.
-                    let step = if j == j0 || j == j1 { 1 } else { (i1 - i0).max(1) };
-                    let mut i = i0;
-                    while i <= i1 {
-                        if i >= 0 && (i as usize) < g.nx {
-                            let b = j as usize * g.nx + i as usize;
-                            if g.is_open(b) {
-                                let c = centre(b);
-                                let cand = (d2(c, p), b);
-                                if better(cand, any[k]) {
-                                    any[k] = cand;
-                                }
-                                if cand.0 <= reach && better(cand, own[k]) && owner(c) == k {
-                                    own[k] = cand;
-                                }
-                            }
+                let mut look = |b: usize| {
+                    if g.is_open(b) {
+                        let c = centre(b);
+                        let cand = (d2(c, p), b);
+                        if better(cand, any[k]) {
+                            any[k] = cand;
                         }
-                        i += step;
+                        if cand.0 <= reach && better(cand, own[k]) && owner(c) == k {
+                            own[k] = cand;
+                        }
+                    }
+                };
+                let (ci0, ci1) = (i0.max(0) as usize, i1.min(g.nx as isize - 1) as usize);
+                for j in j0.max(0)..=j1.min(g.ny as isize - 1) {
+                    let row = j as usize * g.nx;
+                    // Whole first and last rows of the ring (within the grid), only its two ends
+                    // in between.
+                    if j == j0 || j == j1 {
+                        (ci0..=ci1).for_each(|i| look(row + i));
+                    } else {
+                        if i0 >= 0 {
+                            look(row + i0 as usize);
+                        }
+                        if (i1 as usize) < g.nx {
+                            look(row + i1 as usize);
+                        }
                     }
                 }
             }
@@ -181,7 +199,32 @@ fn search_with(
 /// box of block centres, by Sutherland–Hodgman; the farthest vertex, with a margin for
 /// rounding. −1 when the cell is empty (an active drone of lower index sits on x_k, so it wins
 /// every tie).
-fn voronoi_reach2(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[bool], k: usize) -> f64 {
+///
+/// With a `grid` (many drones) the cell is clipped by the [`VORONOI_MAX_DRONES`] active drones
+/// nearest to x_k in the buckets around it only: fewer half-planes give a larger polygon, so the
+/// bound stays valid, and the nearest drones give most of the clipping.
+fn voronoi_reach2(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[bool], grid: Option<&DroneGrid>, k: usize) -> f64 {
+    match grid {
+        None => voronoi_reach2_of(g, xy, active, k, (0..xy.len()).filter(|&j| j != k && active[j])),
+        Some(dg) => {
+            let mut near = [(f64::INFINITY, usize::MAX); VORONOI_MAX_DRONES];
+            let (bi, bj) = dg.coords(xy[k]);
+            for r in 0..=2 {
+                dg.ring(bi, bj, r, |j| {
+                    let cand = (dist2(xy[j], xy[k]), j);
+                    let last = &mut near[VORONOI_MAX_DRONES - 1];
+                    if j != k && active[j] && (cand.0 < last.0 || (cand.0 == last.0 && cand.1 < last.1)) {
+                        *last = cand;
+                        near.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                    }
+                });
+            }
+            voronoi_reach2_of(g, xy, active, k, near.iter().filter(|c| c.1 != usize::MAX).map(|c| c.1))
+        }
+    }
+}
+
+fn voronoi_reach2_of(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[bool], k: usize, others: impl Iterator<Item = usize>) -> f64 {
     const CAP: usize = 4 + VORONOI_MAX_DRONES + 4;
     let (lo, hi) = (0.5 * g.cell_m, [(g.nx as f64 - 0.5) * g.cell_m, (g.ny as f64 - 0.5) * g.cell_m]);
     let mut poly = [[0.0f64; 2]; CAP];
@@ -189,7 +232,8 @@ fn voronoi_reach2(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[boo
     poly[..4].copy_from_slice(&[[lo, lo], [hi[0], lo], [hi[0], hi[1]], [lo, hi[1]]]);
     let mut m = 4;
     let p = xy[k];
-    for j in (0..xy.len()).filter(|&j| j != k && active[j]) {
+    for j in others {
+        debug_assert!(j != k && active[j]);
         let q = xy[j];
         let (ax, ay) = (q[0] - p[0], q[1] - p[1]);
         if ax == 0.0 && ay == 0.0 {
@@ -279,6 +323,12 @@ mod tests {
         CoverageRaster::new(&area, 0.5, 1.0, 2).with_blocks(5.0, open_below)
     }
 
+    fn grid_of(xy: &[[f64; 2]], w: f64, h: f64) -> DroneGrid {
+        let mut g = DroneGrid::default();
+        g.rebuild(xy, w, h);
+        g
+    }
+
     fn raster() -> CoverageRaster {
         raster_with(0.95, 40.0, 20.0)
     }
@@ -326,7 +376,8 @@ mod tests {
         #[test]
         fn ring_search_equals_full_scan(
             rects in proptest::collection::vec((0.0f64..40.0, 0.0f64..20.0, 1.0f64..15.0), 0..12),
-            pos in proptest::collection::vec((0u32..=16, 0u32..=8, 0.0f64..1.0), 1..6),
+            // Up to 16 drones the plain scans, above through the drone grid.
+            pos in proptest::collection::vec((0u32..=16, 0u32..=8, 0.0f64..1.0), 1..40),
             inactive in 0usize..8,
             open_below in 0.3f64..1.0,
             // 37.5 × 23 m leaves partial blocks at the east and north borders.
@@ -348,9 +399,10 @@ mod tests {
             }
             let active: Vec<bool> = (0..xy.len()).map(|k| k != inactive).collect();
             let want = full_scan(&r, &xy, &active);
+            let grid = grid_of(&xy, w, h);
             for how in [Search::Auto, Search::List, Search::Rings] {
                 let mut out = vec![None; xy.len()];
-                search_into(&r, &xy, &active, &mut out, how);
+                search_into(&r, &xy, &active, &grid, &mut out, how);
                 proptest::prop_assert_eq!(&out, &want, "{:?}", how);
             }
         }
@@ -360,7 +412,7 @@ mod tests {
     fn empty_area_targets_own_corner_block_cells() {
         let r = raster();
         let mut out = [None; 2];
-        targets_into(&r, &[[1.2, 1.3], [39.0, 19.0]], &[true, true], &mut out);
+        targets_into(&r, &[[1.2, 1.3], [39.0, 19.0]], &[true, true], &grid_of(&[[1.2, 1.3], [39.0, 19.0]], 40.0, 20.0), &mut out);
         // Drone 0 sits in block (0, 0): its nearest open map cell is the one it is in; drone 1 sits
         // on a map-cell corner, where the lowest-index cell wins.
         assert_eq!(out[0], Some([1.5, 1.5]));
@@ -372,14 +424,14 @@ mod tests {
         let mut r = raster();
         r.update(0, &Rect { x0: 0.0, y0: 0.0, x1: 20.0, y1: 20.0 }, 0.9, 0);
         let mut out = [None; 2];
-        targets_into(&r, &[[1.0, 1.0], [2.0, 2.0]], &[true, true], &mut out);
+        targets_into(&r, &[[1.0, 1.0], [2.0, 2.0]], &[true, true], &grid_of(&[[1.0, 1.0], [2.0, 2.0]], 40.0, 20.0), &mut out);
         // Nearest open block to (1, 1) is x ∈ [20, 25]: its nearest open map cell is at x = 20.5.
         let t = out[0].unwrap();
         assert_eq!(t[0], 20.5);
         // Drone 1 owns nothing closer than drone 0 does, so it takes the nearest open block.
         assert!(out[1].is_some());
         r.update(1, &Rect { x0: 20.0, y0: 0.0, x1: 40.0, y1: 20.0 }, 0.9, 0);
-        targets_into(&r, &[[1.0, 1.0], [2.0, 2.0]], &[true, true], &mut out);
+        targets_into(&r, &[[1.0, 1.0], [2.0, 2.0]], &[true, true], &grid_of(&[[1.0, 1.0], [2.0, 2.0]], 40.0, 20.0), &mut out);
         assert_eq!(out, [None, None]);
     }
 
@@ -389,7 +441,7 @@ mod tests {
         let mut out = [None; 2];
         // Both drones at the west end, drone 1 slightly east: the east blocks are drone 1's, and
         // drone 0 keeps the nearest block (its own).
-        targets_into(&r, &[[2.5, 10.0], [7.5, 10.0]], &[true, true], &mut out);
+        targets_into(&r, &[[2.5, 10.0], [7.5, 10.0]], &[true, true], &grid_of(&[[2.5, 10.0], [7.5, 10.0]], 40.0, 20.0), &mut out);
         assert!(out[0].unwrap()[0] < 5.0);
         assert!(out[1].unwrap()[0] >= 5.0 && out[1].unwrap()[0] < 10.0);
     }

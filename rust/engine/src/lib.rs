@@ -26,6 +26,7 @@
 //! | [`coverage`] | coverage raster (covered / best quality / first time), coverable mask | SPEC §1 |
 //! | [`frontier`] | frontier targets (nearest unfinished block per drone) for observations | — |
 //! | [`union_area`] | exact union-area oracle of axis-aligned squares | — |
+//! | [`spatial`] | bucket grid of drone positions for neighbour and pair queries | — |
 //! | [`overlap`] | pairwise overlap, stitchability, separation | (5) |
 //! | [`metrics`] | SPEC §4 benchmark metrics, accumulated per step | SPEC §4 |
 //! | [`world`] | one environment: a core under its rules; the observation layout | — |
@@ -50,6 +51,7 @@ pub mod rules;
 pub mod scenario;
 pub mod sim;
 pub mod snapshot;
+pub mod spatial;
 pub mod union_area;
 pub mod world;
 

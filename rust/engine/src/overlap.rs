@@ -2,6 +2,7 @@
 //! stitching requirement and the safety constraint (5)).
 
 use crate::geometry::Rect;
+use crate::spatial::{dist2, DroneGrid};
 
 /// Exact overlap area of two axis-aligned squares of sides `l_i`, `l_j` whose centres differ by
 /// `(dx, dy)`: (½L_i + ½L_j − |Δx|)⁺ · (½L_i + ½L_j − |Δy|)⁺ when neither contains the other
@@ -54,6 +55,18 @@ pub fn analyze(xy: &[[f64; 2]], rects: &[Rect], r_safe_m: f64) -> SwarmGeometry 
 
 /// [`analyze`] writing into an existing value (no allocation after the first call).
 pub fn analyze_into(xy: &[[f64; 2]], rects: &[Rect], r_safe_m: f64, g: &mut SwarmGeometry) {
+    analyze_with(xy, rects, r_safe_m, None, g)
+}
+
+/// Above this many drones [`analyze_with`] visits only the pairs the drone grid puts within
+/// reach of each other.
+pub const GRID_MIN_DRONES: usize = 17;
+
+/// [`analyze_into`]; with a `grid` of the same positions and at least [`GRID_MIN_DRONES`]
+/// drones, pair terms visit only pairs within the largest footprint side or 2·R_safe of each
+/// other (no other pair overlaps or is unsafe) and the minimum distance comes from each drone's
+/// nearest neighbour: the same values, without the N² pair loop.
+pub fn analyze_with(xy: &[[f64; 2]], rects: &[Rect], r_safe_m: f64, grid: Option<&DroneGrid>, g: &mut SwarmGeometry) {
     let n = xy.len();
     g.overlap.clear();
     g.overlap.resize(n * n, 0.0);
@@ -64,14 +77,56 @@ pub fn analyze_into(xy: &[[f64; 2]], rects: &[Rect], r_safe_m: f64, g: &mut Swar
     let d_safe2 = 4.0 * r_safe_m * r_safe_m;
     // Union-find over the overlap edges for connectivity.
     let mut parent: Vec<usize> = (0..n).collect();
-    fn find(p: &mut [usize], mut a: usize) -> usize {
-        while p[a] != a {
-            p[a] = p[p[a]];
-            a = p[a];
-        }
-        a
-    }
     let mut components = n;
+    if let Some(dg) = grid.filter(|_| n >= GRID_MIN_DRONES) {
+        (0..n).for_each(|i| g.overlap[i * n + i] = 1.0);
+        let mut pair = |i: usize, j: usize, parent: &mut Vec<usize>| {
+            let f = overlap_fraction(&rects[i], &rects[j]);
+            g.overlap[i * n + j] = f;
+            g.overlap[j * n + i] = f;
+            if f > g.max_overlap[i] { g.max_overlap[i] = f; }
+            if f > g.max_overlap[j] { g.max_overlap[j] = f; }
+            if dist2(xy[i], xy[j]) < d_safe2 { g.unsafe_pairs += 1; }
+            if f > 0.0 {
+                let (a, b) = (find(parent, i), find(parent, j));
+                if a != b {
+                    parent[a] = b;
+                    components -= 1;
+                }
+            }
+        };
+        // Squares of sides ≤ L_max overlap only within L_max of each other (Chebyshev).
+        let reach_m = rects.iter().map(|r| r.width().max(r.height())).fold(2.0 * r_safe_m, f64::max);
+        let rings = (reach_m / dg.cell_m).floor() as usize + 2;
+        let mut min_d2 = f64::INFINITY;
+        for i in 0..n {
+            let (bi, bj) = dg.coords(xy[i]);
+            for r in 0..=rings {
+                if !dg.ring(bi, bj, r, |j| if j > i { pair(i, j, &mut parent) }) {
+                    break;
+                }
+            }
+            min_d2 = min_d2.min(dg.nearest(xy, xy[i], |j| j != i).0);
+        }
+        g.min_distance_m = min_d2.sqrt();
+    } else {
+        pair_loop(xy, rects, d_safe2, g, &mut parent, &mut components);
+    }
+    g.stitchable = components <= 1;
+    g.mean_neighbour_overlap = if n > 1 { g.max_overlap.iter().sum::<f64>() / n as f64 } else { 0.0 };
+}
+
+fn find(p: &mut [usize], mut a: usize) -> usize {
+    while p[a] != a {
+        p[a] = p[p[a]];
+        a = p[a];
+    }
+    a
+}
+
+/// Every pair, in order.
+fn pair_loop(xy: &[[f64; 2]], rects: &[Rect], d_safe2: f64, g: &mut SwarmGeometry, parent: &mut [usize], components: &mut usize) {
+    let n = xy.len();
     for i in 0..n {
         g.overlap[i * n + i] = 1.0;
         for j in i + 1..n {
@@ -86,16 +141,14 @@ pub fn analyze_into(xy: &[[f64; 2]], rects: &[Rect], r_safe_m: f64, g: &mut Swar
             let d = d2.sqrt();
             if d < g.min_distance_m { g.min_distance_m = d; }
             if f > 0.0 {
-                let (a, b) = (find(&mut parent, i), find(&mut parent, j));
+                let (a, b) = (find(parent, i), find(parent, j));
                 if a != b {
                     parent[a] = b;
-                    components -= 1;
+                    *components -= 1;
                 }
             }
         }
     }
-    g.stitchable = components <= 1;
-    g.mean_neighbour_overlap = if n > 1 { g.max_overlap.iter().sum::<f64>() / n as f64 } else { 0.0 };
 }
 
 #[cfg(test)]
@@ -132,6 +185,23 @@ mod tests {
                 let closed = (s - dx).max(0.0) * (s - dy).max(0.0);
                 prop_assert!((closed - exact).abs() < 1e-9);
             }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+        /// Through the drone grid, every value equals the all-pairs loop.
+        #[test]
+        fn grid_pairs_equal_all_pairs(pts in prop::collection::vec((0.0f64..1.0, 0.0f64..1.0, 3.0f64..17.0, 0u8..4), 17..80), side in 20.0f64..400.0) {
+            // A quarter of the drones on a 4 m lattice: shared spots and exact distances.
+            let xy: Vec<[f64; 2]> = pts.iter().map(|&(x, y, _, t)| if t == 0 { [(x * 10.0).floor() * 4.0 % side, (y * 10.0).floor() * 4.0 % side] } else { [x * side, y * side] }).collect();
+            let rects: Vec<Rect> = xy.iter().zip(&pts).map(|(p, q)| Rect::square(p[0], p[1], q.2)).collect();
+            let want = analyze(&xy, &rects, 2.0);
+            let mut grid = DroneGrid::default();
+            grid.rebuild(&xy, side, side);
+            let mut got = SwarmGeometry::default();
+            analyze_with(&xy, &rects, 2.0, Some(&grid), &mut got);
+            prop_assert_eq!(got, want);
         }
     }
 

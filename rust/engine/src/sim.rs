@@ -8,9 +8,10 @@ use crate::coverage::{CoverageDelta, CoverageRaster};
 use crate::dynamics::{input_bounds, integrate, integrate_on_map, scale_action, Role};
 use crate::geometry::{footprint_side_m, Area, Rect};
 use crate::map::{mask, Map};
-use crate::overlap::{analyze_into, SwarmGeometry};
+use crate::overlap::{analyze_with, SwarmGeometry};
 use crate::quality::QualityModel;
 use crate::rng::SimRng;
+use crate::spatial::DroneGrid;
 
 /// What the core did in one step, besides the state it keeps.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -54,6 +55,8 @@ pub struct Sim {
     pub(crate) ref_alt_m: Vec<f64>,
     pub(crate) qualities: Vec<f64>,
     pub(crate) geometry: SwarmGeometry,
+    /// The drones' planar positions bucketed for neighbour and ownership queries.
+    pub(crate) grid: DroneGrid,
     pub(crate) step_count: u64,
     /// Exact coverable area of this episode's map, m².
     pub(crate) coverable_area_m2: f64,
@@ -95,6 +98,7 @@ impl Sim {
             ref_alt_m: vec![0.0; n],
             qualities: vec![0.0; n],
             geometry: SwarmGeometry::default(),
+            grid: DroneGrid::default(),
             step_count: 0,
             cfg,
         };
@@ -154,8 +158,15 @@ impl Sim {
                 delta.add(self.raster.update(k, &fp, self.qualities[k], self.step_count as u32));
             }
         }
-        analyze_into(&self.xy, &self.footprints, self.cfg.drones.r_safe_m, &mut self.geometry);
+        self.refresh_geometry();
         delta
+    }
+
+    /// Rebuilds the drone grid and the swarm geometry from the current positions and footprints.
+    pub(crate) fn refresh_geometry(&mut self) {
+        let b = self.area.bounds();
+        self.grid.rebuild(&self.xy, b.x1, b.y1);
+        analyze_with(&self.xy, &self.footprints, self.cfg.drones.r_safe_m, Some(&self.grid), &mut self.geometry);
     }
 
     /// Moves every active drone by its normalised action (checked finite by the caller): the

@@ -692,7 +692,7 @@ impl World {
         (s.active, s.states, s.velocities, s.footprints, s.xy) = (d.active, d.states, d.velocities, d.footprints, d.xy);
         (s.bandwidth_kbps, s.ref_alt_m, s.qualities) = (d.bandwidth_kbps, d.ref_alt_m, d.qualities);
         s.raster.apply_state(e.raster);
-        crate::overlap::analyze_into(&s.xy, &s.footprints, s.cfg.drones.r_safe_m, &mut s.geometry);
+        s.refresh_geometry();
         self.metrics = e.metrics;
         self.last = e.last;
         self.phase = if e.done { Phase::Done } else { Phase::Running };

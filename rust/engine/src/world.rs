@@ -248,7 +248,7 @@ impl World {
     /// [`crate::frontier`].
     pub fn frontier_targets(&self) -> Vec<Option<[f64; 2]>> {
         let mut t = vec![None; self.sim.cfg.n_drones];
-        crate::frontier::targets_into(&self.sim.raster, &self.sim.xy, &self.sim.active, &mut t);
+        crate::frontier::targets_into(&self.sim.raster, &self.sim.xy, &self.sim.active, &self.sim.grid, &mut t);
         t
     }
 
@@ -263,7 +263,7 @@ impl World {
         let d = self.obs_dim;
         let n = self.sim.cfg.n_drones;
         crate::with_scratch(n, None, |targets| {
-            crate::frontier::targets_into(&self.sim.raster, &self.sim.xy, &self.sim.active, targets);
+            crate::frontier::targets_into(&self.sim.raster, &self.sim.xy, &self.sim.active, &self.sim.grid, targets);
             let frame = ObsFrame { sim: &self.sim, frontier: targets, max_cycles: self.max_cycles };
             for k in 0..n {
                 self.observe_with(&frame, k, &mut out[k * d..(k + 1) * d]);

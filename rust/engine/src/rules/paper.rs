@@ -15,6 +15,7 @@ use crate::coverage::Q_FULL;
 use crate::map::start_positions;
 use crate::scenario::{ObsBlock, ObsFrame, Rules};
 use crate::sim::{Advance, Sim};
+use crate::spatial::dist2;
 
 /// The paper's rules.
 #[derive(Debug)]
@@ -150,12 +151,9 @@ fn write_neighbours(sim: &Sim, k: usize, out: &mut [f32]) {
     let z_span = d.z_max_m - d.z_min_m;
     let n = sim.cfg.n_drones;
     let s = sim.states[k];
-    crate::with_scratch(n.saturating_sub(1), (0.0f64, 0usize), |order| {
-        for (slot, j) in order.iter_mut().zip((0..n).filter(|&j| j != k)) {
-            let (dx, dy) = (sim.xy[j][0] - s[0], sim.xy[j][1] - s[1]);
-            *slot = (dx * dx + dy * dy, j);
-        }
-        order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let kk = o.n_neighbours.min(n.saturating_sub(1));
+    crate::with_scratch(kk, (f64::INFINITY, usize::MAX), |order| {
+        nearest_others(sim, k, order);
         for slot in 0..o.n_neighbours {
             let f = &mut out[slot * NEIGHBOUR_FEATURES..(slot + 1) * NEIGHBOUR_FEATURES];
             match order.get(slot) {
@@ -174,6 +172,45 @@ fn write_neighbours(sim: &Sim, k: usize, out: &mut [f32]) {
     });
 }
 
+/// The `order.len()` drones other than `k` nearest to it, as (squared distance, index) in
+/// increasing order (ties by index): a sort of all others for small swarms, the drone grid's
+/// rings for large ones (the same result).
+fn nearest_others(sim: &Sim, k: usize, order: &mut [(f64, usize)]) {
+    let n = sim.cfg.n_drones;
+    let p = sim.xy[k];
+    fn better(a: (f64, usize), b: (f64, usize)) -> bool {
+        a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
+    }
+    fn insert(order: &mut [(f64, usize)], cand: (f64, usize)) {
+        let Some(&last) = order.last() else { return };
+        if !better(cand, last) {
+            return;
+        }
+        let mut i = order.len() - 1;
+        while i > 0 && better(cand, order[i - 1]) {
+            order[i] = order[i - 1];
+            i -= 1;
+        }
+        order[i] = cand;
+    }
+    if n < crate::overlap::GRID_MIN_DRONES {
+        (0..n).filter(|&j| j != k).for_each(|j| insert(order, (dist2(sim.xy[j], p), j)));
+        return;
+    }
+    let g = &sim.grid;
+    let (bi, bj) = g.coords(p);
+    for r in 0.. {
+        // Drones of ring r are farther than its gap: stop once the K-th is nearer.
+        let gap = g.ring_gap_m(r);
+        if r > 0 && order.last().is_none_or(|l| gap * gap > l.0) {
+            break;
+        }
+        if !g.ring(bi, bj, r, |j| if j != k { insert(order, (dist2(sim.xy[j], p), j)) }) {
+            break;
+        }
+    }
+}
+
 fn write_frontier(sim: &Sim, k: usize, target: Option<[f64; 2]>, out: &mut [f32]) {
     let s = sim.states[k];
     match target {
@@ -185,5 +222,40 @@ fn write_frontier(sim: &Sim, k: usize, target: Option<[f64; 2]>, out: &mut [f32]
             out.copy_from_slice(&[1.0, c(ux), c(uy), c(dist / b.width().hypot(b.height()))]);
         }
         None => out.fill(0.0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::ScenarioConfig;
+    use crate::rng::SimRng;
+    use crate::world::World;
+
+    /// Through the drone grid (40 drones, some on one spot) the neighbours are those of a full sort.
+    #[test]
+    fn grid_neighbours_equal_a_sort() {
+        let n = 40;
+        let mut w = World::new(ScenarioConfig { n_drones: n, ..Default::default() }).unwrap();
+        w.reset(Some(4));
+        let mut rng = SimRng::seed_from_u64(4);
+        for t in 0..60 {
+            let a: Vec<[f64; 3]> = (0..n).map(|k| if k < 3 { [0.0; 3] } else { [rng.uniform_in(-1.0, 1.0), rng.uniform_in(-1.0, 1.0), 0.0] }).collect();
+            w.step(&a).unwrap();
+            if t % 3 == 0 {
+                // Drones 1 and 2 share drone 0's spot (exact ties).
+                let p = w.sim.xy[0];
+                w.sim.xy[1] = p;
+                w.sim.xy[2] = p;
+                w.sim.refresh_geometry();
+            }
+            for k in 0..n {
+                let mut want: Vec<(f64, usize)> = (0..n).filter(|&j| j != k).map(|j| (dist2(w.sim.xy[j], w.sim.xy[k]), j)).collect();
+                want.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                let mut got = [(f64::INFINITY, usize::MAX); 4];
+                nearest_others(&w.sim, k, &mut got);
+                assert_eq!(&got[..], &want[..4], "drone {k} step {t}");
+            }
+        }
     }
 }

@@ -1,0 +1,185 @@
+//! A uniform bucket grid over the drones' planar positions, rebuilt every step, so that nearest-
+//! drone queries (frontier ownership, nearest neighbours) and pair terms (overlap, separation)
+//! look at the drones near a point instead of all N.
+//!
+//! Buckets are squares of side `cell_m` over the area's bounding box (positions outside are
+//! clamped into the border buckets); about one bucket per drone. The drones of a bucket are
+//! listed in increasing index. Every query returns exactly what a scan over all drones returns,
+//! ties included (lexicographic on (squared distance, index), the distances computed by the same
+//! expression), which the tests check against brute force.
+
+/// Drone positions bucketed on a uniform grid.
+#[derive(Clone, Debug, Default)]
+pub struct DroneGrid {
+    pub cell_m: f64,
+    pub nx: usize,
+    pub ny: usize,
+    inv_cell: f64,
+    /// Drones of bucket b: `items[start[b]..start[b + 1]]`, increasing index.
+    start: Vec<u32>,
+    items: Vec<u32>,
+    bucket_of: Vec<u32>,
+}
+
+/// Squared planar distance, the expression every scan uses.
+#[inline]
+pub fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1])
+}
+
+impl DroneGrid {
+    /// Rebuilds the grid for `xy` over `[0, w] × [0, h]` (no allocation once sized for this N).
+    pub fn rebuild(&mut self, xy: &[[f64; 2]], w: f64, h: f64) {
+        let n = xy.len().max(1);
+        // About one bucket per drone, at most 2^10 per axis.
+        let side = ((w * h / n as f64).sqrt()).max(w.max(h) / 1024.0).max(1e-6);
+        self.cell_m = side;
+        self.inv_cell = 1.0 / side;
+        self.nx = ((w / side).ceil() as usize).clamp(1, 1024);
+        self.ny = ((h / side).ceil() as usize).clamp(1, 1024);
+        let nb = self.nx * self.ny;
+        self.start.clear();
+        self.start.resize(nb + 1, 0);
+        self.bucket_of.clear();
+        for p in xy {
+            let b = self.bucket(*p);
+            self.bucket_of.push(b as u32);
+            self.start[b + 1] += 1;
+        }
+        for b in 0..nb {
+            self.start[b + 1] += self.start[b];
+        }
+        self.items.clear();
+        self.items.resize(xy.len(), 0);
+        // Counting sort, stable: indices stay increasing within a bucket.
+        let mut fill = std::mem::take(&mut self.start);
+        for (k, &b) in self.bucket_of.iter().enumerate() {
+            let slot = &mut fill[b as usize];
+            self.items[*slot as usize] = k as u32;
+            *slot += 1;
+        }
+        // `fill[b]` is now the end of bucket b, i.e. the start of b + 1: shift back.
+        for b in (1..=nb).rev() {
+            fill[b] = fill[b - 1];
+        }
+        fill[0] = 0;
+        self.start = fill;
+    }
+
+    /// Bucket coordinates of a point (clamped into the grid).
+    #[inline]
+    pub fn coords(&self, p: [f64; 2]) -> (usize, usize) {
+        let i = ((p[0] * self.inv_cell).max(0.0) as usize).min(self.nx - 1);
+        let j = ((p[1] * self.inv_cell).max(0.0) as usize).min(self.ny - 1);
+        (i, j)
+    }
+
+    #[inline]
+    fn bucket(&self, p: [f64; 2]) -> usize {
+        let (i, j) = self.coords(p);
+        j * self.nx + i
+    }
+
+    /// The drones of bucket (i, j).
+    #[inline]
+    pub fn in_bucket(&self, i: usize, j: usize) -> &[u32] {
+        let b = j * self.nx + i;
+        &self.items[self.start[b] as usize..self.start[b + 1] as usize]
+    }
+
+    /// Calls `f` with every drone of the buckets on the Chebyshev ring `r` around bucket
+    /// `(bi, bj)` (r = 0: the bucket itself); false when the ring lies wholly outside the grid.
+    pub fn ring(&self, bi: usize, bj: usize, r: usize, mut f: impl FnMut(usize)) -> bool {
+        let (i0, i1) = (bi as isize - r as isize, bi as isize + r as isize);
+        let (j0, j1) = (bj as isize - r as isize, bj as isize + r as isize);
+        let (ci0, ci1) = (i0.max(0), i1.min(self.nx as isize - 1));
+        let (cj0, cj1) = (j0.max(0), j1.min(self.ny as isize - 1));
+        if ci0 > ci1 || cj0 > cj1 || (i0 < 0 && i1 >= self.nx as isize && j0 < 0 && j1 >= self.ny as isize) {
+            return false;
+        }
+        for j in cj0..=cj1 {
+            let edge_row = j == j0 || j == j1;
+            let mut visit = |i: isize| self.in_bucket(i as usize, j as usize).iter().for_each(|&k| f(k as usize));
+            if edge_row {
+                (ci0..=ci1).for_each(&mut visit);
+            } else {
+                if i0 >= 0 {
+                    visit(i0);
+                }
+                if i1 < self.nx as isize && i1 != i0 {
+                    visit(i1);
+                }
+            }
+        }
+        true
+    }
+
+    /// A lower bound of the distance from a point of bucket `(bi, bj)` to any point of a bucket on
+    /// ring `r` (less a rounding margin), metres.
+    #[inline]
+    pub fn ring_gap_m(&self, r: usize) -> f64 {
+        ((r as f64 - 1.0) * self.cell_m * (1.0 - 1e-12) - 1e-9).max(0.0)
+    }
+
+    /// The drone nearest to `c` among those `keep` accepts, ties to the lowest index, as
+    /// (squared distance, index); `(∞, usize::MAX)` when none is accepted.
+    pub fn nearest(&self, xy: &[[f64; 2]], c: [f64; 2], keep: impl Fn(usize) -> bool) -> (f64, usize) {
+        let (bi, bj) = self.coords(c);
+        let mut best = (f64::INFINITY, usize::MAX);
+        let r_max = self.nx.max(self.ny);
+        for r in 0..=r_max {
+            let gap = self.ring_gap_m(r);
+            if r > 0 && gap * gap > best.0 {
+                break;
+            }
+            let any = self.ring(bi, bj, r, |k| {
+                if keep(k) {
+                    let d = dist2(c, xy[k]);
+                    if d < best.0 || (d == best.0 && k < best.1) {
+                        best = (d, k);
+                    }
+                }
+            });
+            if !any {
+                break;
+            }
+        }
+        best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(300))]
+        /// Nearest-drone queries equal a scan over all drones, ties and filters included.
+        #[test]
+        fn nearest_equals_scan(
+            pts in prop::collection::vec((0u32..=20, 0u32..=10, 0.0f64..1.0), 1..60),
+            queries in prop::collection::vec((0.0f64..1.0, 0.0f64..1.0), 1..20),
+            skip in 0usize..4,
+        ) {
+            let (w, h) = (300.0, 150.0);
+            // Half the points on a coarse lattice (ties and shared positions).
+            let xy: Vec<[f64; 2]> = pts.iter().map(|&(i, j, f)| if f < 0.5 { [i as f64 * 15.0, j as f64 * 15.0] } else { [f * w, (1.0 - f) * h] }).collect();
+            let mut g = DroneGrid::default();
+            g.rebuild(&xy, w, h);
+            for &(qx, qy) in &queries {
+                let c = [qx * w, qy * h];
+                let keep = |k: usize| k % 4 != skip;
+                let mut want = (f64::INFINITY, usize::MAX);
+                for k in (0..xy.len()).filter(|&k| keep(k)) {
+                    let d = dist2(c, xy[k]);
+                    if d < want.0 { want = (d, k); }
+                }
+                prop_assert_eq!(g.nearest(&xy, c, keep), want);
+            }
+            let mut seen: Vec<usize> = (0..g.nx).flat_map(|i| (0..g.ny).map(move |j| (i, j))).flat_map(|(i, j)| g.in_bucket(i, j).to_vec()).map(|k| k as usize).collect();
+            seen.sort_unstable();
+            prop_assert_eq!(seen, (0..xy.len()).collect::<Vec<_>>());
+        }
+    }
+}
