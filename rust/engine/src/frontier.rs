@@ -99,9 +99,6 @@ fn search_with(
     let better = |a: (f64, usize), b: (f64, usize)| a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
     // The owner of a block: the active drone nearest to its centre, ties to the lowest index.
     let owner = |c: [f64; 2]| {
-        if let Some(dg) = grid {
-            return dg.nearest(xy, c, |k| active[k]).1;
-        }
         let mut best = (f64::INFINITY, usize::MAX);
         for k in (0..n).filter(|&k| active[k]) {
             let d = d2(c, xy[k]);
@@ -110,6 +107,11 @@ fn search_with(
             }
         }
         best.1
+    };
+    // Whether drone k (active, at squared distance d2k from block centre c) owns the block.
+    let owns = |c: [f64; 2], k: usize, d2k: f64| match grid {
+        Some(dg) => dg.is_nearest(xy, c, k, d2k, |j| active[j]),
+        None => owner(c) == k,
     };
     let list = match how {
         Search::Auto => g.open.len() * n <= LIST_SCAN_MAX_PAIRS,
@@ -164,7 +166,7 @@ fn search_with(
                         if better(cand, any[k]) {
                             any[k] = cand;
                         }
-                        if cand.0 <= reach && better(cand, own[k]) && owner(c) == k {
+                        if cand.0 <= reach && better(cand, own[k]) && owns(c, k, cand.0) {
                             own[k] = cand;
                         }
                     }
@@ -323,9 +325,9 @@ mod tests {
         CoverageRaster::new(&area, 0.5, 1.0, 2).with_blocks(5.0, open_below)
     }
 
-    fn grid_of(xy: &[[f64; 2]], w: f64, h: f64) -> DroneGrid {
+    fn grid_of(xy: &[[f64; 2]]) -> DroneGrid {
         let mut g = DroneGrid::default();
-        g.rebuild(xy, w, h);
+        g.rebuild(xy);
         g
     }
 
@@ -399,7 +401,7 @@ mod tests {
             }
             let active: Vec<bool> = (0..xy.len()).map(|k| k != inactive).collect();
             let want = full_scan(&r, &xy, &active);
-            let grid = grid_of(&xy, w, h);
+            let grid = grid_of(&xy);
             for how in [Search::Auto, Search::List, Search::Rings] {
                 let mut out = vec![None; xy.len()];
                 search_into(&r, &xy, &active, &grid, &mut out, how);
@@ -412,7 +414,7 @@ mod tests {
     fn empty_area_targets_own_corner_block_cells() {
         let r = raster();
         let mut out = [None; 2];
-        targets_into(&r, &[[1.2, 1.3], [39.0, 19.0]], &[true, true], &grid_of(&[[1.2, 1.3], [39.0, 19.0]], 40.0, 20.0), &mut out);
+        targets_into(&r, &[[1.2, 1.3], [39.0, 19.0]], &[true, true], &grid_of(&[[1.2, 1.3], [39.0, 19.0]]), &mut out);
         // Drone 0 sits in block (0, 0): its nearest open map cell is the one it is in; drone 1 sits
         // on a map-cell corner, where the lowest-index cell wins.
         assert_eq!(out[0], Some([1.5, 1.5]));
@@ -424,14 +426,14 @@ mod tests {
         let mut r = raster();
         r.update(0, &Rect { x0: 0.0, y0: 0.0, x1: 20.0, y1: 20.0 }, 0.9, 0);
         let mut out = [None; 2];
-        targets_into(&r, &[[1.0, 1.0], [2.0, 2.0]], &[true, true], &grid_of(&[[1.0, 1.0], [2.0, 2.0]], 40.0, 20.0), &mut out);
+        targets_into(&r, &[[1.0, 1.0], [2.0, 2.0]], &[true, true], &grid_of(&[[1.0, 1.0], [2.0, 2.0]]), &mut out);
         // Nearest open block to (1, 1) is x ∈ [20, 25]: its nearest open map cell is at x = 20.5.
         let t = out[0].unwrap();
         assert_eq!(t[0], 20.5);
         // Drone 1 owns nothing closer than drone 0 does, so it takes the nearest open block.
         assert!(out[1].is_some());
         r.update(1, &Rect { x0: 20.0, y0: 0.0, x1: 40.0, y1: 20.0 }, 0.9, 0);
-        targets_into(&r, &[[1.0, 1.0], [2.0, 2.0]], &[true, true], &grid_of(&[[1.0, 1.0], [2.0, 2.0]], 40.0, 20.0), &mut out);
+        targets_into(&r, &[[1.0, 1.0], [2.0, 2.0]], &[true, true], &grid_of(&[[1.0, 1.0], [2.0, 2.0]]), &mut out);
         assert_eq!(out, [None, None]);
     }
 
@@ -441,7 +443,7 @@ mod tests {
         let mut out = [None; 2];
         // Both drones at the west end, drone 1 slightly east: the east blocks are drone 1's, and
         // drone 0 keeps the nearest block (its own).
-        targets_into(&r, &[[2.5, 10.0], [7.5, 10.0]], &[true, true], &grid_of(&[[2.5, 10.0], [7.5, 10.0]], 40.0, 20.0), &mut out);
+        targets_into(&r, &[[2.5, 10.0], [7.5, 10.0]], &[true, true], &grid_of(&[[2.5, 10.0], [7.5, 10.0]]), &mut out);
         assert!(out[0].unwrap()[0] < 5.0);
         assert!(out[1].unwrap()[0] >= 5.0 && out[1].unwrap()[0] < 10.0);
     }

@@ -198,7 +198,7 @@ mod tests {
             let rects: Vec<Rect> = xy.iter().zip(&pts).map(|(p, q)| Rect::square(p[0], p[1], q.2)).collect();
             let want = analyze(&xy, &rects, 2.0);
             let mut grid = DroneGrid::default();
-            grid.rebuild(&xy, side, side);
+            grid.rebuild(&xy);
             let mut got = SwarmGeometry::default();
             analyze_with(&xy, &rects, 2.0, Some(&grid), &mut got);
             prop_assert_eq!(got, want);

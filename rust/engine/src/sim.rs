@@ -164,8 +164,7 @@ impl Sim {
 
     /// Rebuilds the drone grid and the swarm geometry from the current positions and footprints.
     pub(crate) fn refresh_geometry(&mut self) {
-        let b = self.area.bounds();
-        self.grid.rebuild(&self.xy, b.x1, b.y1);
+        self.grid.rebuild(&self.xy);
         analyze_with(&self.xy, &self.footprints, self.cfg.drones.r_safe_m, Some(&self.grid), &mut self.geometry);
     }
 

@@ -2,8 +2,8 @@
 //! drone queries (frontier ownership, nearest neighbours) and pair terms (overlap, separation)
 //! look at the drones near a point instead of all N.
 //!
-//! Buckets are squares of side `cell_m` over the area's bounding box (positions outside are
-//! clamped into the border buckets); about one bucket per drone. The drones of a bucket are
+//! Buckets are squares of side `cell_m` over the positions' bounding box; about one bucket per
+//! drone. The drones of a bucket are
 //! listed in increasing index. Every query returns exactly what a scan over all drones returns,
 //! ties included (lexicographic on (squared distance, index), the distances computed by the same
 //! expression), which the tests check against brute force.
@@ -14,6 +14,8 @@ pub struct DroneGrid {
     pub cell_m: f64,
     pub nx: usize,
     pub ny: usize,
+    /// South-west corner of bucket (0, 0): the positions' minimum x and y.
+    origin: [f64; 2],
     inv_cell: f64,
     /// Drones of bucket b: `items[start[b]..start[b + 1]]`, increasing index.
     start: Vec<u32>,
@@ -28,15 +30,29 @@ pub fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
 }
 
 impl DroneGrid {
-    /// Rebuilds the grid for `xy` over `[0, w] × [0, h]` (no allocation once sized for this N).
-    pub fn rebuild(&mut self, xy: &[[f64; 2]], w: f64, h: f64) {
+    /// Rebuilds the grid for `xy` over the positions' bounding box, about one drone per bucket
+    /// (no allocation once sized for this N). Sized on the swarm, not the area, so a swarm
+    /// clustered in a corner of a large area still spreads over many buckets.
+    pub fn rebuild(&mut self, xy: &[[f64; 2]]) {
         let n = xy.len().max(1);
-        // About one bucket per drone, at most 2^10 per axis.
-        let side = ((w * h / n as f64).sqrt()).max(w.max(h) / 1024.0).max(1e-6);
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in xy {
+            for a in 0..2 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+        if xy.is_empty() {
+            (lo, hi) = ([0.0; 2], [0.0; 2]);
+        }
+        let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
+        // At most 1024 buckets per axis; a line of drones gets a row of buckets.
+        let side = (w * h / n as f64).sqrt().max(w.max(h) / n as f64).max(w.max(h) / 1024.0).max(1e-6);
+        self.origin = lo;
         self.cell_m = side;
         self.inv_cell = 1.0 / side;
-        self.nx = ((w / side).ceil() as usize).clamp(1, 1024);
-        self.ny = ((h / side).ceil() as usize).clamp(1, 1024);
+        self.nx = ((w / side) as usize + 1).min(1024);
+        self.ny = ((h / side) as usize + 1).min(1024);
         let nb = self.nx * self.ny;
         self.start.clear();
         self.start.resize(nb + 1, 0);
@@ -66,11 +82,13 @@ impl DroneGrid {
         self.start = fill;
     }
 
-    /// Bucket coordinates of a point (clamped into the grid).
+    /// Bucket coordinates of a point, clamped into the grid. Clamping is the projection onto the
+    /// grid's box, which brings a point no nearer to any bucket, so the ring gaps stay lower
+    /// bounds for points outside the box too.
     #[inline]
     pub fn coords(&self, p: [f64; 2]) -> (usize, usize) {
-        let i = ((p[0] * self.inv_cell).max(0.0) as usize).min(self.nx - 1);
-        let j = ((p[1] * self.inv_cell).max(0.0) as usize).min(self.ny - 1);
+        let i = (((p[0] - self.origin[0]) * self.inv_cell).max(0.0) as usize).min(self.nx - 1);
+        let j = (((p[1] - self.origin[1]) * self.inv_cell).max(0.0) as usize).min(self.ny - 1);
         (i, j)
     }
 
@@ -90,28 +108,61 @@ impl DroneGrid {
     /// Calls `f` with every drone of the buckets on the Chebyshev ring `r` around bucket
     /// `(bi, bj)` (r = 0: the bucket itself); false when the ring lies wholly outside the grid.
     pub fn ring(&self, bi: usize, bj: usize, r: usize, mut f: impl FnMut(usize)) -> bool {
+        self.ring_until(bi, bj, r, |k| {
+            f(k);
+            false
+        })
+        .is_some()
+    }
+
+    /// [`DroneGrid::ring`] that stops at the first drone for which `f` returns true:
+    /// `Some(stopped)`, or `None` when the ring lies wholly outside the grid.
+    pub fn ring_until(&self, bi: usize, bj: usize, r: usize, mut f: impl FnMut(usize) -> bool) -> Option<bool> {
         let (i0, i1) = (bi as isize - r as isize, bi as isize + r as isize);
         let (j0, j1) = (bj as isize - r as isize, bj as isize + r as isize);
-        let (ci0, ci1) = (i0.max(0), i1.min(self.nx as isize - 1));
-        let (cj0, cj1) = (j0.max(0), j1.min(self.ny as isize - 1));
-        if ci0 > ci1 || cj0 > cj1 || (i0 < 0 && i1 >= self.nx as isize && j0 < 0 && j1 >= self.ny as isize) {
-            return false;
+        if i0 < 0 && i1 >= self.nx as isize && j0 < 0 && j1 >= self.ny as isize {
+            return None;
         }
-        for j in cj0..=cj1 {
-            let edge_row = j == j0 || j == j1;
-            let mut visit = |i: isize| self.in_bucket(i as usize, j as usize).iter().for_each(|&k| f(k as usize));
-            if edge_row {
-                (ci0..=ci1).for_each(&mut visit);
+        let (ci0, ci1) = (i0.max(0) as usize, i1.min(self.nx as isize - 1) as usize);
+        let mut visit = |i: usize, j: usize| self.in_bucket(i, j).iter().any(|&k| f(k as usize));
+        for j in j0.max(0)..=j1.min(self.ny as isize - 1) {
+            let j = j as usize;
+            let stopped = if j as isize == j0 || j as isize == j1 {
+                (ci0..=ci1).any(|i| visit(i, j))
             } else {
-                if i0 >= 0 {
-                    visit(i0);
-                }
-                if i1 < self.nx as isize && i1 != i0 {
-                    visit(i1);
-                }
+                (i0 >= 0 && visit(i0 as usize, j)) || ((i1 as usize) < self.nx && visit(i1 as usize, j))
+            };
+            if stopped {
+                return Some(true);
             }
         }
-        true
+        Some(false)
+    }
+
+    /// Whether drone `k` is the drone nearest to `c` among those `keep` accepts (ties to the
+    /// lowest index), `d2k` being its squared distance to `c`: [`DroneGrid::nearest`]`== k`,
+    /// stopping at the first drone that beats it.
+    pub fn is_nearest(&self, xy: &[[f64; 2]], c: [f64; 2], k: usize, d2k: f64, keep: impl Fn(usize) -> bool) -> bool {
+        let (bi, bj) = self.coords(c);
+        for r in 0.. {
+            let gap = self.ring_gap_m(r);
+            if r > 0 && gap * gap > d2k {
+                return true;
+            }
+            let beaten = self.ring_until(bi, bj, r, |j| {
+                if j == k || !keep(j) {
+                    return false;
+                }
+                let d = dist2(c, xy[j]);
+                d < d2k || (d == d2k && j < k)
+            });
+            match beaten {
+                None => return true,
+                Some(true) => return false,
+                Some(false) => {}
+            }
+        }
+        unreachable!("the rings leave the grid")
     }
 
     /// A lower bound of the distance from a point of bucket `(bi, bj)` to any point of a bucket on
@@ -166,7 +217,7 @@ mod tests {
             // Half the points on a coarse lattice (ties and shared positions).
             let xy: Vec<[f64; 2]> = pts.iter().map(|&(i, j, f)| if f < 0.5 { [i as f64 * 15.0, j as f64 * 15.0] } else { [f * w, (1.0 - f) * h] }).collect();
             let mut g = DroneGrid::default();
-            g.rebuild(&xy, w, h);
+            g.rebuild(&xy);
             for &(qx, qy) in &queries {
                 let c = [qx * w, qy * h];
                 let keep = |k: usize| k % 4 != skip;
@@ -176,6 +227,9 @@ mod tests {
                     if d < want.0 { want = (d, k); }
                 }
                 prop_assert_eq!(g.nearest(&xy, c, keep), want);
+                for k in (0..xy.len()).filter(|&k| keep(k)) {
+                    prop_assert_eq!(g.is_nearest(&xy, c, k, dist2(c, xy[k]), keep), k == want.1);
+                }
             }
             let mut seen: Vec<usize> = (0..g.nx).flat_map(|i| (0..g.ny).map(move |j| (i, j))).flat_map(|(i, j)| g.in_bucket(i, j).to_vec()).map(|k| k as usize).collect();
             seen.sort_unstable();
