@@ -1,6 +1,7 @@
 """Agent-steps/s of the native batched VecEnv vs SuperSuit over our ParallelEnv vs VMAS on CPU.
 
     python benchmarks/vector_throughput.py                  # N=3, M=64 and 256, both raster cells
+    python benchmarks/vector_throughput.py --m 64 256 1024 4096 --cells 0.1   # issue 14's sizes
     python benchmarks/vector_throughput.py --ppo            # + PPO training env-steps/s (learner included)
     python benchmarks/vector_throughput.py --json out.json
 
@@ -16,6 +17,12 @@ Rows:
 * ``supersuit``: ``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(CoverageEnv), M,
   base_class="stable_baselines3")``, in-process (``num_cpus=0``).
 * ``vmas``: VMAS ``simple_spread`` with N agents, M envs, ``device="cpu"``, continuous actions.
+
+Every ``native raw 1thr`` row also reports the memory per env: the growth of a fresh process's
+resident set from building, resetting and stepping the batch 100 times, divided by M (pages the
+raster never touches are not resident). A batch the engine refuses (its estimate above half the machine's memory) is
+printed as refused, with the engine's message. SuperSuit is run only for M ≤ ``--supersuit-max-m``
+(default 256: it holds M Python envs).
 
 The raster cell matters for memory (2 B quality + 4 B first-step per cell): the default 0.1 m is
 1e6 cells = 6 MB per env; 0.5 m is 4e4 cells = 0.24 MB per env. Both are measured.
@@ -69,12 +76,37 @@ def _time_random_steps(env, shape, agents_per_step, seconds, **kw):
     return _timeit(step, agents_per_step, seconds, **kw)
 
 
+def _rss_bytes():
+    """Resident set of this process, bytes (Linux; 0 elsewhere)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
 def bench_native_raw(m, n, cell, seconds, threads=2):
     from swarmcover import vector
 
     env = vector.BatchCoverageEnv(m, n_drones=n, raster_cell_m=cell, threads=threads)
     env.reset(seed=0)
     return _time_random_steps(env, (m, n, 3), m * n, seconds)
+
+
+def memory_per_env(m, n, cell, steps=100):
+    """Resident bytes per env of a fresh process's batch after a reset and ``steps`` random steps
+    (a fresh process, so memory freed by earlier rows is not reused and hidden)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np, sys; sys.path.insert(0, %r); import vector_throughput as vt; from swarmcover import vector;"
+        "b = vt._rss_bytes(); e = vector.BatchCoverageEnv(%d, n_drones=%d, raster_cell_m=%r); e.reset(seed=0);"
+        "[e.step(np.random.default_rng(i).uniform(-1, 1, (%d, %d, 3)).astype(np.float32)) for i in range(%d)];"
+        "print((vt._rss_bytes() - b) / %d)"
+    ) % (os.path.dirname(os.path.abspath(__file__)), m, n, cell, m, n, steps, m)
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout
+    return float(out.strip().splitlines()[-1])
 
 
 def bench_native_sb3(m, n, cell, seconds):
@@ -142,6 +174,8 @@ def main(argv=None):
     ap.add_argument("--seconds", type=float, default=3.0, help="timing window per row")
     ap.add_argument("--no-vmas", action="store_true")
     ap.add_argument("--no-supersuit", action="store_true")
+    ap.add_argument("--no-sb3", action="store_true", help="skip the SB3 VecEnv rows (needs swarmcover[train])")
+    ap.add_argument("--supersuit-max-m", type=int, default=256, help="run SuperSuit only up to this M")
     ap.add_argument("--ppo", action="store_true", help="also measure PPO training throughput (M=64)")
     ap.add_argument("--ppo-timesteps", type=int, default=49152)
     ap.add_argument("--json", help="write the results here")
@@ -150,16 +184,24 @@ def main(argv=None):
     print(f"# vector_throughput  N={a.n}  cpus={os.cpu_count()}  {platform.processor() or platform.machine()}  load={os.getloadavg()[0]:.2f}")
     rows = []
 
-    def row(name, m, cell, v):
-        rows.append({"impl": name, "M": m, "N": a.n, "cell_m": cell, "agent_steps_per_s": v})
-        print(f"{name:<18} M={m:<4} cell={'-' if cell is None else cell:<4} {v:>13,.0f} agent-steps/s", flush=True)
+    def row(name, m, cell, v, mem=None):
+        rows.append({"impl": name, "M": m, "N": a.n, "cell_m": cell, "agent_steps_per_s": v, "memory_per_env_mb": mem})
+        tail = "" if mem is None else f"   {mem:7.2f} MB per env (resident)"
+        print(f"{name:<18} M={m:<4} cell={'-' if cell is None else cell:<4} {v:>13,.0f} agent-steps/s{tail}", flush=True)
+
+    from swarmcover.errors import SwarmcoverError
 
     for m in a.m:
         for cell in a.cells:
-            row("native raw 2thr", m, cell, bench_native_raw(m, a.n, cell, a.seconds, threads=2))
-            row("native raw 1thr", m, cell, bench_native_raw(m, a.n, cell, a.seconds, threads=1))
-            row("native SB3", m, cell, bench_native_sb3(m, a.n, cell, a.seconds))
-        if not a.no_supersuit:
+            try:
+                row("native raw 2thr", m, cell, bench_native_raw(m, a.n, cell, a.seconds, threads=2))
+                row("native raw 1thr", m, cell, bench_native_raw(m, a.n, cell, a.seconds, threads=1), memory_per_env(m, a.n, cell) / 1e6)
+                if not a.no_sb3:
+                    row("native SB3", m, cell, bench_native_sb3(m, a.n, cell, a.seconds))
+            except SwarmcoverError as e:
+                rows.append({"impl": "native", "M": m, "N": a.n, "cell_m": cell, "refused": str(e)})
+                print(f"native             M={m:<4} cell={cell:<4} refused: {e}", flush=True)
+        if not a.no_supersuit and m <= a.supersuit_max_m:
             row("supersuit", m, a.cells[0], bench_supersuit(m, a.n, a.cells[0], a.seconds))
         if not a.no_vmas:
             row("vmas simple_spread", m, None, bench_vmas(m, a.n, a.seconds))

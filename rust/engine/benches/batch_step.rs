@@ -2,6 +2,11 @@
 //! N = 3 drones (random actions, auto-reset), on 1 and 2 threads, at a 0.5 m raster cell and, for
 //! M = 64, at the default 0.1 m (`cell0.1`; 6 MB of raster per environment, so this one measures
 //! memory traffic). Throughput is reported in agent-steps (M·N per call).
+//!
+//! After the criterion groups, the default config (0.1 m raster, N = 3, one thread) at M = 64 and
+//! M = 1024 prints ns per agent-step (best of five rounds of 60 steps) and the memory per
+//! environment: the resident-set growth of this process from building and resetting the batch
+//! (pages the raster never touches are not resident) and the engine's own estimate.
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use swarmcover::batch::{BatchWorld, StepBuffers};
 use swarmcover::config::{CoverageConfig, ScenarioConfig};
@@ -38,4 +43,44 @@ criterion_group! {
     config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(3)).warm_up_time(std::time::Duration::from_secs(1));
     targets = bench
 }
-criterion_main!(benches);
+/// Resident set of this process, bytes (Linux `/proc/self/statm`; 0 elsewhere).
+fn rss_bytes() -> f64 {
+    let pages = std::fs::read_to_string("/proc/self/statm").ok().and_then(|t| t.split_whitespace().nth(1)?.parse::<f64>().ok());
+    pages.unwrap_or(0.0) * 4096.0
+}
+
+/// ns per agent-step and memory per env of the default config at M envs, one thread.
+fn default_config_figures(m: usize) {
+    let cfg = ScenarioConfig { n_drones: 3, ..Default::default() };
+    let before = rss_bytes();
+    let mut b = BatchWorld::new(cfg.clone(), m, 1).unwrap();
+    let (n, d) = (b.n_drones(), b.obs_dim());
+    let mut obs = vec![0f32; m * n * d];
+    let mut tobs = vec![0f32; m * n * d];
+    let (mut rew, mut term, mut trunc, mut cov) = (vec![0f32; m], vec![0u8; m], vec![0u8; m], vec![0f32; m]);
+    b.reset(Some(0), &mut obs).unwrap();
+    let mut rng = SimRng::seed_from_u64(1);
+    let actions: Vec<Vec<f32>> = (0..16).map(|_| (0..m * n * 3).map(|_| rng.uniform_in(-1.0, 1.0) as f32).collect()).collect();
+    let mut best = f64::INFINITY;
+    for round in 0..6 {
+        let t0 = std::time::Instant::now();
+        for i in 0..60 {
+            b.step(&actions[i % actions.len()], StepBuffers { obs: &mut obs, reward: &mut rew, terminated: &mut term, truncated: &mut trunc, terminal_obs: &mut tobs, coverage: &mut cov }).unwrap();
+        }
+        let ns = t0.elapsed().as_nanos() as f64 / (60 * m * n) as f64;
+        if round > 0 {
+            best = best.min(ns); // round 0 warms up
+        }
+    }
+    let rss = (rss_bytes() - before) / m as f64;
+    let est = swarmcover::batch::estimated_batch_bytes(&cfg, m, d) / m as f64;
+    println!("default config M={m:<5} N=3 threads=1: {best:>7.0} ns per agent-step; memory per env {:.2} MB resident, {:.2} MB estimated", rss / 1e6, est / 1e6);
+}
+
+fn main() {
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+    for m in [64, 1024] {
+        default_config_figures(m);
+    }
+}
