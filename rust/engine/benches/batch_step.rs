@@ -7,32 +7,50 @@
 //! M = 1024 prints ns per agent-step (best of five rounds of 60 steps) and the memory per
 //! environment: the resident-set growth of this process from building and resetting the batch
 //! (pages the raster never touches are not resident) and the engine's own estimate.
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use criterion::{criterion_group, BenchmarkId, Criterion, Throughput};
 use swarmcover::batch::{BatchWorld, StepBuffers};
 use swarmcover::config::{CoverageConfig, ScenarioConfig};
 use swarmcover::rng::SimRng;
+
+/// A reset batch with its output buffers and a pool of random actions.
+struct Run {
+    b: BatchWorld,
+    obs: Vec<f32>,
+    tobs: Vec<f32>,
+    rew: Vec<f32>,
+    term: Vec<u8>,
+    trunc: Vec<u8>,
+    cov: Vec<f32>,
+    actions: Vec<Vec<f32>>,
+    i: usize,
+}
+
+impl Run {
+    fn new(cfg: ScenarioConfig, m: usize, threads: usize) -> Run {
+        let mut b = BatchWorld::new(cfg, m, threads).unwrap();
+        let (n, d) = (b.n_drones(), b.obs_dim());
+        let mut obs = vec![0f32; m * n * d];
+        b.reset(Some(0), &mut obs).unwrap();
+        let mut rng = SimRng::seed_from_u64(1);
+        let actions = (0..16).map(|_| (0..m * n * 3).map(|_| rng.uniform_in(-1.0, 1.0) as f32).collect()).collect();
+        Run { b, obs, tobs: vec![0f32; m * n * d], rew: vec![0f32; m], term: vec![0u8; m], trunc: vec![0u8; m], cov: vec![0f32; m], actions, i: 0 }
+    }
+
+    fn step(&mut self) {
+        self.i = (self.i + 1) % self.actions.len();
+        let out = StepBuffers { obs: &mut self.obs, reward: &mut self.rew, terminated: &mut self.term, truncated: &mut self.trunc, terminal_obs: &mut self.tobs, coverage: &mut self.cov };
+        self.b.step(&self.actions[self.i], out).unwrap();
+    }
+}
 
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("batch_step");
     for &(m, cell_m) in &[(64usize, 0.5), (256, 0.5), (64, 0.1)] {
         for &threads in &[1usize, 2] {
             let cfg = ScenarioConfig { n_drones: 3, max_cycles: 2000, coverage: CoverageConfig { cell_m, map_cell_m: 1.0 }, ..Default::default() };
-            let mut b = BatchWorld::new(cfg, m, threads).unwrap();
-            let (n, d) = (b.n_drones(), b.obs_dim());
-            let mut obs = vec![0f32; m * n * d];
-            let mut tobs = vec![0f32; m * n * d];
-            let (mut rew, mut term, mut trunc, mut cov) = (vec![0f32; m], vec![0u8; m], vec![0u8; m], vec![0f32; m]);
-            b.reset(Some(0), &mut obs).unwrap();
-            let mut rng = SimRng::seed_from_u64(1);
-            let actions: Vec<Vec<f32>> = (0..64).map(|_| (0..m * n * 3).map(|_| rng.uniform_in(-1.0, 1.0) as f32).collect()).collect();
-            let mut i = 0;
-            g.throughput(Throughput::Elements((m * n) as u64));
-            g.bench_function(BenchmarkId::new(format!("M{m}_N3_cell{cell_m}"), format!("threads{threads}")), |bch| {
-                bch.iter(|| {
-                    i = (i + 1) % actions.len();
-                    b.step(&actions[i], StepBuffers { obs: &mut obs, reward: &mut rew, terminated: &mut term, truncated: &mut trunc, terminal_obs: &mut tobs, coverage: &mut cov }).unwrap();
-                })
-            });
+            let mut run = Run::new(cfg, m, threads);
+            g.throughput(Throughput::Elements((m * 3) as u64));
+            g.bench_function(BenchmarkId::new(format!("M{m}_N3_cell{cell_m}"), format!("threads{threads}")), |bch| bch.iter(|| run.step()));
         }
     }
     g.finish();
@@ -53,20 +71,12 @@ fn rss_bytes() -> f64 {
 fn default_config_figures(m: usize) {
     let cfg = ScenarioConfig { n_drones: 3, ..Default::default() };
     let before = rss_bytes();
-    let mut b = BatchWorld::new(cfg.clone(), m, 1).unwrap();
-    let (n, d) = (b.n_drones(), b.obs_dim());
-    let mut obs = vec![0f32; m * n * d];
-    let mut tobs = vec![0f32; m * n * d];
-    let (mut rew, mut term, mut trunc, mut cov) = (vec![0f32; m], vec![0u8; m], vec![0u8; m], vec![0f32; m]);
-    b.reset(Some(0), &mut obs).unwrap();
-    let mut rng = SimRng::seed_from_u64(1);
-    let actions: Vec<Vec<f32>> = (0..16).map(|_| (0..m * n * 3).map(|_| rng.uniform_in(-1.0, 1.0) as f32).collect()).collect();
+    let mut run = Run::new(cfg.clone(), m, 1);
+    let (n, d) = (run.b.n_drones(), run.b.obs_dim());
     let mut best = f64::INFINITY;
     for round in 0..6 {
         let t0 = std::time::Instant::now();
-        for i in 0..60 {
-            b.step(&actions[i % actions.len()], StepBuffers { obs: &mut obs, reward: &mut rew, terminated: &mut term, truncated: &mut trunc, terminal_obs: &mut tobs, coverage: &mut cov }).unwrap();
-        }
+        (0..60).for_each(|_| run.step());
         let ns = t0.elapsed().as_nanos() as f64 / (60 * m * n) as f64;
         if round > 0 {
             best = best.min(ns); // round 0 warms up
