@@ -32,7 +32,7 @@
 //! ```
 
 use crate::coverage::CoverageRaster;
-use crate::spatial::{dist2, DroneGrid};
+use crate::spatial::{dist2, insert_nearest, DroneGrid};
 
 /// Below this many (open block, drone) pairs the open-block list is scanned directly.
 const LIST_SCAN_MAX_PAIRS: usize = 512;
@@ -213,11 +213,8 @@ fn voronoi_reach2(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[boo
             let (bi, bj) = dg.coords(xy[k]);
             for r in 0..=2 {
                 dg.ring(bi, bj, r, |j| {
-                    let cand = (dist2(xy[j], xy[k]), j);
-                    let last = &mut near[VORONOI_MAX_DRONES - 1];
-                    if j != k && active[j] && (cand.0 < last.0 || (cand.0 == last.0 && cand.1 < last.1)) {
-                        *last = cand;
-                        near.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                    if j != k && active[j] {
+                        insert_nearest(&mut near, (dist2(xy[j], xy[k]), j));
                     }
                 });
             }

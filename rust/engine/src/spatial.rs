@@ -29,6 +29,23 @@ pub fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1])
 }
 
+/// Keeps `order` the sorted (squared distance, index) list of the `order.len()` best candidates
+/// seen so far (ties by index): inserts `cand` if it beats the last.
+#[inline]
+pub fn insert_nearest(order: &mut [(f64, usize)], cand: (f64, usize)) {
+    let better = |a: (f64, usize), b: (f64, usize)| a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
+    let Some(&last) = order.last() else { return };
+    if !better(cand, last) {
+        return;
+    }
+    let mut i = order.len() - 1;
+    while i > 0 && better(cand, order[i - 1]) {
+        order[i] = order[i - 1];
+        i -= 1;
+    }
+    order[i] = cand;
+}
+
 impl DroneGrid {
     /// Rebuilds the grid for `xy` over the positions' bounding box, about one drone per bucket
     /// (no allocation once sized for this N). Sized on the swarm, not the area, so a swarm

@@ -15,7 +15,7 @@ use crate::coverage::Q_FULL;
 use crate::map::start_positions;
 use crate::scenario::{ObsBlock, ObsFrame, Rules};
 use crate::sim::{Advance, Sim};
-use crate::spatial::dist2;
+use crate::spatial::{dist2, insert_nearest};
 
 /// The paper's rules.
 #[derive(Debug)]
@@ -178,23 +178,8 @@ fn write_neighbours(sim: &Sim, k: usize, out: &mut [f32]) {
 fn nearest_others(sim: &Sim, k: usize, order: &mut [(f64, usize)]) {
     let n = sim.cfg.n_drones;
     let p = sim.xy[k];
-    fn better(a: (f64, usize), b: (f64, usize)) -> bool {
-        a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
-    }
-    fn insert(order: &mut [(f64, usize)], cand: (f64, usize)) {
-        let Some(&last) = order.last() else { return };
-        if !better(cand, last) {
-            return;
-        }
-        let mut i = order.len() - 1;
-        while i > 0 && better(cand, order[i - 1]) {
-            order[i] = order[i - 1];
-            i -= 1;
-        }
-        order[i] = cand;
-    }
     if n < crate::overlap::GRID_MIN_DRONES {
-        (0..n).filter(|&j| j != k).for_each(|j| insert(order, (dist2(sim.xy[j], p), j)));
+        (0..n).filter(|&j| j != k).for_each(|j| insert_nearest(order, (dist2(sim.xy[j], p), j)));
         return;
     }
     let g = &sim.grid;
@@ -205,7 +190,7 @@ fn nearest_others(sim: &Sim, k: usize, order: &mut [(f64, usize)]) {
         if r > 0 && order.last().is_none_or(|l| gap * gap > l.0) {
             break;
         }
-        if !g.ring(bi, bj, r, |j| if j != k { insert(order, (dist2(sim.xy[j], p), j)) }) {
+        if !g.ring(bi, bj, r, |j| if j != k { insert_nearest(order, (dist2(sim.xy[j], p), j)) }) {
             break;
         }
     }
