@@ -8,9 +8,10 @@ use crate::coverage::{CoverageDelta, CoverageRaster};
 use crate::dynamics::{input_bounds, integrate, integrate_on_map, scale_action, Role};
 use crate::geometry::{footprint_side_m, Area, Rect};
 use crate::map::{mask, Map};
-use crate::overlap::{analyze_into, SwarmGeometry};
+use crate::overlap::{analyze_with, SwarmGeometry};
 use crate::quality::QualityModel;
 use crate::rng::SimRng;
+use crate::spatial::DroneGrid;
 
 /// What the core did in one step, besides the state it keeps.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -58,6 +59,8 @@ pub struct Sim {
     /// in the same step count for the lower index) and whether the geofence stopped it.
     pub(crate) drone_delta: Vec<CoverageDelta>,
     pub(crate) geofence_hit: Vec<bool>,
+    /// The drones' planar positions bucketed for neighbour and ownership queries.
+    pub(crate) grid: DroneGrid,
     pub(crate) step_count: u64,
     /// Exact coverable area of this episode's map, m².
     pub(crate) coverable_area_m2: f64,
@@ -101,6 +104,7 @@ impl Sim {
             geometry: SwarmGeometry::default(),
             drone_delta: vec![CoverageDelta::default(); n],
             geofence_hit: vec![false; n],
+            grid: DroneGrid::default(),
             step_count: 0,
             cfg,
         };
@@ -165,8 +169,14 @@ impl Sim {
                 delta.add(d);
             }
         }
-        analyze_into(&self.xy, &self.footprints, self.cfg.drones.r_safe_m, &mut self.geometry);
+        self.refresh_geometry();
         delta
+    }
+
+    /// Rebuilds the drone grid and the swarm geometry from the current positions and footprints.
+    pub(crate) fn refresh_geometry(&mut self) {
+        self.grid.rebuild(&self.xy);
+        analyze_with(&self.xy, &self.footprints, self.cfg.drones.r_safe_m, Some(&self.grid), &mut self.geometry);
     }
 
     /// Moves every active drone by its normalised action (checked finite by the caller): the
