@@ -43,16 +43,15 @@ pub mod graph;
 pub mod machine;
 pub mod nmpc;
 pub mod planner;
+pub mod separation;
+mod swarm;
 
 use serde::{Deserialize, Serialize};
 use swarmcover::{ScenarioConfig, World};
 
 pub use error::ControlError;
 use machine::{detachment_excess, DetachmentPairs, StateMachine, SwarmState};
-use nmpc::{
-    collision_rows, NmpcProblem, NmpcSolution, Obstacle, QpStatus, SolverSettings, Weights,
-    DEFAULT_NORM_EPS,
-};
+use nmpc::{NmpcProblem, NmpcSolution, SolverSettings};
 use planner::Planner;
 
 /// Which reference altitude the drones track.
@@ -95,9 +94,16 @@ pub struct ControllerStats {
     pub fallbacks: u64,
     pub clarabel_calls: u64,
     pub ipm_iterations: u64,
-    /// Solves in which a collision slack was > 1e-6 m (the linearised (5) could not be met).
+    /// Solves in which the slack of a hard row ((5) against a committed drone, or a zone) was
+    /// > 1e-6 m: the linearised constraint could not be met.
     pub slack_active: u64,
     pub max_slack_m: f64,
+    /// Solves in which a follower entered the cell of a drone solved after it (soft row with
+    /// slack; that drone then gives way, `separation` module docs).
+    pub yields: u64,
+    /// Steps solved again because a follower was caught between drones solved before it and
+    /// could not meet (5) at k = 1; it then solves right after the leader (`swarm` module).
+    pub reorders: u64,
     /// Planner reference point X̄ for the next step and its last p / turning flag / flip count.
     pub reference_xy: [f64; 2],
     pub last_p_pct: f64,
@@ -365,116 +371,17 @@ impl ReferenceController {
         let preds: Vec<Vec<[f64; 3]>> = (0..self.n)
             .map(|j| self.prediction(&states[j], &self.plans[j]))
             .collect();
-        let mut actions = Vec::with_capacity(self.n);
-        let mut new_plans = Vec::with_capacity(self.n);
-        self.recorded.clear();
-        for i in 0..self.n {
-            let leader = i == 0;
-            let w: Weights = match (leader, tracking) {
-                (true, true) => m.leader_tracking,
-                (true, false) => m.leader_recovery,
-                (false, true) => m.follower_tracking,
-                (false, false) => m.follower_recovery,
-            };
-            let u_lin = self.shifted(&self.plans[i]);
-            let (collision, slack_weight) = if leader || d.r_safe_m <= 0.0 {
-                (vec![], vec![])
-            } else {
-                let obstacles: Vec<Obstacle<'_>> = (0..self.n)
-                    .filter(|&j| j != i)
-                    .map(|j| Obstacle {
-                        id: j,
-                        pos: states[j],
-                        pred: &preds[j],
-                        shares_margin: j != 0,
-                    })
-                    .collect();
-                collision_rows(
-                    &states[i], &preds[i], &obstacles, d.r_safe_m, cfg.dt_s, &u_max[i], m.n_c, i,
-                )
-            };
-            let neighbours = if !leader && w.w_f > 0.0 {
-                graph::chain_neighbours(i, self.n)
-                    .into_iter()
-                    .map(|j| preds[j].clone())
-                    .collect()
-            } else {
-                vec![]
-            };
-            let mut s0 = states[i];
-            s0[0] = s0[0].clamp(b.x0, b.x1);
-            s0[1] = s0[1].clamp(b.y0, b.y1);
-            s0[2] = s0[2].clamp(d.z_min_m, d.z_max_m);
-            let prob = NmpcProblem {
-                dt: cfg.dt_s,
-                n_p: m.n_p,
-                n_c: m.n_c,
-                s0,
-                u_prev: self.applied[i],
-                u_max: u_max[i],
-                s_min: [b.x0, b.y0, d.z_min_m],
-                s_max: [b.x1, b.y1, d.z_max_m],
-                tan_half_fov: self.tan_half,
-                r: m.r,
-                norm_eps: DEFAULT_NORM_EPS,
-                slack_penalty: m.slack_penalty,
-                weights: w,
-                x_ref: if w.w_p > 0.0 { x_ref.clone() } else { vec![] },
-                z_ref: z_refs[i],
-                leader: if !leader && w.w_l > 0.0 {
-                    preds[0].clone()
-                } else {
-                    vec![]
-                },
-                neighbours,
-                formation_z: if !leader && self.formation_altitude == FormationAltitude::Decoupled {
-                    preds[i]
-                        .iter()
-                        .map(|p| p[2].clamp(d.z_min_m, d.z_max_m))
-                        .collect()
-                } else {
-                    vec![]
-                },
-                collision,
-                n_slack: slack_weight.len(),
-                slack_weight,
-                u_lin,
-            };
-            let t_nmpc = std::time::Instant::now();
-            let sol = prob.solve(&self.settings)?;
-            self.stats.nmpc_time_s += t_nmpc.elapsed().as_secs_f64();
-            let s = &mut self.stats;
-            s.solves += 1;
-            match sol.status {
-                QpStatus::Unconstrained => s.qp_unconstrained += 1,
-                QpStatus::BoxActiveSet => s.qp_box_active_set += 1,
-                QpStatus::Solved => s.qp_solved += 1,
-                QpStatus::AlmostSolved => s.qp_almost_solved += 1,
-                QpStatus::Failed => s.qp_failed += 1,
-            }
-            s.fallbacks += sol.fallback as u64;
-            s.clarabel_calls += sol.clarabel_calls as u64;
-            s.ipm_iterations += sol.ipm_iterations as u64;
-            let smax = sol.slack.iter().copied().fold(0.0, f64::max);
-            if smax > 1e-6 {
-                s.slack_active += 1;
-            }
-            s.max_slack_m = s.max_slack_m.max(smax);
-            let u0 = [sol.u[0], sol.u[1], sol.u[2]];
-            actions.push([
-                u0[0] / u_max[i][0],
-                u0[1] / u_max[i][1],
-                u0[2] / u_max[i][2],
-            ]);
-            new_plans.push(sol.u.clone());
-            if self.record {
-                self.recorded.push((prob, sol));
-            }
-        }
-        for (i, p) in new_plans.into_iter().enumerate() {
-            self.applied[i] = [p[0], p[1], p[2]];
-            self.plans[i] = p;
-        }
+        let inputs = swarm::StepInputs {
+            states,
+            u_max,
+            preds: &preds,
+            x_ref: &x_ref,
+            z_refs: &z_refs,
+            bounds: b,
+            tracking,
+        };
+        let actions = self.solve_swarm(&inputs)?;
+        let (cfg, d) = (&self.cfg, &self.cfg.drones);
         let s = &mut self.stats;
         // Figures of the state this step acted on.
         if s.z_star.len() != self.n {

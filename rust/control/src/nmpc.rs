@@ -23,7 +23,7 @@
 //!
 //! Constraints: (6) |u_a(m)| ≤ u_max,a; (4) z_min ≤ z(k) ≤ z_max and the area 0 ≤ x, y ≤ W, H
 //! (the engine's border rule, so predictions stay true); (5) linearised as half-planes
-//! n_{jk}ᵀX(k) ≥ c_{jk} − σ_j ([`HalfPlane`], built by [`collision_rows`]). Because ‖·‖ is convex,
+//! n_{jk}ᵀX(k) ≥ c_{jk} − σ_j ([`HalfPlane`], built by [`crate::separation`]). Because ‖·‖ is convex,
 //! nᵀd ≤ ‖d‖ for a unit n, so a point that satisfies a half-plane with σ = 0 is truly
 //! collision-free (inner approximation). The QP is always feasible: U = 0 satisfies (4), (6) when
 //! s(0) is within the limits, and σ absorbs the half-planes.
@@ -752,120 +752,10 @@ pub fn box_active_set(p: &DMatrix<f64>, q: &DVector<f64>, u_max: &[f64; 3]) -> O
     None
 }
 
-/// Slack-penalty multiplier of the rows against the leader. The leader ignores (5), so a follower
-/// caught between the leader and other followers cannot meet every row. (5) binds follower
-/// pairs; against the leader it is the follower's courtesy, so those rows yield first (the
-/// weights compared are in `docs/decisions.md`).
-pub const LEADER_SLACK_WEIGHT: f64 = 0.1;
-
-/// Another drone, as an obstacle for (5): its predicted planar positions X̂_j(k), k = 1…N_p, and
-/// whether it takes half of the margin itself (a follower running the same rule) or none (the
-/// leader, which ignores (5)).
-#[derive(Clone, Debug)]
-pub struct Obstacle<'a> {
-    /// The obstacle's drone index (for the deterministic fallback direction).
-    pub id: usize,
-    /// Measured state now.
-    pub pos: [f64; 3],
-    pub pred: &'a [[f64; 3]],
-    pub shares_margin: bool,
-}
-
-/// Builds the linearised collision rows (5) of drone i against `obstacles`.
-///
-/// Against a follower (which applies the same rule) the margin is split, buffered-Voronoi style,
-/// on the *measured* positions both drones know: n = (s_i − s_j)/‖·‖ and
-/// nᵀX_i(k) ≥ nᵀ(s_i + s_j)/2 + R_safe for every k, so the two drones' rows together imply
-/// nᵀ(X_i − X_j) ≥ 2R_safe, and U = 0 satisfies them whenever the pair is 2R_safe apart now.
-/// (Planes from the predicted trajectories go stale between two drones pushing against each
-/// other: `docs/decisions.md`.) Against the leader, which ignores (5), the follower takes the whole
-/// margin along the leader's predicted trajectory: n_k = (X̂_i(k) − X̂_1(k))/‖·‖ (own prediction
-/// `own_pred` = the linearisation point) and n_kᵀX_i(k) ≥ n_kᵀX̂_1(k) + 2R_safe. Rows that cannot become active within the input box from
-/// s(0) are dropped (exactly redundant). Every leader row has its own slack: with one slack per
-/// obstacle, a row at k = N_p that cannot be met would relax the k = 1 row for free. Follower planes are hard when the pair meets
-/// them now (U = 0 is then feasible for them), else they share one slack. `salt` is drone i's
-/// index.
-#[allow(clippy::too_many_arguments)]
-pub fn collision_rows(
-    s0: &[f64; 3],
-    own_pred: &[[f64; 3]],
-    obstacles: &[Obstacle<'_>],
-    r_safe: f64,
-    dt: f64,
-    u_max: &[f64; 3],
-    n_c: usize,
-    salt: usize,
-) -> (Vec<HalfPlane>, Vec<f64>) {
-    let mut rows = vec![];
-    let mut weights = vec![];
-    let mut n_slack = 0;
-    for ob in obstacles {
-        // Follower planes are static: U = 0 meets them iff the pair meets them now. Those get
-        // hard rows; a pair that is already too close shares one slack over its rows.
-        let mut pair_slack: Option<usize> = None;
-        let n_p = own_pred.len().min(ob.pred.len());
-        for k in 1..=n_p {
-            // A static plane (follower pair) is linear in X(k), and X(k) is piecewise linear in
-            // k with breaks at k = 1…N_c: the rows at k = 1…N_c and N_p imply the others.
-            if ob.shares_margin && k > n_c && k < n_p {
-                continue;
-            }
-            let (xi, xj) = if ob.shares_margin {
-                (*s0, ob.pos)
-            } else {
-                (own_pred[k - 1], ob.pred[k - 1])
-            };
-            let (mut dx, mut dy) = (xi[0] - xj[0], xi[1] - xj[1]);
-            let mut d = (dx * dx + dy * dy).sqrt();
-            if d < 1e-6 {
-                // Coincident predictions: fall back on the measured offset, then on a fixed
-                // direction that depends on the pair (deterministic).
-                dx = s0[0] - ob.pos[0];
-                dy = s0[1] - ob.pos[1];
-                d = (dx * dx + dy * dy).sqrt();
-                if d < 1e-6 {
-                    let (lo, hi) = (salt.min(ob.id), salt.max(ob.id));
-                    let ang = 2.399963229728653 * (lo * 257 + hi) as f64;
-                    let sg = if salt < ob.id { 1.0 } else { -1.0 };
-                    dx = sg * ang.cos();
-                    dy = sg * ang.sin();
-                    d = 1.0;
-                }
-            }
-            let n = [dx / d, dy / d];
-            let c = if ob.shares_margin {
-                n[0] * 0.5 * (xi[0] + xj[0]) + n[1] * 0.5 * (xi[1] + xj[1]) + r_safe
-            } else {
-                n[0] * xj[0] + n[1] * xj[1] + 2.0 * r_safe
-            };
-            let reach = dt * k as f64 * (n[0].abs() * u_max[0] + n[1].abs() * u_max[1]);
-            if n[0] * s0[0] + n[1] * s0[1] - reach >= c {
-                continue;
-            }
-            let slack = if ob.shares_margin {
-                if n[0] * s0[0] + n[1] * s0[1] >= c {
-                    None
-                } else {
-                    Some(*pair_slack.get_or_insert_with(|| {
-                        weights.push(1.0);
-                        n_slack += 1;
-                        n_slack - 1
-                    }))
-                }
-            } else {
-                weights.push(LEADER_SLACK_WEIGHT);
-                n_slack += 1;
-                Some(n_slack - 1)
-            };
-            rows.push(HalfPlane { k, slack, n, c });
-        }
-    }
-    (rows, weights)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::separation::{collision_rows, Obstacle, ObstacleKind, RowContext, Rows};
     use proptest::prelude::*;
 
     fn base() -> NmpcProblem {
@@ -940,7 +830,7 @@ mod tests {
 
     #[test]
     fn collision_rows_hold_and_are_collision_free() {
-        // Follower heading into a parked follower: the half-plane stops it at R_safe from the midpoint.
+        // Follower heading for a committed drone parked ahead: the rows stop it 2·R_safe short.
         let mut p = base();
         p.weights = Weights {
             w_l: 15.0,
@@ -954,17 +844,14 @@ mod tests {
         p.z_ref = 6.0;
         let other = vec![[14.05, 10.0, 6.0]; 5];
         let own: Vec<[f64; 3]> = vec![p.s0; 5];
-        let obs = [Obstacle {
-            id: 1,
-            pos: other[0],
-            pred: &other,
-            shares_margin: true,
-        }];
-        let (rows, sw) = collision_rows(&p.s0, &own, &obs, 2.0, p.dt, &p.u_max, 2, 0);
-        assert!(!rows.is_empty());
-        p.collision = rows;
-        p.n_slack = sw.len();
-        p.slack_weight = sw;
+        let ctx = RowContext { s0: p.s0, own_pred: &own, dt: p.dt, u_max: p.u_max, n_c: 2, id: 1 };
+        let obs = [Obstacle { id: 2, pos: other[0], traj: &other, kind: ObstacleKind::Committed }];
+        let mut rows = Rows::default();
+        collision_rows(&ctx, &obs, 2.0, &mut rows);
+        assert!(!rows.rows.is_empty() && rows.hard.iter().all(|&h| h));
+        p.collision = rows.rows;
+        p.n_slack = rows.slack_weight.len();
+        p.slack_weight = rows.slack_weight;
         let s = p
             .solve(&SolverSettings {
                 qp_iterations: 5,
@@ -977,7 +864,7 @@ mod tests {
         ));
         for k in 1..=5 {
             let x = p.predict(&s.u, k);
-            assert!(x[0] <= 14.05 - 2.0 - 0.025 + 1e-6, "k={k} x={}", x[0]);
+            assert!(x[0] <= 14.05 - 4.0 + 1e-6, "k={k} x={}", x[0]);
         }
         assert!(s.slack.iter().all(|&v| v < 1e-6));
     }

@@ -2,7 +2,8 @@
 use proptest::prelude::*;
 use swarmcover::{ScenarioConfig, World};
 use swarmcover_control::machine::SwarmState;
-use swarmcover_control::nmpc::{collision_rows, Obstacle, QpStatus};
+use swarmcover_control::nmpc::QpStatus;
+use swarmcover_control::separation::{collision_rows, Obstacle, ObstacleKind, RowContext, Rows};
 use swarmcover_control::{ControlError, ReferenceController, Variant};
 
 fn actions(seed: u64, steps: usize, variant: Variant) -> Vec<Vec<[f64; 3]>> {
@@ -83,25 +84,29 @@ fn recovery_weights_are_table_one_and_followers_get_chain_neighbours() {
 }
 
 proptest! {
-    /// Two followers that both satisfy their static planes (σ = 0) are 2·R_safe apart.
+    /// Drone i solved first with plan ui (its committed trajectory); drone j solved after it:
+    /// if j's plan meets its hard rows at k = 1 with σ = 0, the pair is 2·R_safe apart at the
+    /// next step, and j's yield row towards i is soft.
     #[test]
-    fn follower_planes_imply_separation(ax in 0.0f64..20.0, ay in 0.0f64..20.0, ang in 0.0f64..6.28, d in 4.0f64..8.0,
-                                        ui in prop::array::uniform2(-1.0f64..1.0), uj in prop::array::uniform2(-1.0f64..1.0)) {
+    fn committed_rows_imply_separation(ax in 0.0f64..20.0, ay in 0.0f64..20.0, ang in 0.0f64..6.28, d in 3.0f64..8.0,
+                                       ui in prop::array::uniform2(-1.0f64..1.0), uj in prop::array::uniform2(-1.0f64..1.0)) {
         let si = [ax, ay, 8.0];
         let sj = [ax + d * ang.cos(), ay + d * ang.sin(), 8.0];
-        let pi = vec![si; 5];
-        let pj = vec![sj; 5];
-        let (ri, _) = collision_rows(&si, &pi, &[Obstacle { id: 2, pos: sj, pred: &pj, shares_margin: true }], 2.0, 0.1, &[1.0, 1.0, 0.1], 2, 1);
-        let (rj, _) = collision_rows(&sj, &pj, &[Obstacle { id: 1, pos: si, pred: &pi, shares_margin: true }], 2.0, 0.1, &[1.0, 1.0, 0.1], 2, 2);
-        // One step with inputs ui, uj; if both rows of k = 1 hold (or were pruned), the pair is safe.
-        let xi = [si[0] + 0.1 * ui[0], si[1] + 0.1 * ui[1]];
+        let traj = |s: [f64; 3], u: [f64; 2]| (1..=5).map(|k| [s[0] + 0.1 * k as f64 * u[0], s[1] + 0.1 * k as f64 * u[1], 8.0]).collect::<Vec<_>>();
+        let (ti, pj) = (traj(si, ui), vec![sj; 5]);
+        let ctx = RowContext { s0: sj, own_pred: &pj, dt: 0.1, u_max: [1.0, 1.0, 0.1], n_c: 2, id: 2 };
+        let mut rows = Rows::default();
+        collision_rows(&ctx, &[Obstacle { id: 1, pos: si, traj: &ti, kind: ObstacleKind::Committed }], 2.0, &mut rows);
+        prop_assert!(rows.hard.iter().all(|&h| h));
         let xj = [sj[0] + 0.1 * uj[0], sj[1] + 0.1 * uj[1]];
-        let ok_i = ri.iter().filter(|h| h.k == 1).all(|h| h.n[0] * xi[0] + h.n[1] * xi[1] >= h.c);
-        let ok_j = rj.iter().filter(|h| h.k == 1).all(|h| h.n[0] * xj[0] + h.n[1] * xj[1] >= h.c);
-        prop_assert!(ri.iter().chain(&rj).all(|h| h.slack.is_none()), "pairs 2R_safe apart get hard rows");
-        if ok_i && ok_j {
-            let dist = ((xi[0] - xj[0]).powi(2) + (xi[1] - xj[1]).powi(2)).sqrt();
-            prop_assert!(dist >= 4.0 - 1e-9, "{dist}");
+        let ok = rows.rows.iter().filter(|h| h.k == 1).all(|h| h.n[0] * xj[0] + h.n[1] * xj[1] >= h.c);
+        if ok {
+            let dist = (ti[0][0] - xj[0]).hypot(ti[0][1] - xj[1]);
+            prop_assert!(dist >= 4.0, "{dist}");
         }
+        let ctx_i = RowContext { s0: si, own_pred: &ti, ..ctx };
+        let mut soft = Rows::default();
+        collision_rows(&ctx_i, &[Obstacle { id: 2, pos: sj, traj: &[], kind: ObstacleKind::Yields }], 2.0, &mut soft);
+        prop_assert!(soft.hard.iter().all(|&h| !h) && soft.slack_weight.iter().all(|&w| w < 1.0));
     }
 }

@@ -1,0 +1,224 @@
+//! One control step of the whole swarm: every drone's NMPC problem, solved in priority order
+//! (leader first, then the followers by distance to the leader; [`crate::separation`]).
+
+use swarmcover::geometry::Rect;
+
+use crate::error::ControlError;
+use crate::nmpc::{NmpcProblem, NmpcSolution, QpStatus, Weights, DEFAULT_NORM_EPS};
+use crate::separation::{collision_rows, Obstacle, ObstacleKind, RowContext, Rows};
+use crate::{graph, FormationAltitude, ReferenceController};
+
+/// One drone's solve: its problem, the solution and which slacks are hard.
+type Solved = (NmpcProblem, NmpcSolution, Vec<bool>);
+
+/// What every drone's problem of one step is built from.
+pub(crate) struct StepInputs<'a> {
+    pub states: &'a [[f64; 3]],
+    pub u_max: &'a [[f64; 3]],
+    /// Each drone's predicted trajectory (its last plan shifted, [`ReferenceController::act`]).
+    pub preds: &'a [Vec<[f64; 3]>],
+    pub x_ref: &'a [[f64; 2]],
+    pub z_refs: &'a [f64],
+    pub bounds: Rect,
+    pub tracking: bool,
+}
+
+/// The order in which the drones solve: the leader, then the followers by planar distance to
+/// the leader's measured position (ties by index; deterministic).
+pub fn solve_order(states: &[[f64; 3]]) -> Vec<usize> {
+    let l = states[0];
+    let d2 = |s: &[f64; 3]| (s[0] - l[0]).powi(2) + (s[1] - l[1]).powi(2);
+    let mut order: Vec<usize> = (1..states.len()).collect();
+    order.sort_by(|&a, &b| d2(&states[a]).total_cmp(&d2(&states[b])).then(a.cmp(&b)));
+    order.insert(0, 0);
+    order
+}
+
+impl ReferenceController {
+    /// Solves every drone's NMPC (priority order) and returns the normalised actions; updates
+    /// the plans, the solver counts and the recording. A follower that cannot meet a hard row at
+    /// k = 1 (it is caught between drones solved before it) is promoted to solve right after the
+    /// leader and the step is solved again, up to [`MAX_PASSES`] passes.
+    pub(crate) fn solve_swarm(&mut self, inp: &StepInputs<'_>) -> Result<Vec<[f64; 3]>, ControlError> {
+        let mut promoted: Vec<usize> = vec![];
+        let mut best: Option<(f64, Vec<Solved>)> = None;
+        for pass in 0..MAX_PASSES {
+            let order = promote(solve_order(inp.states), &promoted);
+            let (solved, caught) = self.solve_pass(inp, &order)?;
+            let excess: f64 = caught.iter().map(|c| c.1).sum();
+            if best.as_ref().is_none_or(|b| excess < b.0) {
+                best = Some((excess, solved));
+            }
+            let fresh: Vec<usize> = caught.iter().map(|c| c.0).filter(|i| !promoted.contains(i)).collect();
+            if fresh.is_empty() || pass + 1 == MAX_PASSES {
+                break;
+            }
+            self.stats.reorders += 1;
+            promoted.extend(fresh);
+        }
+        let solved = best.expect("one pass at least").1;
+        for (_, sol, hard) in &solved {
+            self.count_slack(sol, hard);
+        }
+        self.recorded.clear();
+        let mut actions = Vec::with_capacity(self.n);
+        for (i, (prob, sol, _)) in solved.into_iter().enumerate() {
+            let u = &sol.u;
+            let um = inp.u_max[i];
+            actions.push([u[0] / um[0], u[1] / um[1], u[2] / um[2]]);
+            self.applied[i] = [u[0], u[1], u[2]];
+            self.plans[i] = u.clone();
+            if self.record {
+                self.recorded.push((prob, sol));
+            }
+        }
+        Ok(actions)
+    }
+
+    /// One pass over the drones in `order`: the solves by drone index, and the followers whose
+    /// hard rows at k = 1 took slack, with their largest such slack.
+    fn solve_pass(&mut self, inp: &StepInputs<'_>, order: &[usize]) -> Result<(Vec<Solved>, Vec<(usize, f64)>), ControlError> {
+        let n = self.n;
+        let mut committed: Vec<Option<Vec<[f64; 3]>>> = vec![None; n];
+        let mut solved: Vec<Option<(NmpcProblem, NmpcSolution, Vec<bool>)>> = vec![None; n];
+        let mut caught = vec![];
+        for &i in order {
+            let rows = self.separation_rows(i, inp, &committed);
+            let prob = self.problem(i, inp, rows.rows);
+            let prob = NmpcProblem { n_slack: rows.slack_weight.len(), slack_weight: rows.slack_weight, ..prob };
+            let t_nmpc = std::time::Instant::now();
+            let sol = prob.solve(&self.settings)?;
+            self.stats.nmpc_time_s += t_nmpc.elapsed().as_secs_f64();
+            self.count_solve(&sol);
+            let k1 = prob
+                .collision
+                .iter()
+                .filter_map(|h| h.slack.filter(|&s| h.k == 1 && rows.hard[s]))
+                .map(|s| sol.slack[s])
+                .fold(0.0, f64::max);
+            if k1 > SLACK_TOL_M {
+                caught.push((i, k1));
+            }
+            committed[i] = Some(prob.trajectory(&sol.u));
+            solved[i] = Some((prob, sol, rows.hard));
+        }
+        Ok((solved.into_iter().map(|s| s.expect("every drone solved")).collect(), caught))
+    }
+
+    /// The rows (5) of drone i: none for the leader (it ignores (5)), else committed rows
+    /// against the drones already solved and soft yield rows against the others.
+    fn separation_rows(&self, i: usize, inp: &StepInputs<'_>, committed: &[Option<Vec<[f64; 3]>>]) -> Rows {
+        let mut rows = Rows::default();
+        let r_safe = self.cfg.drones.r_safe_m;
+        if i == 0 || r_safe <= 0.0 {
+            return rows;
+        }
+        let obstacles: Vec<Obstacle<'_>> = (0..self.n)
+            .filter(|&j| j != i)
+            .map(|j| match &committed[j] {
+                Some(t) => Obstacle { id: j, pos: inp.states[j], traj: t, kind: ObstacleKind::Committed },
+                None => Obstacle { id: j, pos: inp.states[j], traj: &[], kind: ObstacleKind::Yields },
+            })
+            .collect();
+        let ctx = RowContext {
+            s0: inp.states[i],
+            own_pred: &inp.preds[i],
+            dt: self.cfg.dt_s,
+            u_max: inp.u_max[i],
+            n_c: self.cfg.nmpc.n_c,
+            id: i,
+        };
+        collision_rows(&ctx, &obstacles, r_safe, &mut rows);
+        rows
+    }
+
+    /// Drone i's NMPC problem with these collision rows (slacks filled in by the caller).
+    fn problem(&self, i: usize, inp: &StepInputs<'_>, collision: Vec<crate::nmpc::HalfPlane>) -> NmpcProblem {
+        let (cfg, m, d, b) = (&self.cfg, &self.cfg.nmpc, &self.cfg.drones, inp.bounds);
+        let leader = i == 0;
+        let w: Weights = match (leader, inp.tracking) {
+            (true, true) => m.leader_tracking,
+            (true, false) => m.leader_recovery,
+            (false, true) => m.follower_tracking,
+            (false, false) => m.follower_recovery,
+        };
+        let neighbours = if !leader && w.w_f > 0.0 {
+            graph::chain_neighbours(i, self.n).into_iter().map(|j| inp.preds[j].clone()).collect()
+        } else {
+            vec![]
+        };
+        let s = inp.states[i];
+        let s0 = [s[0].clamp(b.x0, b.x1), s[1].clamp(b.y0, b.y1), s[2].clamp(d.z_min_m, d.z_max_m)];
+        let decoupled = !leader && self.formation_altitude == FormationAltitude::Decoupled;
+        NmpcProblem {
+            dt: cfg.dt_s,
+            n_p: m.n_p,
+            n_c: m.n_c,
+            s0,
+            u_prev: self.applied[i],
+            u_max: inp.u_max[i],
+            s_min: [b.x0, b.y0, d.z_min_m],
+            s_max: [b.x1, b.y1, d.z_max_m],
+            tan_half_fov: self.tan_half,
+            r: m.r,
+            norm_eps: DEFAULT_NORM_EPS,
+            slack_penalty: m.slack_penalty,
+            weights: w,
+            x_ref: if w.w_p > 0.0 { inp.x_ref.to_vec() } else { vec![] },
+            z_ref: inp.z_refs[i],
+            leader: if !leader && w.w_l > 0.0 { inp.preds[0].clone() } else { vec![] },
+            neighbours,
+            formation_z: if decoupled {
+                inp.preds[i].iter().map(|p| p[2].clamp(d.z_min_m, d.z_max_m)).collect()
+            } else {
+                vec![]
+            },
+            collision,
+            n_slack: 0,
+            slack_weight: vec![],
+            u_lin: self.shifted(&self.plans[i]),
+        }
+    }
+
+    /// Adds one solve to the solver counts.
+    fn count_solve(&mut self, sol: &NmpcSolution) {
+        let s = &mut self.stats;
+        s.solves += 1;
+        match sol.status {
+            QpStatus::Unconstrained => s.qp_unconstrained += 1,
+            QpStatus::BoxActiveSet => s.qp_box_active_set += 1,
+            QpStatus::Solved => s.qp_solved += 1,
+            QpStatus::AlmostSolved => s.qp_almost_solved += 1,
+            QpStatus::Failed => s.qp_failed += 1,
+        }
+        s.fallbacks += sol.fallback as u64;
+        s.clarabel_calls += sol.clarabel_calls as u64;
+        s.ipm_iterations += sol.ipm_iterations as u64;
+    }
+
+    /// Adds the slacks of one applied solution to the stats; `hard[s]` marks the hard slacks.
+    fn count_slack(&mut self, sol: &NmpcSolution, hard: &[bool]) {
+        let s = &mut self.stats;
+        let max_of = |want: bool| {
+            sol.slack.iter().zip(hard).filter(|(_, &h)| h == want).map(|(v, _)| *v).fold(0.0, f64::max)
+        };
+        let (hard_max, soft_max) = (max_of(true), max_of(false));
+        s.slack_active += (hard_max > SLACK_TOL_M) as u64;
+        s.max_slack_m = s.max_slack_m.max(hard_max);
+        s.yields += (soft_max > SLACK_TOL_M) as u64;
+    }
+}
+
+/// Passes of [`ReferenceController::solve_swarm`] at most (1 + promotions).
+pub const MAX_PASSES: usize = 4;
+
+/// A slack above this counts as active, metres.
+pub const SLACK_TOL_M: f64 = 1e-6;
+
+/// `order` with the `promoted` drones moved right after the leader (in promotion order).
+fn promote(order: Vec<usize>, promoted: &[usize]) -> Vec<usize> {
+    let mut out = vec![order[0]];
+    out.extend(promoted.iter().copied().filter(|&i| i != order[0]));
+    out.extend(order.into_iter().skip(1).filter(|i| !promoted.contains(i)));
+    out
+}
