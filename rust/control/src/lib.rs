@@ -40,6 +40,7 @@
 
 pub mod error;
 pub mod graph;
+pub mod keep_out;
 pub mod machine;
 pub mod nmpc;
 pub mod planner;
@@ -143,6 +144,41 @@ pub struct ControllerStats {
     climbed: Vec<bool>,
 }
 
+/// Largest NMPC weight the controller accepts: with weights up to this, the QP's Hessian and
+/// gradient stay finite for every state the engine allows (area side ≤ 1e6 m).
+pub const MAX_WEIGHT: f64 = 1e6;
+/// Largest slack penalty the controller accepts (the L1 price of one metre of slack).
+pub const MAX_SLACK_PENALTY: f64 = 1e9;
+
+/// The controller's own limits on a config the engine accepted, each error naming the field:
+/// N_c ≤ 4; the leader has no leader, so J_l (w_l) is not one of its costs; weights and the
+/// slack penalty bounded so that every QP stays finite.
+pub fn check_nmpc_config(m: &swarmcover::config::NmpcConfig) -> Result<(), ControlError> {
+    let bad = |f: &str, why: &str| Err(ControlError::Config(format!("nmpc.{f}: {why}")));
+    if m.n_c > 4 {
+        return bad("n_c", "the controller supports n_c <= 4");
+    }
+    for (name, w, leader) in [
+        ("leader_tracking", &m.leader_tracking, true),
+        ("leader_recovery", &m.leader_recovery, true),
+        ("follower_tracking", &m.follower_tracking, false),
+        ("follower_recovery", &m.follower_recovery, false),
+    ] {
+        if leader && w.w_l != 0.0 {
+            return bad(&format!("{name}.w_l"), "must be 0: the leader has no leader to keep a distance to (J_l is a follower cost)");
+        }
+        for (f, v) in [("w_l", w.w_l), ("w_p", w.w_p), ("w_f", w.w_f), ("w_z", w.w_z), ("w_u", w.w_u), ("w_du", w.w_du)] {
+            if v > MAX_WEIGHT {
+                return bad(&format!("{name}.{f}"), &format!("must be at most {MAX_WEIGHT:e} (got {v})"));
+            }
+        }
+    }
+    if m.slack_penalty > MAX_SLACK_PENALTY {
+        return bad("slack_penalty", &format!("must be at most {MAX_SLACK_PENALTY:e} (got {})", m.slack_penalty));
+    }
+    Ok(())
+}
+
 /// The paper's reference controller for one world.
 #[derive(Debug)]
 pub struct ReferenceController {
@@ -172,11 +208,7 @@ impl ReferenceController {
         cfg.validate()?;
         let n = cfg.n_drones;
         let m = &cfg.nmpc;
-        if m.n_c > 4 {
-            return Err(ControlError::Config(
-                "nmpc.n_c: the controller supports n_c <= 4".into(),
-            ));
-        }
+        check_nmpc_config(m)?;
         Ok(ReferenceController {
             variant,
             n,
@@ -379,6 +411,7 @@ impl ReferenceController {
             z_refs: &z_refs,
             bounds: b,
             tracking,
+            map: world.map(),
         };
         let actions = self.solve_swarm(&inputs)?;
         let (cfg, d) = (&self.cfg, &self.cfg.drones);

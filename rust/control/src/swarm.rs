@@ -2,8 +2,10 @@
 //! (leader first, then the followers by distance to the leader; [`crate::separation`]).
 
 use swarmcover::geometry::Rect;
+use swarmcover::map::Map;
 
 use crate::error::ControlError;
+use crate::keep_out::{altitude_floor_m, keep_out_rows};
 use crate::nmpc::{NmpcProblem, NmpcSolution, QpStatus, Weights, DEFAULT_NORM_EPS};
 use crate::separation::{collision_rows, Obstacle, ObstacleKind, RowContext, Rows};
 use crate::{graph, FormationAltitude, ReferenceController};
@@ -21,6 +23,8 @@ pub(crate) struct StepInputs<'a> {
     pub z_refs: &'a [f64],
     pub bounds: Rect,
     pub tracking: bool,
+    /// The episode's map (zones and outline for [`crate::keep_out`]).
+    pub map: &'a Map,
 }
 
 /// The order in which the drones solve: the leader, then the followers by planar distance to
@@ -63,11 +67,11 @@ impl ReferenceController {
         self.recorded.clear();
         let mut actions = Vec::with_capacity(self.n);
         for (i, (prob, sol, _)) in solved.into_iter().enumerate() {
-            let u = &sol.u;
+            let u = self.inside_bounds(inp, i, &sol.u);
             let um = inp.u_max[i];
             actions.push([u[0] / um[0], u[1] / um[1], u[2] / um[2]]);
-            self.applied[i] = [u[0], u[1], u[2]];
-            self.plans[i] = u.clone();
+            self.applied[i] = u;
+            self.plans[i] = sol.u.clone();
             if self.record {
                 self.recorded.push((prob, sol));
             }
@@ -83,8 +87,8 @@ impl ReferenceController {
         let mut solved: Vec<Option<(NmpcProblem, NmpcSolution, Vec<bool>)>> = vec![None; n];
         let mut caught = vec![];
         for &i in order {
-            let rows = self.separation_rows(i, inp, &committed);
-            let prob = self.problem(i, inp, rows.rows);
+            let (rows, z_floor_m) = self.rows(i, inp, &committed);
+            let prob = self.problem(i, inp, rows.rows, z_floor_m);
             let prob = NmpcProblem { n_slack: rows.slack_weight.len(), slack_weight: rows.slack_weight, ..prob };
             let t_nmpc = std::time::Instant::now();
             let sol = prob.solve(&self.settings)?;
@@ -105,21 +109,12 @@ impl ReferenceController {
         Ok((solved.into_iter().map(|s| s.expect("every drone solved")).collect(), caught))
     }
 
-    /// The rows (5) of drone i: none for the leader (it ignores (5)), else committed rows
-    /// against the drones already solved and soft yield rows against the others.
-    fn separation_rows(&self, i: usize, inp: &StepInputs<'_>, committed: &[Option<Vec<[f64; 3]>>]) -> Rows {
+    /// The rows of drone i and its altitude floor: the keep-out rows of the map, and for a
+    /// follower (5) (committed rows against the drones already solved, soft yield rows against
+    /// the others); the leader ignores (5).
+    fn rows(&self, i: usize, inp: &StepInputs<'_>, committed: &[Option<Vec<[f64; 3]>>]) -> (Rows, f64) {
         let mut rows = Rows::default();
-        let r_safe = self.cfg.drones.r_safe_m;
-        if i == 0 || r_safe <= 0.0 {
-            return rows;
-        }
-        let obstacles: Vec<Obstacle<'_>> = (0..self.n)
-            .filter(|&j| j != i)
-            .map(|j| match &committed[j] {
-                Some(t) => Obstacle { id: j, pos: inp.states[j], traj: t, kind: ObstacleKind::Committed },
-                None => Obstacle { id: j, pos: inp.states[j], traj: &[], kind: ObstacleKind::Yields },
-            })
-            .collect();
+        let d = &self.cfg.drones;
         let ctx = RowContext {
             s0: inp.states[i],
             own_pred: &inp.preds[i],
@@ -128,12 +123,26 @@ impl ReferenceController {
             n_c: self.cfg.nmpc.n_c,
             id: i,
         };
-        collision_rows(&ctx, &obstacles, r_safe, &mut rows);
-        rows
+        let z = inp.states[i][2];
+        keep_out_rows(&ctx, inp.map, z, d.r_safe_m, &mut rows);
+        let z_floor_m = altitude_floor_m(&ctx, inp.map, z, d.r_safe_m, d.z_min_m);
+        if i == 0 || d.r_safe_m <= 0.0 {
+            return (rows, z_floor_m);
+        }
+        let obstacles: Vec<Obstacle<'_>> = (0..self.n)
+            .filter(|&j| j != i)
+            .map(|j| match &committed[j] {
+                Some(t) => Obstacle { id: j, pos: inp.states[j], traj: t, kind: ObstacleKind::Committed },
+                None => Obstacle { id: j, pos: inp.states[j], traj: &[], kind: ObstacleKind::Yields },
+            })
+            .collect();
+        collision_rows(&ctx, &obstacles, d.r_safe_m, &mut rows);
+        (rows, z_floor_m)
     }
 
-    /// Drone i's NMPC problem with these collision rows (slacks filled in by the caller).
-    fn problem(&self, i: usize, inp: &StepInputs<'_>, collision: Vec<crate::nmpc::HalfPlane>) -> NmpcProblem {
+    /// Drone i's NMPC problem with these rows and altitude floor (slacks filled in by the
+    /// caller).
+    fn problem(&self, i: usize, inp: &StepInputs<'_>, collision: Vec<crate::nmpc::HalfPlane>, z_floor_m: f64) -> NmpcProblem {
         let (cfg, m, d, b) = (&self.cfg, &self.cfg.nmpc, &self.cfg.drones, inp.bounds);
         let leader = i == 0;
         let w: Weights = match (leader, inp.tracking) {
@@ -148,7 +157,7 @@ impl ReferenceController {
             vec![]
         };
         let s = inp.states[i];
-        let s0 = [s[0].clamp(b.x0, b.x1), s[1].clamp(b.y0, b.y1), s[2].clamp(d.z_min_m, d.z_max_m)];
+        let s0 = [s[0].clamp(b.x0, b.x1), s[1].clamp(b.y0, b.y1), s[2].clamp(z_floor_m, d.z_max_m)];
         let decoupled = !leader && self.formation_altitude == FormationAltitude::Decoupled;
         NmpcProblem {
             dt: cfg.dt_s,
@@ -157,7 +166,7 @@ impl ReferenceController {
             s0,
             u_prev: self.applied[i],
             u_max: inp.u_max[i],
-            s_min: [b.x0, b.y0, d.z_min_m],
+            s_min: [b.x0, b.y0, z_floor_m],
             s_max: [b.x1, b.y1, d.z_max_m],
             tan_half_fov: self.tan_half,
             r: m.r,
@@ -178,6 +187,21 @@ impl ReferenceController {
             slack_weight: vec![],
             u_lin: self.shifted(&self.plans[i]),
         }
+    }
+
+    /// u(0) of drone i, clipped so that s(1) stays inside the area's bounds exactly: the QP
+    /// meets its state bounds only to the solver's tolerance, and a position a hair outside
+    /// would be clamped by the engine (a geofence hit).
+    fn inside_bounds(&self, inp: &StepInputs<'_>, i: usize, u: &[f64]) -> [f64; 3] {
+        let (s, b, dt) = (inp.states[i], inp.bounds, self.cfg.dt_s);
+        let mut u0 = [u[0], u[1], u[2]];
+        for (a, (lo, hi)) in [(b.x0, b.x1), (b.y0, b.y1)].into_iter().enumerate() {
+            let (ulo, uhi) = ((lo - s[a]) / dt, (hi - s[a]) / dt);
+            if ulo <= uhi {
+                u0[a] = u0[a].clamp(ulo, uhi);
+            }
+        }
+        u0
     }
 
     /// Adds one solve to the solver counts.

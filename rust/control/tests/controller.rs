@@ -110,3 +110,39 @@ proptest! {
         prop_assert!(soft.hard.iter().all(|&h| !h) && soft.slack_weight.iter().all(|&w| w < 1.0));
     }
 }
+
+#[test]
+fn configs_the_controller_cannot_fly_are_rejected_naming_the_field() {
+    let mut cfg = ScenarioConfig::default();
+    cfg.nmpc.leader_tracking.w_l = 1.0;
+    let e = ReferenceController::new(&cfg, Variant::BandwidthAware).unwrap_err();
+    assert!(matches!(&e, ControlError::Config(m) if m.starts_with("nmpc.leader_tracking.w_l")), "{e}");
+    let mut cfg = ScenarioConfig::default();
+    cfg.nmpc.follower_recovery.w_f = 1e300;
+    let e = ReferenceController::new(&cfg, Variant::BandwidthAware).unwrap_err();
+    assert!(matches!(&e, ControlError::Config(m) if m.starts_with("nmpc.follower_recovery.w_f")), "{e}");
+    let mut cfg = ScenarioConfig::default();
+    cfg.nmpc.slack_penalty = 1e200;
+    assert!(ReferenceController::new(&cfg, Variant::BandwidthAware).is_err());
+}
+
+#[test]
+fn extreme_valid_configs_give_finite_actions() {
+    // The largest values validation accepts: act() neither fails nor returns NaN.
+    let mut cfg = ScenarioConfig { n_drones: 4, ..Default::default() };
+    cfg.drones.z_max_m = 1e4;
+    for w in [&mut cfg.nmpc.leader_tracking, &mut cfg.nmpc.follower_tracking] {
+        w.w_z = swarmcover_control::MAX_WEIGHT;
+        w.w_du = swarmcover_control::MAX_WEIGHT;
+    }
+    cfg.nmpc.follower_tracking.w_l = swarmcover_control::MAX_WEIGHT;
+    cfg.nmpc.slack_penalty = swarmcover_control::MAX_SLACK_PENALTY;
+    let mut w = World::new(cfg.clone()).unwrap();
+    w.reset(Some(0));
+    let mut c = ReferenceController::new(&cfg, Variant::BandwidthAware).unwrap();
+    for _ in 0..30 {
+        let a = c.act(&w).unwrap();
+        assert!(a.iter().flatten().all(|v| v.is_finite() && v.abs() <= 1.0 + 1e-9), "{a:?}");
+        w.step(&a).unwrap();
+    }
+}

@@ -1,0 +1,49 @@
+//! (5) over missions: zero steps with a pair under 2·R_safe (the engine's `unsafe_steps`).
+//!
+//! Missions are cut at `STEPS` steps (the start, the first passes and turns, where the swarm is
+//! most crowded); `cargo test --release -p swarmcover-control --test safety`.
+use swarmcover::{ScenarioConfig, World};
+use swarmcover_control::{ReferenceController, Variant};
+
+const STEPS: u64 = 1500;
+
+/// Runs `steps` steps (or to the end) and returns (unsafe steps, geofence hits, min distance).
+fn mission(cfg: &ScenarioConfig, seed: u64, steps: u64) -> (u64, u64, f64) {
+    let mut w = World::new(cfg.clone()).unwrap();
+    w.reset(Some(seed));
+    let mut c = ReferenceController::new(cfg, Variant::BandwidthAware).unwrap();
+    while w.step_count() < steps && w.phase() == swarmcover::world::Phase::Running {
+        let a = c.act(&w).unwrap();
+        w.step(&a).unwrap();
+    }
+    assert_eq!(c.stats().fallbacks, 0);
+    let m = w.metrics();
+    (m.unsafe_steps, m.geofence_hits, m.min_distance_m.unwrap_or(f64::INFINITY))
+}
+
+fn scenario(name: &str) -> ScenarioConfig {
+    let path = format!("{}/../../pettingzoo_env/swarmcover/scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    ScenarioConfig::from_toml_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn paper_scenario_every_pair_safe() {
+    for n in [3, 4, 6, 8, 10, 12, 20] {
+        let cfg = ScenarioConfig { n_drones: n, ..scenario("paper") };
+        let (unsafe_steps, hits, d) = mission(&cfg, 0, STEPS);
+        assert_eq!((unsafe_steps, hits), (0, 0), "N = {n}: min distance {d}");
+    }
+}
+
+/// The keep-out rows hold every drone out of the zones: no geofence hit on the maps whose
+/// free space the rectangle planner's sweep does not drive the leader into (on `corridor` and
+/// `l_field` it sweeps into walls and the concave corner: zone-aware planning is the planner's
+/// part of issue 9). Pairs on maps: README, reference policy.
+#[test]
+fn maps_keep_every_drone_out_of_zones() {
+    for (name, seed) in [("campus", 0), ("lake", 0), ("procedural", 0), ("procedural", 1), ("procedural", 2)] {
+        let cfg = ScenarioConfig { n_drones: 6, ..scenario(name) };
+        let (_, hits, _) = mission(&cfg, seed, STEPS);
+        assert_eq!(hits, 0, "{name} seed {seed}");
+    }
+}
