@@ -360,7 +360,8 @@ def test_cli_reference_and_blind_policies(tmp_path, small_config, capsys):
         assert isinstance(r["solver_fallbacks"], int) and r["solver_fallbacks"] >= 0
         assert r["policy_stats"]["steps"] == r["metrics"]["steps"]
         row = next(line for line in out.splitlines() if line.startswith(name + " "))
-        assert row.split()[-3] == str(r["solver_fallbacks"])
+        assert row.split()[-4] == str(r["solver_fallbacks"]) and row.split()[-3] == str(r["slack_active"])
+        assert r["slack_active"] == r["policy_stats"]["slack_active"]
         assert r["min_follower_distance_m"] is not None and 0.0 < r["p_in_band_fraction"] <= 1.0
     # The reference controller flies a formation: it moves and keeps the footprints overlapping.
     assert runs["reference"]["metrics"]["coverage"] > 0.2

@@ -75,18 +75,20 @@ def _recovery_share(stats: Mapping[str, Any], steps: int) -> float | None:
 def episode_figures(stats: Mapping[str, Any] | None, steps: int) -> dict[str, Any]:
     """The episode-level figures of the result dict that come from the policy's final stats.
 
-    ``recovery_share`` and ``solver_fallbacks`` (None when not reported),
+    ``recovery_share``, ``solver_fallbacks`` and ``slack_active`` (solves whose hard rows — (5)
+    or a zone — took slack; None when not reported),
     ``min_follower_distance_m`` (the pairs constraint (5) protects) and ``p_in_band_fraction``
     (share of planner steps with L_p ≤ p ≤ H_p).
     """
     if not stats:
-        return {"recovery_share": None, "solver_fallbacks": None, "min_follower_distance_m": None, "p_in_band_fraction": None}
+        return {"recovery_share": None, "solver_fallbacks": None, "slack_active": None, "min_follower_distance_m": None, "p_in_band_fraction": None}
     p_in_band = None
     if stats.get("p_samples"):
         p_in_band = float(stats.get("p_in_band") or 0) / float(stats["p_samples"])
     return {
         "recovery_share": _recovery_share(stats, steps),
         "solver_fallbacks": first(stats, "fallbacks", "solver_fallbacks", "fallback_count", "n_fallbacks"),
+        "slack_active": first(stats, "slack_active"),
         "min_follower_distance_m": first(stats, "min_follower_distance_m"),
         "p_in_band_fraction": p_in_band,
     }

@@ -63,6 +63,7 @@ FOLLOWER_DISTANCE = Column("min dF m", "min_follower_distance_m", ".2f", in_metr
 RUN_COLUMNS: tuple[Column, ...] = (
     Column("recov %", "recovery_share", ".1f", 100.0, in_metrics=False),
     Column("fallbk", "solver_fallbacks", ".0f", in_metrics=False),
+    Column("slack", "slack_active", ".0f", in_metrics=False, long_header="hard slack solves"),
     Column("p band %", "p_in_band_fraction", ".0f", 100.0, in_metrics=False),
     Column("sim s/wall s", "sim_s_per_wall_s", ".0f", in_metrics=False),
 )
@@ -123,6 +124,7 @@ def _group_mean(policy: str, n: int, rs: list[dict[str, Any]]) -> dict[str, Any]
         "metrics": {k: _mean([r["metrics"].get(k) for r in rs]) for k in metric_keys},
         "recovery_share": _mean([r.get("recovery_share") for r in rs]),
         "solver_fallbacks": _mean([r.get("solver_fallbacks") for r in rs]),
+        "slack_active": _mean([r.get("slack_active") for r in rs]),
         "min_follower_distance_m": _min([r.get("min_follower_distance_m") for r in rs]),
         "p_in_band_fraction": _mean([r.get("p_in_band_fraction") for r in rs]),
         "sim_s_per_wall_s": _mean([r.get("sim_s_per_wall_s") for r in rs]),
@@ -150,7 +152,7 @@ def format_table(results: Sequence[dict[str, Any]], markdown: bool = False) -> s
     Columns: coverage %, coverage AUC, time to 90/95/99 % (s), mean quality, altitude RMSE after
     20 s (m), stitchable %, mean neighbour overlap, minimum distance over all pairs (m), unsafe
     steps, minimum follower–follower distance (m, policy-reported), path length per drone (m),
-    efficiency T_LB/T, Recovery share %, solver fallbacks, planner p in [L_p, H_p] %, simulated
+    efficiency T_LB/T, Recovery share %, solver fallbacks, solves whose hard rows took slack, planner p in [L_p, H_p] %, simulated
     seconds per wall second. "–" = not reached / not reported. ``markdown=True`` gives a
     GitHub table.
     """

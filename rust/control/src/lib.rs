@@ -12,13 +12,16 @@
 //! | [`planner`] | union shape, explored polygon, p, d_x/d_y, turning, flip | Algorithm 1, §III |
 //! | [`machine`] | Tracking/Recovery hysteresis | §II-C, SPEC §2 |
 //! | [`graph`] | chain graph of J_f | §II-C, SPEC §2.3 |
+//! | [`separation`] | (5) as linearised rows, priority order | (5) |
+//! | [`keep_out`] | zones and outline as linearised rows, roof floor | (4), maps |
 //!
 //! ## Departures from the paper / SPEC
 //!
 //! R_i of J_l, J_f from the predicted altitude (a parameter, [`FormationAltitude::Decoupled`]);
 //! a smooth norm √(‖d‖² + ε²), ε = 1 cm; detachment by the MST bottleneck of ρ over all pairs
-//! with thresholds above the safety floor; (5) as static buffered-Voronoi planes between
-//! followers and soft rows (weight 0.1) against the leader; the area as a state constraint;
+//! with thresholds above the safety floor; (5) by prioritised planning (hard rows against the
+//! committed plans of the drones solved earlier, [`separation`]); the map's zones as hard rows
+//! ([`keep_out`]); the area as a state constraint;
 //! γ = 15 as in the paper. The measurements behind each are in `docs/decisions.md`.
 //!
 //! The **bandwidth-blind** variant ([`Variant::Blind`]) is identical except that every drone's
