@@ -125,7 +125,7 @@ def test_the_leaderboard_lists_ranks_with_intervals(tiny, tmp_path):
     top = doc["ranks"]["tiny-n3"][0]
     assert f"| {top['rank']} | {top['policy']} | {evaluate._ci(top)} | 3 |" in md
     assert "[" in evaluate._ci(top) and "–" not in md.split("## tiny-n3")[1].split("## ")[0]
-    assert "zone-aware planning is a later issue" in md
+    assert "prices as a safety violation" in md
 
 
 def test_tiny_scores_print_apart_from_zero():

@@ -55,10 +55,8 @@ _DROP_KEYS = ("coverage_curve",)
 
 #: What a reader of the leaderboard must know (also written into leaderboard.md).
 NOTES = (
-    "The reference controller (and its blind variant) does not know no-fly zones or buildings: "
-    "zone-aware planning is a later issue. On the map tasks the engine's geofence stops its drones "
-    "at a zone's edge, and every such stop is a `geofence_hits` step that the score prices as a "
-    "safety violation.",
+    "Whatever the policy, every stop by the engine's geofence (the map's outline, a no-fly zone, a "
+    "building) is a `geofence_hits` step that the score prices as a safety violation.",
     "Intervals are per policy (percentile bootstrap over the test seeds, 10 000 resamples); with "
     "few seeds they are too narrow (measured: a nominal 95 % interval covers about 82 % at 5 seeds, "
     "88 % at 10). Rank = 1 + the number of policies whose interval lies entirely above; "
