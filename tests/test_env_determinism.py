@@ -36,7 +36,7 @@ def digest(seed, field="uniform_grid"):
 
 
 def test_same_seed_is_bit_identical_across_processes():
-    for field in ("uniform_grid", "smooth"):
+    for field in ("uniform_grid", "smooth", "cellular"):
         a, b = digest(7, field), digest(7, field)
         assert a == b and len(a) == 64
         assert digest(8, field) != a

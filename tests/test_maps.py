@@ -405,7 +405,12 @@ def test_paper_layout_is_todays_163_values():
     assert "keep_out" not in [b[0] for b in layout]
 
 
-@pytest.mark.parametrize("scenario", [s for s in scenarios.names() if s != "paper"])
+def _has_map(name):
+    """Whether scenario ``name`` sets a map (an outline, zones) rather than the paper's rectangle."""
+    return bool({"area", "no_fly", "no_fly_random"} & set(scenarios.load(name)))
+
+
+@pytest.mark.parametrize("scenario", [s for s in scenarios.names() if _has_map(s)])
 def test_map_layouts_end_with_keep_out_blocks(scenario):
     env = parallel_env(scenario=scenario, n_drones=3, **FAST)
     layout = _check_layout(env)

@@ -21,7 +21,7 @@ def _random_actions(rng, m, n):
     return rng.uniform(-1.3, 1.3, (m, n, 3)).astype(np.float32)
 
 
-@pytest.mark.parametrize("field", ["uniform_grid", "smooth"])
+@pytest.mark.parametrize("field", ["uniform_grid", "smooth", "cellular"])
 def test_batch_is_lock_step_identical_to_parallel_env_across_auto_reset(field):
     m, steps = 4, 30  # 30 steps with max_cycles=12: two auto-resets per env
     batch = vector.BatchCoverageEnv(m, bandwidth_field=field, **KW)

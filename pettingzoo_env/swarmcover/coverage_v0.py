@@ -58,7 +58,11 @@ class CoverageEnv(ParallelEnv, EzPickle):
     :class:`swarmcover.ActionError` naming the agent, and the step is not taken (the env stays
     usable). Altitude is held within [z_min, z_max] = [6, 15] m; the geofence stops a drone at
     the area's border, at no-fly zones and at buildings taller than its altitude
-    (``geofence_hits`` in the infos; penalty ``reward_w_geofence``).
+    (``geofence_hits`` in the infos; penalty ``reward_w_geofence``). With a ``[wind]`` section the
+    air's velocity (mean wind plus Ornstein–Uhlenbeck gusts) is added to the commanded velocity,
+    and a GPS error moves the positions the observations show (not the true ones). With
+    ``bandwidth_field="cellular"`` the bandwidth is a 3GPP uplink b(x, y, z) to the best base
+    station: it depends on the drone's altitude too.
 
     **Observation** (per agent): ``Box(-1, 1, (D,), float32)``, every value in [−1, 1]; 163 values
     with the defaults (K = 4 neighbours, an 11 × 11 patch). The layout is data:

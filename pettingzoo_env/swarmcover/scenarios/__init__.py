@@ -13,6 +13,7 @@ campus     150 × 120 m with buildings of 8, 11, 14 and 18 m and a no-fly substa
 lake       120 × 120 m around a lake (no coverage needed) with an island (coverage needed)
 corridor   160 × 60 m cut by two no-fly walls with one 8 m passage each
 procedural a new layout of 6 convex zones (half buildings) at every ``reset(seed)``
+windy      the paper's area in a light breeze with gusts and GPS error (``[wind]``)
 ========== ==================================================================================
 """
 

@@ -43,6 +43,7 @@ pub mod graph;
 pub mod machine;
 pub mod nmpc;
 pub mod planner;
+pub mod wind;
 
 use serde::{Deserialize, Serialize};
 use swarmcover::{ScenarioConfig, World};
@@ -158,6 +159,8 @@ pub struct ReferenceController {
     detachment: DetachmentPairs,
     force_next: Option<SwarmState>,
     formation_altitude: FormationAltitude,
+    /// Wind feed-forward (`nmpc.wind_observer_tau_s`; off in the paper).
+    wind: Option<wind::WindObserver>,
 }
 
 impl ReferenceController {
@@ -197,6 +200,7 @@ impl ReferenceController {
             detachment: DetachmentPairs::SpanningTree,
             force_next: None,
             formation_altitude: FormationAltitude::Decoupled,
+            wind: m.wind_observer_tau_s.map(|tau| wind::WindObserver::new(n, cfg.dt_s, tau)),
             cfg: cfg.clone(),
         })
     }
@@ -229,6 +233,9 @@ impl ReferenceController {
         self.last_world_step = None;
         self.stats = ControllerStats::default();
         self.recorded.clear();
+        if let Some(w) = &mut self.wind {
+            w.reset();
+        }
     }
 
     /// Keep the NMPC problems and solutions of the last `act` (for the CasADi comparison).
@@ -316,8 +323,16 @@ impl ReferenceController {
         let cfg = &self.cfg;
         let m = &cfg.nmpc;
         let d = &cfg.drones;
-        let states = world.states();
-        let fps = world.footprints();
+        // The controller sees measured positions only (GPS error under `[wind]`), and the
+        // footprints they imply.
+        let states = world.measured_states();
+        let fps: Vec<swarmcover::geometry::Rect> = states
+            .iter()
+            .map(|s| swarmcover::geometry::footprint(s, world.fov_rad()))
+            .collect();
+        if let Some(w) = &mut self.wind {
+            w.observe(ws, states);
+        }
         let u_max = world.u_max();
 
         // State machine on the current geometry.
@@ -343,7 +358,7 @@ impl ReferenceController {
 
         // Planner (the leader's step; frozen in Recovery).
         let t_plan = std::time::Instant::now();
-        let po = self.planner.step(fps, tracking);
+        let po = self.planner.step(&fps, tracking);
         self.stats.planner_time_s += t_plan.elapsed().as_secs_f64();
         let b = world.area().bounds();
         let s1 = states[0];
@@ -460,7 +475,10 @@ impl ReferenceController {
                 s.slack_active += 1;
             }
             s.max_slack_m = s.max_slack_m.max(smax);
-            let u0 = [sol.u[0], sol.u[1], sol.u[2]];
+            let mut u0 = [sol.u[0], sol.u[1], sol.u[2]];
+            if let Some(w) = &mut self.wind {
+                u0 = w.command(i, u0, &u_max[i]);
+            }
             actions.push([
                 u0[0] / u_max[i][0],
                 u0[1] / u_max[i][1],

@@ -8,13 +8,14 @@
 //! `map8/N3/early` is the same on a 100 × 100 m map with 8 keep-out zones (4 no-fly, 4
 //! buildings): geofence, coverable mask and the keep-out observation blocks. After the
 //! criterion groups, an interleaved comparison in this process prints the map's cost as a
-//! ratio of the paper scenario's (goal: ≤ 1.3×).
+//! ratio of the paper scenario's (goal: ≤ 1.3×), and the same for the paper's area under
+//! `[wind]` with gusts and GPS error, and with the `cellular` field too (issue 10's goal: ≤ 1.5×).
 //!
 //! Run: `cargo bench -p swarmcover --bench engine_step`
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
-use swarmcover::config::{NoFlyConfig, ScenarioConfig};
+use swarmcover::config::{FieldKind, NoFlyConfig, ScenarioConfig, WindConfig};
 use swarmcover::World;
 
 /// A scripted lawnmower: sweep east/west, drop south at the borders, climb to z_max.
@@ -142,14 +143,24 @@ fn time_early(w: &mut World, obs: &mut [f32], observe: bool) -> f64 {
     total
 }
 
-/// Interleaved rounds in this process: the map's step + observe cost over the paper's.
+/// Interleaved rounds in this process: the map's, then the windy area's, step (+ observe)
+/// cost over the paper's.
 fn compare_map_to_paper() {
-    let (mut paper, mut map) = (world_of(config(3, false), 0), world_of(config(3, true), 0));
-    let (mut op, mut om) = (vec![0f32; 3 * paper.obs_dim()], vec![0f32; 3 * map.obs_dim()]);
+    compare_to_paper("map8", config(3, true), 1.3);
+    let mut windy = config(3, false);
+    windy.wind = WindConfig { mean_mps: [0.3, 0.1], gust_sigma_mps: 0.2, gust_sigma_z_mps: 0.02, gust_tau_s: 3.0, gps_sigma_m: 0.3, gps_sigma_z_m: 0.1, gps_tau_s: 10.0 };
+    compare_to_paper("wind+gps", windy.clone(), 1.5);
+    windy.bandwidth.field = FieldKind::Cellular;
+    compare_to_paper("wind+gps+cellular", windy, 1.5);
+}
+
+fn compare_to_paper(name: &str, cfg: ScenarioConfig, goal: f64) {
+    let (mut paper, mut other) = (world_of(config(3, false), 0), world_of(cfg, 0));
+    let (mut op, mut oo) = (vec![0f32; 3 * paper.obs_dim()], vec![0f32; 3 * other.obs_dim()]);
     for (observe, what) in [(false, "step"), (true, "step + observe")] {
-        let mut ratios: Vec<f64> = (0..15).map(|_| time_early(&mut map, &mut om, observe) / time_early(&mut paper, &mut op, observe)).collect();
+        let mut ratios: Vec<f64> = (0..15).map(|_| time_early(&mut other, &mut oo, observe) / time_early(&mut paper, &mut op, observe)).collect();
         ratios.sort_by(f64::total_cmp);
-        eprintln!("map8 / paper, N = 3, early {what}: median ratio {:.3} (15 interleaved rounds; goal for the step <= 1.3)", ratios[7]);
+        eprintln!("{name} / paper, N = 3, early {what}: median ratio {:.3} (15 interleaved rounds; goal for the step <= {goal})", ratios[7]);
     }
 }
 

@@ -1,4 +1,4 @@
-//! Bandwidth fields b(x, y, t) in kbit/s and the bandwidth-to-altitude mapping H (17).
+//! Bandwidth fields b(x, y, z, t) in kbit/s and the bandwidth-to-altitude mapping H (17).
 //!
 //! Every field implements [`BandwidthField`]; the time argument is there for time-varying
 //! fields (the paper's field is constant in time and altitude).
@@ -9,8 +9,8 @@ use crate::rng::SimRng;
 
 /// A spatial (and possibly time-varying) available-bandwidth field.
 pub trait BandwidthField: Send + Sync + std::fmt::Debug {
-    /// Available bandwidth at `(x_m, y_m)` at time `t_s`, kbit/s.
-    fn bandwidth_kbps(&self, x_m: f64, y_m: f64, t_s: f64) -> f64;
+    /// Available bandwidth at `(x_m, y_m)` and altitude `z_m` at time `t_s`, kbit/s.
+    fn bandwidth_kbps(&self, x_m: f64, y_m: f64, z_m: f64, t_s: f64) -> f64;
     /// A short name for reports.
     fn name(&self) -> &'static str;
 }
@@ -43,7 +43,7 @@ impl UniformGridField {
 }
 
 impl BandwidthField for UniformGridField {
-    fn bandwidth_kbps(&self, x_m: f64, y_m: f64, _t_s: f64) -> f64 {
+    fn bandwidth_kbps(&self, x_m: f64, y_m: f64, _z_m: f64, _t_s: f64) -> f64 {
         let i = ((x_m / self.cell_m).floor().max(0.0) as usize).min(self.nx - 1);
         let j = ((y_m / self.cell_m).floor().max(0.0) as usize).min(self.ny - 1);
         self.values_kbps[j * self.nx + i]
@@ -82,7 +82,7 @@ impl SmoothField {
 }
 
 /// Normal CDF Φ via the Abramowitz–Stegun 7.1.26 erf approximation (|error| < 1.5e-7).
-fn normal_cdf(x: f64) -> f64 {
+pub(crate) fn normal_cdf(x: f64) -> f64 {
     let z = x.abs() / std::f64::consts::SQRT_2;
     let t = 1.0 / (1.0 + 0.3275911 * z);
     let poly = t * (0.254829592 + t * (-0.284496736 + t * (1.421413741 + t * (-1.453152027 + t * 1.061405429))));
@@ -91,7 +91,7 @@ fn normal_cdf(x: f64) -> f64 {
 }
 
 impl BandwidthField for SmoothField {
-    fn bandwidth_kbps(&self, x_m: f64, y_m: f64, _t_s: f64) -> f64 {
+    fn bandwidth_kbps(&self, x_m: f64, y_m: f64, _z_m: f64, _t_s: f64) -> f64 {
         let mut g = 0.0;
         for (w, p) in self.omegas.iter().zip(&self.phases) {
             g += (w[0] * x_m + w[1] * y_m + p).cos();
@@ -128,7 +128,7 @@ impl TowersField {
 }
 
 impl BandwidthField for TowersField {
-    fn bandwidth_kbps(&self, x_m: f64, y_m: f64, _t_s: f64) -> f64 {
+    fn bandwidth_kbps(&self, x_m: f64, y_m: f64, _z_m: f64, _t_s: f64) -> f64 {
         let d2 = self.towers.iter().map(|t| (t[0] - x_m).powi(2) + (t[1] - y_m).powi(2)).fold(f64::INFINITY, f64::min);
         self.b_min + (self.b_max - self.b_min) * (-d2 * self.inv_two_sigma2).exp()
     }
@@ -143,6 +143,7 @@ pub fn make_field(cfg: &BandwidthConfig, area: &Area, rng: &mut SimRng) -> Box<d
         FieldKind::UniformGrid => Box::new(UniformGridField::new(cfg, area, rng)),
         FieldKind::Smooth => Box::new(SmoothField::new(cfg, rng)),
         FieldKind::Towers => Box::new(TowersField::new(cfg, area, rng)),
+        FieldKind::Cellular => Box::new(crate::cellular::CellularField::new(cfg, area, rng)),
     }
 }
 
@@ -226,10 +227,10 @@ mod tests {
             let mut differs = false;
             for k in 0..200 {
                 let (x, y) = ((k * 37 % 100) as f64 + 0.3, (k * 53 % 100) as f64 + 0.7);
-                let b = f1.bandwidth_kbps(x, y, 0.0);
+                let b = f1.bandwidth_kbps(x, y, 6.0, 0.0);
                 assert!((500.0..=5000.0).contains(&b), "{kind:?} {b}");
-                assert_eq!(b.to_bits(), f2.bandwidth_kbps(x, y, 0.0).to_bits());
-                differs |= b != f3.bandwidth_kbps(x, y, 0.0);
+                assert_eq!(b.to_bits(), f2.bandwidth_kbps(x, y, 6.0, 0.0).to_bits());
+                differs |= b != f3.bandwidth_kbps(x, y, 6.0, 0.0);
             }
             assert!(differs, "{kind:?} ignores the seed");
         }
@@ -245,7 +246,7 @@ mod tests {
         let mut max_jump: f64 = 0.0;
         for k in 0..200 {
             let x = k as f64 * 0.5;
-            max_jump = max_jump.max((f.bandwidth_kbps(x, 50.0, 0.0) - f.bandwidth_kbps(x + 0.5, 50.0, 0.0)).abs());
+            max_jump = max_jump.max((f.bandwidth_kbps(x, 50.0, 6.0, 0.0) - f.bandwidth_kbps(x + 0.5, 50.0, 6.0, 0.0)).abs());
         }
         assert!(max_jump < 400.0, "{max_jump}");
     }

@@ -45,6 +45,8 @@ pub struct ScenarioConfig {
     pub observation: ObservationConfig,
     pub planner: PlannerConfig,
     pub nmpc: NmpcConfig,
+    /// Mean wind, gusts and GPS noise (off by default; see `rules::wind`).
+    pub wind: WindConfig,
 }
 
 impl Default for ScenarioConfig {
@@ -65,6 +67,7 @@ impl Default for ScenarioConfig {
             observation: ObservationConfig::default(),
             planner: PlannerConfig::default(),
             nmpc: NmpcConfig::default(),
+            wind: WindConfig::default(),
         }
     }
 }
@@ -248,6 +251,70 @@ pub enum FieldKind {
     Smooth,
     /// Distance-based cell towers: b = b_min + (b_max − b_min)·max_k exp(−d_k²/(2σ²)).
     Towers,
+    /// A cellular uplink b(x, y, z): 3GPP path loss, LOS probability and shadowing to the best
+    /// base station, truncated Shannon throughput (`bandwidth.cellular`, see `cellular.rs`).
+    Cellular,
+}
+
+/// The 3GPP deployment scenario of the `cellular` field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CellScenario {
+    /// Urban macro (TR 38.901 UMa; TR 36.777 UMa-AV above 22.5 m).
+    #[default]
+    Uma,
+    /// Urban micro, street canyon (TR 38.901 UMi; drones up to 22.5 m).
+    Umi,
+}
+
+/// The `cellular` bandwidth field (`cellular.rs` has the formulas and their sources).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CellularConfig {
+    pub scenario: CellScenario,
+    /// Base stations `[x, y, height]`, metres; empty: `n_base_stations` placed from the seed.
+    pub base_stations: Vec<[f64; 3]>,
+    /// Stations on a ring of `placement_radius_m` around the area's centre (random phase;
+    /// 500 m: the area between UMa sites of TR 38.901's 500 m inter-site distance).
+    pub n_base_stations: usize,
+    pub placement_radius_m: f64,
+    /// Height of the placed stations, metres (TR 38.901: 25 m UMa, 10 m UMi).
+    pub bs_height_m: f64,
+    /// Carrier frequency f_c, GHz.
+    pub carrier_ghz: f64,
+    /// Uplink bandwidth one drone is granted, MHz (2.5 MHz caps b at 5000 kbit/s).
+    pub bandwidth_mhz: f64,
+    /// Drone transmit power, dBm (23 dBm: a UE's maximum).
+    pub tx_power_dbm: f64,
+    /// Base-station receiver noise figure, dB.
+    pub noise_figure_db: f64,
+    /// Interference over thermal noise, dB (0: noise-limited; 10 dB: a loaded uplink).
+    pub interference_margin_db: f64,
+    /// Correlation distances of the shadowing and of the LOS state, metres.
+    pub shadowing_corr_m: f64,
+    pub los_corr_m: f64,
+    /// Spacing of the grid the correlated fields are tabulated on, metres.
+    pub grid_m: f64,
+}
+
+impl Default for CellularConfig {
+    fn default() -> Self {
+        CellularConfig {
+            scenario: CellScenario::Uma,
+            base_stations: Vec::new(),
+            n_base_stations: 3,
+            placement_radius_m: 500.0,
+            bs_height_m: 25.0,
+            carrier_ghz: 2.0,
+            bandwidth_mhz: 2.5,
+            tx_power_dbm: 23.0,
+            noise_figure_db: 5.0,
+            interference_margin_db: 10.0,
+            shadowing_corr_m: 50.0,
+            los_corr_m: 50.0,
+            grid_m: 2.0,
+        }
+    }
 }
 
 /// Bandwidth field and the H mapping (17).
@@ -266,6 +333,8 @@ pub struct BandwidthConfig {
     pub n_towers: usize,
     /// σ of a tower's coverage, metres.
     pub tower_sigma_m: f64,
+    /// The `cellular` field's base stations and radio.
+    pub cellular: CellularConfig,
 }
 
 impl Default for BandwidthConfig {
@@ -278,6 +347,7 @@ impl Default for BandwidthConfig {
             length_scale_m: 20.0,
             n_towers: 4,
             tower_sigma_m: 30.0,
+            cellular: CellularConfig::default(),
         }
     }
 }
@@ -477,6 +547,10 @@ pub struct NmpcConfig {
     /// Reference altitude of the bandwidth-blind variant, metres (`None`: z_max).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub blind_altitude_m: Option<f64>,
+    /// Time constant of the reference controller's wind observer, seconds (`None`: off, the
+    /// paper's controller; see `swarmcover_control::wind`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wind_observer_tau_s: Option<f64>,
 }
 
 impl Default for NmpcConfig {
@@ -496,7 +570,46 @@ impl Default for NmpcConfig {
             solver_tol: 1.0e-7,
             solver_max_iter: 50,
             blind_altitude_m: None,
+            wind_observer_tau_s: None,
         }
+    }
+}
+
+/// Wind and GPS noise (`rules::wind`): the air's velocity is added to every drone's commanded
+/// velocity in (3), and observations and the reference controller see positions with GPS error.
+/// All zeros (the default) is still air and exact positions: the paper's scenario.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WindConfig {
+    /// Mean wind (east, north), m/s.
+    pub mean_mps: [f64; 2],
+    /// Stationary standard deviation of the horizontal gusts, per axis, m/s (0: no gusts).
+    pub gust_sigma_mps: f64,
+    /// Stationary standard deviation of the vertical gusts, m/s.
+    pub gust_sigma_z_mps: f64,
+    /// Correlation time τ of the gusts (Ornstein–Uhlenbeck), seconds.
+    pub gust_tau_s: f64,
+    /// Standard deviation of the horizontal GPS error, per axis, metres (0: exact positions).
+    pub gps_sigma_m: f64,
+    /// Standard deviation of the vertical position error, metres.
+    pub gps_sigma_z_m: f64,
+    /// Correlation time of the GPS error (first-order Gauss–Markov), seconds; 0 draws it afresh
+    /// every step (white).
+    pub gps_tau_s: f64,
+}
+
+impl WindConfig {
+    /// Still air and exact positions.
+    pub fn is_off(&self) -> bool {
+        !self.moves_air() && !self.has_gps_error()
+    }
+    /// Whether the air moves the drones.
+    pub fn moves_air(&self) -> bool {
+        self.mean_mps != [0.0, 0.0] || self.gust_sigma_mps != 0.0 || self.gust_sigma_z_mps != 0.0
+    }
+    /// Whether measured positions differ from the true ones.
+    pub fn has_gps_error(&self) -> bool {
+        self.gps_sigma_m != 0.0 || self.gps_sigma_z_m != 0.0
     }
 }
 
@@ -604,6 +717,7 @@ impl ScenarioConfig {
             return Err(Error::config("bandwidth.n_towers", "must lie in [1, 1024]"));
         }
         positive("bandwidth.tower_sigma_m", b.tower_sigma_m)?;
+        crate::cellular::validate(self)?;
 
         positive("quality.rho0_kbps_per_m2", self.quality.rho0_kbps_per_m2)?;
 
@@ -709,7 +823,11 @@ impl ScenarioConfig {
                 return Err(Error::config("nmpc.blind_altitude_m", "must lie within [z_min_m, z_max_m]"));
             }
         }
+        if let Some(tau) = m.wind_observer_tau_s {
+            within("nmpc.wind_observer_tau_s", tau, self.dt_s, crate::rules::wind::MAX_TAU_S)?;
+        }
         crate::map::validate::zones(self)?;
+        crate::rules::wind::validate(&self.wind)?;
         self.check_memory()
     }
 
@@ -778,6 +896,13 @@ impl ScenarioConfig {
                 let (bx, by) = crate::bandwidth::uniform_grid_dims(w, h, self.bandwidth.cell_m);
                 bx * by
             }
+            // Two f32 fields per station (half a uniform_grid cell each).
+            FieldKind::Cellular => {
+                let c = &self.bandwidth.cellular;
+                let (gx, gy) = crate::cellular::grid_dims(w, h, c.grid_m);
+                let n = if c.base_stations.is_empty() { c.n_base_stations } else { c.base_stations.len() };
+                gx * gy * n as f64
+            }
             _ => 0.0,
         };
         (nx * ny, (nx / k).ceil() * (ny / k).ceil(), band)
@@ -786,6 +911,12 @@ impl ScenarioConfig {
     /// Every allocation sized from the config is bounded here, before any of it happens.
     fn check_memory(&self) -> Result<()> {
         let (_, map, band) = self.grid_cells();
+        if band > MAX_BANDWIDTH_CELLS && self.bandwidth.field == FieldKind::Cellular {
+            return Err(Error::config(
+                "bandwidth.cellular.grid_m",
+                format!("the cellular field's tables would have {} points, above the limit of {} (16 million); raise bandwidth.cellular.grid_m", num(band.round()), num(MAX_BANDWIDTH_CELLS)),
+            ));
+        }
         if band > MAX_BANDWIDTH_CELLS {
             return Err(Error::config(
                 "bandwidth.cell_m",

@@ -16,12 +16,13 @@
 //! | [`config`] | validated scenario configuration (TOML / JSON / dict) | §IV, Table I |
 //! | [`sim`] | the simulation core | — |
 //! | [`scenario`] | the rule hooks and how to add a feature | — |
-//! | [`rules`] | the rules: the paper's task, keep-out observations, procedural zones | — |
+//! | [`rules`] | the rules: the paper's task, keep-out observations, procedural zones, wind and GPS error | — |
 //! | [`map`] | outline, holes, no-fly zones and buildings; validation, masks, reachability, generator | — |
 //! | [`geofence`] | drones stay in the free space | — |
 //! | [`dynamics`] | single integrator, per-role input bounds, altitude limits | (1), (3), (4), (6) |
 //! | [`geometry`] | area extent, footprint L = 2·z·tan(φ/2) | §II-C |
 //! | [`bandwidth`] | bandwidth fields, H mapping | (17), §IV |
+//! | [`cellular`] | cellular uplink field b(x, y, z): 3GPP path loss, LOS, shadowing, truncated Shannon | TR 38.901, 36.777, 36.942 |
 //! | [`quality`] | video quality model | SPEC §1 |
 //! | [`coverage`] | coverage raster (covered / best quality / first time), coverable mask | SPEC §1 |
 //! | [`frontier`] | frontier targets (nearest unfinished block per drone) for observations | — |
@@ -34,6 +35,7 @@
 
 pub mod bandwidth;
 pub mod batch;
+pub mod cellular;
 pub mod config;
 pub mod coverage;
 pub mod dynamics;

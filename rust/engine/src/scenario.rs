@@ -86,6 +86,30 @@ pub trait Rules: std::fmt::Debug + Send + Sync {
 
     /// Extra episode metrics, by name.
     fn metrics(&self, _sim: &Sim, _out: &mut BTreeMap<String, f64>) {}
+
+    /// Before every step: adds the velocity the air gives each drone this step (m/s) to `out`,
+    /// which (3) adds to the commanded velocity; returns whether it added anything (a step no
+    /// rule disturbs integrates the commanded velocity alone, bit for bit).
+    fn air_velocity(&mut self, _sim: &Sim, _out: &mut [[f64; 3]]) -> bool {
+        false
+    }
+
+    /// After every reset and step: adds this rule's measurement error to the positions that
+    /// observations and controllers see (`measured` holds the true positions on entry, plus the
+    /// errors of the rules before).
+    fn measure(&self, _measured: &mut [[f64; 3]]) {}
+
+    /// Number of values of episode state this rule keeps besides what `on_reset` rebuilds
+    /// (state that evolves in the step hooks); snapshots store them.
+    fn episode_state_len(&self) -> usize {
+        0
+    }
+
+    /// Appends the [`Rules::episode_state_len`] values of that state to `out`.
+    fn save_episode_state(&self, _out: &mut Vec<f64>) {}
+
+    /// Installs values from [`Rules::save_episode_state`] (the right number, all finite).
+    fn load_episode_state(&mut self, _values: &[f64]) {}
 }
 
 /// The rules a config asks for, in hook order.
@@ -96,6 +120,9 @@ pub fn build(cfg: &ScenarioConfig) -> Vec<Box<dyn Rules>> {
     }
     if rules::keep_out::enabled(cfg) {
         out.push(Box::new(rules::keep_out::KeepOutRules::new(cfg)));
+    }
+    if rules::wind::enabled(cfg) {
+        out.push(Box::new(rules::wind::WindRules::new(cfg)));
     }
     out
 }

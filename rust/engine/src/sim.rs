@@ -50,6 +50,10 @@ pub struct Sim {
     pub(crate) velocities: Vec<[f64; 3]>,
     pub(crate) footprints: Vec<Rect>,
     pub(crate) xy: Vec<[f64; 2]>,
+    /// Positions as observations and controllers see them (the true ones plus the rules'
+    /// measurement errors, [`crate::scenario::Rules::measure`]) and their (x, y).
+    pub(crate) measured: Vec<[f64; 3]>,
+    pub(crate) measured_xy: Vec<[f64; 2]>,
     pub(crate) bandwidth_kbps: Vec<f64>,
     pub(crate) ref_alt_m: Vec<f64>,
     pub(crate) qualities: Vec<f64>,
@@ -91,6 +95,8 @@ impl Sim {
             velocities: vec![[0.0; 3]; n],
             footprints: vec![Rect { x0: 0.0, y0: 0.0, x1: 0.0, y1: 0.0 }; n],
             xy: vec![[0.0; 2]; n],
+            measured: vec![[0.0; 3]; n],
+            measured_xy: vec![[0.0; 2]; n],
             bandwidth_kbps: vec![0.0; n],
             ref_alt_m: vec![0.0; n],
             qualities: vec![0.0; n],
@@ -144,7 +150,7 @@ impl Sim {
             let s = self.states[k];
             // = geometry::footprint(&s, fov), bit for bit: 2·z·tan(φ/2) in the same order.
             let fp = Rect::square(s[0], s[1], 2.0 * s[2] * self.tan_half_fov);
-            let b = self.field.bandwidth_kbps(s[0], s[1], t);
+            let b = self.field.bandwidth_kbps(s[0], s[1], s[2], t);
             self.footprints[k] = fp;
             self.xy[k] = [s[0], s[1]];
             self.bandwidth_kbps[k] = b;
@@ -159,9 +165,9 @@ impl Sim {
     }
 
     /// Moves every active drone by its normalised action (checked finite by the caller): the
-    /// velocity u_i = a_i ⊙ u_max(role) (6) integrated by (3) with the limits (4) and the
-    /// geofence; then covers the new footprints.
-    pub(crate) fn advance(&mut self, actions: &[[f64; 3]]) -> Advance {
+    /// velocity u_i = a_i ⊙ u_max(role) (6), plus the air's velocity `air[i]` when given,
+    /// integrated by (3) with the limits (4) and the geofence; then covers the new footprints.
+    pub(crate) fn advance(&mut self, actions: &[[f64; 3]], air: Option<&[[f64; 3]]>) -> Advance {
         let dt = self.cfg.dt_s;
         let mut out = Advance::default();
         for k in 0..self.cfg.n_drones {
@@ -169,7 +175,10 @@ impl Sim {
                 self.velocities[k] = [0.0; 3];
                 continue;
             }
-            let u = scale_action(&actions[k], &self.u_max[k]);
+            let mut u = scale_action(&actions[k], &self.u_max[k]);
+            if let Some(w) = air {
+                u = [u[0] + w[k][0], u[1] + w[k][1], u[2] + w[k][2]];
+            }
             let (applied, hit) = if self.map.plain {
                 integrate(&mut self.states[k], &u, dt, &self.cfg.drones, &self.area)
             } else {
@@ -190,13 +199,25 @@ impl Sim {
         (self.states.iter().zip(&self.ref_alt_m).map(|(s, z)| (s[2] - z).powi(2)).sum::<f64>() / n).sqrt()
     }
 
-    /// Features shared by observations and `state()`: x/W, y/H, normalised z, velocity / u_max
+    /// Sets the measured positions to the true ones (the rules then add their errors).
+    pub(crate) fn reset_measured(&mut self) {
+        self.measured.copy_from_slice(&self.states);
+    }
+
+    /// The (x, y) of the measured positions, after the rules have measured.
+    pub(crate) fn finish_measured(&mut self) {
+        for (xy, m) in self.measured_xy.iter_mut().zip(&self.measured) {
+            *xy = [m[0], m[1]];
+        }
+    }
+
+    /// Features shared by observations and `state()`: measured x/W, y/H, normalised z, velocity / u_max
     /// (3 values) and normalised bandwidth, written to `f[0..7]`.
     pub(crate) fn drone_features(&self, k: usize, f: &mut [f32]) {
         let cfg = &self.cfg;
         let d = &cfg.drones;
         let b = self.area.bounds();
-        let s = self.states[k];
+        let s = self.measured[k];
         let c = |v: f64| v.clamp(-1.0, 1.0) as f32;
         f[0] = c((s[0] - b.x0) / b.width());
         f[1] = c((s[1] - b.y0) / b.height());

@@ -429,6 +429,8 @@ struct EpisodeState {
     raster: RasterState,
     metrics: Metrics,
     last: StepInfo,
+    /// The rules' episode state ([`crate::scenario::Rules::episode_state_len`] values each).
+    rules: Vec<f64>,
     done: bool,
 }
 
@@ -601,6 +603,7 @@ fn put_world(w: &mut Writer, world: &World, shell: &[u8]) {
         s.raster.save_state(w);
         put_metrics(w, &world.metrics);
         put_info(w, &world.last);
+        put_rules(w, world);
     }
     w.bytes(shell);
 }
@@ -631,7 +634,30 @@ fn get_episode(r: &mut Reader<'_>, world: &World, done: bool) -> Result<EpisodeS
     let raster = world.sim.raster.load_state(r)?;
     let metrics = get_metrics(r, step_count)?;
     let last = get_info(r, world.n_drones())?;
-    Ok(EpisodeState { episode_rng, step_count, drones, raster, metrics, last, done })
+    let rules = get_rules(r, world)?;
+    Ok(EpisodeState { episode_rng, step_count, drones, raster, metrics, last, rules, done })
+}
+
+/// The rules' episode state, no length prefix (the world's rules fix it; none for the paper's
+/// scenario, whose snapshots are unchanged by this section).
+fn put_rules(w: &mut Writer, world: &World) {
+    let mut v = Vec::new();
+    for r in &world.rules {
+        r.save_episode_state(&mut v);
+    }
+    w.f64s(&v);
+}
+
+fn get_rules(r: &mut Reader<'_>, world: &World) -> Result<Vec<f64>> {
+    let n: usize = world.rules.iter().map(|x| x.episode_state_len()).sum();
+    if r.left() < 8 * n {
+        return Err(r.bad("rules", "the rules' episode state is cut short"));
+    }
+    let v: Vec<f64> = (0..n).map(|_| r.f64()).collect::<Result<_>>()?;
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(r.bad("rules", "a value of the rules' episode state is not finite"));
+    }
+    Ok(v)
 }
 
 fn end_of(r: &Reader<'_>) -> Result<()> {
@@ -691,6 +717,13 @@ impl World {
         crate::overlap::analyze_into(&s.xy, &s.footprints, s.cfg.drones.r_safe_m, &mut s.geometry);
         self.metrics = e.metrics;
         self.last = e.last;
+        let mut rest = &e.rules[..];
+        for r in self.rules.iter_mut() {
+            let (mine, tail) = rest.split_at(r.episode_state_len());
+            r.load_episode_state(mine);
+            rest = tail;
+        }
+        self.measure();
         self.phase = if e.done { Phase::Done } else { Phase::Running };
     }
 }

@@ -83,6 +83,8 @@ pub struct World {
     pub(crate) phase: Phase,
     pub(crate) metrics: Metrics,
     pub(crate) last: StepInfo,
+    /// The air's velocity at each drone this step ([`Rules::air_velocity`]).
+    air: Vec<[f64; 3]>,
 }
 
 impl World {
@@ -90,6 +92,7 @@ impl World {
     /// before the first step.
     pub fn new(cfg: ScenarioConfig) -> Result<World> {
         cfg.validate()?;
+        let n = cfg.n_drones;
         let rules = crate::scenario::build(&cfg);
         let mut layout = Vec::new();
         let mut rule_spans = Vec::with_capacity(rules.len());
@@ -112,6 +115,7 @@ impl World {
             phase: Phase::NeedsReset,
             metrics: Metrics::new(),
             last: StepInfo::default(),
+            air: vec![[0.0; 3]; n],
         })
     }
 
@@ -124,6 +128,7 @@ impl World {
         }
         let starts = self.rules.iter().find_map(|r| r.spawn(&self.sim)).expect("the paper rules spawn");
         self.sim.place(&starts);
+        self.measure();
         self.metrics = Metrics::new();
         let sim = &self.sim;
         self.last = StepInfo {
@@ -164,7 +169,7 @@ impl World {
             Phase::Running => {}
         }
         self.check_actions(actions)?;
-        let adv = self.sim.advance(actions);
+        let adv = self.advance(actions);
         let sim = &self.sim;
         let mut reward = self.rules[0].reward(sim, &adv);
         for r in &self.rules[1..] {
@@ -177,6 +182,7 @@ impl World {
         for r in self.rules.iter_mut() {
             r.on_step(&self.sim, &adv);
         }
+        self.measure();
         let sim = &self.sim;
         let cell_a = sim.raster.cell_area_m2();
         self.last = StepInfo {
@@ -197,6 +203,25 @@ impl World {
             self.phase = Phase::Done;
         }
         Ok(&self.last)
+    }
+
+    /// The core's step under the air's velocity of the rules ([`Rules::air_velocity`]).
+    fn advance(&mut self, actions: &[[f64; 3]]) -> crate::sim::Advance {
+        self.air.fill([0.0; 3]);
+        let mut moved = false;
+        for r in self.rules.iter_mut() {
+            moved |= r.air_velocity(&self.sim, &mut self.air);
+        }
+        self.sim.advance(actions, if moved { Some(&self.air) } else { None })
+    }
+
+    /// The measured positions: the true ones plus each rule's measurement error.
+    pub(crate) fn measure(&mut self) {
+        self.sim.reset_measured();
+        for r in &self.rules {
+            r.measure(&mut self.sim.measured);
+        }
+        self.sim.finish_measured();
     }
 
     /// [`World::step`] from a flat `[a_0x, a_0y, a_0z, a_1x, …]` slice.
@@ -248,7 +273,7 @@ impl World {
     /// [`crate::frontier`].
     pub fn frontier_targets(&self) -> Vec<Option<[f64; 2]>> {
         let mut t = vec![None; self.sim.cfg.n_drones];
-        crate::frontier::targets_into(&self.sim.raster, &self.sim.xy, &self.sim.active, &mut t);
+        crate::frontier::targets_into(&self.sim.raster, &self.sim.measured_xy, &self.sim.active, &mut t);
         t
     }
 
@@ -263,7 +288,7 @@ impl World {
         let d = self.obs_dim;
         let n = self.sim.cfg.n_drones;
         crate::with_scratch(n, None, |targets| {
-            crate::frontier::targets_into(&self.sim.raster, &self.sim.xy, &self.sim.active, targets);
+            crate::frontier::targets_into(&self.sim.raster, &self.sim.measured_xy, &self.sim.active, targets);
             let frame = ObsFrame { sim: &self.sim, frontier: targets, max_cycles: self.max_cycles };
             for k in 0..n {
                 self.observe_with(&frame, k, &mut out[k * d..(k + 1) * d]);
@@ -341,6 +366,11 @@ impl World {
     pub fn states(&self) -> &[[f64; 3]] {
         &self.sim.states
     }
+    /// Positions as measured (GPS): what observations and the reference controller see; equal
+    /// to [`World::states`] unless `[wind]` adds a GPS error.
+    pub fn measured_states(&self) -> &[[f64; 3]] {
+        &self.sim.measured
+    }
     /// Velocities applied in the last step, m/s.
     pub fn velocities(&self) -> &[[f64; 3]] {
         &self.sim.velocities
@@ -389,8 +419,14 @@ impl World {
     pub fn time_s(&self) -> f64 {
         self.sim.step_count as f64 * self.sim.cfg.dt_s
     }
-    /// Bandwidth sampled on a `ny × nx` grid of cell centres (row 0 at y = 0), for rendering.
+    /// Bandwidth sampled on a `ny × nx` grid of cell centres (row 0 at y = 0) at altitude z_min,
+    /// for rendering.
     pub fn bandwidth_grid(&self, nx: usize, ny: usize) -> Vec<f64> {
+        self.bandwidth_grid_at(nx, ny, self.sim.cfg.drones.z_min_m)
+    }
+
+    /// [`World::bandwidth_grid`] at altitude `z_m` (the `cellular` field depends on it).
+    pub fn bandwidth_grid_at(&self, nx: usize, ny: usize, z_m: f64) -> Vec<f64> {
         let b = self.sim.area.bounds();
         let t = self.time_s();
         let mut out = Vec::with_capacity(nx * ny);
@@ -398,7 +434,7 @@ impl World {
             for i in 0..nx {
                 let x = b.x0 + (i as f64 + 0.5) * b.width() / nx as f64;
                 let y = b.y0 + (j as f64 + 0.5) * b.height() / ny as f64;
-                out.push(self.sim.field.bandwidth_kbps(x, y, t));
+                out.push(self.sim.field.bandwidth_kbps(x, y, z_m, t));
             }
         }
         out

@@ -248,6 +248,12 @@ impl PyWorld {
     fn states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         states_array(py, &self.inner)
     }
+    /// Measured positions (N, 3), metres: what observations and the reference controller see
+    /// (equal to `states` unless `[wind]` adds a GPS error).
+    #[getter]
+    fn measured_states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        rows_f64(py, self.inner.measured_states())
+    }
     /// Velocities applied in the last step (N, 3), m/s.
     #[getter]
     fn velocities<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
@@ -320,12 +326,18 @@ impl PyWorld {
         quality_image_array(py, &self.inner, width_px, height_px)
     }
 
-    /// Bandwidth sampled at the centres of an (ny, nx) grid over the area (row 0 at y = 0), kbit/s.
-    fn bandwidth_grid<'py>(&self, py: Python<'py>, nx: usize, ny: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    /// Bandwidth sampled at the centres of an (ny, nx) grid over the area (row 0 at y = 0) at
+    /// altitude `z_m` (default z_min; only the `cellular` field depends on it), kbit/s.
+    #[pyo3(signature = (nx, ny, z_m = None))]
+    fn bandwidth_grid<'py>(&self, py: Python<'py>, nx: usize, ny: usize, z_m: Option<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         if nx == 0 || ny == 0 || nx > 4096 || ny > 4096 {
             return Err(crate::errors::to_py_err(swarmcover::Error::argument("nx/ny", "must lie in [1, 4096]")));
         }
-        Ok(PyArray1::from_vec(py, self.inner.bandwidth_grid(nx, ny)).reshape([ny, nx]).expect("shape matches"))
+        let z = z_m.unwrap_or(self.inner.config().drones.z_min_m);
+        if !z.is_finite() || !(0.0..=1e4).contains(&z) {
+            return Err(crate::errors::to_py_err(swarmcover::Error::argument("z_m", "must be finite and lie in [0, 1e4] m")));
+        }
+        Ok(PyArray1::from_vec(py, self.inner.bandwidth_grid_at(nx, ny, z)).reshape([ny, nx]).expect("shape matches"))
     }
 
     /// The whole episode state as a checked, versioned blob (`swarmcover.snapshot` format);

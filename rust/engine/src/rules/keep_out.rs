@@ -82,7 +82,7 @@ impl Rules for KeepOutRules {
     }
 
     fn write_obs(&self, f: &ObsFrame<'_>, k: usize, out: &mut [f32]) {
-        let s = f.sim.states[k];
+        let s = f.sim.measured[k];
         let (q, dist) = f.sim.map.nearest_keep_out(s[0], s[1], s[2]);
         let (ux, uy) = if dist > 1e-9 { ((q[0] - s[0]) / dist, (q[1] - s[1]) / dist) } else { (0.0, 0.0) };
         out[..3].copy_from_slice(&[ux.clamp(-1.0, 1.0) as f32, uy.clamp(-1.0, 1.0) as f32, (dist / self.range_m).min(1.0) as f32]);

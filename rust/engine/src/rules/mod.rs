@@ -5,7 +5,9 @@
 //! | [`paper`] | always | the paper's task: start grid, team reward, coverage target, base observation |
 //! | [`procedural_zones`] | `no_fly_random.count > 0` | new keep-out zones at every reset |
 //! | [`keep_out`] | the map has more than the rectangle (or `observation.keep_out`) | keep-out observation blocks |
+//! | [`wind`] | `[wind]` is not all zeros | mean wind and gusts added to (3); GPS error on observed positions |
 
 pub mod keep_out;
 pub mod paper;
 pub mod procedural_zones;
+pub mod wind;

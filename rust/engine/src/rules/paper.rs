@@ -121,7 +121,7 @@ impl Rules for PaperRules {
         let d = &sim.cfg.drones;
         let o = &sim.cfg.observation;
         let z_span = d.z_max_m - d.z_min_m;
-        let s = sim.states[k];
+        let s = sim.measured[k];
         // position (2), altitude, role, velocity (3), bandwidth: the features shared with state().
         let mut g = [0f32; 7];
         sim.drone_features(k, &mut g);
@@ -149,10 +149,10 @@ fn write_neighbours(sim: &Sim, k: usize, out: &mut [f32]) {
     let d = &sim.cfg.drones;
     let z_span = d.z_max_m - d.z_min_m;
     let n = sim.cfg.n_drones;
-    let s = sim.states[k];
+    let s = sim.measured[k];
     crate::with_scratch(n.saturating_sub(1), (0.0f64, 0usize), |order| {
         for (slot, j) in order.iter_mut().zip((0..n).filter(|&j| j != k)) {
-            let (dx, dy) = (sim.xy[j][0] - s[0], sim.xy[j][1] - s[1]);
+            let (dx, dy) = (sim.measured_xy[j][0] - s[0], sim.measured_xy[j][1] - s[1]);
             *slot = (dx * dx + dy * dy, j);
         }
         order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -160,7 +160,7 @@ fn write_neighbours(sim: &Sim, k: usize, out: &mut [f32]) {
             let f = &mut out[slot * NEIGHBOUR_FEATURES..(slot + 1) * NEIGHBOUR_FEATURES];
             match order.get(slot) {
                 Some(&(_, j)) => {
-                    let sj = sim.states[j];
+                    let sj = sim.measured[j];
                     f[0] = 1.0;
                     f[1] = c((sj[0] - s[0]) / o.neighbour_range_m);
                     f[2] = c((sj[1] - s[1]) / o.neighbour_range_m);
@@ -175,7 +175,7 @@ fn write_neighbours(sim: &Sim, k: usize, out: &mut [f32]) {
 }
 
 fn write_frontier(sim: &Sim, k: usize, target: Option<[f64; 2]>, out: &mut [f32]) {
-    let s = sim.states[k];
+    let s = sim.measured[k];
     match target {
         Some([tx, ty]) => {
             let b = sim.area.bounds();

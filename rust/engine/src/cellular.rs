@@ -1,0 +1,369 @@
+//! A cellular uplink bandwidth field b(x, y, z) (`bandwidth.field = "cellular"`): each drone
+//! streams to the base station (BS) that receives it best; its throughput follows from the
+//! uplink SNR by the truncated Shannon bound.
+//!
+//! **Path loss** (d₂D, d₃D in m, f_c in GHz, h_BS, h_UT the BS and drone heights in m):
+//!
+//! - 3GPP TR 38.901 V17 Table 7.4.1-1, UMa, for h_UT ≤ 22.5 m: d'_BP = 4·h'_BS·h'_UT·f_c/c with
+//!   h' = h − 1 m; PL_LOS = 28 + 22·log10 d₃D + 20·log10 f_c up to d'_BP, beyond it
+//!   28 + 40·log10 d₃D + 20·log10 f_c − 9·log10(d'_BP² + (h_BS − h_UT)²), σ_SF = 4 dB;
+//!   PL_NLOS = max(PL_LOS, 13.54 + 39.08·log10 d₃D + 20·log10 f_c − 0.6·(h_UT − 1.5)), σ_SF = 6 dB.
+//! - The same table, UMi-Street Canyon: PL_LOS = 32.4 + 21·log10 d₃D + 20·log10 f_c, beyond d'_BP
+//!   32.4 + 40·log10 d₃D + 20·log10 f_c − 9.5·log10(d'_BP² + (h_BS − h_UT)²), σ_SF = 4 dB;
+//!   PL_NLOS = max(PL_LOS, 35.3·log10 d₃D + 22.4 + 21.3·log10 f_c − 0.3·(h_UT − 1.5)), σ_SF = 7.82 dB.
+//! - 3GPP TR 36.777 V15 Table B-2 (UMa-AV), for 22.5 m < h_UT ≤ 300 m:
+//!   PL_LOS = 28 + 22·log10 d₃D + 20·log10 f_c, σ_SF = 4.64·exp(−0.0066·h_UT) dB;
+//!   PL_NLOS = −17.5 + (46 − 7·log10 h_UT)·log10 d₃D + 20·log10(40π·f_c/3), σ_SF = 6 dB.
+//!   (UMi is refused above 22.5 m by the config's validation.)
+//!
+//! d₂D is taken at least 10 m (the tables' lower validity bound).
+//!
+//! **LOS probability**, TR 38.901 Table 7.4.2-1: 1 for d₂D ≤ 18 m, else
+//! UMi: 18/d₂D + exp(−d₂D/36)·(1 − 18/d₂D); UMa: [18/d₂D + exp(−d₂D/63)·(1 − 18/d₂D)]·
+//! (1 + C'(h_UT)·5/4·(d₂D/100)³·exp(−d₂D/150)), C' = 0 for h_UT ≤ 13 m, ((h_UT − 13)/10)^1.5 above.
+//! TR 36.777 Table B-1 (UMa-AV, 22.5 m < h_UT ≤ 100 m): d₁ = max(460·log10 h_UT − 700, 18),
+//! p₁ = 4300·log10 h_UT − 3800, P = 1 for d₂D ≤ d₁, else d₁/d₂D + exp(−d₂D/p₁)·(1 − d₁/d₂D);
+//! 1 above 100 m. A drone is in LOS of a BS where a spatially correlated uniform u(x, y) < P_LOS
+//! (spatially consistent LOS in the manner of TR 38.901 §7.6.3.3).
+//!
+//! **Shadowing**: log-normal, σ_SF·g(x, y) dB with g a unit Gaussian field of exponential
+//! correlation exp(−Δ/d_corr) (TR 38.901 Table 7.5-6: 37–50 m for UMa, 10–13 m for UMi),
+//! one per BS, drawn from the seed as random Fourier features of that kernel (a bivariate
+//! Cauchy spectrum) and tabulated on a `grid_m` grid at reset (bilinear lookup).
+//!
+//! **Throughput**: SNR = P_tx − PL − SF − (−174 dBm/Hz + 10·log10 B + NF + interference margin);
+//! TR 36.942 V17 Annex A.2 uplink: SE = 0 for SNR < −10 dB, else min(α·log2(1 + SNR), 2.0 b/s/Hz)
+//! with α = 0.4; b = B·SE.
+
+use crate::config::{BandwidthConfig, CellScenario, CellularConfig, FieldKind, ScenarioConfig};
+use crate::error::{Error, Result};
+use crate::geometry::Area;
+use crate::rng::SimRng;
+
+/// Farthest a base station may be from the area's bounding box, metres (TR 38.901's
+/// path-loss tables hold to 5 km).
+pub const MAX_STATION_DISTANCE_M: f64 = 5_000.0;
+
+/// `v` finite and in [lo, hi], else an error naming `field`.
+fn range(field: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
+    if v.is_finite() && (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(Error::config(field, format!("must lie in [{lo}, {hi}], got {v}")))
+    }
+}
+
+/// Checks `bandwidth.cellular` (always: a config keeps its sections valid whichever field is on).
+pub fn validate(cfg: &ScenarioConfig) -> Result<()> {
+    let c = &cfg.bandwidth.cellular;
+    range("bandwidth.cellular.carrier_ghz", c.carrier_ghz, 0.5, 100.0)?;
+    range("bandwidth.cellular.bandwidth_mhz", c.bandwidth_mhz, 0.01, 400.0)?;
+    range("bandwidth.cellular.tx_power_dbm", c.tx_power_dbm, -40.0, 46.0)?;
+    range("bandwidth.cellular.noise_figure_db", c.noise_figure_db, 0.0, 30.0)?;
+    range("bandwidth.cellular.interference_margin_db", c.interference_margin_db, 0.0, 60.0)?;
+    range("bandwidth.cellular.shadowing_corr_m", c.shadowing_corr_m, 1.0, 1e4)?;
+    range("bandwidth.cellular.los_corr_m", c.los_corr_m, 1.0, 1e4)?;
+    range("bandwidth.cellular.grid_m", c.grid_m, 0.1, 1e4)?;
+    range("bandwidth.cellular.bs_height_m", c.bs_height_m, 1.0, 300.0)?;
+    range("bandwidth.cellular.placement_radius_m", c.placement_radius_m, 0.0, MAX_STATION_DISTANCE_M)?;
+    if c.n_base_stations < 1 || c.n_base_stations > 64 {
+        return Err(Error::config("bandwidth.cellular.n_base_stations", "must lie in [1, 64]"));
+    }
+    if c.base_stations.len() > 64 {
+        return Err(Error::config("bandwidth.cellular.base_stations", "at most 64 stations"));
+    }
+    let [w, h] = crate::map::validate::bounds(&cfg.area);
+    let d = MAX_STATION_DISTANCE_M;
+    for (i, p) in c.base_stations.iter().enumerate() {
+        let f = format!("bandwidth.cellular.base_stations[{i}]");
+        range(&f, p[0], -d, w + d)?;
+        range(&f, p[1], -d, h + d)?;
+        range(&format!("{f}[2]"), p[2], 1.0, 300.0)?;
+    }
+    if cfg.bandwidth.field == FieldKind::Cellular {
+        if c.scenario == CellScenario::Umi && cfg.drones.z_max_m > AERIAL_ABOVE_M {
+            return Err(Error::config("bandwidth.cellular.scenario", "umi has no aerial model: drones.z_max_m must be at most 22.5 m (or use uma)"));
+        }
+        if cfg.drones.z_max_m > 300.0 {
+            return Err(Error::config("drones.z_max_m", "the cellular field's models hold up to 300 m"));
+        }
+    }
+    Ok(())
+}
+
+/// Speed of light, m/s.
+const C_MPS: f64 = 299_792_458.0;
+/// Above this drone height the aerial models of TR 36.777 apply, metres.
+pub const AERIAL_ABOVE_M: f64 = 22.5;
+/// TR 36.942 Annex A uplink: attenuation α, maximum spectral efficiency, SNR floor.
+pub const SHANNON_ALPHA: f64 = 0.4;
+pub const SE_MAX_BPS_PER_HZ: f64 = 2.0;
+pub const SNR_MIN_DB: f64 = -10.0;
+/// Random Fourier features per tabulated field.
+const FEATURES: usize = 48;
+
+/// Path loss in dB and LOS probability of one link (pure functions of the standard).
+pub mod model {
+    use super::*;
+
+    /// TR 38.901 Table 7.4.1-1 and TR 36.777 Table B-2: (path loss dB, σ_SF dB).
+    pub fn path_loss_db(scn: CellScenario, los: bool, d2d_m: f64, h_bs_m: f64, h_ut_m: f64, fc_ghz: f64) -> (f64, f64) {
+        let d2 = d2d_m.max(10.0);
+        let d3 = (d2 * d2 + (h_bs_m - h_ut_m).powi(2)).sqrt();
+        let (lg, lf) = (d3.log10(), fc_ghz.log10());
+        if scn == CellScenario::Uma && h_ut_m > AERIAL_ABOVE_M {
+            let pl_los = 28.0 + 22.0 * lg + 20.0 * lf;
+            if los {
+                return (pl_los, 4.64 * (-0.0066 * h_ut_m).exp());
+            }
+            let nlos = -17.5 + (46.0 - 7.0 * h_ut_m.log10()) * lg + 20.0 * (40.0 * std::f64::consts::PI * fc_ghz / 3.0).log10();
+            return (nlos.max(pl_los), 6.0);
+        }
+        let d_bp = 4.0 * (h_bs_m - 1.0) * (h_ut_m - 1.0).max(0.0) * fc_ghz * 1e9 / C_MPS;
+        let beyond = d2 > d_bp;
+        let breakpoint = (d_bp * d_bp + (h_bs_m - h_ut_m).powi(2)).log10();
+        let pl_los = match (scn, beyond) {
+            (CellScenario::Uma, false) => 28.0 + 22.0 * lg + 20.0 * lf,
+            (CellScenario::Uma, true) => 28.0 + 40.0 * lg + 20.0 * lf - 9.0 * breakpoint,
+            (CellScenario::Umi, false) => 32.4 + 21.0 * lg + 20.0 * lf,
+            (CellScenario::Umi, true) => 32.4 + 40.0 * lg + 20.0 * lf - 9.5 * breakpoint,
+        };
+        if los {
+            return (pl_los, 4.0);
+        }
+        match scn {
+            CellScenario::Uma => ((13.54 + 39.08 * lg + 20.0 * lf - 0.6 * (h_ut_m - 1.5)).max(pl_los), 6.0),
+            CellScenario::Umi => ((35.3 * lg + 22.4 + 21.3 * lf - 0.3 * (h_ut_m - 1.5)).max(pl_los), 7.82),
+        }
+    }
+
+    /// TR 38.901 Table 7.4.2-1 and TR 36.777 Table B-1: P_LOS.
+    pub fn los_probability(scn: CellScenario, d2d_m: f64, h_ut_m: f64) -> f64 {
+        let d = d2d_m;
+        if scn == CellScenario::Uma && h_ut_m > AERIAL_ABOVE_M {
+            if h_ut_m > 100.0 {
+                return 1.0;
+            }
+            let lh = h_ut_m.log10();
+            let d1 = (460.0 * lh - 700.0).max(18.0);
+            let p1 = 4300.0 * lh - 3800.0;
+            return if d <= d1 { 1.0 } else { d1 / d + (-d / p1).exp() * (1.0 - d1 / d) };
+        }
+        if d <= 18.0 {
+            return 1.0;
+        }
+        match scn {
+            CellScenario::Umi => 18.0 / d + (-d / 36.0).exp() * (1.0 - 18.0 / d),
+            CellScenario::Uma => {
+                let c = if h_ut_m <= 13.0 { 0.0 } else { ((h_ut_m - 13.0) / 10.0).powf(1.5) };
+                (18.0 / d + (-d / 63.0).exp() * (1.0 - 18.0 / d)) * (1.0 + c * 1.25 * (d / 100.0).powi(3) * (-d / 150.0).exp())
+            }
+        }
+    }
+
+    /// TR 36.942 Annex A.2, uplink: throughput in kbit/s over `bandwidth_hz` at `snr_db`.
+    pub fn throughput_kbps(snr_db: f64, bandwidth_hz: f64) -> f64 {
+        if snr_db < SNR_MIN_DB {
+            return 0.0;
+        }
+        let se = (SHANNON_ALPHA * (1.0 + 10f64.powf(snr_db / 10.0)).log2()).min(SE_MAX_BPS_PER_HZ);
+        se * bandwidth_hz / 1000.0
+    }
+
+    /// Thermal noise plus receiver noise figure and interference margin over `bandwidth_hz`, dBm.
+    pub fn noise_dbm(bandwidth_hz: f64, noise_figure_db: f64, margin_db: f64) -> f64 {
+        -174.0 + 10.0 * bandwidth_hz.log10() + noise_figure_db + margin_db
+    }
+}
+
+/// A unit Gaussian field tabulated on a grid (row-major, `ny` rows of `nx`).
+#[derive(Clone, Debug)]
+struct Grid {
+    nx: usize,
+    ny: usize,
+    cell_m: f64,
+    values: Vec<f32>,
+}
+
+impl Grid {
+    /// Random Fourier features of exp(−Δ/ℓ): ω = n/(ℓ·|m|), n ~ N(0, I₂), m ~ N(0, 1).
+    fn draw(nx: usize, ny: usize, cell_m: f64, corr_m: f64, rng: &mut SimRng) -> Grid {
+        let feats: Vec<([f64; 2], f64)> = (0..FEATURES)
+            .map(|_| {
+                let (a, b, m) = (rng.normal(), rng.normal(), rng.normal().abs().max(1e-12));
+                ([a / (corr_m * m), b / (corr_m * m)], rng.uniform_in(0.0, std::f64::consts::TAU))
+            })
+            .collect();
+        let norm = (2.0 / FEATURES as f64).sqrt();
+        let mut values = Vec::with_capacity(nx * ny);
+        for j in 0..ny {
+            for i in 0..nx {
+                let (x, y) = (i as f64 * cell_m, j as f64 * cell_m);
+                let g: f64 = feats.iter().map(|(w, p)| (w[0] * x + w[1] * y + p).cos()).sum();
+                values.push((norm * g) as f32);
+            }
+        }
+        Grid { nx, ny, cell_m, values }
+    }
+
+    /// Bilinear value at (x, y) (clamped to the grid).
+    fn at(&self, x: f64, y: f64) -> f64 {
+        let fx = (x / self.cell_m).clamp(0.0, (self.nx - 1) as f64);
+        let fy = (y / self.cell_m).clamp(0.0, (self.ny - 1) as f64);
+        let (i, j) = ((fx as usize).min(self.nx.saturating_sub(2)), (fy as usize).min(self.ny.saturating_sub(2)));
+        let (i1, j1) = ((i + 1).min(self.nx - 1), (j + 1).min(self.ny - 1));
+        let (tx, ty) = (fx - i as f64, fy - j as f64);
+        let v = |a: usize, b: usize| f64::from(self.values[b * self.nx + a]);
+        (v(i, j) * (1.0 - tx) + v(i1, j) * tx) * (1.0 - ty) + (v(i, j1) * (1.0 - tx) + v(i1, j1) * tx) * ty
+    }
+}
+
+/// One base station with its shadowing and LOS fields.
+#[derive(Clone, Debug)]
+struct Station {
+    pos: [f64; 3],
+    shadow: Grid,
+    los_u: Grid,
+}
+
+/// The cellular field of one episode.
+#[derive(Clone, Debug)]
+pub struct CellularField {
+    scn: CellScenario,
+    fc_ghz: f64,
+    bandwidth_hz: f64,
+    tx_power_dbm: f64,
+    noise_dbm: f64,
+    stations: Vec<Station>,
+}
+
+/// Grid points per axis of the tabulated fields over a `w` × `h` area (for the memory bound).
+pub fn grid_dims(w_m: f64, h_m: f64, grid_m: f64) -> (f64, f64) {
+    ((w_m / grid_m).ceil() + 1.0, (h_m / grid_m).ceil() + 1.0)
+}
+
+/// The base stations: the configured ones, or `n_base_stations` on a ring of
+/// `placement_radius_m` around the area's centre, equally spaced from a random angle.
+pub fn station_positions(c: &CellularConfig, area: &Area, rng: &mut SimRng) -> Vec<[f64; 3]> {
+    if !c.base_stations.is_empty() {
+        return c.base_stations.clone();
+    }
+    let b = area.bounds();
+    let (cx, cy) = (0.5 * (b.x0 + b.x1), 0.5 * (b.y0 + b.y1));
+    let phase = rng.uniform_in(0.0, std::f64::consts::TAU);
+    let n = c.n_base_stations;
+    (0..n)
+        .map(|k| {
+            let a = phase + std::f64::consts::TAU * k as f64 / n as f64;
+            [cx + c.placement_radius_m * a.cos(), cy + c.placement_radius_m * a.sin(), c.bs_height_m]
+        })
+        .collect()
+}
+
+impl CellularField {
+    pub fn new(cfg: &BandwidthConfig, area: &Area, rng: &mut SimRng) -> CellularField {
+        let c = &cfg.cellular;
+        let b = area.bounds();
+        let (fx, fy) = grid_dims(b.width(), b.height(), c.grid_m);
+        let (nx, ny) = (fx as usize, fy as usize);
+        let stations = station_positions(c, area, rng)
+            .into_iter()
+            .map(|pos| Station {
+                pos,
+                shadow: Grid::draw(nx, ny, c.grid_m, c.shadowing_corr_m, rng),
+                los_u: Grid::draw(nx, ny, c.grid_m, c.los_corr_m, rng),
+            })
+            .collect();
+        let bandwidth_hz = c.bandwidth_mhz * 1e6;
+        CellularField {
+            scn: c.scenario,
+            fc_ghz: c.carrier_ghz,
+            bandwidth_hz,
+            tx_power_dbm: c.tx_power_dbm,
+            noise_dbm: model::noise_dbm(bandwidth_hz, c.noise_figure_db, c.interference_margin_db),
+            stations,
+        }
+    }
+
+    /// The base stations (x, y, height), metres.
+    pub fn stations(&self) -> Vec<[f64; 3]> {
+        self.stations.iter().map(|s| s.pos).collect()
+    }
+
+    /// The best uplink SNR over the stations at (x, y, z), dB.
+    pub fn snr_db(&self, x_m: f64, y_m: f64, z_m: f64) -> f64 {
+        let mut best = f64::NEG_INFINITY;
+        for s in &self.stations {
+            let d2d = (s.pos[0] - x_m).hypot(s.pos[1] - y_m);
+            let u = crate::bandwidth::normal_cdf(s.los_u.at(x_m, y_m));
+            let los = u < model::los_probability(self.scn, d2d, z_m);
+            let (pl, sigma) = model::path_loss_db(self.scn, los, d2d, s.pos[2], z_m, self.fc_ghz);
+            let snr = self.tx_power_dbm - pl - sigma * s.shadow.at(x_m, y_m) - self.noise_dbm;
+            best = best.max(snr);
+        }
+        best
+    }
+}
+
+impl crate::bandwidth::BandwidthField for CellularField {
+    fn bandwidth_kbps(&self, x_m: f64, y_m: f64, z_m: f64, _t_s: f64) -> f64 {
+        model::throughput_kbps(self.snr_db(x_m, y_m, z_m), self.bandwidth_hz)
+    }
+    fn name(&self) -> &'static str {
+        "cellular"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::model::*;
+    use super::*;
+
+    /// Values computed by hand from the standards' formulas (f_c = 2 GHz, log10 2 = 0.30103).
+    #[test]
+    fn path_loss_matches_hand_computed_values() {
+        // UMa LOS, d2D = 100 m, h_BS = 25 m, h_UT = 10 m: d3D = √(100² + 15²) = 101.119 m,
+        // d'_BP = 4·24·9·2e9/c = 5764 m > d2D, so PL = 28 + 22·2.004833 + 20·0.30103 = 78.1269 dB.
+        let (pl, s) = path_loss_db(CellScenario::Uma, true, 100.0, 25.0, 10.0, 2.0);
+        assert!((pl - 78.1269).abs() < 1e-3 && s == 4.0, "{pl}");
+        // UMa NLOS, same link: 13.54 + 39.08·2.004833 + 6.0206 − 0.6·8.5 = 92.8095 dB.
+        let (pl, s) = path_loss_db(CellScenario::Uma, false, 100.0, 25.0, 10.0, 2.0);
+        assert!((pl - 92.8095).abs() < 1e-3 && s == 6.0, "{pl}");
+        // UMi LOS, d2D = 50 m, h_BS = 10 m, h_UT = 6 m: d3D = √(2500 + 16) = 50.1597 m,
+        // PL = 32.4 + 21·1.700354 + 6.0206 = 74.1280 dB.
+        let (pl, _) = path_loss_db(CellScenario::Umi, true, 50.0, 10.0, 6.0, 2.0);
+        assert!((pl - 74.1280).abs() < 1e-3, "{pl}");
+        // UMa-AV NLOS (36.777), d2D = 200 m, h_BS = 25 m, h_UT = 50 m: d3D = √(40000 + 625) =
+        // 201.556 m; −17.5 + (46 − 7·1.69897)·2.304418 + 20·log10(83.7758) = 99.5589 dB.
+        let (pl, s) = path_loss_db(CellScenario::Uma, false, 200.0, 25.0, 50.0, 2.0);
+        assert!((pl - 99.5589).abs() < 1e-3 && s == 6.0, "{pl}");
+        // UMa-AV LOS σ_SF = 4.64·exp(−0.33) = 3.3358 dB.
+        let (_, s) = path_loss_db(CellScenario::Uma, true, 200.0, 25.0, 50.0, 2.0);
+        assert!((s - 3.3358).abs() < 1e-3, "{s}");
+    }
+
+    #[test]
+    fn los_probability_matches_hand_computed_values() {
+        // UMi, d = 100 m: 0.18 + e^(−2.7778)·0.82 = 0.230985.
+        assert!((los_probability(CellScenario::Umi, 100.0, 10.0) - 0.230985).abs() < 1e-5);
+        // UMa, d = 100 m, h = 10 m: 0.18 + e^(−1.5873)·0.82 = 0.347671 (C' = 0).
+        assert!((los_probability(CellScenario::Uma, 100.0, 10.0) - 0.347671).abs() < 1e-5);
+        // UMa, d = 100 m, h = 18 m: C' = 0.5^1.5 = 0.353553; × (1 + 0.353553·1.25·e^(−2/3)) = 1.226900.
+        assert!((los_probability(CellScenario::Uma, 100.0, 18.0) - 0.347671 * 1.226900).abs() < 1e-5);
+        // UMa-AV, h = 50 m: d1 = max(781.5 − 700, 18) = 81.526 m, p1 = 3505.57 m; d = 200 m:
+        // 0.407631 + e^(−0.057052)·0.592369 = 0.967150.
+        assert!((los_probability(CellScenario::Uma, 200.0, 50.0) - 0.967150).abs() < 1e-5);
+        assert_eq!(los_probability(CellScenario::Uma, 10.0, 8.0), 1.0);
+    }
+
+    #[test]
+    fn truncated_shannon_matches_36_942() {
+        // SNR 0 dB: 0.4·log2 2 = 0.4 b/s/Hz over 2.5 MHz = 1000 kbit/s.
+        assert!((throughput_kbps(0.0, 2.5e6) - 1000.0).abs() < 1e-9);
+        // SNR 20 dB: 0.4·log2 101 = 2.6633 → capped at 2.0: 5000 kbit/s.
+        assert_eq!(throughput_kbps(20.0, 2.5e6), 5000.0);
+        assert_eq!(throughput_kbps(-10.5, 2.5e6), 0.0);
+        // Noise over 2.5 MHz, NF 5 dB: −174 + 63.979 + 5 = −105.021 dBm.
+        assert!((noise_dbm(2.5e6, 5.0, 0.0) + 105.0206).abs() < 1e-3);
+    }
+}
