@@ -49,6 +49,7 @@ pub mod nmpc;
 pub mod planner;
 pub mod separation;
 mod swarm;
+pub mod wind;
 
 use serde::{Deserialize, Serialize};
 use swarmcover::{ScenarioConfig, World};
@@ -211,6 +212,8 @@ pub struct ReferenceController {
     detachment: DetachmentPairs,
     force_next: Option<SwarmState>,
     formation_altitude: FormationAltitude,
+    /// Wind feed-forward (`nmpc.wind_observer_tau_s`; off in the paper).
+    wind: Option<wind::WindObserver>,
 }
 
 impl ReferenceController {
@@ -243,6 +246,7 @@ impl ReferenceController {
             detachment: DetachmentPairs::SpanningTree,
             force_next: None,
             formation_altitude: FormationAltitude::Decoupled,
+            wind: m.wind_observer_tau_s.map(|tau| wind::WindObserver::new(n, cfg.dt_s, tau)),
             cfg: cfg.clone(),
         })
     }
@@ -275,6 +279,9 @@ impl ReferenceController {
         self.last_world_step = None;
         self.stats = ControllerStats::default();
         self.recorded.clear();
+        if let Some(w) = &mut self.wind {
+            w.reset();
+        }
     }
 
     /// Keep the NMPC problems and solutions of the last `act` (for the CasADi comparison).
@@ -367,8 +374,16 @@ impl ReferenceController {
         let cfg = &self.cfg;
         let m = &cfg.nmpc;
         let d = &cfg.drones;
-        let states = world.states();
-        let fps = world.footprints();
+        // The controller sees measured positions only (GPS error under `[wind]`), and the
+        // footprints they imply.
+        let states = world.measured_states();
+        let fps: Vec<swarmcover::geometry::Rect> = states
+            .iter()
+            .map(|s| swarmcover::geometry::footprint(s, world.fov_rad()))
+            .collect();
+        if let Some(w) = &mut self.wind {
+            w.observe(ws, states);
+        }
         let u_max = world.u_max();
 
         // State machine on the current geometry.
@@ -396,7 +411,7 @@ impl ReferenceController {
         let t_plan = std::time::Instant::now();
         let s1 = states[0];
         let goal = if self.planner.wants_goal() { world.frontier_targets()[0] } else { None };
-        let po = self.planner.step([s1[0], s1[1]], fps, tracking, goal);
+        let po = self.planner.step([s1[0], s1[1]], &fps, tracking, goal);
         let x_ref = self.planner.reference([s1[0], s1[1]], &po, m.n_p);
         self.stats.planner_time_s += t_plan.elapsed().as_secs_f64();
         let b = world.area().bounds();

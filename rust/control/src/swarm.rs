@@ -69,7 +69,12 @@ impl ReferenceController {
         for (i, (prob, sol, _)) in solved.into_iter().enumerate() {
             let u = self.inside_bounds(inp, i, &sol.u);
             let um = inp.u_max[i];
-            actions.push([u[0] / um[0], u[1] / um[1], u[2] / um[2]]);
+            // Under the wind observer the drone is commanded u − ŵ for the net velocity u.
+            let c = match &mut self.wind {
+                Some(w) => w.command(i, u, &um),
+                None => u,
+            };
+            actions.push([c[0] / um[0], c[1] / um[1], c[2] / um[2]]);
             self.applied[i] = u;
             self.plans[i] = sol.u.clone();
             if self.record {

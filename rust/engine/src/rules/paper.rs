@@ -156,7 +156,7 @@ impl Rules for PaperRules {
         let d = &sim.cfg.drones;
         let o = &sim.cfg.observation;
         let z_span = d.z_max_m - d.z_min_m;
-        let s = sim.states[k];
+        let s = sim.measured[k];
         // position (2), altitude, role, velocity (3), bandwidth: the features shared with state().
         let mut g = [0f32; 7];
         sim.drone_features(k, &mut g);
@@ -204,7 +204,7 @@ fn write_neighbours(sim: &Sim, k: usize, out: &mut [f32]) {
     let d = &sim.cfg.drones;
     let z_span = d.z_max_m - d.z_min_m;
     let n = sim.cfg.n_drones;
-    let s = sim.states[k];
+    let s = sim.measured[k];
     let kk = o.n_neighbours.min(n.saturating_sub(1));
     crate::with_scratch(kk, (f64::INFINITY, usize::MAX), |order| {
         nearest_others(sim, k, order);
@@ -212,7 +212,7 @@ fn write_neighbours(sim: &Sim, k: usize, out: &mut [f32]) {
             let f = &mut out[slot * NEIGHBOUR_FEATURES..(slot + 1) * NEIGHBOUR_FEATURES];
             match order.get(slot) {
                 Some(&(_, j)) => {
-                    let sj = sim.states[j];
+                    let sj = sim.measured[j];
                     f[0] = 1.0;
                     f[1] = c((sj[0] - s[0]) / o.neighbour_range_m);
                     f[2] = c((sj[1] - s[1]) / o.neighbour_range_m);
@@ -229,14 +229,16 @@ fn write_neighbours(sim: &Sim, k: usize, out: &mut [f32]) {
 /// The `order.len()` drones other than `k` nearest to it, as (squared distance, index) in
 /// increasing order (ties by index): a sort of all others for small swarms, the drone grid's
 /// rings for large ones (the same result).
+/// Neighbours are chosen by measured positions (GPS error under `[wind]`).
 fn nearest_others(sim: &Sim, k: usize, order: &mut [(f64, usize)]) {
     let n = sim.cfg.n_drones;
-    let p = sim.xy[k];
+    let xy = &sim.measured_xy;
+    let p = xy[k];
     if n < crate::overlap::GRID_MIN_DRONES {
-        (0..n).filter(|&j| j != k).for_each(|j| insert_nearest(order, (dist2(sim.xy[j], p), j)));
+        (0..n).filter(|&j| j != k).for_each(|j| insert_nearest(order, (dist2(xy[j], p), j)));
         return;
     }
-    let g = &sim.grid;
+    let g = sim.measured_grid();
     let (bi, bj) = g.coords(p);
     for r in 0.. {
         // Drones of ring r are farther than its gap: stop once the K-th is nearer.
@@ -244,14 +246,14 @@ fn nearest_others(sim: &Sim, k: usize, order: &mut [(f64, usize)]) {
         if r > 0 && order.last().is_none_or(|l| gap * gap > l.0) {
             break;
         }
-        if !g.ring(bi, bj, r, |j| if j != k { insert_nearest(order, (dist2(sim.xy[j], p), j)) }) {
+        if !g.ring(bi, bj, r, |j| if j != k { insert_nearest(order, (dist2(xy[j], p), j)) }) {
             break;
         }
     }
 }
 
 fn write_frontier(sim: &Sim, k: usize, target: Option<[f64; 2]>, out: &mut [f32]) {
-    let s = sim.states[k];
+    let s = sim.measured[k];
     match target {
         Some([tx, ty]) => {
             let b = sim.area.bounds();
@@ -286,6 +288,8 @@ mod tests {
                 let p = w.sim.xy[0];
                 w.sim.xy[1] = p;
                 w.sim.xy[2] = p;
+                w.sim.measured_xy[1] = p;
+                w.sim.measured_xy[2] = p;
                 w.sim.refresh_geometry();
             }
             for k in 0..n {
