@@ -3,8 +3,8 @@
 Each picture is the environment's own ``rgb_array`` frame (the map layer, the coverage shaded by
 quality, footprints, drones and their trails) after the reference policy has flown the swarm for
 ``--steps`` engine steps from ``reset(seed)``, with axes in metres and the scenario's one-line
-description as the title. On maps the reference controller plans on the bounding box and the
-geofence stops it at the zones (zone-aware planning is a later issue), which the trails show.
+description as the title. On maps the reference controller sweeps the free cells of its
+boustrophedon decomposition and transits between them around the zones.
 
     python scripts/render_scenarios.py                  # all scenarios, 3000 steps (300 s), N = 6
     python scripts/render_scenarios.py campus --steps 500

@@ -123,6 +123,17 @@ def _map_task(scenario: str, n_drones: int, tier: str, description: str) -> Task
     )
 
 
+def _scenario_task(name: str, scenario: str, n_drones: int, tier: str, description: str) -> Task:
+    return Task(
+        name=f"{name}-n{n_drones}",
+        version=1,
+        tier=tier,
+        description=f"{description}; {n_drones} drones, 99 % target",
+        n_drones=n_drones,
+        overrides={"scenario": scenario},
+    )
+
+
 #: The suite. Tiers of the paper tasks: the score's stitch and safety terms get harder with N
 #: (more pairs to keep apart, a larger overlap graph to keep connected; the reference spends
 #: 28 s with a pair under 2·R_safe at N = 3 and 108 s at N = 8).
@@ -142,6 +153,13 @@ TASKS: tuple[Task, ...] = (
     _map_task("campus", 6, "hard", "150 m × 120 m with buildings of 8, 11, 14 and 18 m and a no-fly substation"),
     _map_task("procedural", 6, "hard", "a new layout per seed: 6 convex keep-out zones (half of them buildings of "
               "5–20 m) on the paper's 100 m × 100 m area"),
+    # Realism (issue 10). The cellular field makes bandwidth depend on altitude (a real trade-off
+    # for H(b)); the gusty wind needs drones fast enough to hold against it and measured (noisy)
+    # positions, so the separation margin is harder to keep.
+    _scenario_task("cellular", "cellular", 6, "standard", "the paper's area under a 3GPP cellular uplink "
+                   "(3 UMa stations placed from the seed; bandwidth depends on x, y and altitude)"),
+    _scenario_task("wind4", "gusty", 6, "hard", "the paper's area in a 4 m/s wind with gusts (σ 1 m/s) and GPS error "
+                   "(σ 0.5 m), drones with ten times the paper's horizontal input bounds"),
 )
 
 _REGISTRY: dict[str, Task] = {}
