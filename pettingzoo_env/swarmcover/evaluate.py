@@ -52,6 +52,8 @@ FACTORS = (("coverage", "C"), ("stitch", "σ"), ("time", "τ"), ("quality", "q")
 
 #: Metrics kept per episode besides the score (all of ``env.metrics()`` except the curve).
 _DROP_KEYS = ("coverage_curve",)
+#: Planner metrics shown beside the factors (Fields2Cover's path measures), with their formats.
+_PLANNER_KEYS = {"leader_turns": ".0f", "redundant_coverage": ".3f"}
 
 #: What a reader of the leaderboard must know (also written into leaderboard.md).
 NOTES = (
@@ -364,6 +366,9 @@ def _factor_means(episodes: Sequence[Mapping[str, Any]]) -> dict[tuple[str, str]
         means = {k: float(np.mean([e["score"][k] for e in eps])) for k, _ in FACTORS}
         means["geofence_hits"] = float(np.mean([e["metrics"].get("geofence_hits", 0) or 0 for e in eps]))
         means["coverage_pct"] = float(np.mean([e["metrics"]["coverage"] for e in eps])) * 100.0
+        for k in _PLANNER_KEYS:  # None for episodes recorded before the engine reported them
+            vals = [e["metrics"].get(k) for e in eps]
+            means[k] = None if any(v is None for v in vals) else float(np.mean(vals))
         out[cell] = means
     return out
 
@@ -417,12 +422,16 @@ def _ci(row: Mapping[str, Any], digits: int = 4) -> str:
 
 
 def _task_table(rows: Sequence[Mapping[str, Any]]) -> list[str]:
-    head = "| rank | policy | score [95 % CI] | n | " + " | ".join(h for _, h in FACTORS) + " | coverage % | geofence hits |"
-    lines = [head, "|---:|---|---|---:|" + "---:|" * (len(FACTORS) + 2)]
+    from .bench.tables import format_value
+
+    head = ("| rank | policy | score [95 % CI] | n | " + " | ".join(h for _, h in FACTORS)
+            + " | coverage % | geofence hits | leader turns | redundant |")
+    lines = [head, "|---:|---|---|---:|" + "---:|" * (len(FACTORS) + 4)]
     for r in rows:
         f = r.get("factors")
         cells = [f"{f[k]:.3f}" if k != "unsafe_s" else f"{f[k]:.1f}" for k, _ in FACTORS] if f else ["–"] * len(FACTORS)
         extra = [f"{f['coverage_pct']:.1f}", f"{f['geofence_hits']:.0f}"] if f else ["–", "–"]
+        extra += [format_value(f.get(k) if f else None, fmt) for k, fmt in _PLANNER_KEYS.items()]
         lines.append(f"| {r['rank']} | {r['policy']} | {_ci(r)} | {r['n']} | " + " | ".join(cells + extra) + " |")
     return lines
 

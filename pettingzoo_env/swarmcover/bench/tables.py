@@ -53,6 +53,8 @@ METRIC_COLUMNS: tuple[Column, ...] = (
     Column("min d m", "min_distance_m", ".2f", long_header="min dist m"),
     Column("unsafe", "unsafe_steps", ".0f", long_header="unsafe steps"),
     Column("path/drone m", "path_length_per_drone_m", ".0f"),
+    Column("turns", "leader_turns", ".0f", long_header="leader turns"),
+    Column("redund", "redundant_coverage", ".3f", long_header="redundant coverage"),
     Column("eff", "efficiency", ".3f", long_header="efficiency"),
 )
 
@@ -152,6 +154,7 @@ def format_table(results: Sequence[dict[str, Any]], markdown: bool = False) -> s
     Columns: coverage %, coverage AUC, time to 90/95/99 % (s), mean quality, altitude RMSE after
     20 s (m), stitchable %, mean neighbour overlap, minimum distance over all pairs (m), unsafe
     steps, minimum follower–follower distance (m, policy-reported), path length per drone (m),
+    the leader's turns, redundant coverage (area seen more than once / coverable area),
     efficiency T_LB/T, Recovery share %, solver fallbacks, solves whose hard rows took slack, planner p in [L_p, H_p] %, simulated
     seconds per wall second. "–" = not reached / not reported. ``markdown=True`` gives a
     GitHub table.
