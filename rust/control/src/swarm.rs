@@ -197,7 +197,8 @@ impl ReferenceController {
     /// u(0) of drone i, clipped so that s(1) stays inside the area's bounds: the QP meets its
     /// state bounds only to the solver's tolerance, and a position a hair outside would be
     /// clamped by the engine (a geofence hit). The clip keeps [`BORDER_MARGIN_M`] inside, as
-    /// s + T_s·u (and the action's round trip through u/u_max) rounds in the last bit.
+    /// the action's round trip through u/u_max (in float32 where it passes through Python) and
+    /// s + T_s·u round.
     fn inside_bounds(&self, inp: &StepInputs<'_>, i: usize, u: &[f64]) -> [f64; 3] {
         let (s, b, dt) = (inp.states[i], inp.bounds, self.cfg.dt_s);
         let mut u0 = [u[0], u[1], u[2]];
@@ -240,8 +241,9 @@ impl ReferenceController {
 pub const MAX_PASSES: usize = 4;
 
 /// How far inside the area's bounds the border clip keeps s(1), m: far below what any metric
-/// resolves, far above the rounding of a position of 1 km.
-const BORDER_MARGIN_M: f64 = 1e-9;
+/// resolves, above what a float32 action (relative error 6e-8) moves a drone of u_max ≤ 100 m/s
+/// in one step of T_s ≤ 0.1 s.
+const BORDER_MARGIN_M: f64 = 1e-6;
 
 /// The velocity nearest `u` that moves a coordinate `x` by `dt·u` to inside
 /// [lo + BORDER_MARGIN_M, hi − BORDER_MARGIN_M] (`u` itself when that interval is empty).
@@ -269,16 +271,20 @@ mod border_tests {
     use swarmcover::dynamics::{integrate, scale_action};
 
     proptest! {
-        /// The clipped velocity, normalised by u_max as the action is and integrated by the
-        /// engine, never reaches the border (no geofence hit), from any point near it.
+        /// The clipped velocity, normalised by u_max as the action is (and rounded to float32,
+        /// as on the Python path) and integrated by the engine, never reaches the border (no
+        /// geofence hit), from any point near it.
         #[test]
-        fn the_clip_never_makes_a_geofence_hit(x in 99.0f64..100.0, y in 0.0f64..1.0, ux in -8.0f64..8.0, uy in -8.0f64..8.0) {
+        fn the_clip_never_makes_a_geofence_hit(x in 99.0f64..100.0, y in 0.0f64..1.0, ux in -8.0f64..8.0, uy in -8.0f64..8.0, f32_action: bool) {
             let cfg = ScenarioConfig::default();
             let area = swarmcover::geometry::Area::from_config(&cfg.area);
             let (dt, um) = (cfg.dt_s, [7.0, 7.0, 1.0]);
             let b = area.bounds();
             let u = [clip_to_interval(x, ux, b.x0, b.x1, dt), clip_to_interval(y, uy, b.y0, b.y1, dt), 0.0];
-            let a = [u[0] / um[0], u[1] / um[1], 0.0];
+            let mut a = [u[0] / um[0], u[1] / um[1], 0.0];
+            if f32_action {
+                a = a.map(|v| v as f32 as f64);
+            }
             let mut s = [x, y, 10.0];
             let (_, hit) = integrate(&mut s, &scale_action(&a, &um), dt, &cfg.drones, &area);
             prop_assert!(!hit, "{s:?}");
