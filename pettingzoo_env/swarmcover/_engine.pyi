@@ -76,6 +76,12 @@ class World:
     def states(self) -> npt.NDArray[np.float64]:
         """Positions (N, 3): x, y, z in metres."""
     @property
+    def active(self) -> npt.NDArray[np.bool_]:
+        """(N,) whether each drone is in the mission."""
+    @property
+    def leader(self) -> int:
+        """The current leader's index (the lowest-index drone in the mission)."""
+    @property
     def measured_states(self) -> npt.NDArray[np.float64]:
         """Measured positions (N, 3), metres (GPS error under ``[wind]``)."""
     @property
@@ -169,6 +175,9 @@ class BatchWorld:
     @property
     def coverage(self) -> npt.NDArray[np.float32]:
         """(M,) covered fraction after the step (before the auto-reset)."""
+    @property
+    def active(self) -> npt.NDArray[np.bool_]:
+        """(M, N) whether each drone of the rows of ``obs`` is in the mission."""
     def reset(self, seed: int | None = None) -> None: ...
     def step(self, actions: npt.NDArray[np.float32]) -> None: ...
     def observe(self, env_index: int) -> npt.NDArray[np.float32]: ...

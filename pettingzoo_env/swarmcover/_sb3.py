@@ -83,6 +83,9 @@ class SB3VecEnv(_VecCore, VecEnv):
                     infos[i]["terminal_observation"] = tflat[i].copy()
                     infos[i]["TimeLimit.truncated"] = bool(trunc[e] and not term[e])
                     infos[i]["coverage"] = float(self.batch.coverage[e])
+        if self.batch.has_fleet_changes:  # fixed slots: the mask says which drones are in the mission
+            for i, on in enumerate(self.batch.active.reshape(-1).tolist()):
+                infos[i]["active"] = on
         return self._flat_obs(obs), rewards, dones, infos
 
     def close(self) -> None:

@@ -74,7 +74,9 @@ class CoverageEnv(ParallelEnv, EzPickle):
     On maps with more than the plain rectangle (a polygon, holes, zones) two keep-out blocks
     follow: ``keep_out`` (direction and distance to the nearest keep-out boundary at the drone's
     altitude) and ``keep_out_patch`` (a keep-out channel on the patch's cells);
-    ``observation_keep_out`` forces them on or off.
+    ``observation_keep_out`` forces them on or off. With ``[failures]`` one block follows:
+
+{failures_table}
 
     ``state()`` / ``state_space``: ``Box(-1, 1, (7N + 2 + S²,))`` with per drone x/W, y/H,
     normalised z, velocity / u_max (3), normalised bandwidth; coverage and progress; an S × S
@@ -99,6 +101,15 @@ class CoverageEnv(ParallelEnv, EzPickle):
     **Episode end**: ``terminated`` when the covered fraction reaches ``coverage_target``
     (0.99); ``truncated`` after ``max_cycles`` steps (20 000 = 2000 s). All agents end together;
     ``agents`` is then empty and ``step`` raises :class:`swarmcover.StateError` until ``reset``.
+
+    **Failures** (``config={"failures": {"schedule": [{"agent": 1, "time_s": 300}],
+    "hazard_per_hour": 0.5}}``, off by default): a failed drone stops and leaves the mission. Its
+    agent gets ``terminations[agent] = True`` in that step and leaves ``agents`` (an action for it
+    afterwards raises :class:`swarmcover.ActionError`); ``possible_agents`` is unchanged and the
+    episode goes on while any drone flies (``terminated`` for all when none is left). If the
+    leader fails, the lowest-index drone still flying becomes the leader (its bound and ``role``
+    flag). Infos carry ``active``; ``metrics()`` adds ``drones_failed``, ``drones_lost``,
+    ``drones_active``. Failure times are drawn from the episode seed.
 
     **Infos** (per agent, every step): ``coverage``, ``new_area_m2``, ``quality_gain_m2``,
     ``mean_quality``, ``stitchable``, ``min_distance_m``, ``unsafe_pairs``,
@@ -187,11 +198,11 @@ class CoverageEnv(ParallelEnv, EzPickle):
         self.engine.max_cycles = self.max_cycles
         self.engine.reset(episode_seed(base, index))
         self._seed_base, self._episode_index = base, index  # only once the reset succeeded
-        self.agents = list(self.possible_agents)
+        self.agents = self._flying()
         self._renderer.reset()
         self._renderer.record(self.engine.states)
         obs = self.engine.observe()
-        observations = {a: obs[i] for i, a in enumerate(self.agents)}
+        observations = {a: obs[self._index[a]] for a in self.agents}
         infos = self._infos()
         if self.render_mode == "human":
             self.render()
@@ -206,22 +217,30 @@ class CoverageEnv(ParallelEnv, EzPickle):
         try:
             reward, terminated, truncated = self.engine.step(batch)  # clips float32 to [-1, 1]
         except ActionError as e:  # pragma: no cover - convert_actions already checked finiteness
-            agent = self.agents[e.agent_index]
+            agent = self.possible_agents[e.agent_index]
             raise ActionError(f"action for agent {agent!r} is not usable: {e}", agent=agent) from None
         obs = self.engine.observe()
         agents = self.agents
-        observations = {a: obs[i] for i, a in enumerate(agents)}
+        index = self._index
+        observations = {a: obs[index[a]] for a in agents}
         if self._shared_reward:
             rewards = dict.fromkeys(agents, float(reward))
         else:
             own = self.engine.agent_rewards
-            rewards = {a: own[self._index[a]] for a in agents}
-        terminations = dict.fromkeys(agents, bool(terminated))
-        truncations = dict.fromkeys(agents, bool(truncated))
+            rewards = {a: own[index[a]] for a in agents}
         infos = self._infos()
+        if len(agents) == len(self.possible_agents) and self.engine.active.all():
+            terminations = dict.fromkeys(agents, bool(terminated))
+            flying = agents
+        else:
+            # A drone that left the mission in this step (failure) is terminated and leaves
+            # ``agents``; the others go on while any drone flies.
+            active = self.engine.active
+            terminations = {a: bool(terminated) or not active[index[a]] for a in agents}
+            flying = [a for a in agents if active[index[a]]]
+        truncations = dict.fromkeys(agents, bool(truncated))
         self._renderer.record(self.engine.states)
-        if terminated or truncated:
-            self.agents = []
+        self.agents = [] if terminated or truncated else flying
         if self.render_mode == "human":
             self.render()
         return observations, rewards, terminations, truncations, infos
@@ -271,7 +290,7 @@ class CoverageEnv(ParallelEnv, EzPickle):
         d = _snapshot.decode_shell(raw, _snapshot.ENV_FORMAT)
         running = self.engine.phase == "running"
         agents = d.get("agents")
-        if agents != (self.possible_agents if running else []):
+        if agents != (self._flying() if running else []):
             raise _snapshot.bad(f"agents {agents!r} do not fit an episode in phase {self.engine.phase!r}")
         max_cycles = d.get("max_cycles")
         if not isinstance(max_cycles, int) or isinstance(max_cycles, bool) or max_cycles < 1:
@@ -352,14 +371,35 @@ class CoverageEnv(ParallelEnv, EzPickle):
             for a in actions:
                 if a not in self._index:
                     raise ActionError(f"unknown agent {a!r} in actions (agents are {agents[0]} … {agents[-1]})", agent=str(a))
+                if a not in agents:
+                    raise ActionError(f"agent {a!r} has left the mission (terminated); it takes no action", agent=str(a))
             missing = [a for a in agents if a not in actions]
             raise ActionError(f"missing action for agent {missing[0]!r}", agent=missing[0])
-        batch = np.array([self._agent_array(a, actions[a]) for a in agents])
+        if len(agents) == len(self.possible_agents):
+            batch = np.array([self._agent_array(a, actions[a]) for a in agents])
+        else:  # drones out of the mission hold still (the engine ignores their rows)
+            batch = np.zeros((len(self.possible_agents), 3), np.float32)
+            for a in agents:
+                batch[self._index[a]] = convert_actions(self._checked(a, actions[a]))
         try:
             return convert_actions(batch)
         except ActionRejected as e:
-            agent = agents[e.index // 3]
+            agent = self.possible_agents[e.index // 3] if len(agents) < len(self.possible_agents) else agents[e.index // 3]
             raise ActionError(f"action for agent {agent!r} is not usable: {e.reason}", agent=agent) from None
+
+    def _checked(self, agent: str, value: Any) -> np.ndarray:
+        arr = self._agent_array(agent, value)
+        try:
+            convert_actions(arr)
+        except ActionRejected as e:
+            raise ActionError(f"action for agent {agent!r} is not usable: {e.reason}", agent=agent) from None
+        return arr
+
+    def _flying(self) -> list[str]:
+        """The agents whose drones are in the mission (all of them unless ``[failures]`` took
+        some out)."""
+        active = self.engine.active
+        return [a for a, on in zip(self.possible_agents, active) if on]
 
     def check_action(self, agent: str, value: Any) -> np.ndarray:
         """One agent's action as the engine will take it (float32 (3,)), or ``ActionError``
@@ -383,7 +423,8 @@ class CoverageEnv(ParallelEnv, EzPickle):
         return arr
 
     def _infos(self) -> dict[str, dict[str, Any]]:
-        return dict(zip(self.agents, self.engine.agent_infos()))
+        infos = self.engine.agent_infos()
+        return {a: infos[self._index[a]] for a in self.agents}
 
 
 def observation_table(layout: list[tuple[str, int, int, str]], indent: str = "    ") -> str:
@@ -411,8 +452,16 @@ def markdown_table(layout: list[tuple[str, int, int, str]]) -> str:
     return "\n".join(rows)
 
 
-CoverageEnv.__doc__ = CoverageEnv.__doc__.replace(
-    "{observation_table}", observation_table(World(resolve_config()).observation_layout())
+def _failures_layout() -> list[tuple[str, int, int, str]]:
+    """The blocks ``[failures]`` adds to the default layout."""
+    base = {b[0] for b in World(resolve_config()).observation_layout()}
+    cfg = resolve_config(config={"failures": {"hazard_per_hour": 1.0}})
+    return [b for b in World(cfg).observation_layout() if b[0] not in base]
+
+
+CoverageEnv.__doc__ = (
+    CoverageEnv.__doc__.replace("{observation_table}", observation_table(World(resolve_config()).observation_layout()))
+    .replace("{failures_table}", observation_table(_failures_layout()))
 )
 
 

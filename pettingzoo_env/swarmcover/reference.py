@@ -130,7 +130,8 @@ class ReferencePolicy:
         """
         a = self.controller.act(self.engine)
         self._log_act()
-        return {ag: a[i] for i, ag in enumerate(self.agents) if observations is None or ag in observations}
+        active = self.engine.active  # drones out of the mission (`[failures]`) take no action
+        return {ag: a[i] for i, ag in enumerate(self.agents) if active[i] and (observations is None or ag in observations)}
 
     @property
     def stats(self) -> dict[str, Any]:

@@ -105,6 +105,13 @@ class BatchCoverageEnv:
         self.terminated: np.ndarray = self.engine.terminated
         self.truncated: np.ndarray = self.engine.truncated
         self.coverage: np.ndarray = self.engine.coverage
+        #: (M, N) bool: whether each drone of the rows of ``obs`` is in the mission (slots stay
+        #: fixed when ``[failures]`` takes drones out; a drone out holds still).
+        self.active: np.ndarray = self.engine.active
+        #: Whether a scenario rule can take drones out of the mission (then the vector envs'
+        #: infos carry the ``active`` mask).
+        fails = self.config["failures"]
+        self.has_fleet_changes: bool = bool(fails["schedule"]) or fails["hazard_per_hour"] > 0
 
     def __reduce__(self):
         # Rebuilt from the constructor arguments (the native handle is not picklable), then
@@ -342,6 +349,8 @@ class GymVectorEnv(_VecCore, gymnasium.vector.VectorEnv):
     sub-env's returned observation is already the first of the next episode, the final one is in
     ``infos["final_obs"]`` (masked by ``infos["_final_obs"]``). Infos also carry ``coverage``
     (covered fraction of each sub-env's environment after the step, before any reset).
+    With ``[failures]`` the slots stay fixed and ``infos["active"]`` (M·N bool) says which drones
+    are still in the mission (a drone out holds still; its observation's ``fleet`` block says so).
     ``copy_obs=False`` returns the engine buffer itself (overwritten by the next step).
     """
 
@@ -378,6 +387,8 @@ class GymVectorEnv(_VecCore, gymnasium.vector.VectorEnv):
         te = np.repeat(term, n)
         tr = np.repeat(trunc, n)
         infos: dict[str, Any] = {"coverage": np.repeat(self.batch.coverage, n).astype(np.float64)}
+        if self.batch.has_fleet_changes:
+            infos["active"] = self.batch.active.reshape(-1).copy()
         done = te | tr
         if done.any():
             final = np.empty(self._n_sub, dtype=object)

@@ -14,6 +14,7 @@ lake       120 × 120 m around a lake (no coverage needed) with an island (cover
 corridor   160 × 60 m cut by two no-fly walls with one 8 m passage each
 procedural a new layout of 6 convex zones (half buildings) at every ``reset(seed)``
 windy      the paper's area in a light breeze with gusts and GPS error (``[wind]``)
+failures   the paper's area, N = 6, a follower fails at t = 300 s (``[failures]``)
 ========== ==================================================================================
 """
 

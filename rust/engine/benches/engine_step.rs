@@ -152,6 +152,11 @@ fn compare_map_to_paper() {
     compare_to_paper("wind+gps", windy.clone(), 1.5);
     windy.bandwidth.field = FieldKind::Cellular;
     compare_to_paper("wind+gps+cellular", windy, 1.5);
+    // `[failures]` with a drone out from the first step: the pair geometry of the active drones
+    // (a compacted copy) and the fleet block (the N = 3 swarm flies on with two).
+    let mut failing = config(3, false);
+    failing.failures.schedule = vec![swarmcover::config::FailureEvent { agent: 1, time_s: 0.0 }];
+    compare_to_paper("failures", failing, 1.5);
 }
 
 fn compare_to_paper(name: &str, cfg: ScenarioConfig, goal: f64) {

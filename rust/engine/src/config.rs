@@ -47,6 +47,8 @@ pub struct ScenarioConfig {
     pub nmpc: NmpcConfig,
     /// Mean wind, gusts and GPS noise (off by default; see `rules::wind`).
     pub wind: WindConfig,
+    /// Drone failures: a schedule and/or a hazard rate (off by default; see `rules::failures`).
+    pub failures: FailuresConfig,
 }
 
 impl Default for ScenarioConfig {
@@ -68,6 +70,7 @@ impl Default for ScenarioConfig {
             planner: PlannerConfig::default(),
             nmpc: NmpcConfig::default(),
             wind: WindConfig::default(),
+            failures: FailuresConfig::default(),
         }
     }
 }
@@ -634,6 +637,35 @@ impl WindConfig {
     }
 }
 
+/// One scheduled failure: drone `agent` fails at `time_s`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FailureEvent {
+    /// Index of the drone (0 is the first leader).
+    pub agent: usize,
+    /// Simulated time of the failure, seconds (the drone stops before the step that starts at
+    /// or after it).
+    pub time_s: f64,
+}
+
+/// Drone failures (`rules::failures`): a failed drone stops and leaves the mission.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct FailuresConfig {
+    /// Scheduled failures, at most one per drone.
+    pub schedule: Vec<FailureEvent>,
+    /// Failure rate per drone and flight hour λ (0: none): each drone fails after an
+    /// exponential time of mean 1/λ drawn from the episode seed.
+    pub hazard_per_hour: f64,
+}
+
+impl FailuresConfig {
+    /// Whether the section asks for nothing (the rule is off).
+    pub fn is_off(&self) -> bool {
+        self.schedule.is_empty() && self.hazard_per_hour == 0.0
+    }
+}
+
 fn parse_error(path: &str, message: impl std::fmt::Display) -> Error {
     let field = if path.is_empty() || path == "." { "<root>".to_string() } else { path.to_string() };
     Error::config(field, message.to_string())
@@ -852,6 +884,7 @@ impl ScenarioConfig {
         }
         crate::map::validate::zones(self)?;
         crate::rules::wind::validate(&self.wind)?;
+        crate::rules::failures::validate(self)?;
         self.check_memory()
     }
 

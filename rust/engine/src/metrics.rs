@@ -125,8 +125,8 @@ impl Metrics {
             }
         }
         if t > ALTITUDE_RMSE_AFTER_S {
-            self.alt_sq_sum += sim.states.iter().zip(&sim.ref_alt_m).map(|(s, z)| (s[2] - z).powi(2)).sum::<f64>();
-            self.alt_count += sim.cfg.n_drones as u64;
+            self.alt_sq_sum += sim.altitude_sq_sum_m2();
+            self.alt_count += sim.n_active() as u64;
         }
         let g = &sim.geometry;
         self.stitch_steps += g.stitchable as u64;
@@ -135,8 +135,8 @@ impl Metrics {
         self.unsafe_steps += (g.unsafe_pairs > 0) as u64;
         self.path_length_m += step.path_m;
         self.geofence_hits += step.geofence_hits as u64;
-        let v = sim.velocities[0];
-        if v[0].hypot(v[1]) >= LEADER_MOVING_FRACTION * sim.u_max[0][0] {
+        let v = sim.velocities[sim.leader];
+        if v[0].hypot(v[1]) >= LEADER_MOVING_FRACTION * sim.u_max[sim.leader][0] {
             self.leader_turns += turn_step(&mut self.leader_heading_ref, v[1].atan2(v[0])) as u64;
         }
     }

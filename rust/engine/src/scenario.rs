@@ -91,6 +91,10 @@ pub trait Rules: std::fmt::Debug + Send + Sync {
     /// in [−1, 1]. One call per rule and drone keeps the per-drone cost of the layout flat.
     fn write_obs(&self, _frame: &ObsFrame<'_>, _k: usize, _out: &mut [f32]) {}
 
+    /// Before every step, after the actions are checked: may take drones out of the mission or
+    /// into it ([`Sim::set_active`]), e.g. failures and batteries.
+    fn before_step(&mut self, _sim: &mut Sim) {}
+
     /// After every step (accumulate metrics).
     fn on_step(&mut self, _sim: &Sim, _step: &Advance) {}
 
@@ -133,6 +137,9 @@ pub fn build(cfg: &ScenarioConfig) -> Vec<Box<dyn Rules>> {
     }
     if rules::wind::enabled(cfg) {
         out.push(Box::new(rules::wind::WindRules::new(cfg)));
+    }
+    if rules::failures::enabled(cfg) {
+        out.push(Box::new(rules::failures::FailureRules::new(cfg)));
     }
     out
 }

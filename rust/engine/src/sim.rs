@@ -46,7 +46,15 @@ pub struct Sim {
     /// rebuilds the episode's field, map and rules from it (see [`crate::snapshot`]).
     pub(crate) episode_rng: SimRng,
     pub(crate) u_max: Vec<[f64; 3]>,
+    /// Whether each drone is in the mission (flying); rules take drones out (failures, batteries)
+    /// through [`Sim::set_active`]. An inactive drone does not move, cover, or count in the pair
+    /// geometry, the neighbour blocks and the frontier ownership.
     pub(crate) active: Vec<bool>,
+    /// Whether every drone is active (the paper's case: the fast paths stay bit-identical).
+    pub(crate) all_active: bool,
+    /// The leader: the lowest-index active drone (drone 0 unless it left the mission; 0 when
+    /// none is left). Its input bounds are the leader's of (6).
+    pub(crate) leader: usize,
     pub(crate) states: Vec<[f64; 3]>,
     pub(crate) velocities: Vec<[f64; 3]>,
     pub(crate) footprints: Vec<Rect>,
@@ -100,6 +108,8 @@ impl Sim {
             rng,
             u_max,
             active: vec![true; n],
+            all_active: true,
+            leader: 0,
             states: vec![[0.0; 3]; n],
             velocities: vec![[0.0; 3]; n],
             footprints: vec![Rect { x0: 0.0, y0: 0.0, x1: 0.0, y1: 0.0 }; n],
@@ -150,6 +160,7 @@ impl Sim {
             self.velocities[k] = [0.0; 3];
             self.active[k] = true;
         }
+        self.refresh_roles();
         self.step_count = 0;
         self.refresh_and_cover();
     }
@@ -183,9 +194,74 @@ impl Sim {
     }
 
     /// Rebuilds the drone grid and the swarm geometry from the current positions and footprints.
+    /// With drones out of the mission the geometry is that of the active ones (their pair terms,
+    /// overlap graph and minimum distance), spread back to all indices (zeros for the others).
     pub(crate) fn refresh_geometry(&mut self) {
         self.grid.rebuild(&self.xy);
-        analyze_with(&self.xy, &self.footprints, self.cfg.drones.r_safe_m, Some(&self.grid), &mut self.geometry);
+        if self.all_active {
+            analyze_with(&self.xy, &self.footprints, self.cfg.drones.r_safe_m, Some(&self.grid), &mut self.geometry);
+        } else {
+            self.refresh_geometry_of_active();
+        }
+    }
+
+    fn refresh_geometry_of_active(&mut self) {
+        let n = self.cfg.n_drones;
+        let idx: Vec<usize> = (0..n).filter(|&k| self.active[k]).collect();
+        let xy: Vec<[f64; 2]> = idx.iter().map(|&k| self.xy[k]).collect();
+        let fp: Vec<Rect> = idx.iter().map(|&k| self.footprints[k]).collect();
+        let mut g = SwarmGeometry::default();
+        analyze_with(&xy, &fp, self.cfg.drones.r_safe_m, None, &mut g);
+        let m = idx.len();
+        let out = &mut self.geometry;
+        out.overlap.clear();
+        out.overlap.resize(n * n, 0.0);
+        out.max_overlap.clear();
+        out.max_overlap.resize(n, 0.0);
+        for (a, &i) in idx.iter().enumerate() {
+            out.max_overlap[i] = g.max_overlap[a];
+            for (b, &j) in idx.iter().enumerate() {
+                out.overlap[i * n + j] = g.overlap[a * m + b];
+            }
+        }
+        (out.stitchable, out.min_distance_m, out.unsafe_pairs, out.mean_neighbour_overlap) = (g.stitchable, g.min_distance_m, g.unsafe_pairs, g.mean_neighbour_overlap);
+    }
+
+    /// Takes drone `k` into (`true`) or out of the mission; the leader's role passes to the
+    /// lowest-index active drone.
+    pub(crate) fn set_active(&mut self, k: usize, on: bool) {
+        if self.active[k] != on {
+            self.active[k] = on;
+            if !on {
+                self.velocities[k] = [0.0; 3];
+            }
+            self.refresh_roles();
+        }
+    }
+
+    /// `all_active`, the leader and the per-role input bounds (6) from `active`.
+    pub(crate) fn refresh_roles(&mut self) {
+        self.all_active = self.active.iter().all(|&a| a);
+        self.leader = self.active.iter().position(|&a| a).unwrap_or(0);
+        for k in 0..self.cfg.n_drones {
+            let role = if k == self.leader { Role::Leader } else { Role::Follower };
+            self.u_max[k] = input_bounds(&self.cfg.drones, role);
+        }
+    }
+
+    /// Number of drones in the mission.
+    pub fn n_active(&self) -> usize {
+        if self.all_active { self.cfg.n_drones } else { self.active.iter().filter(|&&a| a).count() }
+    }
+
+    /// Whether drone `k` is in the mission.
+    pub fn is_active(&self, k: usize) -> bool {
+        self.active[k]
+    }
+
+    /// The current leader (lowest-index active drone).
+    pub fn leader(&self) -> usize {
+        self.leader
     }
 
     /// Moves every active drone by its normalised action (checked finite by the caller): the
@@ -219,10 +295,19 @@ impl Sim {
         out
     }
 
-    /// RMS over drones of z − H(b), metres.
+    /// RMS over the active drones of z − H(b), metres (0 when none is active).
     pub(crate) fn altitude_rms_error_m(&self) -> f64 {
-        let n = self.cfg.n_drones as f64;
-        (self.states.iter().zip(&self.ref_alt_m).map(|(s, z)| (s[2] - z).powi(2)).sum::<f64>() / n).sqrt()
+        let n = self.n_active();
+        if n == 0 {
+            return 0.0;
+        }
+        (self.altitude_sq_sum_m2() / n as f64).sqrt()
+    }
+
+    /// Σ over the active drones of (z − H(b))², m².
+    pub(crate) fn altitude_sq_sum_m2(&self) -> f64 {
+        let act = &self.active;
+        self.states.iter().zip(&self.ref_alt_m).enumerate().filter(|(k, _)| act[*k]).map(|(_, (s, z))| (s[2] - z).powi(2)).sum::<f64>()
     }
 
     /// Sets the measured positions to the true ones (the rules then add their errors).

@@ -718,6 +718,7 @@ impl World {
         (s.active, s.states, s.velocities, s.footprints, s.xy) = (d.active, d.states, d.velocities, d.footprints, d.xy);
         (s.bandwidth_kbps, s.ref_alt_m, s.qualities) = (d.bandwidth_kbps, d.ref_alt_m, d.qualities);
         s.raster.apply_state(e.raster);
+        s.refresh_roles();
         s.refresh_geometry();
         self.metrics = e.metrics;
         // The blob keeps the last step's team reward, not its per-drone split.

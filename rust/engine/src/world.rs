@@ -208,6 +208,9 @@ impl World {
             Phase::Running => {}
         }
         self.check_actions(actions)?;
+        for r in self.rules.iter_mut() {
+            r.before_step(&mut self.sim);
+        }
         let adv = self.advance(actions);
         let sim = &self.sim;
         let mut reward = self.rules[0].reward(sim, &adv);
@@ -410,6 +413,15 @@ impl World {
     /// to [`World::states`] unless `[wind]` adds a GPS error.
     pub fn measured_states(&self) -> &[[f64; 3]] {
         &self.sim.measured
+    }
+    /// Per drone, whether it is in the mission (all true unless a rule such as `[failures]`
+    /// took drones out).
+    pub fn active(&self) -> &[bool] {
+        &self.sim.active
+    }
+    /// The current leader: the lowest-index drone in the mission (drone 0 unless it left).
+    pub fn leader(&self) -> usize {
+        self.sim.leader
     }
     /// Velocities applied in the last step, m/s.
     pub fn velocities(&self) -> &[[f64; 3]] {

@@ -1,7 +1,7 @@
 //! `_engine.BatchWorld`: M environments stepped in one call (see `swarmcover::batch`).
 //!
 //! The output buffers are numpy arrays allocated once, owned by this object and exposed as
-//! attributes (`obs`, `reward`, `agent_reward`, `terminated`, `truncated`, `terminal_obs`, `coverage`): every
+//! attributes (`obs`, `reward`, `agent_reward`, `terminated`, `truncated`, `terminal_obs`, `coverage`, `active`): every
 //! `step` / `reset` writes into them in place, so Python reads the results without a copy. The
 //! GIL is released while the engine steps.
 
@@ -39,6 +39,10 @@ pub struct PyBatchWorld {
     /// (M,) float32: covered fraction after the step (before the auto-reset).
     #[pyo3(get)]
     coverage: Py<PyArray1<f32>>,
+    /// (M, N) bool: whether each drone of the rows of `obs` is in the mission (all true unless
+    /// `[failures]` took drones out; rows of auto-reset environments are the new episode's).
+    #[pyo3(get)]
+    active: Py<PyArray2<bool>>,
     /// Contiguous copy of the actions when the caller's array is not C-contiguous float32.
     scratch: Vec<f32>,
 }
@@ -66,6 +70,7 @@ impl PyBatchWorld {
             terminated: PyArray1::from_vec(py, vec![false; m]).unbind(),
             truncated: PyArray1::from_vec(py, vec![false; m]).unbind(),
             coverage: PyArray1::zeros(py, m, false).unbind(),
+            active: PyArray2::from_vec2(py, &vec![vec![true; n]; m]).expect("rectangular").unbind(),
             scratch: Vec::new(),
             inner,
             config_json,
@@ -79,7 +84,8 @@ impl PyBatchWorld {
         let mut obs = self.obs.bind(py).readwrite();
         let o = obs.as_slice_mut().expect("own buffer is contiguous");
         let inner = &mut self.inner;
-        py.detach(|| inner.reset(seed, o)).py()
+        py.detach(|| inner.reset(seed, o)).py()?;
+        self.fill_active(py, 0..self.inner.num_envs())
     }
 
     /// One step of every environment. `actions`: float32, shape (M, N, 3) or (M·N, 3), values
@@ -119,7 +125,8 @@ impl PyBatchWorld {
             coverage: cov.as_slice_mut().expect("contiguous"),
         };
         let inner = &mut self.inner;
-        py.detach(|| inner.step(a, buf)).py()
+        py.detach(|| inner.step(a, buf)).py()?;
+        self.fill_active(py, 0..m)
     }
 
     /// Observation of env `env_index` as a new (N, D) array (for checks; `obs` is the fast path).
@@ -270,7 +277,21 @@ impl PyBatchWorld {
                 w.observe_all(&mut o[e * n * d..(e + 1) * n * d]);
             }
         }
+        self.fill_active(py, env_index.map_or(0..m, |e| e..e + 1))?;
         Ok(PyBytes::new(py, &shell))
+    }
+}
+
+impl PyBatchWorld {
+    /// Copies the environments' active masks into `active`.
+    fn fill_active(&self, py: Python<'_>, envs: std::ops::Range<usize>) -> PyResult<()> {
+        let n = self.inner.n_drones();
+        let mut act = self.active.bind(py).readwrite();
+        let a = act.as_slice_mut().expect("own buffer is contiguous");
+        for e in envs {
+            a[e * n..(e + 1) * n].copy_from_slice(self.inner.world(e).py()?.active());
+        }
+        Ok(())
     }
 }
 

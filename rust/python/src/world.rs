@@ -191,6 +191,7 @@ impl PyWorld {
                 d.set_item(pyo3::intern!(py, "own_quality_gain_m2"), gain)?;
                 d.set_item(pyo3::intern!(py, "own_geofence_hit"), hit)?;
                 d.set_item(pyo3::intern!(py, "reward"), w.agent_rewards()[k])?;
+                d.set_item(pyo3::intern!(py, "active"), w.active()[k])?;
                 Ok(d)
             })
             .collect()
@@ -260,6 +261,16 @@ impl PyWorld {
     #[getter]
     fn states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         states_array(py, &self.inner)
+    }
+    /// (N,) whether each drone is in the mission (`[failures]` takes drones out).
+    #[getter]
+    fn active<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        PyArray1::from_slice(py, self.inner.active())
+    }
+    /// The current leader's index (the lowest-index drone in the mission).
+    #[getter]
+    fn leader(&self) -> usize {
+        self.inner.leader()
     }
     /// Measured positions (N, 3), metres: what observations and the reference controller see
     /// (equal to `states` unless `[wind]` adds a GPS error).

@@ -6,7 +6,9 @@
 //! | [`procedural_zones`] | `no_fly_random.count > 0` | new keep-out zones at every reset |
 //! | [`keep_out`] | the map has more than the rectangle (or `observation.keep_out`) | keep-out observation blocks |
 //! | [`wind`] | `[wind]` is not all zeros | mean wind and gusts added to (3); GPS error on observed positions |
+//! | [`failures`] | `[failures]` has a schedule or a hazard rate | drones fail and leave the mission |
 
+pub mod failures;
 pub mod keep_out;
 pub mod paper;
 pub mod procedural_zones;

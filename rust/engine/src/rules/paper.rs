@@ -106,12 +106,14 @@ impl Rules for PaperRules {
 
     fn reward(&self, sim: &Sim, step: &Advance) -> f64 {
         let cfg = &sim.cfg;
-        let n = cfg.n_drones as f64;
+        // The mean altitude term runs over the drones in the mission (all of them in the paper).
+        let n = sim.n_active().max(1) as f64;
         let cell_a = sim.raster.cell_area_m2();
         let new_area = step.delta.new_cells as f64 * cell_a;
         let q_gain = step.delta.quality_gain as f64 / Q_FULL * cell_a;
         let z_span = cfg.drones.z_max_m - cfg.drones.z_min_m;
-        let alt_sq: f64 = sim.states.iter().zip(&sim.ref_alt_m).map(|(s, z)| ((s[2] - z) / z_span).powi(2)).sum::<f64>() / n;
+        let act = &sim.active;
+        let alt_sq: f64 = sim.states.iter().zip(&sim.ref_alt_m).enumerate().filter(|(k, _)| act[*k]).map(|(_, (s, z))| ((s[2] - z) / z_span).powi(2)).sum::<f64>() / n;
         let w = &cfg.reward;
         let r = w.scale * (w.w_area * new_area + w.w_quality * q_gain) / sim.coverable_area_m2
             - w.w_altitude * alt_sq
@@ -125,14 +127,17 @@ impl Rules for PaperRules {
         let w = &cfg.reward;
         let cell_a = sim.raster.cell_area_m2();
         let z_span = cfg.drones.z_max_m - cfg.drones.z_min_m;
-        let linked = leader_component(&sim.footprints);
+        let linked = leader_component(&sim.footprints, &sim.active, sim.leader);
         let d_safe2 = 4.0 * cfg.drones.r_safe_m * cfg.drones.r_safe_m;
         for (k, o) in out.iter_mut().enumerate() {
+            if !sim.active[k] {
+                continue; // out of the mission: no terms
+            }
             let d = sim.drone_delta[k];
             let area = d.new_cells as f64 * cell_a;
             let q_gain = d.quality_gain as f64 / Q_FULL * cell_a;
             let alt = ((sim.states[k][2] - sim.ref_alt_m[k]) / z_span).powi(2);
-            let close = sim.xy.iter().enumerate().filter(|&(j, p)| j != k && dist2(*p, sim.xy[k]) < d_safe2).count();
+            let close = sim.xy.iter().enumerate().filter(|&(j, p)| j != k && sim.active[j] && dist2(*p, sim.xy[k]) < d_safe2).count();
             let mut r = w.scale * (w.w_area * area + w.w_quality * q_gain) / sim.coverable_area_m2 - w.w_altitude * alt
                 - if linked[k] { 0.0 } else { w.w_stitch }
                 - w.w_separation * close as f64;
@@ -161,7 +166,7 @@ impl Rules for PaperRules {
         let mut g = [0f32; 7];
         sim.drone_features(k, &mut g);
         out[0..3].copy_from_slice(&g[0..3]);
-        out[3] = if k == 0 { 1.0 } else { 0.0 };
+        out[3] = if k == sim.leader { 1.0 } else { 0.0 };
         out[4..8].copy_from_slice(&g[3..7]);
         out[8] = c((sim.ref_alt_m[k] - d.z_min_m) / z_span);
         out[9] = c((s[2] - sim.ref_alt_m[k]) / z_span);
@@ -180,16 +185,16 @@ impl Rules for PaperRules {
 
 /// Per drone, whether its footprint is linked to the leader's (drone 0) through a chain of
 /// overlapping footprints (the overlap graph of (7)); O(N²), only in the individual modes.
-fn leader_component(footprints: &[crate::geometry::Rect]) -> Vec<bool> {
+fn leader_component(footprints: &[crate::geometry::Rect], active: &[bool], leader: usize) -> Vec<bool> {
     let n = footprints.len();
     let mut linked = vec![false; n];
-    let mut stack = vec![0usize];
+    let mut stack = vec![leader];
     if n > 0 {
-        linked[0] = true;
+        linked[leader] = true;
     }
     while let Some(i) = stack.pop() {
         for j in 0..n {
-            if !linked[j] && crate::overlap::overlap_fraction(&footprints[i], &footprints[j]) > 0.0 {
+            if !linked[j] && active[j] && crate::overlap::overlap_fraction(&footprints[i], &footprints[j]) > 0.0 {
                 linked[j] = true;
                 stack.push(j);
             }
@@ -198,7 +203,7 @@ fn leader_component(footprints: &[crate::geometry::Rect]) -> Vec<bool> {
     linked
 }
 
-/// K nearest neighbours by planar distance, ties by index (deterministic).
+/// K nearest neighbours in the mission by planar distance, ties by index (deterministic).
 fn write_neighbours(sim: &Sim, k: usize, out: &mut [f32]) {
     let o = &sim.cfg.observation;
     let d = &sim.cfg.drones;
@@ -211,16 +216,16 @@ fn write_neighbours(sim: &Sim, k: usize, out: &mut [f32]) {
         for slot in 0..o.n_neighbours {
             let f = &mut out[slot * NEIGHBOUR_FEATURES..(slot + 1) * NEIGHBOUR_FEATURES];
             match order.get(slot) {
-                Some(&(_, j)) => {
+                Some(&(_, j)) if j != usize::MAX => {
                     let sj = sim.measured[j];
                     f[0] = 1.0;
                     f[1] = c((sj[0] - s[0]) / o.neighbour_range_m);
                     f[2] = c((sj[1] - s[1]) / o.neighbour_range_m);
                     f[3] = c((sj[2] - s[2]) / z_span);
                     f[4] = c(sim.geometry.overlap[k * n + j]);
-                    f[5] = if j == 0 { 1.0 } else { 0.0 };
+                    f[5] = if j == sim.leader { 1.0 } else { 0.0 };
                 }
-                None => f.fill(0.0),
+                _ => f.fill(0.0),
             }
         }
     });
@@ -234,8 +239,9 @@ fn nearest_others(sim: &Sim, k: usize, order: &mut [(f64, usize)]) {
     let n = sim.cfg.n_drones;
     let xy = &sim.measured_xy;
     let p = xy[k];
+    let act = &sim.active;
     if n < crate::overlap::GRID_MIN_DRONES {
-        (0..n).filter(|&j| j != k).for_each(|j| insert_nearest(order, (dist2(xy[j], p), j)));
+        (0..n).filter(|&j| j != k && act[j]).for_each(|j| insert_nearest(order, (dist2(xy[j], p), j)));
         return;
     }
     let g = sim.measured_grid();
@@ -246,7 +252,7 @@ fn nearest_others(sim: &Sim, k: usize, order: &mut [(f64, usize)]) {
         if r > 0 && order.last().is_none_or(|l| gap * gap > l.0) {
             break;
         }
-        if !g.ring(bi, bj, r, |j| if j != k { insert_nearest(order, (dist2(xy[j], p), j)) }) {
+        if !g.ring(bi, bj, r, |j| if j != k && act[j] { insert_nearest(order, (dist2(xy[j], p), j)) }) {
             break;
         }
     }
