@@ -371,20 +371,32 @@ impl ReferenceController {
             self.reset();
             self.last_world_step = Some(ws);
         }
+        // The swarm the controller flies: the drones in the mission, in index order (all of
+        // them in the paper). Drones out of the mission (`[failures]`) get zero actions; the
+        // rest re-form as a swarm of their own: the lowest index leads (the engine gives it the
+        // leader's bounds), the chain graph runs over them, and the planner goes on from its
+        // explored polygon and tour with the new leader's position.
+        let ids: Vec<usize> = (0..self.n).filter(|&k| world.active()[k]).collect();
+        if let Some(w) = &mut self.wind {
+            w.observe(ws, world.measured_states());
+        }
+        if ids.is_empty() {
+            return Ok(vec![[0.0; 3]; self.n]);
+        }
+        let pick = |v: &[[f64; 3]]| -> Vec<[f64; 3]> { ids.iter().map(|&k| v[k]).collect() };
         let cfg = &self.cfg;
         let m = &cfg.nmpc;
         let d = &cfg.drones;
         // The controller sees measured positions only (GPS error under `[wind]`), and the
         // footprints they imply.
-        let states = world.measured_states();
+        let states_v = pick(world.measured_states());
+        let states = &states_v[..];
         let fps: Vec<swarmcover::geometry::Rect> = states
             .iter()
             .map(|s| swarmcover::geometry::footprint(s, world.fov_rad()))
             .collect();
-        if let Some(w) = &mut self.wind {
-            w.observe(ws, states);
-        }
-        let u_max = world.u_max();
+        let u_max_v = pick(world.u_max());
+        let u_max = &u_max_v[..];
 
         // State machine on the current geometry.
         let xy: Vec<[f64; 2]> = states.iter().map(|s| [s[0], s[1]]).collect();
@@ -410,7 +422,7 @@ impl ReferenceController {
         // Planner (the leader's step; frozen in Recovery).
         let t_plan = std::time::Instant::now();
         let s1 = states[0];
-        let goal = if self.planner.wants_goal() { world.frontier_targets()[0] } else { None };
+        let goal = if self.planner.wants_goal() { world.frontier_targets()[ids[0]] } else { None };
         let po = self.planner.step([s1[0], s1[1]], &fps, tracking, goal);
         let x_ref = self.planner.reference([s1[0], s1[1]], &po, m.n_p);
         self.stats.planner_time_s += t_plan.elapsed().as_secs_f64();
@@ -418,11 +430,11 @@ impl ReferenceController {
 
         // Reference altitudes, raised over the buildings the planner overflies.
         let mut z_refs: Vec<f64> = match self.variant {
-            Variant::BandwidthAware => world.reference_altitudes_m().to_vec(),
-            Variant::Blind => vec![m.blind_altitude_m.unwrap_or(d.z_max_m); self.n],
+            Variant::BandwidthAware => ids.iter().map(|&k| world.reference_altitudes_m()[k]).collect(),
+            Variant::Blind => vec![m.blind_altitude_m.unwrap_or(d.z_max_m); ids.len()],
         };
         if !world.map().plain {
-            let vel = world.velocities();
+            let vel = pick(world.velocities());
             for (i, z) in z_refs.iter_mut().enumerate() {
                 let speed = vel[i][0].hypot(vel[i][1]);
                 let floor = planner::altitude::roof_floor_m(world.map(), &states[i], speed, d.u_max_z_mps, d.z_max_m);
@@ -430,10 +442,13 @@ impl ReferenceController {
             }
         }
 
-        let preds: Vec<Vec<[f64; 3]>> = (0..self.n)
-            .map(|j| self.prediction(&states[j], &self.plans[j]))
+        let preds: Vec<Vec<[f64; 3]>> = ids
+            .iter()
+            .enumerate()
+            .map(|(j, &k)| self.prediction(&states[j], &self.plans[k]))
             .collect();
         let inputs = swarm::StepInputs {
+            ids: &ids,
             states,
             u_max,
             preds: &preds,
@@ -443,7 +458,7 @@ impl ReferenceController {
             tracking,
             map: world.map(),
         };
-        let actions = self.solve_swarm(&inputs)?;
+        let actions = self.solve_compacted(&inputs)?;
         let (cfg, d) = (&self.cfg, &self.cfg.drones);
         let s = &mut self.stats;
         // Figures of the state this step acted on.
@@ -453,8 +468,8 @@ impl ReferenceController {
             s.min_follower_distance_m = f64::INFINITY;
             s.min_leader_distance_m = f64::INFINITY;
         }
-        for i in 0..self.n {
-            for j in i + 1..self.n {
+        for i in 0..ids.len() {
+            for j in i + 1..ids.len() {
                 let dd = ((states[i][0] - states[j][0]).powi(2)
                     + (states[i][1] - states[j][1]).powi(2))
                 .sqrt();
@@ -464,15 +479,15 @@ impl ReferenceController {
                     s.min_follower_distance_m = s.min_follower_distance_m.min(dd);
                 }
             }
-            let e = states[i][2] - z_refs[i];
-            s.climbed[i] |= e.abs() < 0.1;
-            if s.climbed[i] {
+            let (e, k) = (states[i][2] - z_refs[i], ids[i]);
+            s.climbed[k] |= e.abs() < 0.1;
+            if s.climbed[k] {
                 s.alt_sq += e * e;
-                s.alt_rl_sq += (states[i][2] - s.z_star[i]).powi(2);
+                s.alt_rl_sq += (states[i][2] - s.z_star[k]).powi(2);
                 s.alt_n += 1;
             }
             let step = d.u_max_z_mps * cfg.dt_s;
-            s.z_star[i] += (z_refs[i] - s.z_star[i]).clamp(-step, step);
+            s.z_star[k] += (z_refs[i] - s.z_star[k]).clamp(-step, step);
         }
         if s.alt_n > 0 {
             s.altitude_rmse_after_climb_m = (s.alt_sq / s.alt_n as f64).sqrt();
@@ -499,6 +514,37 @@ impl ReferenceController {
         s.cleanup_goals = tour.cleanup_goals;
         if s.steps % 50 == 1 {
             s.explored_vertices = self.planner.explored().vertex_count() as u64;
+        }
+        Ok(actions)
+    }
+
+    /// [`Self::solve_swarm`] on the drones `inp.ids` (every drone in the paper): their plans and
+    /// last inputs are gathered into a swarm of `ids.len()` drones, solved, and scattered back;
+    /// the others get zero actions.
+    fn solve_compacted(&mut self, inp: &swarm::StepInputs<'_>) -> Result<Vec<[f64; 3]>, ControlError> {
+        let n = self.n;
+        let ids = inp.ids;
+        let mut plans = std::mem::take(&mut self.plans);
+        let mut applied = std::mem::take(&mut self.applied);
+        self.plans = ids.iter().map(|&k| std::mem::take(&mut plans[k])).collect();
+        self.applied = ids.iter().map(|&k| applied[k]).collect();
+        self.n = ids.len();
+        let out = self.solve_swarm(inp);
+        for (j, &k) in ids.iter().enumerate() {
+            plans[k] = std::mem::take(&mut self.plans[j]);
+            applied[k] = self.applied[j];
+        }
+        for (k, p) in plans.iter_mut().enumerate() {
+            if p.is_empty() {
+                *p = vec![0.0; 3 * self.cfg.nmpc.n_c];
+                applied[k] = [0.0; 3]; // a drone out of the mission holds still
+            }
+        }
+        (self.n, self.plans, self.applied) = (n, plans, applied);
+        let compact = out?;
+        let mut actions = vec![[0.0; 3]; n];
+        for (j, &k) in ids.iter().enumerate() {
+            actions[k] = compact[j];
         }
         Ok(actions)
     }

@@ -15,6 +15,9 @@ type Solved = (NmpcProblem, NmpcSolution, Vec<bool>);
 
 /// What every drone's problem of one step is built from.
 pub(crate) struct StepInputs<'a> {
+    /// The world index of each drone of this swarm (the drones in the mission, in order; every
+    /// per-drone slice below is indexed like it).
+    pub ids: &'a [usize],
     pub states: &'a [[f64; 3]],
     pub u_max: &'a [[f64; 3]],
     /// Each drone's predicted trajectory (its last plan shifted, [`ReferenceController::act`]).
@@ -71,7 +74,7 @@ impl ReferenceController {
             let um = inp.u_max[i];
             // Under the wind observer the drone is commanded u − ŵ for the net velocity u.
             let c = match &mut self.wind {
-                Some(w) => w.command(i, u, &um),
+                Some(w) => w.command(inp.ids[i], u, &um),
                 None => u,
             };
             actions.push([c[0] / um[0], c[1] / um[1], c[2] / um[2]]);
