@@ -16,6 +16,7 @@ procedural a new layout of 6 convex zones (half buildings) at every ``reset(seed
 windy      the paper's area in a light breeze with gusts and GPS error (``[wind]``)
 gusty      a 4 m/s wind with gusts and GPS error, drones with 10× the paper's horizontal bounds
 cellular   the paper's area under the 3GPP cellular uplink field (``bandwidth.field``)
+failures   the paper's area, N = 6, a follower fails at t = 300 s (``[failures]``)
 ========== ==================================================================================
 """
 
