@@ -1,7 +1,7 @@
 """Agent-steps/s of the native batched VecEnv vs SuperSuit over our ParallelEnv vs VMAS on CPU.
 
-    python benchmarks/vector_throughput.py                  # N=3, M=64 and 256, both raster cells
-    python benchmarks/vector_throughput.py --m 64 256 1024 4096 --cells 0.1   # issue 14's sizes
+    python benchmarks/vector_throughput.py                  # issue 14: N=3, M=64..4096, default config
+    python benchmarks/vector_throughput.py --m 64 256 --cells 0.5 0.1   # both raster cells
     python benchmarks/vector_throughput.py --ppo            # + PPO training env-steps/s (learner included)
     python benchmarks/vector_throughput.py --json out.json
 
@@ -24,8 +24,13 @@ raster never touches are not resident). A batch the engine refuses (its estimate
 printed as refused, with the engine's message. SuperSuit is run only for M ≤ ``--supersuit-max-m``
 (default 256: it holds M Python envs).
 
-The raster cell matters for memory (2 B quality + 4 B first-step per cell): the default 0.1 m is
-1e6 cells = 6 MB per env; 0.5 m is 4e4 cells = 0.24 MB per env. Both are measured.
+The raster cell matters for memory (three bits per cell plus 3 B per 0.5 m quality cell, see
+``CoverageRaster``): the default 0.1 m is 1e6 cells = 0.5 MB of raster per env; 0.5 m is 4e4
+cells = 0.14 MB per env.
+
+The last block checks issue 14's goals on this run (default config, first cell of ``--cells``):
+ahead of VMAS at every M, ≥ 2 M agent-steps/s at M = 1024, ≥ 20× SuperSuit, the SB3 VecEnv within
+1.3× of the raw batch, ≤ 1 MB per env; each printed as met or missed with the numbers.
 """
 
 from __future__ import annotations
@@ -56,7 +61,8 @@ def _raster_mb(cell):
     from swarmcover import default_config
 
     area = default_config()["area"]
-    return 6 * area["width_m"] * area["height_m"] / cell**2 / 1e6
+    k = max(1, min(15, round(0.5 / cell)))
+    return (3 / 8 + 3 / k**2) * area["width_m"] * area["height_m"] / cell**2 / 1e6
 
 
 def _pool(shape, k=16, seed=0):
@@ -166,11 +172,42 @@ def bench_ppo(kind, m, n, cell, timesteps):
     return timesteps / (time.perf_counter() - t0)
 
 
+def _goals(rows, ms, cell):
+    """Prints issue 14's goals as met / missed on this run's rows; returns them."""
+    get = lambda impl, m, key="agent_steps_per_s": next((r.get(key) for r in rows if r["impl"] == impl and r["M"] == m and r["cell_m"] in (cell, None)), None)
+    out = []
+
+    def goal(name, ok, detail):
+        out.append({"goal": name, "met": bool(ok), "detail": detail})
+        print(f"{'met   ' if ok else 'MISSED'} {name}: {detail}")
+
+    print(f"\n# issue 14 goals (cell {cell} m, same run)")
+    for m in ms:
+        x, v = get("native raw 1thr", m), get("vmas simple_spread", m)
+        best = max(filter(None, [x, get("native raw 2thr", m)]), default=None)
+        if best and v:
+            goal(f"ahead of VMAS CPU at M={m}", best > v, f"native {best:,.0f} (best of 1/2 threads) vs vmas {v:,.0f} agent-steps/s = {best / v:.2f}x")
+        mem = get("native raw 1thr", m, "memory_per_env_mb")
+        if mem is not None:
+            goal(f"<= 1 MB per env at M={m}", mem <= 1.0, f"{mem:.2f} MB resident per env")
+    if 1024 in ms:
+        best = max(filter(None, [get("native raw 1thr", 1024), get("native raw 2thr", 1024)]), default=0)
+        goal(">= 2 M agent-steps/s at M=1024", best >= 2e6, f"{best:,.0f} agent-steps/s")
+    for m in ms:
+        x, s = get("native raw 1thr", m), get("supersuit", m)
+        if x and s:
+            goal(f">= 20x SuperSuit at M={m}", x / s >= 20, f"{x / s:.1f}x (1 thread)")
+        b = get("native SB3", m)
+        if x and b:
+            goal(f"SB3 VecEnv within 1.3x of raw at M={m}", x / b <= 1.3, f"raw 1thr / SB3 = {x / b:.2f}x")
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=3, help="drones per env")
-    ap.add_argument("--m", type=int, nargs="+", default=[64, 256], help="env counts")
-    ap.add_argument("--cells", type=float, nargs="+", default=[0.5, 0.1], help="raster cells (m)")
+    ap.add_argument("--m", type=int, nargs="+", default=[64, 256, 1024, 4096], help="env counts")
+    ap.add_argument("--cells", type=float, nargs="+", default=[0.1], help="raster cells (m); the first is the ratios' and goals' cell")
     ap.add_argument("--seconds", type=float, default=3.0, help="timing window per row")
     ap.add_argument("--no-vmas", action="store_true")
     ap.add_argument("--no-supersuit", action="store_true")
@@ -222,6 +259,7 @@ def main(argv=None):
             if x and y:
                 print(f"M={m:<4} native raw 1thr cell {cell} m / cell {c0} m: {x / y:5.2f}x  (raster {_raster_mb(cell) * m:.0f} vs {_raster_mb(c0) * m:.0f} MB for the batch)")
 
+    goals = _goals(rows, a.m, a.cells[0])
     ppo = []
     if a.ppo:
         print("\n# PPO training throughput (SB3 timesteps = agent-steps per second, rollouts + updates), M=64")
@@ -232,7 +270,7 @@ def main(argv=None):
         print(f"PPO native / supersuit: {ppo[0]['timesteps_per_s'] / ppo[1]['timesteps_per_s']:.1f}x")
     if a.json:
         with open(a.json, "w") as f:
-            json.dump({"rows": rows, "ratios": ratios, "ppo": ppo, "load": os.getloadavg()[0]}, f, indent=2)
+            json.dump({"rows": rows, "ratios": ratios, "goals": goals, "ppo": ppo, "load": os.getloadavg()[0]}, f, indent=2)
 
 
 if __name__ == "__main__":

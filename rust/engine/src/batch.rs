@@ -587,14 +587,15 @@ mod tests {
     /// worlds took 12 GB and aborted the interpreter).
     #[test]
     fn oversized_batch_is_an_argument_error() {
-        for m in [3_000, 10_000_000, usize::MAX] {
+        // The compact raster (issue 14) estimates ~2 MB per default world: 30 000 are ~60 GB.
+        for m in [30_000, 10_000_000, usize::MAX] {
             match BatchWorld::new(ScenarioConfig::default(), m, 1) {
                 Err(Error::Argument { name, message }) => assert!(name == "num_envs" && message.contains("GiB"), "{message}"),
                 other => panic!("{m}: {other:?}"),
             }
         }
         let need = estimated_batch_bytes(&ScenarioConfig::default(), 1, 163);
-        assert!(need > 6.0e6 && need < 8.0e6, "{need}");
+        assert!(need > 1.5e6 && need < 2.5e6, "{need}");
     }
 
     #[test]

@@ -900,13 +900,14 @@ impl ScenarioConfig {
     }
 
     /// Estimated peak bytes one `World` of this config allocates, all sized from the config: the
-    /// raster (u16 best quality + u32 first step per cell), the coarse map (u32 per map cell),
+    /// raster (three bits per cell, three bytes per quality cell), the coarse map (u32 counts and
+    /// first steps per map cell),
     /// two block grids (≤ 24 B per map cell each: one is replaced while the other exists) and
     /// the `uniform_grid` bandwidth values twice (8 B per cell: a reset draws the new field
     /// before the old one is dropped), plus 1 MiB for everything per drone.
     pub fn estimated_world_bytes(&self) -> f64 {
         let (raster, map, band) = self.grid_cells();
-        6.0 * raster + 52.0 * map + 16.0 * band + f64::from(1u32 << 20)
+        crate::coverage::estimated_raster_bytes(raster, self.coverage.cell_m) + 52.0 * map + 16.0 * band + f64::from(1u32 << 20)
     }
 
     /// Cells of the raster, of the coarse map and of the bandwidth grid (0 unless

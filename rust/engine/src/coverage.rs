@@ -1,9 +1,11 @@
 //! The coverage raster (SPEC §1, "Coverage accounting").
 //!
 //! The area is cut into square cells of side h (default 0.1 m). A cell is covered when its
-//! centre lies in a footprint. Per cell the raster keeps whether it is covered, the best
-//! quality it was ever seen with (quantised to 16 bits, 0 = never covered) and the step it was
-//! first covered at. Each step returns the newly covered area and the quality gained.
+//! centre lies in a footprint. Per cell the raster keeps whether it is covered and whether it
+//! was seen again (bits); the best quality ever seen (quantised to 16 bits) is kept per quality
+//! cell of [`QUALITY_CELL_M`] and the first step per map cell (see [`CoverageRaster`] for the
+//! layout and what it costs in accuracy). Each step returns the newly covered area and the
+//! quality gained.
 //!
 //! **Cost does not grow with the explored area.** Between steps a footprint moves by at most
 //! u_max·T_s, so a drone's update visits only the cells of its current footprint that were not
@@ -12,8 +14,8 @@
 //! the drone already raised to at least the new q: each drone keeps one *floor*, a cell range
 //! whose cells all hold at least a known quality, so a drone whose q goes up and down while it
 //! flies only re-raises the thin strips outside it). Invariant behind this:
-//! after drone i's update every cell of its footprint holds a best quality ≥ q_i, and qualities
-//! never decrease.
+//! after drone i's update every quality cell its footprint reaches holds a best quality ≥ q_i,
+//! and qualities never decrease.
 //!
 //! A coarse grid (cell `map_cell_m`, default 1 m) keeps covered-cell counts for the observation
 //! patches and `state()` maps, updated with the newly covered cells only. A second, coarser
@@ -23,9 +25,9 @@
 use crate::geometry::{Area, Rect};
 use crate::map::mask::CellBits;
 
-/// Best quality stored in a cell that is not coverable (a hole, a no-fly zone, outside the
-/// outline): no footprint can raise it, so such a cell never counts as newly covered and
-/// never gains quality, and the hot loops need no mask test.
+/// Best quality [`CoverageRaster::best_quality`] reports for a cell that is not coverable (a
+/// hole, a no-fly zone, outside the outline). Such a cell is marked covered from the start, so
+/// it never counts as newly covered and never gains quality, and the hot loops need no mask test.
 pub const Q_BLOCKED: u16 = u16::MAX;
 
 /// Full-scale value of the quantised quality.
@@ -102,33 +104,82 @@ impl CoverageDelta {
     }
 }
 
+/// Side of a quality cell, metres: the best quality is kept per square of whole raster cells
+/// about this wide (one raster cell when the raster is this coarse or coarser). See
+/// [`CoverageRaster`] and `docs/decisions.md` for the error this introduces (measured).
+pub const QUALITY_CELL_M: f64 = 0.5;
+
+/// Raster cells per quality-cell side for a raster of cell `cell_m` (1..=15, so a quality
+/// cell's covered count fits a byte).
+pub fn quality_cell_k(cell_m: f64) -> usize {
+    ((QUALITY_CELL_M / cell_m).round() as usize).clamp(1, 15)
+}
+
+/// Estimated bytes of a raster of `cells` cells of side `cell_m`, without its map grids: three
+/// bits per cell and three bytes per quality cell.
+pub fn estimated_raster_bytes(cells: f64, cell_m: f64) -> f64 {
+    let k = quality_cell_k(cell_m) as f64;
+    cells * (3.0 / 8.0 + 3.0 / (k * k))
+}
+
 /// The coverage raster of one environment.
+///
+/// **Layout (issue 14: ≤ 1 MB per environment at the default 100 m × 100 m, h = 0.1 m).** Per
+/// raster cell three bits, row-major, 64 cells a word: *covered* (exact, so the covered area
+/// keeps the raster's accuracy), *seen again*, and *fresh* (covered for the first time during
+/// the current step; cleared over the recorded strips at the next step, so it costs no pass over
+/// the raster). The best quality is kept per *quality cell* of k × k raster cells
+/// ([`QUALITY_CELL_M`]: k = 5 at h = 0.1 m) as a 16-bit value, with the number of covered cells
+/// in it: a covered raster cell's best quality is its quality cell's, the best quality of any
+/// footprint that reached a raster cell of that quality cell. Quality sums stay exact sums of
+/// these values (Σ over quality cells of value × covered count). The step a cell was first
+/// covered at is kept per map cell (the first of its cells).
 #[derive(Clone, Debug)]
 pub struct CoverageRaster {
     cell_m: f64,
     nx: usize,
     ny: usize,
+    /// One bit per raster cell: covered (blocked cells are set: nothing left to cover there).
+    covered: Vec<u64>,
+    /// One bit per raster cell: first covered during step `fresh_step`.
+    fresh: Vec<u64>,
+    /// The strips `fresh` bits may be set in (cleared at the next step).
+    fresh_ranges: Vec<CellRange>,
+    fresh_step: u32,
+    /// Raster cells per quality-cell side, and the quality grid's size.
+    q_k: usize,
+    q_nx: usize,
+    q_ny: usize,
+    /// Best quantised quality per quality cell (0 = no footprint reached it).
     best_q: Vec<u16>,
-    first_step: Vec<u32>,
+    /// Covered coverable raster cells per quality cell.
+    q_covered: Vec<u8>,
+    /// Quality column of each raster column.
+    q_col: Vec<u32>,
     covered_cells: u64,
     quality_sum: u64,
     map_k: usize,
     map_nx: usize,
     map_ny: usize,
     map_counts: Vec<u32>,
+    /// Per map cell: the step its first coverable cell was covered at ([`NEVER`] if none yet).
+    map_first_step: Vec<u32>,
+    /// Map column of each raster column.
+    map_col: Vec<u32>,
     blocks: BlockGrid,
+    /// Per drone: its last footprint's raster cells and quantised quality.
     prev: Vec<Option<(CellRange, u16)>>,
-    /// Per drone: `(R, Q)` with every cell of R holding a best quality ≥ Q (true once set, as
-    /// qualities never decrease within an episode).
+    /// Per drone: `(R, Q)`, R a range of *quality* cells each holding a best quality ≥ Q (true
+    /// once set, as qualities never decrease within an episode).
     floor: Vec<Option<(CellRange, u16)>>,
     /// Cells that are not coverable (`None`: every cell is, the paper's rectangle).
     blocked: Option<CellBits>,
     /// Cells that count toward coverage.
     coverable_cells: u64,
-    /// One bit per cell (row-major, 64 per word): the cell was *seen again*, i.e. it entered
-    /// some drone's footprint at a step after the step it was first covered at.
+    /// One bit per cell: the cell was *seen again*, i.e. it entered some drone's footprint at a
+    /// step after the step it was first covered at. Blocked cells are set (never counted).
     seen_again: Vec<u64>,
-    /// Set bits of `seen_again`.
+    /// Coverable cells seen again.
     seen_again_cells: u64,
 }
 
@@ -231,6 +282,24 @@ impl BlockGrid {
 /// `first_step` of a cell that was never covered.
 pub const NEVER: u32 = u32::MAX;
 
+/// Bits `lo..hi` (0 ≤ lo < hi ≤ 64) of a word.
+#[inline]
+fn bit_span(lo: usize, hi: usize) -> u64 {
+    let n = hi - lo;
+    (if n == 64 { !0u64 } else { (1u64 << n) - 1 }) << lo
+}
+
+/// Calls `f(word, mask)` for the words of the bit range `[a, b)` of a row-major bitset.
+#[inline]
+fn for_words(a: usize, b: usize, mut f: impl FnMut(usize, u64)) {
+    let mut w = a >> 6;
+    while w << 6 < b {
+        let base = w << 6;
+        f(w, bit_span(a.max(base) - base, b.min(base + 64) - base));
+        w += 1;
+    }
+}
+
 impl CoverageRaster {
     /// A raster over `area` with cell side `cell_m`, a coarse map of `map_cell_m` and state for
     /// `n_drones` incremental updates.
@@ -239,28 +308,49 @@ impl CoverageRaster {
         let nx = ((b.width() / cell_m).round() as usize).max(1);
         let ny = ((b.height() / cell_m).round() as usize).max(1);
         let map_k = ((map_cell_m / cell_m).round() as usize).max(1);
-        let map_nx = nx.div_ceil(map_k);
-        let map_ny = ny.div_ceil(map_k);
+        let (map_nx, map_ny) = (nx.div_ceil(map_k), ny.div_ceil(map_k));
+        let q_k = quality_cell_k(cell_m);
+        let (q_nx, q_ny) = (nx.div_ceil(q_k), ny.div_ceil(q_k));
+        let words = (nx * ny).div_ceil(64);
         CoverageRaster {
             cell_m,
             nx,
             ny,
-            best_q: vec![0; nx * ny],
-            first_step: vec![NEVER; nx * ny],
+            covered: vec![0; words],
+            fresh: vec![0; words],
+            fresh_ranges: Vec::with_capacity(4 * n_drones),
+            fresh_step: NEVER,
+            q_k,
+            q_nx,
+            q_ny,
+            best_q: vec![0; q_nx * q_ny],
+            q_covered: vec![0; q_nx * q_ny],
+            q_col: (0..nx).map(|i| (i / q_k) as u32).collect(),
             covered_cells: 0,
             quality_sum: 0,
             map_k,
             map_nx,
             map_ny,
             map_counts: vec![0; map_nx * map_ny],
+            map_first_step: vec![NEVER; map_nx * map_ny],
+            map_col: (0..nx).map(|i| (i / map_k) as u32).collect(),
             blocks: BlockGrid::new(nx, ny, map_k, cell_m, 1.0),
             prev: vec![None; n_drones],
             floor: vec![None; n_drones],
             blocked: None,
             coverable_cells: (nx * ny) as u64,
-            seen_again: vec![0; (nx * ny).div_ceil(64)],
+            seen_again: vec![0; words],
             seen_again_cells: 0,
         }
+    }
+
+    /// Bytes this raster holds (its vectors' lengths), for the memory figures.
+    pub fn heap_bytes(&self) -> usize {
+        let w = 8 * (self.covered.len() + self.fresh.len() + self.seen_again.len());
+        let q = 2 * self.best_q.len() + self.q_covered.len() + 4 * (self.q_col.len() + self.map_col.len());
+        let m = 4 * (self.map_counts.len() + self.map_first_step.len());
+        let b = 4 * (self.blocks.counts.len() * 5 + self.blocks.col.len());
+        w + q + m + b + self.blocked.as_ref().map_or(0, |_| (self.nx * self.ny).div_ceil(8))
     }
 
     /// Marks the cells of `blocked` (same grid) as not coverable, from now on and after every
@@ -278,17 +368,24 @@ impl CoverageRaster {
         self.blocked.as_ref().is_none_or(|b| !b.get(idx))
     }
 
-    /// Blocked cells hold [`Q_BLOCKED`] and count as done in the map and block grids, so the
-    /// patch, `state()` maps and frontier treat them as nothing left to cover.
+    /// Blocked cells are covered and seen again from the start (so no footprint counts them)
+    /// and count as done in the map and block grids, so the patch, `state()` maps and frontier
+    /// treat them as nothing left to cover.
     fn apply_blocked(&mut self) {
         let Some(bits) = self.blocked.as_ref() else { return };
-        let (nx, k, mnx, bk, bnx) = (self.nx, self.map_k, self.map_nx, self.blocks.k, self.blocks.nx);
+        let (nx, bk, bnx) = (self.nx, self.blocks.k, self.blocks.nx);
         for idx in bits.ones() {
             let (i, j) = (idx % nx, idx / nx);
-            self.best_q[idx] = Q_BLOCKED;
-            self.map_counts[(j / k) * mnx + i / k] += 1;
+            self.covered[idx >> 6] |= 1 << (idx & 63);
+            self.seen_again[idx >> 6] |= 1 << (idx & 63);
+            self.map_counts[(j / self.map_k) * self.map_nx + self.map_col[i] as usize] += 1;
             self.blocks.add((j / bk) * bnx + i / bk);
         }
+    }
+
+    #[inline]
+    fn is_covered_idx(&self, idx: usize) -> bool {
+        self.covered[idx >> 6] >> (idx & 63) & 1 == 1
     }
 
     /// Keeps block counts over blocks of side `block_cell_m` (rounded to whole raster cells, at
@@ -301,7 +398,7 @@ impl CoverageRaster {
         for j in 0..self.ny {
             let brow = (j / k) * self.blocks.nx;
             for i in 0..self.nx {
-                if self.best_q[j * self.nx + i] != 0 {
+                if self.is_covered_idx(j * self.nx + i) {
                     let b = brow + self.blocks.col[i] as usize;
                     self.blocks.add(b);
                 }
@@ -317,9 +414,14 @@ impl CoverageRaster {
 
     /// Clears everything (new episode).
     pub fn reset(&mut self) {
+        self.covered.fill(0);
+        self.fresh.fill(0);
+        self.fresh_ranges.clear();
+        self.fresh_step = NEVER;
         self.best_q.fill(0);
-        self.first_step.fill(NEVER);
+        self.q_covered.fill(0);
         self.map_counts.fill(0);
+        self.map_first_step.fill(NEVER);
         self.blocks.clear();
         self.covered_cells = 0;
         self.quality_sum = 0;
@@ -367,13 +469,40 @@ impl CoverageRaster {
     pub fn seen_again_cells(&self) -> u64 {
         self.seen_again_cells
     }
-    /// Quantised best quality per cell, row-major with row 0 at y = 0.
-    pub fn best_quality(&self) -> &[u16] {
-        &self.best_q
+    /// Raster cells per quality-cell side (see [`QUALITY_CELL_M`]).
+    pub fn quality_cell_k(&self) -> usize {
+        self.q_k
     }
-    /// Step at which each cell was first covered ([`NEVER`] if not), row-major.
-    pub fn first_step(&self) -> &[u32] {
-        &self.first_step
+    /// Quality cell of raster cell `idx`.
+    #[inline]
+    fn q_index(&self, idx: usize) -> usize {
+        (idx / self.nx / self.q_k) * self.q_nx + self.q_col[idx % self.nx] as usize
+    }
+    /// Quantised best quality per raster cell (a copy, row-major with row 0 at y = 0): its
+    /// quality cell's for a covered cell, 0 for an uncovered one, [`Q_BLOCKED`] for a cell
+    /// that is not coverable.
+    pub fn best_quality(&self) -> Vec<u16> {
+        (0..self.nx * self.ny)
+            .map(|idx| match (self.is_covered_idx(idx), self.is_coverable(idx)) {
+                (_, false) => Q_BLOCKED,
+                (true, true) => self.best_q[self.q_index(idx)],
+                (false, true) => 0,
+            })
+            .collect()
+    }
+    /// Step at which each raster cell's map cell was first covered, for the covered coverable
+    /// cells ([`NEVER`] for the others), row-major: a cell's own first step is at or after it.
+    pub fn first_step(&self) -> Vec<u32> {
+        (0..self.nx * self.ny)
+            .map(|idx| {
+                let (i, j) = (idx % self.nx, idx / self.nx);
+                if self.is_covered_idx(idx) && self.is_coverable(idx) {
+                    self.map_first_step[(j / self.map_k) * self.map_nx + self.map_col[i] as usize]
+                } else {
+                    NEVER
+                }
+            })
+            .collect()
     }
     /// Coarse map: counts of covered raster cells per map cell, and its size.
     pub fn map_counts(&self) -> (&[u32], usize, usize, usize) {
@@ -394,41 +523,61 @@ impl CoverageRaster {
         CellRange { i0: lo(r.x0, self.nx), i1: hi(r.x1, self.nx), j0: lo(r.y0, self.ny), j1: hi(r.y1, self.ny) }
     }
 
+    /// The quality cells holding at least one cell of `r`.
+    fn q_range(&self, r: CellRange) -> CellRange {
+        if r.is_empty() {
+            return CellRange::default();
+        }
+        let k = self.q_k;
+        CellRange { i0: r.i0 / k, i1: (r.i1 - 1) / k + 1, j0: r.j0 / k, j1: (r.j1 - 1) / k + 1 }
+    }
+
     /// Applies drone `drone`'s footprint `r`, seen with quality `q` ∈ [0, 1], at step `step`.
+    ///
+    /// Two passes: the raster cells of the footprint outside the drone's previous one (new
+    /// cells, cells seen again), then the quality cells (raised to q where the footprint reaches
+    /// them; over the previous footprint's part only when q rose, outside the drone's floor).
     pub fn update(&mut self, drone: usize, r: &Rect, q: f64, step: u32) -> CoverageDelta {
+        if step != self.fresh_step {
+            self.clear_fresh();
+            self.fresh_step = step;
+        }
         let qq = quantize_quality(q);
         let cur = self.cell_range(r);
+        let qcur = self.q_range(cur);
         let mut d = CoverageDelta::default();
-        let prev = self.prev[drone];
-        match prev {
+        match self.prev[drone] {
             Some((p, qp)) if !cur.intersect(&p).is_empty() => {
                 let inter = cur.intersect(&p);
                 for piece in minus(cur, inter) {
                     if !piece.is_empty() {
-                        self.visit_with_new(piece, qq, step, &mut d);
+                        self.visit_with_new(piece, step, &mut d);
                     }
                 }
+                let qinter = qcur.intersect(&self.q_range(p));
+                for piece in minus(qcur, qinter) {
+                    self.raise(piece, qq, &mut d);
+                }
                 if qq > qp {
-                    // `inter` holds ≥ qp; raise it to qq, except where the floor already has.
+                    // `qinter` holds ≥ qp; raise it to qq, except where the floor already has.
                     match self.floor[drone] {
-                        Some((fr, fq)) if qq <= fq && !inter.intersect(&fr).is_empty() => {
-                            for piece in minus(inter, inter.intersect(&fr)) {
-                                if !piece.is_empty() {
-                                    self.visit_max_only(piece, qq, &mut d);
-                                }
+                        Some((fr, fq)) if qq <= fq && !qinter.intersect(&fr).is_empty() => {
+                            for piece in minus(qinter, qinter.intersect(&fr)) {
+                                self.raise(piece, qq, &mut d);
                             }
                         }
                         _ => {
-                            self.visit_max_only(inter, qq, &mut d);
-                            self.floor[drone] = Some((cur, qq));
+                            self.raise(qinter, qq, &mut d);
+                            self.floor[drone] = Some((qcur, qq));
                         }
                     }
                 }
             }
             _ => {
                 if !cur.is_empty() {
-                    self.visit_with_new(cur, qq, step, &mut d);
-                    self.floor[drone] = Some((cur, qq));
+                    self.visit_with_new(cur, step, &mut d);
+                    self.raise(qcur, qq, &mut d);
+                    self.floor[drone] = Some((qcur, qq));
                 }
             }
         }
@@ -445,47 +594,80 @@ impl CoverageRaster {
         }
     }
 
-    fn visit_with_new(&mut self, r: CellRange, q: u16, step: u32, d: &mut CoverageDelta) {
-        let (nx, k, mnx) = (self.nx, self.map_k, self.map_nx);
+    /// Clears the fresh bits of the last step (only the strips it visited).
+    fn clear_fresh(&mut self) {
+        let (ranges, fresh, nx) = (&self.fresh_ranges, &mut self.fresh, self.nx);
+        for r in ranges {
+            for j in r.j0..r.j1 {
+                for_words(j * nx + r.i0, j * nx + r.i1, |w, m| fresh[w] &= !m);
+            }
+        }
+        self.fresh_ranges.clear();
+    }
+
+    /// The raster cells of `r` a footprint just entered: the uncovered ones become covered
+    /// (credited with their quality cell's current value; [`CoverageRaster::raise`] follows),
+    /// the ones covered before this step are seen again. Word by word over the bitsets.
+    fn visit_with_new(&mut self, r: CellRange, step: u32, d: &mut CoverageDelta) {
+        self.fresh_ranges.push(r);
+        let nx = self.nx;
         for j in r.j0..r.j1 {
             let row = j * nx;
-            let mrow = (j / k) * mnx;
-            let brow = (j / self.blocks.k) * self.blocks.nx;
-            for i in r.i0..r.i1 {
-                let idx = row + i;
-                let old = self.best_q[idx];
-                if old == 0 {
-                    self.first_step[idx] = step;
-                    self.map_counts[mrow + i / k] += 1;
-                    let b = brow + self.blocks.col[i] as usize;
-                    self.blocks.add(b);
-                    d.new_cells += 1;
-                } else if self.first_step[idx] < step {
-                    // Entered this footprint after its first step (blocked cells are NEVER).
-                    let (w, bit) = (idx >> 6, 1u64 << (idx & 63));
-                    self.seen_again_cells += (self.seen_again[w] & bit == 0) as u64;
-                    self.seen_again[w] |= bit;
+            let mut w = (row + r.i0) >> 6;
+            while w << 6 < row + r.i1 {
+                let base = w << 6;
+                let m = bit_span((row + r.i0).max(base) - base, (row + r.i1).min(base + 64) - base);
+                let cov = self.covered[w];
+                let old = m & cov & !self.fresh[w];
+                if old != 0 {
+                    self.seen_again_cells += (old & !self.seen_again[w]).count_ones() as u64;
+                    self.seen_again[w] |= old;
                 }
-                if old < q {
-                    d.quality_gain += (q - old) as u64;
-                    self.best_q[idx] = q;
+                let new = m & !cov;
+                if new != 0 {
+                    self.covered[w] |= new;
+                    self.fresh[w] |= new;
+                    self.count_new(j, base.wrapping_sub(row), new, step, d);
                 }
+                w += 1;
             }
         }
     }
 
-    /// `max` pass over cells known to be covered already (no new-cell bookkeeping).
-    fn visit_max_only(&mut self, r: CellRange, q: u16, d: &mut CoverageDelta) {
-        let nx = self.nx;
+    /// Bookkeeping of the newly covered cells `bits` of row `j`: bit b is column `col0 + b`
+    /// (wrapping: a word may start on the row before, its bits there are never set).
+    #[inline]
+    fn count_new(&mut self, j: usize, col0: usize, mut bits: u64, step: u32, d: &mut CoverageDelta) {
+        let (mrow, brow, qrow) = ((j / self.map_k) * self.map_nx, (j / self.blocks.k) * self.blocks.nx, (j / self.q_k) * self.q_nx);
+        while bits != 0 {
+            let i = col0.wrapping_add(bits.trailing_zeros() as usize);
+            bits &= bits - 1;
+            let mc = mrow + self.map_col[i] as usize;
+            if self.map_first_step[mc] == NEVER {
+                self.map_first_step[mc] = step;
+            }
+            self.map_counts[mc] += 1;
+            self.blocks.add(brow + self.blocks.col[i] as usize);
+            let qc = qrow + self.q_col[i] as usize;
+            self.q_covered[qc] += 1;
+            d.quality_gain += self.best_q[qc] as u64;
+            d.new_cells += 1;
+        }
+    }
+
+    /// Raises the quality cells of `r` to at least `q`, crediting each rise once per covered
+    /// cell of the quality cell.
+    fn raise(&mut self, r: CellRange, q: u16, d: &mut CoverageDelta) {
         for j in r.j0..r.j1 {
-            let row = &mut self.best_q[j * nx + r.i0..j * nx + r.i1];
-            let mut gain: u32 = 0;
-            for b in row.iter_mut() {
+            let row = j * self.q_nx;
+            let (best, cov) = (&mut self.best_q[row + r.i0..row + r.i1], &self.q_covered[row + r.i0..row + r.i1]);
+            let mut gain = 0u64;
+            for (b, &c) in best.iter_mut().zip(cov) {
                 let n = (*b).max(q);
-                gain += (n - *b) as u32;
+                gain += (n - *b) as u64 * c as u64;
                 *b = n;
             }
-            d.quality_gain += gain as u64;
+            d.quality_gain += gain;
         }
     }
 
@@ -607,8 +789,7 @@ impl CoverageRaster {
             return None;
         }
         let idx = j * self.nx + i;
-        let q = self.best_q[idx];
-        (q > 0 && self.is_coverable(idx)).then(|| q as f64 / Q_FULL)
+        (self.is_covered_idx(idx) && self.is_coverable(idx)).then(|| self.best_q[self.q_index(idx)] as f64 / Q_FULL)
     }
 
     /// A `height_px × width_px` image of the best quality (mean over the cells of each pixel,
@@ -625,8 +806,8 @@ impl CoverageRaster {
                 for j in j0..j1.min(self.ny) {
                     for i in i0..i1.min(self.nx) {
                         let idx = j * self.nx + i;
-                        if self.is_coverable(idx) {
-                            s += self.best_q[idx] as u64;
+                        if self.is_covered_idx(idx) && self.is_coverable(idx) {
+                            s += self.best_q[self.q_index(idx)] as u64;
                         }
                     }
                 }
@@ -645,11 +826,13 @@ impl CoverageRaster {
 /// the block thresholds are not in it: they follow from the config and the episode's map.
 #[derive(Debug)]
 pub(crate) struct RasterState {
+    covered: Vec<u64>,
     best_q: Vec<u16>,
-    first_step: Vec<u32>,
+    q_covered: Vec<u8>,
     covered_cells: u64,
     quality_sum: u64,
     map_counts: Vec<u32>,
+    map_first_step: Vec<u32>,
     block_counts: Vec<u32>,
     open: Vec<u32>,
     seen_again: Vec<u64>,
@@ -661,11 +844,13 @@ pub(crate) struct RasterState {
 impl CoverageRaster {
     /// Appends the episode state (cell arrays in their smallest encoding).
     pub(crate) fn save_state(&self, w: &mut crate::snapshot::Writer) {
+        w.cells(&self.covered);
         w.cells(&self.best_q);
-        w.cells(&self.first_step);
+        w.cells(&self.q_covered);
         w.u64(self.covered_cells);
         w.u64(self.quality_sum);
         w.cells(&self.map_counts);
+        w.cells(&self.map_first_step);
         w.cells(&self.blocks.counts);
         w.u32s(&self.blocks.open);
         w.cells(&self.seen_again);
@@ -676,22 +861,31 @@ impl CoverageRaster {
     }
 
     /// Reads an episode state written by [`CoverageRaster::save_state`] for a raster of these
-    /// dimensions. Every length is this raster's; every index is checked, so a hostile state
-    /// is an error, never a panic later.
+    /// dimensions. Every length is this raster's; every count is checked against the bits it
+    /// counts, so a hostile state is an error, never a panic or a wrong metric later.
     pub(crate) fn load_state(&self, r: &mut crate::snapshot::Reader<'_>) -> crate::Result<RasterState> {
-        let cells = self.nx * self.ny;
-        let best_q = r.cells(cells, "raster.best_quality")?;
-        let first_step = r.cells(cells, "raster.first_step")?;
+        let covered: Vec<u64> = r.cells(self.covered.len(), "raster.covered")?;
+        let best_q: Vec<u16> = r.cells(self.best_q.len(), "raster.best_quality")?;
+        let q_covered: Vec<u8> = r.cells(self.q_covered.len(), "raster.quality_covered")?;
         let covered_cells = r.u64()?;
         let quality_sum = r.u64()?;
-        if covered_cells > cells as u64 || quality_sum > cells as u64 * Q_FULL as u64 {
-            return Err(r.bad("raster.covered_cells", "exceeds the raster"));
+        // Blocked cells are set in both bitsets and counted in neither (the episode's map, hence
+        // the blocked mask, is rebuilt after this check, so only their agreement is checked).
+        let blocked = ones(&covered).checked_sub(covered_cells);
+        if self.bits_off_grid(&covered) || blocked.is_none() {
+            return Err(r.bad("raster.covered", "its count disagrees with its bits or the blocked cells"));
+        }
+        let kk = (self.q_k * self.q_k) as u64;
+        let (n_cov, q_total) = q_covered.iter().zip(&best_q).fold((0u64, 0u64), |(n, s), (&c, &q)| (n + c as u64, s + c as u64 * q as u64));
+        if q_covered.iter().any(|&c| c as u64 > kk) || n_cov != covered_cells || q_total != quality_sum {
+            return Err(r.bad("raster.quality_covered", "its counts disagree with the covered cells or the quality sum"));
         }
         let map_counts = r.cells(self.map_counts.len(), "raster.map_counts")?;
-        let kk = (self.map_k * self.map_k) as u32;
-        if map_counts.iter().any(|&c| c > kk) {
+        let mk = (self.map_k * self.map_k) as u32;
+        if map_counts.iter().any(|&c| c > mk) {
             return Err(r.bad("raster.map_counts", "a count exceeds its map cell"));
         }
+        let map_first_step = r.cells(self.map_first_step.len(), "raster.map_first_step")?;
         let block_counts = r.cells(self.blocks.counts.len(), "raster.block_counts")?;
         if block_counts.iter().zip(&self.blocks.full).any(|(c, f)| c > f) {
             return Err(r.bad("raster.block_counts", "a count exceeds its block"));
@@ -700,18 +894,25 @@ impl CoverageRaster {
         self.check_open(&block_counts, &open).map_err(|m| r.bad("raster.open_blocks", m))?;
         let seen_again: Vec<u64> = r.cells(self.seen_again.len(), "raster.seen_again")?;
         let seen_again_cells = r.u64()?;
-        let ones: u64 = seen_again.iter().map(|w| w.count_ones() as u64).sum();
-        let tail = cells % 64;
-        if ones != seen_again_cells || ones > covered_cells || (tail != 0 && seen_again.last().is_some_and(|&w| w >> tail != 0)) {
+        let outside_covered = seen_again.iter().zip(&covered).any(|(s, c)| s & !c != 0);
+        if self.bits_off_grid(&seen_again) || outside_covered || blocked.map(|b| b + seen_again_cells) != Some(ones(&seen_again)) {
             return Err(r.bad("raster.seen_again", "its count disagrees with its bits or the covered cells"));
         }
         let n = self.prev.len();
         let mut ranges = Vec::with_capacity(2 * n);
-        for _ in 0..2 * n {
-            ranges.push(load_range(r, self.nx, self.ny)?);
+        for k in 0..2 * n {
+            // The first n are footprints in raster cells, the floors in quality cells.
+            let (nx, ny) = if k < n { (self.nx, self.ny) } else { (self.q_nx, self.q_ny) };
+            ranges.push(load_range(r, nx, ny)?);
         }
         let floor = ranges.split_off(n);
-        Ok(RasterState { best_q, first_step, covered_cells, quality_sum, map_counts, block_counts, open, seen_again, seen_again_cells, prev: ranges, floor })
+        Ok(RasterState { covered, best_q, q_covered, covered_cells, quality_sum, map_counts, map_first_step, block_counts, open, seen_again, seen_again_cells, prev: ranges, floor })
+    }
+
+    /// Whether a bitset of this raster has a bit set past its last cell.
+    fn bits_off_grid(&self, bits: &[u64]) -> bool {
+        let tail = (self.nx * self.ny) % 64;
+        tail != 0 && bits.last().is_some_and(|&w| w >> tail != 0)
     }
 
     /// The open list must hold exactly the blocks whose counts are below their thresholds, once.
@@ -733,11 +934,13 @@ impl CoverageRaster {
 
     /// Installs a state from [`CoverageRaster::load_state`] (infallible: it was checked).
     pub(crate) fn apply_state(&mut self, s: RasterState) {
+        self.covered = s.covered;
         self.best_q = s.best_q;
-        self.first_step = s.first_step;
+        self.q_covered = s.q_covered;
         self.covered_cells = s.covered_cells;
         self.quality_sum = s.quality_sum;
         self.map_counts = s.map_counts;
+        self.map_first_step = s.map_first_step;
         self.blocks.counts = s.block_counts;
         self.blocks.pos.fill(u32::MAX);
         for (p, &b) in s.open.iter().enumerate() {
@@ -748,7 +951,15 @@ impl CoverageRaster {
         self.seen_again_cells = s.seen_again_cells;
         self.prev = s.prev;
         self.floor = s.floor;
+        self.fresh.fill(0);
+        self.fresh_ranges.clear();
+        self.fresh_step = NEVER;
     }
+}
+
+/// Set bits of a bitset.
+fn ones(bits: &[u64]) -> u64 {
+    bits.iter().map(|w| w.count_ones() as u64).sum()
 }
 
 fn save_range(w: &mut crate::snapshot::Writer, r: &Option<(CellRange, u16)>) {
@@ -827,7 +1038,9 @@ mod tests {
             let (mut x, mut y, mut z) = (30.0, 40.0, 8.0);
             let mut rects = vec![];
             let mut last = 0.0;
-            let mut best_sum_ref = std::collections::HashMap::new();
+            let mut best_q_ref = std::collections::HashMap::new();
+            let mut covered_ref = std::collections::HashSet::new();
+            let k = r.quality_cell_k();
             for (t, &(dx, dy, dz, q)) in steps.iter().enumerate() {
                 x += dx * 10.0; y += dy * 10.0; z = (z + dz * 10.0f64).clamp(6.0, 15.0);
                 let rect = Rect::square(x, y, crate::geometry::footprint_side_m(z, 60f64.to_radians()));
@@ -836,20 +1049,25 @@ mod tests {
                 let cr = r.cell_range(&rect);
                 let qq = quantize_quality(q);
                 for j in cr.j0..cr.j1 { for i in cr.i0..cr.i1 {
-                    let e = best_sum_ref.entry(j * r.nx + i).or_insert(0u16); *e = (*e).max(qq);
+                    covered_ref.insert(j * r.nx + i);
+                    // The best quality is kept per quality cell of k × k raster cells.
+                    let e = best_q_ref.entry((j / k, i / k)).or_insert(0u16); *e = (*e).max(qq);
                 }}
                 let f = r.covered_fraction();
                 prop_assert!(f >= last && f <= 1.0);
                 last = f;
             }
             prop_assert_eq!(r.covered_cells(), brute(&area, 0.1, &rects));
-            let ref_sum: u64 = best_sum_ref.values().map(|&v| v as u64).sum();
+            prop_assert_eq!(r.covered_cells(), covered_ref.len() as u64);
+            let cell_ref = |idx: usize| if covered_ref.contains(&idx) { best_q_ref[&(idx / r.nx / k, idx % r.nx / k)] } else { 0 };
+            let ref_sum: u64 = covered_ref.iter().map(|&idx| cell_ref(idx) as u64).sum();
             prop_assert_eq!(r.quality_sum, ref_sum);
-            let raster_sum: u64 = r.best_quality().iter().map(|&v| v as u64).sum();
+            let best = r.best_quality();
+            let raster_sum: u64 = best.iter().map(|&v| v as u64).sum();
             prop_assert_eq!(raster_sum, ref_sum);
             // Cell by cell (the per-drone floor must never skip a cell that needed raising).
-            for (idx, &b) in r.best_quality().iter().enumerate() {
-                prop_assert_eq!(b, best_sum_ref.get(&idx).copied().unwrap_or(0), "cell {}", idx);
+            for (idx, &b) in best.iter().enumerate() {
+                prop_assert_eq!(b, cell_ref(idx), "cell {}", idx);
             }
         }
     }

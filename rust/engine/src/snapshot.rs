@@ -46,7 +46,7 @@ use crate::world::{Phase, StepInfo, World};
 /// The first eight bytes of every snapshot.
 pub const MAGIC: &[u8; 8] = b"SWCSNAP\0";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 const HEADER: usize = 8 + 4 + 1 + 8 + 8;
 const TRAILER: usize = 8;
 

@@ -63,7 +63,10 @@ fn paper_scenario_is_bit_identical_to_the_record() {
     assert_eq!(got, want);
 }
 
+/// Updated for issue 14 (best quality kept per 0.5 m quality cell): the per-step reward and
+/// mean-quality hash moved; final coverage, path length and observations are unchanged (the
+/// differences are measured by `benchmarks/quality_storage_error.py`, see docs/decisions.md).
 const RECORD: [(u64, u64, u64, u64); 2] = [
-    (0xf9ab_ebe8_5976_3d52, 0x3fc2_f56e_ac86_0568, 0x4085_7f09_d94b_b32e, 0x2a69_1071_4cd4_0169),
-    (0xcd86_adbb_c7fa_fe5a, 0x3fd0_5532_617c_1bda, 0x4099_6c60_bc31_b8fb, 0xede8_ef6d_013b_7b13),
+    (0xb42b_048d_a223_38b8, 0x3fc2_f56e_ac86_0568, 0x4085_7f09_d94b_b32e, 0x2a69_1071_4cd4_0169),
+    (0x99cb_31a8_5a6c_4d7a, 0x3fd0_5532_617c_1bda, 0x4099_6c60_bc31_b8fb, 0xede8_ef6d_013b_7b13),
 ];
