@@ -1,12 +1,14 @@
 //! One NMPC solve per drone (leader / follower × Tracking / Recovery) on problems recorded from
-//! a reference mission (N = 10, default config, seed 0, at step 1500), and one planner step early
-//! and late in a mission (N = 3, steps 600 and 9000).
+//! a reference mission (N = 10, default config, seed 0, at steps 1501 and 1503), and one planner
+//! step early and late in a mission (N = 3, steps 600 and 9000). Followers: warm-started from
+//! their active set of the step before (what the controller runs), cold (`_cold`), and by the
+//! previous path without the active-set solver (`_previous`: box shortcut, then Clarabel).
 //!
 //! `cargo bench -p swarmcover-control --bench nmpc`
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use swarmcover::{ScenarioConfig, World};
 use swarmcover_control::machine::SwarmState;
-use swarmcover_control::nmpc::NmpcProblem;
+use swarmcover_control::nmpc::{NmpcProblem, SolverSettings};
 use swarmcover_control::{ReferenceController, Variant};
 
 fn run(n: usize, steps: usize) -> (World, ReferenceController) {
@@ -24,47 +26,64 @@ fn run(n: usize, steps: usize) -> (World, ReferenceController) {
     (w, c)
 }
 
-/// (leader problem, the follower problem with the most collision rows) of one `act`.
-fn record(w: &World, c: &mut ReferenceController) -> (NmpcProblem, NmpcProblem) {
+/// One `act` recorded twice in a row: (leader problem, the follower problem with the most
+/// collision rows, that follower's active set at the step before: the warm start the controller
+/// gives it).
+fn record(w: &mut World, c: &mut ReferenceController) -> (NmpcProblem, NmpcProblem, Vec<u64>) {
     c.set_recording(true);
+    let a = c.act(w).unwrap();
+    let before: Vec<Vec<u64>> = c.recorded().iter().map(|(_, s)| s.active_set.clone()).collect();
+    w.step(&a).unwrap();
     c.act(w).unwrap();
     let rec = c.recorded();
     let leader = rec[0].0.clone();
-    let follower = rec[1..]
+    let (i, follower) = rec[1..]
         .iter()
-        .max_by_key(|(p, _)| p.collision.len())
-        .unwrap()
-        .0
-        .clone();
+        .enumerate()
+        .max_by_key(|(_, (p, _))| p.collision.len())
+        .unwrap();
+    let out = (leader, follower.0.clone(), before[i + 1].clone());
     c.set_recording(false);
-    (leader, follower)
+    out
 }
 
 fn bench_nmpc(cr: &mut Criterion) {
-    let (w, mut c) = run(10, 1500);
-    let (lt, ft) = record(&w, &mut c);
+    let (mut w, mut c) = run(10, 1500);
+    let (lt, ft, ft_warm) = record(&mut w, &mut c);
     c.set_state(SwarmState::Recovery);
-    let (ls, fs) = record(&w, &mut c);
+    let (ls, fs, fs_warm) = record(&mut w, &mut c);
     let settings = c.solver_settings();
+    // The previous path: unconstrained and box-only shortcuts, then Clarabel.
+    let previous = SolverSettings { active_set: false, ..settings };
     let mut g = cr.benchmark_group("nmpc_solve");
-    for (name, p) in [
-        ("leader_T", &lt),
-        ("follower_T", &ft),
-        ("leader_S", &ls),
-        ("follower_S", &fs),
+    for (name, p, warm) in [
+        ("leader_T", &lt, &vec![]),
+        ("follower_T", &ft, &ft_warm),
+        ("leader_S", &ls, &vec![]),
+        ("follower_S", &fs, &fs_warm),
     ] {
-        let s = p.solve(&settings).unwrap();
+        let s = p.solve_warm(&settings, warm).unwrap();
+        let old = p.solve(&previous).unwrap();
         eprintln!(
-            "{name}: {} collision rows, status {:?}, clarabel calls {}",
+            "{name}: {} collision rows, status {:?} ({} active-set iterations), previous path {:?}, clarabel calls {}",
             p.collision.len(),
             s.status,
-            s.clarabel_calls
+            s.active_set_iterations,
+            old.status,
+            old.clarabel_calls
         );
         g.bench_function(name, |b| {
-            b.iter(|| std::hint::black_box(p.solve(&settings).unwrap()))
+            b.iter(|| std::hint::black_box(p.solve_warm(&settings, warm).unwrap()))
         });
+        if name.starts_with("follower") {
+            g.bench_function(format!("{name}_cold"), |b| {
+                b.iter(|| std::hint::black_box(p.solve(&settings).unwrap()))
+            });
+            g.bench_function(format!("{name}_previous"), |b| {
+                b.iter(|| std::hint::black_box(p.solve(&previous).unwrap()))
+            });
+        }
     }
-    // The same follower problems forced through Clarabel (no shortcut), for the solver's own cost.
     g.finish();
 }
 

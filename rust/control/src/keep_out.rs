@@ -23,6 +23,9 @@ use crate::separation::{RowContext, Rows, HARD_SLACK_WEIGHT};
 /// geofence stop a drone that flies along the border).
 pub const OUTLINE_EPS_M: f64 = 1e-6;
 
+/// High bit of the [`HalfPlane::source`] of a keep-out row (collision rows use drone index + 1).
+pub const KEEP_OUT_SOURCE: u32 = 1 << 31;
+
 /// Margin kept above a roof, metres.
 pub const ROOF_EPS_M: f64 = 1e-6;
 
@@ -38,11 +41,12 @@ pub fn keep_out_rows(ctx: &RowContext<'_>, map: &Map, z_m: f64, r_safe: f64, out
     }
     let range = reach_m(ctx) + r_safe.max(OUTLINE_EPS_M);
     let p = [ctx.s0[0], ctx.s0[1]];
-    let ring_rows = |ring: &swarmcover::map::Ring, buffer: f64, out: &mut Rows| {
+    // Row source: KEEP_OUT_SOURCE | ring (0 the outline, 1 + zone index) << 16 | edge.
+    let ring_rows = |ring: &swarmcover::map::Ring, ring_ix: usize, buffer: f64, out: &mut Rows| {
         if ring.bbox_dist2(p[0], p[1]) > range * range {
             return;
         }
-        for (a, c) in ring.edges() {
+        for (e, (a, c)) in ring.edges().enumerate() {
             let q = closest_on_segment(p, a, c);
             let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
             let d = dx.hypot(dy);
@@ -50,17 +54,18 @@ pub fn keep_out_rows(ctx: &RowContext<'_>, map: &Map, z_m: f64, r_safe: f64, out
                 continue;
             }
             let n = [dx / d, dy / d];
-            edge_rows(ctx, n, n[0] * q[0] + n[1] * q[1] + buffer, out);
+            let source = KEEP_OUT_SOURCE | ((ring_ix as u32) & 0x7fff) << 16 | (e as u32) & 0xffff;
+            edge_rows(ctx, n, n[0] * q[0] + n[1] * q[1] + buffer, source, out);
         }
     };
-    ring_rows(&map.outline, OUTLINE_EPS_M, out);
-    for z in map.zones.iter().filter(|z| z.blocks_at(z_m)) {
-        ring_rows(&z.ring, r_safe, out);
+    ring_rows(&map.outline, 0, OUTLINE_EPS_M, out);
+    for (iz, z) in map.zones.iter().enumerate().filter(|(_, z)| z.blocks_at(z_m)) {
+        ring_rows(&z.ring, iz + 1, r_safe, out);
     }
 }
 
 /// The static row nᵀX(k) ≥ c at k = 1…N_c and N_p (those within reach), one hard slack.
-fn edge_rows(ctx: &RowContext<'_>, n: [f64; 2], c: f64, out: &mut Rows) {
+fn edge_rows(ctx: &RowContext<'_>, n: [f64; 2], c: f64, source: u32, out: &mut Rows) {
     let n_p = ctx.own_pred.len();
     let mut slack = None;
     for k in (1..=ctx.n_c.min(n_p)).chain(std::iter::once(n_p).filter(|&k| k > ctx.n_c)) {
@@ -68,7 +73,7 @@ fn edge_rows(ctx: &RowContext<'_>, n: [f64; 2], c: f64, out: &mut Rows) {
             continue;
         }
         let s = *slack.get_or_insert_with(|| out.new_slack(HARD_SLACK_WEIGHT, true));
-        out.rows.push(HalfPlane { k, slack: Some(s), n, c });
+        out.rows.push(HalfPlane { k, slack: Some(s), n, c, source });
     }
 }
 

@@ -41,6 +41,7 @@
 //! assert!(ctl.stats().steps == 20 && ctl.stats().fallbacks == 0);
 //! ```
 
+pub mod active_set;
 pub mod error;
 pub mod graph;
 pub mod keep_out;
@@ -92,6 +93,8 @@ pub struct ControllerStats {
     /// QPs by outcome.
     pub qp_unconstrained: u64,
     pub qp_box_active_set: u64,
+    /// Solved by the dense active-set solver ([`active_set`]; Clarabel not called).
+    pub qp_active_set: u64,
     pub qp_solved: u64,
     pub qp_almost_solved: u64,
     pub qp_failed: u64,
@@ -99,6 +102,8 @@ pub struct ControllerStats {
     pub fallbacks: u64,
     pub clarabel_calls: u64,
     pub ipm_iterations: u64,
+    /// Factorisations of the active-set solver, over all its attempts (certified or not).
+    pub active_set_iterations: u64,
     /// Solves in which the slack of a hard row ((5) against a committed drone, or a zone) was
     /// > 1e-6 m: the linearised constraint could not be met.
     pub slack_active: u64,
@@ -205,6 +210,9 @@ pub struct ReferenceController {
     plans: Vec<Vec<f64>>,
     /// Input each drone applied last step (u(−1) of J_Δu).
     applied: Vec<[f64; 3]>,
+    /// Each drone's active rows at its last solve (keys, [`NmpcSolution::active_set`]): the warm
+    /// start of its next active-set solve.
+    active_sets: Vec<Vec<u64>>,
     last_world_step: Option<u64>,
     stats: ControllerStats,
     record: bool,
@@ -232,6 +240,7 @@ impl ReferenceController {
                 max_iter: m.solver_max_iter,
                 qp_iterations: m.qp_iterations,
                 step_tol: 1e-9,
+                active_set: true,
             },
             // Built for the static map; procedural zones are drawn at reset, and `act` rebuilds
             // the planner when the world's map differs.
@@ -239,6 +248,7 @@ impl ReferenceController {
             machine: StateMachine::new(m.rho_enter, m.rho_exit),
             plans: vec![vec![0.0; 3 * m.n_c]; n],
             applied: vec![[0.0; 3]; n],
+            active_sets: vec![vec![]; n],
             last_world_step: None,
             stats: ControllerStats::default(),
             record: false,
@@ -276,6 +286,7 @@ impl ReferenceController {
         self.machine.reset();
         self.plans.iter_mut().for_each(|p| p.fill(0.0));
         self.applied.iter_mut().for_each(|a| *a = [0.0; 3]);
+        self.active_sets.iter_mut().for_each(|a| a.clear());
         self.last_world_step = None;
         self.stats = ControllerStats::default();
         self.recorded.clear();
@@ -310,6 +321,12 @@ impl ReferenceController {
     pub fn set_state(&mut self, state: SwarmState) {
         self.force_next = Some(state);
     }
+    /// Whether the NMPC tries the dense active-set solver before Clarabel (default on; off: the
+    /// previous path, for comparisons).
+    pub fn set_active_set(&mut self, on: bool) {
+        self.settings.active_set = on;
+    }
+
     /// Solver settings used for every drone's NMPC.
     pub fn solver_settings(&self) -> SolverSettings {
         self.settings

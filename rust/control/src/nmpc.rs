@@ -35,7 +35,11 @@
 //! backtracking line search on the exact cost from the second QP on. Each QP is first solved
 //! without constraints (a 3N_c Cholesky); when that point satisfies every constraint it *is* the
 //! QP's optimum (convex QP), and Clarabel is skipped; likewise the box-only QP's optimum
-//! ([`box_active_set`], KKT-certified) when it meets the other rows. Otherwise Clarabel's `DefaultSolver`
+//! ([`box_active_set`], KKT-certified) when it meets the other rows; with
+//! [`SolverSettings::active_set`] (default) the dense dual active-set solver
+//! ([`crate::active_set`], warm-started from the drone's previous active set) takes the box-only
+//! step's place and solves the QP with every row and σ = 0, accepted when KKT-certified and no
+//! slack would pay. Otherwise Clarabel's `DefaultSolver`
 //! (verbose off, presolve off, finite b) solves it. Solved/AlmostSolved are accepted; any other
 //! status makes the solver return the **fallback input**: U_lin clipped to the input box (the
 //! previous plan, continued), and the event is counted by the caller.
@@ -48,7 +52,18 @@ use clarabel::solver::{
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
+use crate::active_set::{self, Row, MAX_N};
 use crate::error::ControlError;
+
+/// One row of the QP for the active-set solver ([`NmpcProblem::qp_rows`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QpRow {
+    pub row: Row,
+    /// Identity across control steps (the warm start matches rows by it).
+    pub key: u64,
+    /// The slack that relaxes the row in the full QP (collision rows).
+    pub slack: Option<usize>,
+}
 
 /// ε of the smooth norm ν(d) = √(‖d‖² + ε²) in J_l and J_f, metres.
 pub const DEFAULT_NORM_EPS: f64 = 0.01;
@@ -65,6 +80,10 @@ pub struct HalfPlane {
     pub slack: Option<usize>,
     pub n: [f64; 2],
     pub c: f64,
+    /// What the row comes from (an obstacle's drone index + 1, or a keep-out edge), with `k`
+    /// the row's identity across control steps: the active-set warm start matches rows by it.
+    #[serde(default)]
+    pub source: u32,
 }
 
 /// The complete data of one drone's NMPC at one step: everything the solution depends on.
@@ -121,6 +140,14 @@ pub struct SolverSettings {
     pub qp_iterations: usize,
     /// Stop iterating when the step ‖ΔU‖∞ falls below this.
     pub step_tol: f64,
+    /// Try the dense active-set solver ([`crate::active_set`]) before Clarabel. Off: the
+    /// previous path (unconstrained and box-only shortcuts, then Clarabel).
+    #[serde(default = "default_true")]
+    pub active_set: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 impl Default for SolverSettings {
@@ -130,6 +157,7 @@ impl Default for SolverSettings {
             max_iter: 50,
             qp_iterations: 1,
             step_tol: 1e-9,
+            active_set: true,
         }
     }
 }
@@ -143,6 +171,10 @@ pub enum QpStatus {
     /// for a convex QP) that also meets every other row with σ = 0, hence the QP's optimum
     /// (Clarabel not called).
     BoxActiveSet,
+    /// The dense active-set solver ([`crate::active_set`]) found a KKT-certified optimum of the
+    /// QP with σ = 0 whose multipliers show that no slack would lower the cost (Clarabel not
+    /// called).
+    ActiveSet,
     Solved,
     AlmostSolved,
     /// Clarabel returned another status; the fallback input was used.
@@ -164,6 +196,13 @@ pub struct NmpcSolution {
     pub qp_solves: usize,
     pub clarabel_calls: usize,
     pub ipm_iterations: u32,
+    /// Keys of the rows active at the last QP's solution ([`NmpcProblem::qp_rows`]): the warm
+    /// start of the next step's active-set solve.
+    #[serde(default)]
+    pub active_set: Vec<u64>,
+    /// Iterations of the active-set solver (factorisations), summed over the QPs.
+    #[serde(default)]
+    pub active_set_iterations: usize,
 }
 
 /// Coefficient of u(m) in s(k) − s(0) (without T_s): 1 when m < k for m < N_c−1; k−(N_c−1) for
@@ -384,7 +423,7 @@ impl NmpcProblem {
 
     /// The Gauss–Newton QP at `u_lin`: P (dense, 3N_c square) and q such that the model cost
     /// is ½UᵀPU + qᵀU + const.
-    fn gn_model(&self, u_lin: &[f64]) -> (DMatrix<f64>, DVector<f64>) {
+    pub fn gn_model(&self, u_lin: &[f64]) -> (DMatrix<f64>, DVector<f64>) {
         let nu = self.nu();
         let mut p = DMatrix::<f64>::zeros(nu, nu);
         let mut q = DVector::<f64>::zeros(nu);
@@ -442,6 +481,91 @@ impl NmpcProblem {
             }
         }
         rows
+    }
+
+    /// The rows of the QP with σ = 0 in the active-set solver's form aᵀU ≥ b, each with a key
+    /// that identifies it across control steps (input box: axis and side; state bounds: k, axis
+    /// and side; collision rows: source and k) and its slack.
+    pub fn qp_rows(&self) -> Vec<QpRow> {
+        let nu = self.nu();
+        let mut rows = Vec::with_capacity(2 * nu + self.collision.len() + 4);
+        for i in 0..nu {
+            for upper in [false, true] {
+                let mut a = [0.0; MAX_N];
+                a[i] = if upper { -1.0 } else { 1.0 };
+                rows.push(QpRow { row: Row { a, b: -self.u_max[i % 3] }, key: (i as u64) << 1 | upper as u64, slack: None });
+            }
+        }
+        for (k, ax, upper) in self.active_state_rows() {
+            let sg = if upper { -1.0 } else { 1.0 };
+            let mut a = [0.0; MAX_N];
+            for m in 0..self.n_c {
+                a[3 * m + ax] = sg * self.dt * coef(k, m, self.n_c);
+            }
+            let b = if upper { self.s0[ax] - self.s_max[ax] } else { self.s_min[ax] - self.s0[ax] };
+            let key = 1 << 56 | (k as u64) << 8 | (ax as u64) << 1 | upper as u64;
+            rows.push(QpRow { row: Row { a, b }, key, slack: None });
+        }
+        for h in &self.collision {
+            let mut a = [0.0; MAX_N];
+            for m in 0..self.n_c {
+                let c = self.dt * coef(h.k, m, self.n_c);
+                a[3 * m] = c * h.n[0];
+                a[3 * m + 1] = c * h.n[1];
+            }
+            let b = h.c - h.n[0] * self.s0[0] - h.n[1] * self.s0[1];
+            let key = 2 << 56 | (h.source as u64) << 8 | h.k as u64;
+            rows.push(QpRow { row: Row { a, b }, key, slack: h.slack });
+        }
+        rows
+    }
+
+    /// The QP at `p`, `q` by the dense active-set solver with σ = 0, warm-started from the rows
+    /// whose keys are in `warm`. Returns U and the solver's answer only when it is certified and
+    /// no slack would lower the cost: every slack's rows have multipliers summing to at most its
+    /// price c_σ·w_s (the optimality condition of σ_s = 0 in the full QP, whose cost is strictly
+    /// convex in U, so that U is its unique optimum).
+    pub fn active_set_qp(&self, p: &DMatrix<f64>, q: &DVector<f64>, rows: &[QpRow], warm: &[u64]) -> Result<active_set::Solution, active_set::Failure> {
+        let plain: Vec<Row> = rows.iter().map(|r| r.row).collect();
+        let warm_ix: Vec<usize> = warm.iter().filter_map(|k| rows.iter().position(|r| r.key == *k)).collect();
+        let sol = active_set::solve(p, q, &plain, &warm_ix, &active_set::Settings::default())?;
+        let mut price = vec![0.0; self.n_slack];
+        for (&j, &u) in sol.active.iter().zip(&sol.multipliers) {
+            if let Some(s) = rows[j].slack {
+                price[s] += u;
+            }
+        }
+        let cheap = price
+            .iter()
+            .zip(&self.slack_weight)
+            .all(|(u, w)| *u <= self.slack_penalty * w);
+        if cheap {
+            Ok(sol)
+        } else {
+            Err(active_set::Failure::NotCertified)
+        }
+    }
+
+    /// The QP at `p`, `q` by Clarabel alone with tolerance `tol` (tests): x = [U; σ] and the
+    /// status.
+    pub fn clarabel_reference(&self, p: &DMatrix<f64>, q: &DVector<f64>, tol: f64) -> Result<(Vec<f64>, SolverStatus), String> {
+        let cl = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .max_iter(200)
+            .tol_gap_abs(tol)
+            .tol_gap_rel(tol)
+            .tol_feas(tol)
+            .build()
+            .map_err(|e| format!("{e:?}"))?;
+        self.clarabel_qp(p, q, &cl).map(|(x, st, _)| (x, st))
+    }
+
+    /// The QP's objective ½UᵀPU + qᵀU + c_σ·Σ w_s σ_s (without the model's constant).
+    pub fn qp_objective(&self, p: &DMatrix<f64>, q: &DVector<f64>, u: &[f64], slack: &[f64]) -> f64 {
+        let n = u.len();
+        let quad: f64 = (0..n).map(|i| u[i] * (0.5 * (0..n).map(|j| p[(i, j)] * u[j]).sum::<f64>() + q[i])).sum();
+        quad + self.slack_penalty * slack.iter().zip(&self.slack_weight).map(|(s, w)| s * w).sum::<f64>()
     }
 
     /// One QP with Clarabel at `u_lin`. Returns (x = [U; σ], status, iterations).
@@ -540,9 +664,18 @@ impl NmpcProblem {
         Ok((sol.x.clone(), sol.status, sol.iterations))
     }
 
-    /// Solves the problem (Gauss–Newton, `settings.qp_iterations` QPs at most).
+    /// Solves the problem (Gauss–Newton, `settings.qp_iterations` QPs at most), the active-set
+    /// solver starting cold.
     pub fn solve(&self, settings: &SolverSettings) -> Result<NmpcSolution, ControlError> {
+        self.solve_warm(settings, &[])
+    }
+
+    /// [`Self::solve`], with the active-set solver warm-started from the rows of keys `warm`
+    /// (the previous step's [`NmpcSolution::active_set`]).
+    pub fn solve_warm(&self, settings: &SolverSettings, warm: &[u64]) -> Result<NmpcSolution, ControlError> {
         self.validate()?;
+        let rows = if settings.active_set { self.qp_rows() } else { vec![] };
+        let mut warm: Vec<u64> = warm.to_vec();
         let nu = self.nu();
         let cl = DefaultSettingsBuilder::default()
             .verbose(false)
@@ -565,6 +698,8 @@ impl NmpcProblem {
             qp_solves: 0,
             clarabel_calls: 0,
             ipm_iterations: 0,
+            active_set: vec![],
+            active_set_iterations: 0,
         };
         for _ in 0..settings.qp_iterations.max(1) {
             let (p, q) = self.gn_model(&u);
@@ -579,7 +714,16 @@ impl NmpcProblem {
                     sol.status = QpStatus::Unconstrained;
                 }
             }
-            if candidate.is_none() {
+            if candidate.is_none() && settings.active_set {
+                // Declined (slack needed, singular P, cap, no certificate): Clarabel below.
+                if let Ok(a) = self.active_set_qp(&p, &q, &rows, &warm) {
+                    sol.active_set_iterations += a.iterations;
+                    warm = a.active.iter().map(|&j| rows[j].key).collect();
+                    candidate = Some((a.x, vec![0.0; self.n_slack]));
+                    sol.status = QpStatus::ActiveSet;
+                }
+            }
+            if candidate.is_none() && !settings.active_set {
                 // Relaxation: the box-only QP's optimum, when it meets every other row with
                 // σ = 0, is the optimum of the full QP (its feasible set is a subset and the
                 // slack penalty is positive).
@@ -673,6 +817,15 @@ impl NmpcProblem {
             }
         }
         sol.cost = self.cost(&u, &slack);
+        sol.active_set = match sol.status {
+            QpStatus::ActiveSet => warm,
+            // Another path: the rows (nearly) active or violated at its solution, as the guess.
+            _ => rows
+                .iter()
+                .filter(|r| (0..nu).map(|i| r.row.a[i] * u[i]).sum::<f64>() - r.row.b <= 1e-6)
+                .map(|r| r.key)
+                .collect(),
+        };
         sol.u = u;
         sol.slack = slack;
         Ok(sol)
@@ -878,6 +1031,7 @@ mod tests {
             slack: Some(0),
             n: [1.0, 0.0],
             c: 20.0,
+            source: 1,
         }];
         p.n_slack = 1;
         let s = p.solve(&SolverSettings::default()).unwrap();

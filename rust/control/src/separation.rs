@@ -149,7 +149,7 @@ pub fn collision_rows(ctx: &RowContext<'_>, obstacles: &[Obstacle<'_>], r_safe: 
                     *shared.get_or_insert_with(|| out.new_slack(YIELD_SLACK_WEIGHT, false))
                 }
             };
-            out.rows.push(HalfPlane { k, slack: Some(slack), n, c });
+            out.rows.push(HalfPlane { k, slack: Some(slack), n, c, source: ob.id as u32 + 1 });
         }
     }
 }

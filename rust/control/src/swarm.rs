@@ -96,7 +96,9 @@ impl ReferenceController {
             let prob = self.problem(i, inp, rows.rows, z_floor_m);
             let prob = NmpcProblem { n_slack: rows.slack_weight.len(), slack_weight: rows.slack_weight, ..prob };
             let t_nmpc = std::time::Instant::now();
-            let sol = prob.solve(&self.settings)?;
+            let warm = std::mem::take(&mut self.active_sets[i]);
+            let sol = prob.solve_warm(&self.settings, &warm)?;
+            self.active_sets[i] = sol.active_set.clone();
             self.stats.nmpc_time_s += t_nmpc.elapsed().as_secs_f64();
             self.count_solve(&sol);
             let k1 = prob
@@ -216,6 +218,7 @@ impl ReferenceController {
         match sol.status {
             QpStatus::Unconstrained => s.qp_unconstrained += 1,
             QpStatus::BoxActiveSet => s.qp_box_active_set += 1,
+            QpStatus::ActiveSet => s.qp_active_set += 1,
             QpStatus::Solved => s.qp_solved += 1,
             QpStatus::AlmostSolved => s.qp_almost_solved += 1,
             QpStatus::Failed => s.qp_failed += 1,
@@ -223,6 +226,7 @@ impl ReferenceController {
         s.fallbacks += sol.fallback as u64;
         s.clarabel_calls += sol.clarabel_calls as u64;
         s.ipm_iterations += sol.ipm_iterations as u64;
+        s.active_set_iterations += sol.active_set_iterations as u64;
     }
 
     /// Adds the slacks of one applied solution to the stats; `hard[s]` marks the hard slacks.

@@ -160,6 +160,12 @@ impl PyReferenceController {
         Ok(())
     }
 
+    /// Whether the NMPC tries the dense active-set solver before Clarabel (default True; False:
+    /// the previous path, unconstrained and box-only shortcuts then Clarabel).
+    fn set_active_set(&mut self, on: bool) {
+        self.inner.set_active_set(on);
+    }
+
     /// Keep the NMPC problems/solutions of the last `act` (see `recorded`).
     fn set_recording(&mut self, on: bool) {
         self.inner.set_recording(on);
@@ -175,10 +181,10 @@ impl PyReferenceController {
     /// Solves a recorded problem (a dict or JSON string of `recorded()[i]["problem"]`) with
     /// `qp_iterations` Gauss–Newton QPs; returns the solution dict.
     #[staticmethod]
-    #[pyo3(signature = (problem, qp_iterations = 1, tol = 1e-7, max_iter = 50))]
-    fn solve_problem<'py>(py: Python<'py>, problem: &Bound<'py, PyAny>, qp_iterations: usize, tol: f64, max_iter: u32) -> PyResult<Bound<'py, PyAny>> {
+    #[pyo3(signature = (problem, qp_iterations = 1, tol = 1e-7, max_iter = 50, active_set = true))]
+    fn solve_problem<'py>(py: Python<'py>, problem: &Bound<'py, PyAny>, qp_iterations: usize, tol: f64, max_iter: u32, active_set: bool) -> PyResult<Bound<'py, PyAny>> {
         let p = problem_from(py, problem)?;
-        let s = SolverSettings { tol, max_iter, qp_iterations, step_tol: 1e-12 };
+        let s = SolverSettings { tol, max_iter, qp_iterations, step_tol: 1e-12, active_set };
         let sol = py.detach(|| p.solve(&s)).map_err(ctl_err)?;
         json_loads(py, &serde_json::to_string(&sol).expect("solution serialises"))
     }
@@ -186,10 +192,10 @@ impl PyReferenceController {
     /// Times `solve` natively: for each problem (dicts or JSON strings) the median wall time of
     /// `repeats` solves with `qp_iterations` QPs, seconds. Parsing is outside the timing.
     #[staticmethod]
-    #[pyo3(signature = (problems, qp_iterations = 1, repeats = 20, tol = 1e-7, max_iter = 50))]
-    fn time_solves(py: Python<'_>, problems: Vec<Bound<'_, PyAny>>, qp_iterations: usize, repeats: usize, tol: f64, max_iter: u32) -> PyResult<Vec<f64>> {
+    #[pyo3(signature = (problems, qp_iterations = 1, repeats = 20, tol = 1e-7, max_iter = 50, active_set = true))]
+    fn time_solves(py: Python<'_>, problems: Vec<Bound<'_, PyAny>>, qp_iterations: usize, repeats: usize, tol: f64, max_iter: u32, active_set: bool) -> PyResult<Vec<f64>> {
         let ps: Vec<NmpcProblem> = problems.iter().map(|p| problem_from(py, p)).collect::<PyResult<_>>()?;
-        let s = SolverSettings { tol, max_iter, qp_iterations, step_tol: 1e-12 };
+        let s = SolverSettings { tol, max_iter, qp_iterations, step_tol: 1e-12, active_set };
         let reps = repeats.max(1);
         py.detach(|| {
             ps.iter()
