@@ -43,7 +43,7 @@ def missions():
             f"min follower distance {c['min_follower_distance_m']:.3f} m (leader {c['min_leader_distance_m']:.3f} m), "
             f"alt RMSE after climb {c['altitude_rmse_after_climb_m']:.2f} m (vs rate-limited ref {c['altitude_rmse_vs_rate_limited_m']:.2f} m), "
             f"p in band {c['p_in_band'] / max(c['p_samples'], 1):.2f}, recovery {c['steps_in_recovery'] / c['steps']:.3f}, "
-            f"QPs unc/box/clarabel {c['qp_unconstrained']}/{c['qp_box_active_set']}/{c['clarabel_calls']}, "
+            f"QPs unc/box/active set/clarabel {c['qp_unconstrained']}/{c['qp_box_active_set']}/{c['qp_active_set']}/{c['clarabel_calls']}, "
             f"fallbacks {c['fallbacks']}, {r['realtime_factor']:.0f}x real time"
         )
     return out
@@ -100,7 +100,10 @@ def test_solver_outcomes_are_counted(missions):
         c = missions[(n, "reference")]["controller"]
         # One solve per drone and step, and one more per drone for each re-solved step.
         assert c["solves"] == n * (c["steps"] + c["reorders"]), (n, c["reorders"])
-        assert c["qp_unconstrained"] + c["qp_box_active_set"] + c["qp_solved"] + c["qp_almost_solved"] + c["qp_failed"] == c["solves"]
+        outcomes = ("qp_unconstrained", "qp_box_active_set", "qp_active_set", "qp_solved", "qp_almost_solved", "qp_failed")
+        assert sum(c[k] for k in outcomes) == c["solves"]
+        # The dense active-set solver takes the bulk of the constrained QPs (issue 9, item 4).
+        assert c["qp_active_set"] >= 0.8 * (c["solves"] - c["qp_unconstrained"]), (n, c)
         assert c["fallbacks"] == c["qp_failed"]
         assert c["fallbacks"] <= 1e-3 * c["solves"], (n, c["fallbacks"])
         assert 0.0 <= c["steps_in_recovery"] / c["steps"] < 0.5

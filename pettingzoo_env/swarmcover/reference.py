@@ -136,7 +136,8 @@ class ReferencePolicy:
     def stats(self) -> dict[str, Any]:
         """The controller's figures: ``state`` ("tracking"/"recovery"), ``steps``,
         ``steps_in_recovery``, QP outcome counts (``qp_unconstrained``, ``qp_box_active_set``,
-        ``qp_solved``, ``qp_almost_solved``, ``qp_failed``), ``fallbacks``, ``clarabel_calls``,
+        ``qp_active_set`` (the dense active-set solver), ``qp_solved``, ``qp_almost_solved``,
+        ``qp_failed``), ``fallbacks``, ``clarabel_calls``, ``active_set_iterations``,
         collision ``slack_active``/``max_slack_m``, the planner's ``reference_xy`` (X̄),
         ``last_p_pct``, ``turning``, ``flip``, ``explored_area_m2``, and timing."""
         return self.controller.stats()

@@ -103,17 +103,17 @@ fn bench_planner(cr: &mut Criterion) {
             w.step(&a).unwrap();
         }
         eprintln!(
-            "{name}: explored {:.0} m², {} vertices, {} buffered shapes",
+            "{name}: explored {:.0} m², {} vertices",
             c.planner().explored().area_m2(),
             c.explored_vertices(),
-            c.planner().recent_len()
         );
         let fps = w.footprints().to_vec();
+        let at = [w.states()[0][0], w.states()[0][1]];
         let planner = c.planner().clone();
         cr.bench_function(name, |b| {
             b.iter_batched(
                 || planner.clone(),
-                |mut p| std::hint::black_box(p.step(&fps, true)),
+                |mut p| std::hint::black_box(p.step(at, &fps, true, None)),
                 BatchSize::SmallInput,
             )
         });

@@ -62,9 +62,9 @@ fn main() {
             st.altitude_rmse_vs_rate_limited_m,
             st.p_in_band as f64 / st.p_samples.max(1) as f64
         );
-        println!("N={n:2} {variant:?} cov={:.4} steps={} t99={:?} q={:.4} altRMSE={:?} minFF={:.3} minAll={:?} recov={:.3} unc={} box={} sol={} alm={} fail={} fb={} slack={} maxslack={:.3} flips={} verts={} plan={:.2}s nmpc={:.2}s wall={:.2}s x{:.0}rt",
+        println!("N={n:2} {variant:?} cov={:.4} steps={} t99={:?} q={:.4} altRMSE={:?} minFF={:.3} minAll={:?} recov={:.3} unc={} box={} as={} sol={} alm={} fail={} fb={} slack={} maxslack={:.3} flips={} verts={} plan={:.2}s nmpc={:.2}s wall={:.2}s x{:.0}rt",
             m.coverage, m.steps, m.time_to_99_s, m.mean_quality, m.altitude_rmse_m, min_ff, m.min_distance_m,
-            st.steps_in_recovery as f64 / st.steps as f64, st.qp_unconstrained, st.qp_box_active_set, st.qp_solved, st.qp_almost_solved, st.qp_failed, st.fallbacks,
+            st.steps_in_recovery as f64 / st.steps as f64, st.qp_unconstrained, st.qp_box_active_set, st.qp_active_set, st.qp_solved, st.qp_almost_solved, st.qp_failed, st.fallbacks,
             st.slack_active, st.max_slack_m, st.flip, c.explored_vertices(), st.planner_time_s, st.nmpc_time_s, wall, m.sim_time_s / wall);
     }
 }

@@ -102,7 +102,7 @@ pub struct ControllerStats {
     pub fallbacks: u64,
     pub clarabel_calls: u64,
     pub ipm_iterations: u64,
-    /// Factorisations of the active-set solver, over all its attempts (certified or not).
+    /// Factorisations of the active-set solver in its certified solves.
     pub active_set_iterations: u64,
     /// Solves in which the slack of a hard row ((5) against a committed drone, or a zone) was
     /// > 1e-6 m: the linearised constraint could not be met.
