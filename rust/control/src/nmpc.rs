@@ -970,10 +970,14 @@ mod tests {
             s.u
         );
         assert_eq!(s.status, QpStatus::Unconstrained);
-        // Fast reference: the box (6) binds (certified by the box active set).
+        // Fast reference: the box (6) binds (certified by the dense active set; on the previous
+        // path by the box-only active set).
         p.x_ref = (1..=5).map(|k| [10.0 + 0.1 * k as f64, 10.0]).collect();
+        let old = p.solve(&SolverSettings { active_set: false, ..Default::default() }).unwrap();
+        assert_eq!(old.status, QpStatus::BoxActiveSet);
         let s = p.solve(&SolverSettings::default()).unwrap();
-        assert_eq!(s.status, QpStatus::BoxActiveSet);
+        assert_eq!(s.status, QpStatus::ActiveSet);
+        assert!(s.u.iter().zip(&old.u).all(|(a, b)| (a - b).abs() < 1e-9), "{:?} vs {:?}", s.u, old.u);
         assert!(
             (s.u[0] - 0.7).abs() < 1e-6 && (s.u[3] - 0.7).abs() < 1e-6,
             "{:?}",
@@ -1013,7 +1017,7 @@ mod tests {
             .unwrap();
         assert!(matches!(
             s.status,
-            QpStatus::Solved | QpStatus::AlmostSolved
+            QpStatus::ActiveSet | QpStatus::Solved | QpStatus::AlmostSolved
         ));
         for k in 1..=5 {
             let x = p.predict(&s.u, k);
@@ -1049,7 +1053,7 @@ mod tests {
         p.u_max = [0.7, 0.7, 0.1];
         p.z_ref = 12.0;
         p.s0 = [50.0, 50.0, 9.0];
-        let s = p.solve(&SolverSettings::default()).unwrap();
+        let s = p.solve(&SolverSettings { active_set: false, ..Default::default() }).unwrap();
         assert_eq!(s.status, QpStatus::BoxActiveSet);
         let (pm, q) = p.gn_model(&p.u_lin);
         let (x, st, _) = p
