@@ -9,13 +9,15 @@
 //! buildings): geofence, coverable mask and the keep-out observation blocks. After the
 //! criterion groups, an interleaved comparison in this process prints the map's cost as a
 //! ratio of the paper scenario's (goal: ≤ 1.3×), and the same for the paper's area under
-//! `[wind]` with gusts and GPS error, and with the `cellular` field too (issue 10's goal: ≤ 1.5×).
+//! `[wind]` with gusts and GPS error, and with the `cellular` field too (issue 10's goal: ≤ 1.5×),
+//! and for `bandwidth.time_varying` (drift and 3 spots), a bilinear `raster` map, `comm_range_m`
+//! and those three together (goal: ≤ 1.5×).
 //!
 //! Run: `cargo bench -p swarmcover --bench engine_step`
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
-use swarmcover::config::{FieldKind, NoFlyConfig, ScenarioConfig, WindConfig};
+use swarmcover::config::{FieldKind, Interpolation, NoFlyConfig, RasterConfig, ScenarioConfig, TimeVaryingConfig, WindConfig};
 use swarmcover::World;
 
 /// A scripted lawnmower: sweep east/west, drop south at the borders, climb to z_max.
@@ -152,6 +154,21 @@ fn compare_map_to_paper() {
     compare_to_paper("wind+gps", windy.clone(), 1.5);
     windy.bandwidth.field = FieldKind::Cellular;
     compare_to_paper("wind+gps+cellular", windy, 1.5);
+    // Issue 10 items 4 and 5: the drift and spots, a measured map, the communication range,
+    // and all three on the paper's area.
+    let mut drift = config(3, false);
+    drift.bandwidth.time_varying = TimeVaryingConfig { amplitude_kbps: 800.0, tau_s: 30.0, period_s: 1.0, n_spots: 3, ..Default::default() };
+    compare_to_paper("time_varying", drift.clone(), 1.5);
+    let mut raster = config(3, false);
+    raster.bandwidth.field = FieldKind::Raster;
+    raster.bandwidth.raster = RasterConfig { cell_m: 5.0, nx: 21, ny: 21, interpolation: Interpolation::Bilinear, values_kbps: (0..441).map(|k| 500.0 + 10.0 * k as f64).collect(), ..Default::default() };
+    compare_to_paper("raster(bilinear)", raster.clone(), 1.5);
+    let mut ranged = config(3, false);
+    ranged.comm_range_m = Some(30.0);
+    compare_to_paper("comm_range", ranged, 1.5);
+    raster.bandwidth.time_varying = drift.bandwidth.time_varying.clone();
+    raster.comm_range_m = Some(30.0);
+    compare_to_paper("time_varying+raster+comm_range", raster, 1.5);
 }
 
 fn compare_to_paper(name: &str, cfg: ScenarioConfig, goal: f64) {

@@ -3,7 +3,10 @@
 //! Every field implements [`BandwidthField`]; the time argument is there for time-varying
 //! fields (the paper's field is constant in time and altitude).
 
-use crate::config::{BandwidthConfig, DroneConfig, FieldKind};
+use std::sync::Mutex;
+
+use crate::config::{BandwidthConfig, DroneConfig, FieldKind, Interpolation, ScenarioConfig};
+use crate::error::{Error, Result};
 use crate::geometry::Area;
 use crate::rng::SimRng;
 
@@ -137,13 +140,261 @@ impl BandwidthField for TowersField {
     }
 }
 
-/// Draws the configured field from the environment's RNG.
+/// Draws the configured field from the environment's RNG (constant in time).
 pub fn make_field(cfg: &BandwidthConfig, area: &Area, rng: &mut SimRng) -> Box<dyn BandwidthField> {
     match cfg.field {
         FieldKind::UniformGrid => Box::new(UniformGridField::new(cfg, area, rng)),
         FieldKind::Smooth => Box::new(SmoothField::new(cfg, rng)),
         FieldKind::Towers => Box::new(TowersField::new(cfg, area, rng)),
         FieldKind::Cellular => Box::new(crate::cellular::CellularField::new(cfg, area, rng)),
+        FieldKind::Raster => Box::new(RasterField::new(&cfg.raster)),
+    }
+}
+
+/// The episode's field: [`make_field`], wrapped in [`TimeVarying`] when
+/// `bandwidth.time_varying` is on (which then draws its key after the field's draws, so a
+/// config without it draws exactly the paper's numbers).
+pub fn make_episode_field(cfg: &ScenarioConfig, area: &Area, rng: &mut SimRng) -> Box<dyn BandwidthField> {
+    let base = make_field(&cfg.bandwidth, area, rng);
+    if cfg.bandwidth.time_varying.is_on() {
+        Box::new(TimeVarying::new(base, cfg, area, rng))
+    } else {
+        base
+    }
+}
+
+/// Largest `raster` map, samples (32 MB of values; the Python loader checks a file's shape
+/// against it before reading the values).
+pub const MAX_RASTER_CELLS: usize = 4_000_000;
+/// Largest number of congestion spots.
+pub const MAX_SPOTS: usize = 256;
+/// Largest time constant and update period of the drift, seconds (one day).
+pub const MAX_DRIFT_TAU_S: f64 = 86_400.0;
+
+/// `v` finite and in [lo, hi], else an error naming `field`.
+fn range(field: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
+    if v.is_finite() && (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(Error::config(field, format!("must lie in [{lo}, {hi}], got {v}")))
+    }
+}
+
+/// Checks `bandwidth.raster` (always; its samples only when the field is `raster`).
+pub fn validate_raster(cfg: &ScenarioConfig) -> Result<()> {
+    let r = &cfg.bandwidth.raster;
+    range("bandwidth.raster.cell_m", r.cell_m, 1e-3, crate::config::MAX_AREA_SIDE_M)?;
+    let side = crate::config::MAX_AREA_SIDE_M;
+    range("bandwidth.raster.origin_m[0]", r.origin_m[0], -side, side)?;
+    range("bandwidth.raster.origin_m[1]", r.origin_m[1], -side, side)?;
+    let cells = r.nx.checked_mul(r.ny).filter(|&c| c <= MAX_RASTER_CELLS);
+    let Some(cells) = cells else {
+        return Err(Error::config("bandwidth.raster.nx", format!("nx·ny must be at most {MAX_RASTER_CELLS} samples, got {} × {}", r.nx, r.ny)));
+    };
+    if r.values_kbps.len() != cells {
+        return Err(Error::config("bandwidth.raster.values_kbps", format!("has {} values, expected nx·ny = {} × {} = {cells}", r.values_kbps.len(), r.nx, r.ny)));
+    }
+    if let Some(i) = r.values_kbps.iter().position(|v| !(v.is_finite() && (0.0..=1e9).contains(v))) {
+        return Err(Error::config(format!("bandwidth.raster.values_kbps[{i}]"), format!("must be finite and in [0, 1e9] kbit/s, got {}", r.values_kbps[i])));
+    }
+    if cfg.bandwidth.field == FieldKind::Raster && cells == 0 {
+        let hint = match &r.path {
+            Some(p) => format!("no samples were loaded from {p:?} (the Python package loads bandwidth.raster.path; the engine reads no files)"),
+            None => "is empty: set bandwidth.raster.path (an .npy or CSV file) or nx, ny and values_kbps".to_string(),
+        };
+        return Err(Error::config("bandwidth.raster.values_kbps", hint));
+    }
+    Ok(())
+}
+
+/// Checks `bandwidth.time_varying`; errors name the field.
+pub fn validate_time_varying(cfg: &ScenarioConfig) -> Result<()> {
+    let t = &cfg.bandwidth.time_varying;
+    range("bandwidth.time_varying.amplitude_kbps", t.amplitude_kbps, 0.0, 1e9)?;
+    range("bandwidth.time_varying.tau_s", t.tau_s, 0.0, MAX_DRIFT_TAU_S)?;
+    range("bandwidth.time_varying.period_s", t.period_s, cfg.dt_s, MAX_DRIFT_TAU_S)?;
+    if t.amplitude_kbps > 0.0 && t.tau_s <= 0.0 {
+        return Err(Error::config("bandwidth.time_varying.tau_s", "must be > 0 when the drift is on (amplitude_kbps > 0)"));
+    }
+    if t.n_spots > MAX_SPOTS {
+        return Err(Error::config("bandwidth.time_varying.n_spots", format!("must be at most {MAX_SPOTS}, got {}", t.n_spots)));
+    }
+    range("bandwidth.time_varying.spot_radius_m", t.spot_radius_m, 0.01, crate::config::MAX_AREA_SIDE_M)?;
+    range("bandwidth.time_varying.spot_depth", t.spot_depth, 0.0, 1.0)?;
+    range("bandwidth.time_varying.spot_speed_mps", t.spot_speed_mps, 0.0, 1e3)
+}
+
+/// A measured map (`bandwidth.field = "raster"`): samples on a regular grid, read nearest or
+/// bilinear, the nearest edge outside.
+#[derive(Clone, Debug)]
+pub struct RasterField {
+    origin: [f64; 2],
+    inv_cell: f64,
+    nx: usize,
+    ny: usize,
+    bilinear: bool,
+    values_kbps: Vec<f64>,
+}
+
+impl RasterField {
+    pub fn new(r: &crate::config::RasterConfig) -> RasterField {
+        RasterField { origin: r.origin_m, inv_cell: 1.0 / r.cell_m, nx: r.nx, ny: r.ny, bilinear: r.interpolation == Interpolation::Bilinear, values_kbps: r.values_kbps.clone() }
+    }
+
+    fn at(&self, i: usize, j: usize) -> f64 {
+        self.values_kbps[j * self.nx + i]
+    }
+}
+
+impl BandwidthField for RasterField {
+    fn bandwidth_kbps(&self, x_m: f64, y_m: f64, _z_m: f64, _t_s: f64) -> f64 {
+        let fx = ((x_m - self.origin[0]) * self.inv_cell).clamp(0.0, (self.nx - 1) as f64);
+        let fy = ((y_m - self.origin[1]) * self.inv_cell).clamp(0.0, (self.ny - 1) as f64);
+        if !self.bilinear {
+            return self.at(fx.round() as usize, fy.round() as usize);
+        }
+        let (i, j) = (fx.floor() as usize, fy.floor() as usize);
+        let (i1, j1) = ((i + 1).min(self.nx - 1), (j + 1).min(self.ny - 1));
+        let (tx, ty) = (fx - i as f64, fy - j as f64);
+        (self.at(i, j) * (1.0 - tx) + self.at(i1, j) * tx) * (1.0 - ty) + (self.at(i, j1) * (1.0 - tx) + self.at(i1, j1) * tx) * ty
+    }
+    fn name(&self) -> &'static str {
+        "raster"
+    }
+}
+
+/// A field that changes in time (`bandwidth.time_varying`), over any base field b₀:
+///
+/// b(x, y, z, t) = max(0, b₀(x, y, z) + A·g_c(m)) · Π_s (1 − D·exp(−‖(x, y) − p_s(t)‖²/(2σ_s²)))
+///
+/// with c the `bandwidth.cell_m` cell of (x, y), m = ⌊k/P⌋ the drift period of step k (P steps
+/// of `period_s`), g_c a unit AR(1): g_c(0) ~ N(0, 1), g_c(m+1) = a·g_c(m) + √(1 − a²)·ξ_c(m+1),
+/// a = exp(−P·T_s/τ) (the exact sampling of an Ornstein–Uhlenbeck process of time constant τ),
+/// and the spots p_s(t) moving on straight lines from random starts in random directions at
+/// `spot_speed_mps`, reflected at the area's bounding box.
+///
+/// **Cost and determinism.** ξ_c(m) is the m-th normal of ChaCha8 stream c of a key drawn at
+/// reset, read at a fixed word position, so g_c(m) is a pure function of the seed, the cell and
+/// m, whichever cells were read when. Cells are advanced lazily, only when read (a cache holds
+/// each cell's last period and value), so a step costs a few normals per drone at most and
+/// nothing for the cells nobody flies over; a snapshot needs no state (the cache refills).
+#[derive(Debug)]
+pub struct TimeVarying {
+    base: Box<dyn BandwidthField>,
+    amplitude_kbps: f64,
+    a: f64,
+    c: f64,
+    dt_s: f64,
+    period_steps: u64,
+    cell_m: f64,
+    nx: usize,
+    ny: usize,
+    key: [u8; 32],
+    /// Per drift cell: (period, g) of the last read, or (u64::MAX, _) before the first.
+    cache: Mutex<Vec<(u64, f64)>>,
+    /// Per spot: start (x, y) and velocity (m/s).
+    spots: Vec<([f64; 2], [f64; 2])>,
+    spot_depth: f64,
+    inv_two_sigma2: f64,
+    bounds: crate::geometry::Rect,
+}
+
+/// Words of the ChaCha8 stream one [`SimRng::normal`] reads (two u64).
+const WORDS_PER_NORMAL: u128 = 4;
+
+impl TimeVarying {
+    pub fn new(base: Box<dyn BandwidthField>, cfg: &ScenarioConfig, area: &Area, rng: &mut SimRng) -> TimeVarying {
+        let t = &cfg.bandwidth.time_varying;
+        let mut key = [0u8; 32];
+        for chunk in key.chunks_mut(8) {
+            chunk.copy_from_slice(&rng.next_u64().to_le_bytes());
+        }
+        let b = area.bounds();
+        let spots = (0..t.n_spots)
+            .map(|_| {
+                let p = [rng.uniform_in(b.x0, b.x1), rng.uniform_in(b.y0, b.y1)];
+                let (s, c) = rng.uniform_in(0.0, std::f64::consts::TAU).sin_cos();
+                (p, [t.spot_speed_mps * c, t.spot_speed_mps * s])
+            })
+            .collect();
+        let period_steps = ((t.period_s / cfg.dt_s).round() as u64).max(1);
+        let a = if t.tau_s > 0.0 { (-(period_steps as f64) * cfg.dt_s / t.tau_s).exp() } else { 0.0 };
+        let (fx, fy) = if t.amplitude_kbps > 0.0 { uniform_grid_dims(b.width(), b.height(), cfg.bandwidth.cell_m) } else { (0.0, 0.0) };
+        let (nx, ny) = (fx as usize, fy as usize);
+        TimeVarying {
+            base,
+            amplitude_kbps: t.amplitude_kbps,
+            a,
+            c: (1.0 - a * a).sqrt(),
+            dt_s: cfg.dt_s,
+            period_steps,
+            cell_m: cfg.bandwidth.cell_m,
+            nx,
+            ny,
+            key,
+            cache: Mutex::new(vec![(u64::MAX, 0.0); nx * ny]),
+            spots,
+            spot_depth: t.spot_depth,
+            inv_two_sigma2: 1.0 / (2.0 * t.spot_radius_m * t.spot_radius_m),
+            bounds: b,
+        }
+    }
+
+    /// The drift period of time `t_s`.
+    fn period(&self, t_s: f64) -> u64 {
+        ((t_s / self.dt_s).round().max(0.0) as u64) / self.period_steps
+    }
+
+    /// g_c(m) of drift cell `cell`, advancing the cache from its last read (or from g_c(0)).
+    pub fn drift(&self, cell: usize, m: u64) -> f64 {
+        let mut cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
+        let (mut k, mut g) = cache[cell];
+        if k == u64::MAX || k > m {
+            g = SimRng::from_parts(self.key, cell as u64, 0).normal();
+            k = 0;
+        }
+        if k < m {
+            let mut r = SimRng::from_parts(self.key, cell as u64, WORDS_PER_NORMAL * u128::from(k + 1));
+            for _ in k..m {
+                g = self.a * g + self.c * r.normal();
+            }
+        }
+        cache[cell] = (m, g);
+        g
+    }
+
+    /// Spot `s`'s centre at time `t_s`: the straight line folded into the bounding box.
+    pub fn spot_centre(&self, s: usize, t_s: f64) -> [f64; 2] {
+        let (p, v) = self.spots[s];
+        let b = self.bounds;
+        [fold(p[0] + v[0] * t_s, b.x0, b.x1), fold(p[1] + v[1] * t_s, b.y0, b.y1)]
+    }
+}
+
+/// `x` reflected into [lo, hi] (a triangle wave of period 2·(hi − lo)).
+fn fold(x: f64, lo: f64, hi: f64) -> f64 {
+    let l = hi - lo;
+    let u = (x - lo).rem_euclid(2.0 * l);
+    lo + if u > l { 2.0 * l - u } else { u }
+}
+
+impl BandwidthField for TimeVarying {
+    fn bandwidth_kbps(&self, x_m: f64, y_m: f64, z_m: f64, t_s: f64) -> f64 {
+        let mut b = self.base.bandwidth_kbps(x_m, y_m, z_m, t_s);
+        if self.amplitude_kbps > 0.0 {
+            let i = ((x_m / self.cell_m).floor().max(0.0) as usize).min(self.nx - 1);
+            let j = ((y_m / self.cell_m).floor().max(0.0) as usize).min(self.ny - 1);
+            b = (b + self.amplitude_kbps * self.drift(j * self.nx + i, self.period(t_s))).max(0.0);
+        }
+        for s in 0..self.spots.len() {
+            let c = self.spot_centre(s, t_s);
+            let d2 = (x_m - c[0]).powi(2) + (y_m - c[1]).powi(2);
+            b *= 1.0 - self.spot_depth * (-d2 * self.inv_two_sigma2).exp();
+        }
+        b
+    }
+    fn name(&self) -> &'static str {
+        "time_varying"
     }
 }
 
@@ -250,4 +501,141 @@ mod tests {
         }
         assert!(max_jump < 400.0, "{max_jump}");
     }
+
+    fn drifting(amplitude: f64, spots: usize) -> ScenarioConfig {
+        let mut c = ScenarioConfig::default();
+        let t = &mut c.bandwidth.time_varying;
+        (t.amplitude_kbps, t.tau_s, t.period_s, t.n_spots) = (amplitude, 20.0, 1.0, spots);
+        c.validate().unwrap();
+        c
+    }
+
+    #[test]
+    fn drift_is_a_pure_function_of_seed_cell_and_period() {
+        let c = drifting(800.0, 2);
+        let area = Area::from_config(&c.area);
+        let f1 = make_episode_field(&c, &area, &mut SimRng::seed_from_u64(9));
+        let f2 = make_episode_field(&c, &area, &mut SimRng::seed_from_u64(9));
+        // f1 read every step at one point, f2 only at the end and in reverse order: same values.
+        let pts = [(15.0, 25.0), (83.0, 41.0), (50.0, 99.0)];
+        let mut late = vec![];
+        for k in 0..600u32 {
+            let t = f64::from(k) * c.dt_s;
+            late.push(pts.map(|(x, y)| f1.bandwidth_kbps(x, y, 6.0, t).to_bits()));
+        }
+        for k in (0..600u32).rev().step_by(37) {
+            let t = f64::from(k) * c.dt_s;
+            assert_eq!(pts.map(|(x, y)| f2.bandwidth_kbps(x, y, 6.0, t).to_bits()), late[k as usize], "step {k}");
+        }
+        let f3 = make_episode_field(&c, &area, &mut SimRng::seed_from_u64(10));
+        assert_ne!(f3.bandwidth_kbps(15.0, 25.0, 6.0, 30.0), f1.bandwidth_kbps(15.0, 25.0, 6.0, 30.0));
+        // It changes in time, and the base field's draws come first: at a spot-free config the
+        // field at t = 0 differs from the constant one only by the drift.
+        assert_ne!(f1.bandwidth_kbps(15.0, 25.0, 6.0, 0.0), f1.bandwidth_kbps(15.0, 25.0, 6.0, 50.0));
+    }
+
+    #[test]
+    fn drift_has_the_ar1_statistics() {
+        let c = drifting(1.0, 0);
+        let area = Area::from_config(&c.area);
+        let mut rng = SimRng::seed_from_u64(2);
+        let tv = TimeVarying::new(make_field(&c.bandwidth, &area, &mut rng), &c, &area, &mut rng);
+        let (mut s2, mut lag, n) = (0.0, 0.0, 20_000u64);
+        for cell in 0..100 {
+            let mut prev = tv.drift(cell, 0);
+            for m in 1..=n / 100 * 10 {
+                let g = tv.drift(cell, m);
+                s2 += g * g;
+                lag += g * prev;
+                prev = g;
+            }
+        }
+        // Unit variance and lag-one correlation exp(−1 s / 20 s).
+        assert!((s2 / 200_000.0 - 1.0).abs() < 0.03, "{}", s2 / 200_000.0);
+        assert!((lag / s2 - (-1.0f64 / 20.0).exp()).abs() < 0.01, "{}", lag / s2);
+    }
+
+    #[test]
+    fn spots_move_and_take_bandwidth() {
+        let c = drifting(0.0, 1);
+        let area = Area::from_config(&c.area);
+        let mut rng = SimRng::seed_from_u64(4);
+        let tv = TimeVarying::new(make_field(&c.bandwidth, &area, &mut rng), &c, &area, &mut rng);
+        let mut rng = SimRng::seed_from_u64(4);
+        let base = make_field(&c.bandwidth, &area, &mut rng);
+        let (p0, p1) = (tv.spot_centre(0, 0.0), tv.spot_centre(0, 10.0));
+        assert!(((p1[0] - p0[0]).hypot(p1[1] - p0[1]) - 10.0).abs() < 1e-9 || p1 != p0);
+        for t in [0.0, 40.0, 400.0] {
+            let p = tv.spot_centre(0, t);
+            assert!((0.0..=100.0).contains(&p[0]) && (0.0..=100.0).contains(&p[1]), "{p:?}");
+            let ratio = tv.bandwidth_kbps(p[0], p[1], 6.0, t) / base.bandwidth_kbps(p[0], p[1], 6.0, t);
+            assert!((ratio - 0.3).abs() < 1e-9, "{ratio}");
+        }
+        assert_eq!(fold(105.0, 0.0, 100.0), 95.0);
+        assert_eq!(fold(-5.0, 0.0, 100.0), 5.0);
+        assert_eq!(fold(205.0, 0.0, 100.0), 5.0);
+    }
+
+    #[test]
+    fn raster_reads_nearest_and_bilinear() {
+        let mut c = ScenarioConfig::default();
+        c.bandwidth.field = FieldKind::Raster;
+        c.bandwidth.raster = crate::config::RasterConfig { cell_m: 50.0, nx: 3, ny: 2, values_kbps: vec![1000.0, 2000.0, 3000.0, 4000.0, 5000.0, 6000.0], ..Default::default() };
+        c.validate().unwrap();
+        let area = Area::from_config(&c.area);
+        let f = make_field(&c.bandwidth, &area, &mut SimRng::seed_from_u64(0));
+        assert_eq!(f.bandwidth_kbps(20.0, 10.0, 6.0, 0.0), 1000.0);
+        assert_eq!(f.bandwidth_kbps(30.0, 10.0, 6.0, 0.0), 2000.0);
+        assert_eq!(f.bandwidth_kbps(99.0, 60.0, 6.0, 0.0), 6000.0);
+        c.bandwidth.raster.interpolation = Interpolation::Bilinear;
+        let f = make_field(&c.bandwidth, &area, &mut SimRng::seed_from_u64(0));
+        assert!((f.bandwidth_kbps(25.0, 25.0, 6.0, 0.0) - 3000.0).abs() < 1e-9);
+        assert_eq!(f.bandwidth_kbps(100.0, 50.0, 6.0, 0.0), 6000.0);
+        assert_eq!(f.bandwidth_kbps(-10.0, -10.0, 6.0, 0.0), 1000.0);
+    }
+
+    #[test]
+    fn bad_time_varying_and_raster_fields_are_named() {
+        let field = |json: &str| match ScenarioConfig::from_json_str(json) {
+            Err(Error::Config { field, .. }) => field,
+            other => panic!("{json}: {other:?}"),
+        };
+        assert_eq!(field(r#"{"bandwidth": {"time_varying": {"tau_s": -1}}}"#), "bandwidth.time_varying.tau_s");
+        assert_eq!(field(r#"{"bandwidth": {"time_varying": {"amplitude_kbps": 100, "tau_s": 0}}}"#), "bandwidth.time_varying.tau_s");
+        assert_eq!(field(r#"{"bandwidth": {"time_varying": {"period_s": 0.01}}}"#), "bandwidth.time_varying.period_s");
+        assert_eq!(field(r#"{"bandwidth": {"time_varying": {"n_spots": 100000}}}"#), "bandwidth.time_varying.n_spots");
+        assert_eq!(field(r#"{"bandwidth": {"time_varying": {"spot_depth": 1.5}}}"#), "bandwidth.time_varying.spot_depth");
+        assert_eq!(field(r#"{"bandwidth": {"time_varying": {"amplitude_kbps": 1, "tau_s": 1}, "cell_m": 0.02}}"#), "bandwidth.cell_m");
+        assert_eq!(field(r#"{"bandwidth": {"field": "raster"}}"#), "bandwidth.raster.values_kbps");
+        assert_eq!(field(r#"{"bandwidth": {"raster": {"nx": 2, "ny": 1, "values_kbps": [1]}}}"#), "bandwidth.raster.values_kbps");
+        assert_eq!(field(r#"{"bandwidth": {"raster": {"nx": 2, "ny": 1, "values_kbps": [1, -3]}}}"#), "bandwidth.raster.values_kbps[1]");
+        assert_eq!(field(r#"{"bandwidth": {"raster": {"nx": 4000000000, "ny": 4000000000}}}"#), "bandwidth.raster.nx");
+        assert_eq!(field(r#"{"bandwidth": {"raster": {"cell_m": 0}}}"#), "bandwidth.raster.cell_m");
+    }
+
+    #[test]
+    fn a_drifting_world_continues_bit_for_bit_after_a_snapshot() {
+        let mut c = drifting(1500.0, 2);
+        c.bandwidth.time_varying.period_s = 0.5;
+        let act: Vec<[f64; 3]> = (0..3).map(|k| [0.3 + 0.1 * k as f64, -0.5, 0.4]).collect();
+        let mut w = crate::world::World::new(c.clone()).unwrap();
+        w.reset(Some(5));
+        for _ in 0..30 {
+            w.step(&act).unwrap();
+        }
+        let blob = w.snapshot(b"");
+        let mut copy = crate::world::World::new(c).unwrap();
+        copy.restore(&blob).unwrap();
+        let mut seen = std::collections::BTreeSet::new();
+        for _ in 0..80 {
+            w.step(&act).unwrap();
+            copy.step(&act).unwrap();
+            assert_eq!(w.bandwidth_kbps(), copy.bandwidth_kbps());
+            seen.insert(w.bandwidth_kbps()[0].to_bits());
+        }
+        assert!(seen.len() > 10, "the field changes in time: {} values", seen.len());
+        assert_eq!(w.states(), copy.states());
+    }
 }
+
+

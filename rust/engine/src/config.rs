@@ -47,6 +47,11 @@ pub struct ScenarioConfig {
     pub nmpc: NmpcConfig,
     /// Mean wind, gusts and GPS noise (off by default; see `rules::wind`).
     pub wind: WindConfig,
+    /// Communication range between drones, metres (unset: unlimited, the paper's). Neighbours
+    /// beyond it are invisible in observations (zeros plus a mask) and the reference controller
+    /// uses only drones within it (see `rules::comm_range`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub comm_range_m: Option<f64>,
 }
 
 impl Default for ScenarioConfig {
@@ -68,6 +73,7 @@ impl Default for ScenarioConfig {
             planner: PlannerConfig::default(),
             nmpc: NmpcConfig::default(),
             wind: WindConfig::default(),
+            comm_range_m: None,
         }
     }
 }
@@ -254,6 +260,9 @@ pub enum FieldKind {
     /// A cellular uplink b(x, y, z): 3GPP path loss, LOS probability and shadowing to the best
     /// base station, truncated Shannon throughput (`bandwidth.cellular`, see `cellular.rs`).
     Cellular,
+    /// A measured map: samples on a regular grid (`bandwidth.raster`, loaded from an `.npy` or
+    /// CSV file by the Python package), nearest or bilinear between them.
+    Raster,
 }
 
 /// The 3GPP deployment scenario of the `cellular` field.
@@ -335,6 +344,89 @@ pub struct BandwidthConfig {
     pub tower_sigma_m: f64,
     /// The `cellular` field's base stations and radio.
     pub cellular: CellularConfig,
+    /// The `raster` field's samples.
+    pub raster: RasterConfig,
+    /// A drift in time of whichever field is on (off while all zeros; see
+    /// `bandwidth::TimeVarying`).
+    pub time_varying: TimeVaryingConfig,
+}
+
+/// How the `raster` field is read between its samples.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Interpolation {
+    /// The nearest sample.
+    #[default]
+    Nearest,
+    /// Bilinear between the four samples around the point.
+    Bilinear,
+}
+
+/// A measured bandwidth map (`bandwidth.field = "raster"`): sample (i, j) is at
+/// `origin_m + (i·cell_m, j·cell_m)` and `values_kbps[j·nx + i]` (row 0 south); outside the
+/// samples the nearest edge holds. The Python package fills `nx`, `ny`, `values_kbps` (and,
+/// for CSV, `cell_m` and `origin_m`) from `path`; a config carries its values, so it
+/// round-trips through JSON, snapshots and the batch without the file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RasterConfig {
+    /// The `.npy` (2-D, row 0 south) or CSV (`x, y, kbps` rows on a full regular grid) file
+    /// the values come from; relative paths are resolved against the TOML file's directory
+    /// (scenario library and `config=` files) or the working directory (dicts, keywords).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub path: Option<String>,
+    /// Spacing of the samples, metres.
+    pub cell_m: f64,
+    /// Position of sample (0, 0), metres.
+    pub origin_m: [f64; 2],
+    pub interpolation: Interpolation,
+    /// Samples per row (x) and rows (y).
+    pub nx: usize,
+    pub ny: usize,
+    /// The samples, kbit/s, row-major from the south.
+    pub values_kbps: Vec<f64>,
+}
+
+impl Default for RasterConfig {
+    fn default() -> Self {
+        RasterConfig { path: None, cell_m: 10.0, origin_m: [0.0, 0.0], interpolation: Interpolation::Nearest, nx: 0, ny: 0, values_kbps: Vec::new() }
+    }
+}
+
+/// A drift in time of the bandwidth field (`bandwidth::TimeVarying`): every `bandwidth.cell_m`
+/// cell adds `amplitude_kbps`·g to the field, g a unit AR(1) updated every `period_s` with time
+/// constant `tau_s`; and `n_spots` congestion spots cross the area at `spot_speed_mps`, taking
+/// up to `spot_depth` of the bandwidth within about `spot_radius_m`. All zeros: constant in time.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimeVaryingConfig {
+    /// Stationary standard deviation of each cell's drift, kbit/s (0: no drift).
+    pub amplitude_kbps: f64,
+    /// Time constant τ of the drift, seconds: g(m+1) = a·g(m) + √(1 − a²)·ξ, a = exp(−period/τ).
+    pub tau_s: f64,
+    /// The drift's update period, seconds (rounded to a whole number of steps, at least one).
+    pub period_s: f64,
+    /// Moving congestion spots (0: none).
+    pub n_spots: usize,
+    /// σ of a spot's Gaussian profile, metres.
+    pub spot_radius_m: f64,
+    /// Share of the bandwidth a spot takes at its centre, in [0, 1].
+    pub spot_depth: f64,
+    /// Speed of the spots (straight lines, reflected at the area's borders), m/s.
+    pub spot_speed_mps: f64,
+}
+
+impl Default for TimeVaryingConfig {
+    fn default() -> Self {
+        TimeVaryingConfig { amplitude_kbps: 0.0, tau_s: 30.0, period_s: 1.0, n_spots: 0, spot_radius_m: 15.0, spot_depth: 0.7, spot_speed_mps: 1.0 }
+    }
+}
+
+impl TimeVaryingConfig {
+    /// Whether the field changes in time.
+    pub fn is_on(&self) -> bool {
+        self.amplitude_kbps != 0.0 || self.n_spots > 0
+    }
 }
 
 impl Default for BandwidthConfig {
@@ -348,6 +440,8 @@ impl Default for BandwidthConfig {
             n_towers: 4,
             tower_sigma_m: 30.0,
             cellular: CellularConfig::default(),
+            raster: RasterConfig::default(),
+            time_varying: TimeVaryingConfig::default(),
         }
     }
 }
@@ -739,6 +833,8 @@ impl ScenarioConfig {
         }
         positive("bandwidth.tower_sigma_m", b.tower_sigma_m)?;
         crate::cellular::validate(self)?;
+        crate::bandwidth::validate_raster(self)?;
+        crate::bandwidth::validate_time_varying(self)?;
 
         positive("quality.rho0_kbps_per_m2", self.quality.rho0_kbps_per_m2)?;
 
@@ -852,6 +948,7 @@ impl ScenarioConfig {
         }
         crate::map::validate::zones(self)?;
         crate::rules::wind::validate(&self.wind)?;
+        crate::rules::comm_range::validate(self)?;
         self.check_memory()
     }
 
@@ -927,14 +1024,33 @@ impl ScenarioConfig {
                 let n = if c.base_stations.is_empty() { c.n_base_stations } else { c.base_stations.len() };
                 gx * gy * n as f64
             }
+            // The samples live in the config (8 B each, once per world).
+            FieldKind::Raster => 0.5 * self.bandwidth.raster.values_kbps.len() as f64,
             _ => 0.0,
         };
-        (nx * ny, (nx / k).ceil() * (ny / k).ceil(), band)
+        (nx * ny, (nx / k).ceil() * (ny / k).ceil(), band + self.drift_cells())
+    }
+
+    /// Cells of the time-varying drift (16 B each: its period index and value), 0 when off.
+    fn drift_cells(&self) -> f64 {
+        if self.bandwidth.time_varying.amplitude_kbps == 0.0 {
+            return 0.0;
+        }
+        let (w, h) = self.extent_m();
+        let (bx, by) = crate::bandwidth::uniform_grid_dims(w, h, self.bandwidth.cell_m);
+        bx * by
     }
 
     /// Every allocation sized from the config is bounded here, before any of it happens.
     fn check_memory(&self) -> Result<()> {
         let (_, map, band) = self.grid_cells();
+        let drift = self.drift_cells();
+        if drift > MAX_BANDWIDTH_CELLS {
+            return Err(Error::config(
+                "bandwidth.cell_m",
+                format!("the time-varying drift would have {} cells, above the limit of {} (16 million); raise bandwidth.cell_m", num(drift.round()), num(MAX_BANDWIDTH_CELLS)),
+            ));
+        }
         if band > MAX_BANDWIDTH_CELLS && self.bandwidth.field == FieldKind::Cellular {
             return Err(Error::config(
                 "bandwidth.cellular.grid_m",

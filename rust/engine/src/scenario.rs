@@ -134,5 +134,8 @@ pub fn build(cfg: &ScenarioConfig) -> Vec<Box<dyn Rules>> {
     if rules::wind::enabled(cfg) {
         out.push(Box::new(rules::wind::WindRules::new(cfg)));
     }
+    if rules::comm_range::enabled(cfg) {
+        out.push(Box::new(rules::comm_range::CommRangeRules::new(cfg)));
+    }
     out
 }

@@ -2,7 +2,7 @@
 //! bandwidth field, the coverage raster and the pair geometry. It knows nothing of rewards,
 //! observations or episodes' ends; those are scenario rules ([`crate::scenario`]).
 
-use crate::bandwidth::{make_field, AltitudeMap, BandwidthField};
+use crate::bandwidth::{make_episode_field, AltitudeMap, BandwidthField};
 use crate::config::ScenarioConfig;
 use crate::coverage::{CoverageDelta, CoverageRaster};
 use crate::dynamics::{input_bounds, integrate, integrate_on_map, scale_action, Role};
@@ -80,7 +80,7 @@ impl Sim {
         let b = base_map.bounds();
         let area = Area::Rectangle { width_m: b.x1, height_m: b.y1 };
         let mut rng = SimRng::seed_from_u64(0);
-        let field = make_field(&cfg.bandwidth, &area, &mut rng);
+        let field = make_episode_field(&cfg, &area, &mut rng);
         let raster = CoverageRaster::new(&area, cfg.coverage.cell_m, cfg.coverage.map_cell_m, n)
             .with_blocks(cfg.observation.frontier_cell_m, cfg.observation.frontier_open_below);
         let u_max = (0..n).map(|i| input_bounds(&cfg.drones, Role::of(i))).collect();
@@ -129,7 +129,7 @@ impl Sim {
             self.rng = SimRng::seed_from_u64(s);
         }
         self.episode_rng = self.rng.clone();
-        self.field = make_field(&self.cfg.bandwidth, &self.area, &mut self.rng);
+        self.field = make_episode_field(&self.cfg, &self.area, &mut self.rng);
     }
 
     /// Makes `map` this episode's map: the raster's coverable cells and the coverable area

@@ -6,7 +6,9 @@
 //! | [`procedural_zones`] | `no_fly_random.count > 0` | new keep-out zones at every reset |
 //! | [`keep_out`] | the map has more than the rectangle (or `observation.keep_out`) | keep-out observation blocks |
 //! | [`wind`] | `[wind]` is not all zeros | mean wind and gusts added to (3); GPS error on observed positions |
+//! | [`comm_range`] | `comm_range_m` is set | neighbours out of range invisible (zeros + mask); range-graph and lost-frame metrics |
 
+pub mod comm_range;
 pub mod keep_out;
 pub mod paper;
 pub mod procedural_zones;

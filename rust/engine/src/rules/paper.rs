@@ -211,7 +211,8 @@ fn write_neighbours(sim: &Sim, k: usize, out: &mut [f32]) {
         for slot in 0..o.n_neighbours {
             let f = &mut out[slot * NEIGHBOUR_FEATURES..(slot + 1) * NEIGHBOUR_FEATURES];
             match order.get(slot) {
-                Some(&(_, j)) => {
+                // Under `comm_range_m` a drone out of range is not seen (`rules::comm_range`).
+                Some(&(_, j)) if sim.cfg.comm_range_m.is_none_or(|r| crate::rules::comm_range::in_range(sim.measured_xy[k], sim.measured_xy[j], r)) => {
                     let sj = sim.measured[j];
                     f[0] = 1.0;
                     f[1] = c((sj[0] - s[0]) / o.neighbour_range_m);
@@ -220,7 +221,7 @@ fn write_neighbours(sim: &Sim, k: usize, out: &mut [f32]) {
                     f[4] = c(sim.geometry.overlap[k * n + j]);
                     f[5] = if j == 0 { 1.0 } else { 0.0 };
                 }
-                None => f.fill(0.0),
+                _ => f.fill(0.0),
             }
         }
     });
@@ -230,7 +231,7 @@ fn write_neighbours(sim: &Sim, k: usize, out: &mut [f32]) {
 /// increasing order (ties by index): a sort of all others for small swarms, the drone grid's
 /// rings for large ones (the same result).
 /// Neighbours are chosen by measured positions (GPS error under `[wind]`).
-fn nearest_others(sim: &Sim, k: usize, order: &mut [(f64, usize)]) {
+pub(crate) fn nearest_others(sim: &Sim, k: usize, order: &mut [(f64, usize)]) {
     let n = sim.cfg.n_drones;
     let xy = &sim.measured_xy;
     let p = xy[k];
