@@ -74,7 +74,17 @@ class CoverageEnv(ParallelEnv, EzPickle):
     On maps with more than the plain rectangle (a polygon, holes, zones) two keep-out blocks
     follow: ``keep_out`` (direction and distance to the nearest keep-out boundary at the drone's
     altitude) and ``keep_out_patch`` (a keep-out channel on the patch's cells);
-    ``observation_keep_out`` forces them on or off.
+    ``observation_keep_out`` forces them on or off. With ``comm_range_m`` set, a neighbour slot
+    whose drone is farther than the range (horizontally) is all zeros in ``neighbours`` and two
+    blocks follow the others. The blocks the scenario modules add, in this order after the
+    default ones:
+
+{feature_table}
+
+    Modules that add no block: ``bandwidth.time_varying`` (an AR(1) drift per ``bandwidth.cell_m``
+    cell and moving congestion spots: b changes in time, seen in ``bandwidth`` and
+    ``reference_altitude``) and ``bandwidth_field="raster"`` (a measured map from an ``.npy`` or
+    CSV file, ``bandwidth.raster.path``; nearest or bilinear).
 
     ``state()`` / ``state_space``: ``Box(-1, 1, (7N + 2 + S²,))`` with per drone x/W, y/H,
     normalised z, velocity / u_max (3), normalised bandwidth; coverage and progress; an S × S
@@ -411,9 +421,32 @@ def markdown_table(layout: list[tuple[str, int, int, str]]) -> str:
     return "\n".join(rows)
 
 
+def feature_table(indent: str = "    ") -> str:
+    """An RST table of the observation blocks each scenario module adds (module, block, size,
+    meaning), generated from the layouts of configs that switch each one on."""
+    import textwrap
+
+    base = {b[0] for b in World(resolve_config()).observation_layout()}
+    rows = []
+    for module, cfg in (("keep_out", {"observation": {"keep_out": True}}), ("comm_range", {"comm_range_m": 30.0})):
+        for name, a, b, desc in World(resolve_config(cfg)).observation_layout():
+            if name not in base:
+                rows.append((module, name, str(b - a), desc))
+    w0, w1, w2 = (max(len(r[c]) for r in rows + [("module", "block", "size", "")]) for c in range(3))
+    w3 = 60
+    rule = f"{indent}{'=' * w0}  {'=' * w1}  {'=' * w2}  {'=' * w3}"
+    out = [rule, f"{indent}{'module':<{w0}}  {'block':<{w1}}  {'size':<{w2}}  meaning", rule]
+    for mod, name, size, desc in rows:
+        lines = textwrap.wrap(desc, w3) or [""]
+        out.append(f"{indent}{mod:<{w0}}  {name:<{w1}}  {size:<{w2}}  {lines[0]}")
+        out.extend(f"{indent}{'':<{w0}}  {'':<{w1}}  {'':<{w2}}  {line}" for line in lines[1:])
+    out.append(rule)
+    return "\n".join(out)
+
+
 CoverageEnv.__doc__ = CoverageEnv.__doc__.replace(
     "{observation_table}", observation_table(World(resolve_config()).observation_layout())
-)
+).replace("{feature_table}", feature_table())
 
 
 def parallel_env(**kwargs: Any) -> CoverageEnv:

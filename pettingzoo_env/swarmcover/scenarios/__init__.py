@@ -14,6 +14,9 @@ lake       120 × 120 m around a lake (no coverage needed) with an island (cover
 corridor   160 × 60 m cut by two no-fly walls with one 8 m passage each
 procedural a new layout of 6 convex zones (half buildings) at every ``reset(seed)``
 windy      the paper's area in a light breeze with gusts and GPS error (``[wind]``)
+drifting   the paper's area with an AR(1) drift per cell and 3 moving congestion spots
+measured   the paper's area over a bandwidth map read from ``maps/uplink_5m.csv`` (``raster``)
+ranged     the paper's area with a 20 m drone-to-drone range and the cellular uplink
 ========== ==================================================================================
 """
 
@@ -42,8 +45,10 @@ def path(name: str) -> str:
 
 def load(name: str) -> dict[str, Any]:
     """Scenario ``name`` as a nested dict (only the fields it sets; the rest are defaults)."""
+    from ..config import _resolve_raster_path
+
     with open(path(name), "rb") as f:
-        return tomllib.load(f)
+        return _resolve_raster_path(tomllib.load(f), _DIR)
 
 
 def describe(name: str) -> str:

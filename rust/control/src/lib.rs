@@ -433,6 +433,7 @@ impl ReferenceController {
         let preds: Vec<Vec<[f64; 3]>> = (0..self.n)
             .map(|j| self.prediction(&states[j], &self.plans[j]))
             .collect();
+        let leader_heard = swarm::leader_heard(states, self.cfg.comm_range_m);
         let inputs = swarm::StepInputs {
             states,
             u_max,
@@ -442,6 +443,7 @@ impl ReferenceController {
             bounds: b,
             tracking,
             map: world.map(),
+            leader_heard: &leader_heard,
         };
         let actions = self.solve_swarm(&inputs)?;
         let (cfg, d) = (&self.cfg, &self.cfg.drones);

@@ -25,6 +25,27 @@ pub(crate) struct StepInputs<'a> {
     pub tracking: bool,
     /// The episode's map (zones and outline for [`crate::keep_out`]).
     pub map: &'a Map,
+    /// Per drone, whether it hears the leader through the range graph (`comm_range_m`; all
+    /// true without it).
+    pub leader_heard: &'a [bool],
+}
+
+impl StepInputs<'_> {
+    /// Whether drone `i` hears drone `j` directly (`comm_range_m`, horizontal distance of the
+    /// measured positions; always without a range).
+    pub fn hears(&self, range_m: Option<f64>, i: usize, j: usize) -> bool {
+        let (a, b) = (self.states[i], self.states[j]);
+        range_m.is_none_or(|r| swarmcover::rules::comm_range::in_range([a[0], a[1]], [b[0], b[1]], r))
+    }
+}
+
+/// Per drone, whether it hears the leader (drone 0) through the range graph of the measured
+/// positions `states` (all true without a range).
+pub fn leader_heard(states: &[[f64; 3]], range_m: Option<f64>) -> Vec<bool> {
+    match range_m {
+        None => vec![true; states.len()],
+        Some(r) => swarmcover::rules::comm_range::reachable(&states.iter().map(|s| [s[0], s[1]]).collect::<Vec<_>>(), r, 0),
+    }
 }
 
 /// The order in which the drones solve: the leader, then the followers by planar distance to
@@ -134,8 +155,10 @@ impl ReferenceController {
         if i == 0 || d.r_safe_m <= 0.0 {
             return (rows, z_floor_m);
         }
+        // Under `comm_range_m` only the drones it hears (the others are farther than 2·R_safe).
+        let range = self.cfg.comm_range_m;
         let obstacles: Vec<Obstacle<'_>> = (0..self.n)
-            .filter(|&j| j != i)
+            .filter(|&j| j != i && inp.hears(range, i, j))
             .map(|j| match &committed[j] {
                 Some(t) => Obstacle { id: j, pos: inp.states[j], traj: t, kind: ObstacleKind::Committed },
                 None => Obstacle { id: j, pos: inp.states[j], traj: &[], kind: ObstacleKind::Yields },
@@ -150,14 +173,19 @@ impl ReferenceController {
     fn problem(&self, i: usize, inp: &StepInputs<'_>, collision: Vec<crate::nmpc::HalfPlane>, z_floor_m: f64) -> NmpcProblem {
         let (cfg, m, d, b) = (&self.cfg, &self.cfg.nmpc, &self.cfg.drones, inp.bounds);
         let leader = i == 0;
-        let w: Weights = match (leader, inp.tracking) {
+        let mut w: Weights = match (leader, inp.tracking) {
             (true, true) => m.leader_tracking,
             (true, false) => m.leader_recovery,
             (false, true) => m.follower_tracking,
             (false, false) => m.follower_recovery,
         };
+        // A follower that does not hear the leader (`comm_range_m`) has no J_l.
+        if !leader && !inp.leader_heard[i] {
+            w.w_l = 0.0;
+        }
         let neighbours = if !leader && w.w_f > 0.0 {
-            graph::chain_neighbours(i, self.n).into_iter().map(|j| inp.preds[j].clone()).collect()
+            let range = cfg.comm_range_m;
+            graph::chain_neighbours(i, self.n).into_iter().filter(|&j| inp.hears(range, i, j)).map(|j| inp.preds[j].clone()).collect()
         } else {
             vec![]
         };
