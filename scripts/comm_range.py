@@ -1,9 +1,9 @@
-"""Draws docs/comm_range.png: the reference controller (N = 6, paper's area, seed 0) against
+"""Draws docs/comm_range.png: the reference controller (N = 4, paper's area, seed 0) against
 the drone-to-drone communication range ``comm_range_m``: coverage after ``--steps`` steps, the
 share of steps whose range graph is connected, and the smallest pair distance (README,
 "Communication range"); prints the table.
 
-    python scripts/comm_range.py [--steps 2000] [--ranges 6 10 15 20 40]
+    python scripts/comm_range.py [--steps 1000] [--drones 4] [--ranges 4.5 5 6 10 20]
 """
 
 from __future__ import annotations
@@ -41,10 +41,10 @@ def main() -> None:
     import matplotlib.pyplot as plt
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--steps", type=int, default=2000)
-    ap.add_argument("--drones", type=int, default=6)
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--drones", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--ranges", type=float, nargs="+", default=[6.0, 10.0, 15.0, 20.0, 40.0])
+    ap.add_argument("--ranges", type=float, nargs="+", default=[4.5, 5.0, 6.0, 10.0, 20.0])
     a = ap.parse_args()
     labels, cov, conn, mind = [], [], [], []
     print("| comm_range_m | coverage % | range graph connected % | min distance m |\n|---:|---:|---:|---:|")

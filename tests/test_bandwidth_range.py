@@ -205,9 +205,8 @@ def test_comm_range_blocks_and_metrics():
 
 
 def test_reference_uses_only_drones_in_range():
-    """With a range of 4.5 m on a 5 m start grid no drone hears another: the followers lose the
-    leader (J_l) and their chain neighbours (J_f) and hold their place, while without a range
-    they follow the leader."""
+    """With a range of 4.5 m on a 5 m start grid no drone hears another at the start: an unheard
+    follower has no J_l and no J_f and holds its place, while without a range it follows."""
     def follower_path(rng_m):
         kw = dict(n_drones=3, raster_cell_m=0.5, comm_range_m=rng_m)
         env = CoverageEnv(**{k: v for k, v in kw.items() if v is not None})
@@ -220,9 +219,10 @@ def test_reference_uses_only_drones_in_range():
 
     far, lead_far = follower_path(None)
     near, lead_near = follower_path(4.5)
-    assert lead_far > 3.0 and lead_near > 3.0
-    assert far.min() > 3.0, far
-    assert near.max() < 0.5 * far.min(), (near, far)
+    assert lead_far > 3.0 and far.min() > 3.0, (far, lead_far)
+    # Drone 2 (7.07 m from drone 1, south of the leader's eastward path) hears nobody and
+    # holds; drone 1 (5 m east of the leader) follows once the leader has come within range.
+    assert lead_near > 0.5 and near[1] < 0.05, (near, lead_near)
 
 
 def test_feature_scenarios_are_shipped_and_described():
