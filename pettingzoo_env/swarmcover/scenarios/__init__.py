@@ -17,6 +17,9 @@ windy      the paper's area in a light breeze with gusts and GPS error (``[wind]
 gusty      a 4 m/s wind with gusts and GPS error, drones with 10× the paper's horizontal bounds
 cellular   the paper's area under the 3GPP cellular uplink field (``bandwidth.field``)
 failures   the paper's area, N = 6, a follower fails at t = 300 s (``[failures]``)
+drifting   the paper's area with an AR(1) drift per cell and 3 moving congestion spots
+measured   the paper's area over a bandwidth map read from ``maps/uplink_5m.csv`` (``raster``)
+ranged     the paper's area with a 20 m drone-to-drone range and the cellular uplink
 ========== ==================================================================================
 """
 
@@ -45,8 +48,10 @@ def path(name: str) -> str:
 
 def load(name: str) -> dict[str, Any]:
     """Scenario ``name`` as a nested dict (only the fields it sets; the rest are defaults)."""
+    from ..config import _resolve_raster_path
+
     with open(path(name), "rb") as f:
-        return tomllib.load(f)
+        return _resolve_raster_path(tomllib.load(f), _DIR)
 
 
 def describe(name: str) -> str:

@@ -464,6 +464,7 @@ impl ReferenceController {
             .enumerate()
             .map(|(j, &k)| self.prediction(&states[j], &self.plans[k]))
             .collect();
+        let leader_heard = swarm::leader_heard(states, self.cfg.comm_range_m);
         let inputs = swarm::StepInputs {
             ids: &ids,
             states,
@@ -474,6 +475,7 @@ impl ReferenceController {
             bounds: b,
             tracking,
             map: world.map(),
+            leader_heard: &leader_heard,
         };
         let actions = self.solve_compacted(&inputs)?;
         let (cfg, d) = (&self.cfg, &self.cfg.drones);

@@ -141,5 +141,8 @@ pub fn build(cfg: &ScenarioConfig) -> Vec<Box<dyn Rules>> {
     if rules::failures::enabled(cfg) {
         out.push(Box::new(rules::failures::FailureRules::new(cfg)));
     }
+    if rules::comm_range::enabled(cfg) {
+        out.push(Box::new(rules::comm_range::CommRangeRules::new(cfg)));
+    }
     out
 }
