@@ -75,15 +75,18 @@ fn check(p: &NmpcProblem, s: &NmpcSolution, t: &mut Tally) {
             t.certified += 1;
             t.cold_iterations += a.iterations;
             let obj = p.qp_objective(&pm, &q, &a.x, &vec![0.0; p.n_slack]);
-            // Clarabel, even at 1e-12, stops up to ~6e-6 off along P's flattest directions
+            // Clarabel, even at 1e-12, stops up to ~1e-5 off along P's flattest directions
             // (eigenvalues ~3e-3, with multipliers up to ~1e2 on the active rows); there the
-            // distance is measured in P's norm, and our certified point must not be worse.
+            // distance is measured in P's norm, and our certified point must not be worse. For
+            // the optimum u* of a strictly convex QP and any feasible u, f(u) − f(u*) ≥
+            // ½‖u − u*‖²_P: Clarabel's excess objective bounds how far it may stop.
             let d: Vec<f64> = (0..nu).map(|i| a.x[i] - u_ref[i]).collect();
             let du = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let dp = (0..nu).map(|i| d[i] * (0..nu).map(|j| pm[(i, j)] * d[j]).sum::<f64>()).sum::<f64>().sqrt();
             if du > 1e-6 {
                 t.flat += 1;
-                assert!(dp <= 1e-6 && obj <= obj_ref + 1e-9, "U differs by {du:e} (P-norm {dp:e}): {:?} vs Clarabel {:?}; objective {obj} vs {obj_ref}", a.x, u_ref);
+                let excess = (obj_ref - obj).max(0.0);
+                assert!((dp <= 1e-6 || dp * dp <= 2.0 * excess + 1e-12) && obj <= obj_ref + 1e-9, "U differs by {du:e} (P-norm {dp:e}): {:?} vs Clarabel {:?}; objective {obj} vs {obj_ref}", a.x, u_ref);
             }
             assert!((obj - obj_ref).abs() <= 1e-6 * (1.0 + obj_ref.abs()), "objective {obj} vs Clarabel {obj_ref}");
             assert!(max_slack <= 1e-6, "Clarabel used slack {max_slack} where the fast path certified σ = 0");
