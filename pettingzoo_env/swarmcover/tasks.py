@@ -113,22 +113,17 @@ def _paper_task(n_drones: int, tier: str) -> Task:
 
 
 def _map_task(scenario: str, n_drones: int, tier: str, description: str) -> Task:
-    return Task(
-        name=f"{scenario}-n{n_drones}",
-        version=1,
-        tier=tier,
-        description=f"{description}; {n_drones} drones, the paper's bandwidth and 99 % target over the coverable area",
-        n_drones=n_drones,
-        overrides={"scenario": scenario},
-    )
+    return _scenario_task(scenario, scenario, n_drones, tier, f"{description}; {n_drones} drones, the paper's bandwidth "
+                          "and 99 % target over the coverable area")
 
 
 def _scenario_task(name: str, scenario: str, n_drones: int, tier: str, description: str) -> Task:
+    """Task ``<name>-n<N>`` on shipped scenario ``scenario``; ``description`` is its full text."""
     return Task(
         name=f"{name}-n{n_drones}",
         version=1,
         tier=tier,
-        description=f"{description}; {n_drones} drones, 99 % target",
+        description=description,
         n_drones=n_drones,
         overrides={"scenario": scenario},
     )
@@ -157,9 +152,9 @@ TASKS: tuple[Task, ...] = (
     # for H(b)); the gusty wind needs drones fast enough to hold against it and measured (noisy)
     # positions, so the separation margin is harder to keep.
     _scenario_task("cellular", "cellular", 6, "standard", "the paper's area under a 3GPP cellular uplink "
-                   "(3 UMa stations placed from the seed; bandwidth depends on x, y and altitude)"),
+                   "(3 UMa stations placed from the seed; bandwidth depends on x, y and altitude); 6 drones, 99 % target"),
     _scenario_task("wind4", "gusty", 6, "hard", "the paper's area in a 4 m/s wind with gusts (σ 1 m/s) and GPS error "
-                   "(σ 0.5 m), drones with ten times the paper's horizontal input bounds"),
+                   "(σ 0.5 m), drones with ten times the paper's horizontal input bounds; 6 drones, 99 % target"),
 )
 
 _REGISTRY: dict[str, Task] = {}
