@@ -4,8 +4,9 @@
 //! Setup: an N = 4 reference mission (seed 3) records every step's footprints. At sample steps
 //! t, the explored set is "everything first covered at or before t − K" (K = 400 steps, so the
 //! current shape partly overlaps earlier passes and the top border): on the polygon side the
-//! union shapes of steps 0…t−K committed to `ExploredTiles`; on the raster side the cells whose
-//! `first_step` ≤ t − K. p of the current union shape projected by d_x = +0.1 m is computed both
+//! union shapes of steps 0…t−K committed to `ExploredTiles`; on the raster side the cells covered
+//! after step t − K (its exact covered bits, kept then: `first_step` holds the step of the 1 m map
+//! cell, too coarse for this). p of the current union shape projected by d_x = +0.1 m is computed both
 //! ways. Stated tolerance: 1.5 percentage points (raster cell 0.1 m: each boundary moves by at
 //! most h/2 = 5 cm against shapes ~20 m across).
 use swarmcover::coverage::NEVER;
@@ -17,11 +18,11 @@ use swarmcover_control::{ReferenceController, Variant};
 
 const TOL_PCT: f64 = 1.5;
 
-fn raster_p(w: &World, fps: &[Rect], dx: f64, upto: u32) -> f64 {
+/// `first`: the raster's `first_step()` after step t − K (NEVER = not covered then).
+fn raster_p(w: &World, fps: &[Rect], dx: f64, first: &[u32]) -> f64 {
     let r = w.raster();
     let h = r.cell_m();
     let (nx, ny) = r.dims();
-    let first = r.first_step();
     let area = w.area().bounds();
     let proj: Vec<Rect> = fps
         .iter()
@@ -53,8 +54,7 @@ fn raster_p(w: &World, fps: &[Rect], dx: f64, upto: u32) -> f64 {
                 .iter()
                 .any(|f| x >= f.x0 && x <= f.x1 && y >= f.y0 && y <= f.y1)
             {
-                let fs = first[j * nx + i];
-                if fs != NEVER && fs <= upto {
+                if first[j * nx + i] != NEVER {
                     covered += 1;
                 }
             }
@@ -77,10 +77,14 @@ fn polygon_p_matches_raster_p() {
     let samples = [1500usize, 2200, 3000, 3600, 4300];
     let mut max_err: f64 = 0.0;
     let mut nontrivial = 0;
+    let mut covered_then = std::collections::HashMap::new();
     for t in 1..=*samples.last().unwrap() {
         let a = c.act(&w).unwrap();
         w.step(&a).unwrap();
         history.push(w.footprints().to_vec());
+        if samples.contains(&(t + k_lag)) {
+            covered_then.insert(t, w.raster().first_step());
+        }
         if samples.contains(&t) {
             let upto = t - k_lag;
             let mut tiles = ExploredTiles::new(cfg.area.width_m, cfg.area.height_m);
@@ -89,7 +93,7 @@ fn polygon_p_matches_raster_p() {
             }
             let cur = w.footprints();
             let p_poly = overlap_pct_on(&tiles, cfg.area.height_m, &union_shape(cur), 0.1);
-            let p_rast = raster_p(&w, cur, 0.1, upto as u32);
+            let p_rast = raster_p(&w, cur, 0.1, &covered_then[&upto]);
             let err = (p_poly - p_rast).abs();
             eprintln!("t={t}: p polygon {p_poly:.3} %, raster {p_rast:.3} %, |Δ| {err:.3}");
             max_err = max_err.max(err);
