@@ -45,7 +45,7 @@ def test_a_failed_drone_is_terminated_and_leaves_agents():
     with pytest.raises(Exception, match="left the mission"):
         env.step({a: np.zeros(3, np.float32) for a in env.possible_agents})
     m = env.metrics()
-    assert m["drones_failed"] == 1 and m["drones_lost"] == 1 and m["drones_active"] == 2
+    assert m["drones_failed"] == 1 and "drones_lost" not in m and m["drones_active"] == 2
 
 
 def test_the_leader_role_passes_to_the_next_drone():

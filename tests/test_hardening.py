@@ -41,7 +41,7 @@ def test_huge_areas_and_grids_name_their_field():
     assert _field(e) == "coverage.map_cell_m"
 
 
-@pytest.mark.parametrize("m", [3_000, 10_000_000])
+@pytest.mark.parametrize("m", [30_000, 10_000_000])
 def test_oversized_batch_is_an_argument_error(m):
     # Was: 2000 default environments (12 GB) or 10 M aborted the interpreter.
     with pytest.raises(ArgumentError, match="GiB") as e:

@@ -430,9 +430,16 @@ def test_observation_keep_out_forces_the_blocks():
     assert off.engine.obs_dim == 163
 
 
+def _cycles(scenario: str, cycles: int) -> int:
+    """``cycles``, or enough for the scenario's scheduled failures to fall inside the mission
+    (a failure time beyond it is a ConfigError)."""
+    times = [e["time_s"] for e in scenarios.load(scenario).get("failures", {}).get("schedule", [])]
+    return max([cycles] + [int(t / 0.1) + 1 for t in times])
+
+
 @pytest.mark.parametrize("scenario", scenarios.names())
 def test_observations_stay_in_the_unit_box_on_every_map(scenario):
-    env = parallel_env(scenario=scenario, n_drones=4, max_cycles=300, **FAST)
+    env = parallel_env(scenario=scenario, n_drones=4, max_cycles=_cycles(scenario, 300), **FAST)
     obs, _ = env.reset(seed=4)
     rng = np.random.default_rng(4)
     while env.agents:
@@ -555,7 +562,7 @@ def test_infinite_height_from_python_dicts():
 
 @pytest.mark.parametrize("scenario", scenarios.names())
 def test_render_every_scenario(scenario):
-    env = parallel_env(scenario=scenario, n_drones=3, render_mode="rgb_array", max_cycles=20, **FAST)
+    env = parallel_env(scenario=scenario, n_drones=3, render_mode="rgb_array", max_cycles=_cycles(scenario, 20), **FAST)
     env.reset(seed=0)
     for _ in range(5):
         env.step({a: np.zeros(3, np.float32) for a in env.agents})

@@ -56,7 +56,8 @@ def test_the_tour_is_in_the_stats_and_zero_on_the_paper():
 @pytest.mark.parametrize("name", scenarios.names())
 def test_bench_runs_and_draws_every_shipped_map(name, tmp_path, capsys):
     out = tmp_path / name
-    code = cli.main(["bench", "--scenario", name, "--drones", "3", "--max-cycles", "150",
+    cycles = 3010 if "failures" in scenarios.load(name) else 150  # the failure at 300 s inside the mission
+    code = cli.main(["bench", "--scenario", name, "--drones", "3", "--max-cycles", str(cycles),
                      "--set", "raster_cell_m=0.5", "--no-progress", "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 0, err

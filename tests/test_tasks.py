@@ -19,12 +19,12 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmark.md"
 
 PAPER = ["paper-n3", "paper-n4", "paper-n6", "paper-n8", "paper-n10"]
 MAPS = ["l_field-n4", "lake-n4", "corridor-n4", "campus-n6", "procedural-n6"]
-REALISM = {"cellular-n6": "cellular", "wind4-n6": "gusty"}
+REALISM = {"cellular-n6": "cellular", "failures-n6": "failures", "wind4-n6": "gusty"}
 
 
 def test_paper_and_map_tasks_are_registered_with_their_drone_counts():
     assert tasks.names() == PAPER + MAPS + list(REALISM)
-    assert [tasks.get(n).n_drones for n in tasks.names()] == [3, 4, 6, 8, 10, 4, 4, 4, 6, 6, 6, 6]
+    assert [tasks.get(n).n_drones for n in tasks.names()] == [3, 4, 6, 8, 10, 4, 4, 4, 6, 6, 6, 6, 6]
     for name in MAPS:
         assert dict(tasks.get(name).overrides) == {"scenario": name.rsplit("-", 1)[0]}
     for name, scenario in REALISM.items():
@@ -36,7 +36,7 @@ def test_tiers_partition_the_suite():
     by_tier = [tasks.names(tier=t) for t in tasks.TIERS]
     assert sorted(sum(by_tier, [])) == sorted(tasks.names())
     assert by_tier == [["paper-n3", "paper-n4"], ["paper-n6", "l_field-n4", "lake-n4", "corridor-n4", "cellular-n6"],
-                       ["paper-n8", "paper-n10", "campus-n6", "procedural-n6", "wind4-n6"]]
+                       ["paper-n8", "paper-n10", "campus-n6", "procedural-n6", "failures-n6", "wind4-n6"]]
 
 
 @pytest.mark.parametrize("name", MAPS)
@@ -53,6 +53,7 @@ def test_realism_tasks_turn_their_features_on():
     assert cfg["wind"]["mean_mps"] == [4.0, 0.0] and cfg["wind"]["gps_sigma_m"] == 0.5
     assert cfg["nmpc"]["wind_observer_tau_s"] == 2.0
     assert tasks.get("cellular-n6").config()["bandwidth"]["field"] == "cellular"
+    assert tasks.get("failures-n6").config()["failures"]["schedule"] == [{"agent": 2, "time_s": 300.0}]
     env = tasks.make("cellular-n6", split="test")
     env.reset()
     low, high = (env.engine.bandwidth_grid(8, 8, z_m=z) for z in (6.0, 15.0))

@@ -121,6 +121,9 @@ class SwarmcoverTask(Task):
     CORRIDOR_N4 = None
     CAMPUS_N6 = None
     PROCEDURAL_N6 = None
+    CELLULAR_N6 = None
+    FAILURES_N6 = None
+    WIND4_N6 = None
 
     @staticmethod
     def associated_class():

@@ -116,8 +116,8 @@ class CoverageEnv(ParallelEnv, EzPickle):
     afterwards raises :class:`swarmcover.ActionError`); ``possible_agents`` is unchanged and the
     episode goes on while any drone flies (``terminated`` for all when none is left). If the
     leader fails, the lowest-index drone still flying becomes the leader (its bound and ``role``
-    flag). Infos carry ``active``; ``metrics()`` adds ``drones_failed``, ``drones_lost``,
-    ``drones_active``. Failure times are drawn from the episode seed.
+    flag). Infos carry ``active``; ``metrics()`` adds ``drones_failed`` and
+    ``drones_active`` (imposed failures are not the score's ``drones_lost``). Failure times are drawn from the episode seed.
 
     **Infos** (per agent, every step): ``coverage``, ``new_area_m2``, ``quality_gain_m2``,
     ``mean_quality``, ``stitchable``, ``min_distance_m``, ``unsafe_pairs``,

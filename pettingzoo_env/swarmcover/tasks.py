@@ -153,6 +153,8 @@ TASKS: tuple[Task, ...] = (
     # positions, so the separation margin is harder to keep.
     _scenario_task("cellular", "cellular", 6, "standard", "the paper's area under a 3GPP cellular uplink "
                    "(3 UMa stations placed from the seed; bandwidth depends on x, y and altitude); 6 drones, 99 % target"),
+    _scenario_task("failures", "failures", 6, "hard", "the paper's area with six drones of which follower 2 fails "
+                   "at t = 300 s; the other five must finish the mission; 99 % target"),
     _scenario_task("wind4", "gusty", 6, "hard", "the paper's area in a 4 m/s wind with gusts (σ 1 m/s) and GPS error "
                    "(σ 0.5 m), drones with ten times the paper's horizontal input bounds; 6 drones, 99 % target"),
 )

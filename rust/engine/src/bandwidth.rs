@@ -212,7 +212,10 @@ pub fn validate_time_varying(cfg: &ScenarioConfig) -> Result<()> {
     let t = &cfg.bandwidth.time_varying;
     range("bandwidth.time_varying.amplitude_kbps", t.amplitude_kbps, 0.0, 1e9)?;
     range("bandwidth.time_varying.tau_s", t.tau_s, 0.0, MAX_DRIFT_TAU_S)?;
-    range("bandwidth.time_varying.period_s", t.period_s, cfg.dt_s, MAX_DRIFT_TAU_S)?;
+    // At least one step while the feature is on; when it is off the default (1 s) must not
+    // reject a config with a longer step T_s.
+    let on = t.amplitude_kbps > 0.0 || t.n_spots > 0;
+    range("bandwidth.time_varying.period_s", t.period_s, if on { cfg.dt_s } else { f64::MIN_POSITIVE }, MAX_DRIFT_TAU_S)?;
     if t.amplitude_kbps > 0.0 && t.tau_s <= 0.0 {
         return Err(Error::config("bandwidth.time_varying.tau_s", "must be > 0 when the drift is on (amplitude_kbps > 0)"));
     }
@@ -602,7 +605,7 @@ mod tests {
         };
         assert_eq!(field(r#"{"bandwidth": {"time_varying": {"tau_s": -1}}}"#), "bandwidth.time_varying.tau_s");
         assert_eq!(field(r#"{"bandwidth": {"time_varying": {"amplitude_kbps": 100, "tau_s": 0}}}"#), "bandwidth.time_varying.tau_s");
-        assert_eq!(field(r#"{"bandwidth": {"time_varying": {"period_s": 0.01}}}"#), "bandwidth.time_varying.period_s");
+        assert_eq!(field(r#"{"bandwidth": {"time_varying": {"amplitude_kbps": 100, "period_s": 0.01}}}"#), "bandwidth.time_varying.period_s");
         assert_eq!(field(r#"{"bandwidth": {"time_varying": {"n_spots": 100000}}}"#), "bandwidth.time_varying.n_spots");
         assert_eq!(field(r#"{"bandwidth": {"time_varying": {"spot_depth": 1.5}}}"#), "bandwidth.time_varying.spot_depth");
         assert_eq!(field(r#"{"bandwidth": {"time_varying": {"amplitude_kbps": 1, "tau_s": 1}, "cell_m": 0.02}}"#), "bandwidth.cell_m");

@@ -14,8 +14,9 @@
 //! constant failure rates); the earlier of the two times wins.
 //!
 //! **Observation.** One block, `fleet`: own in-mission flag and the fraction of the fleet flying.
-//! **Metrics.** `drones_failed`, `drones_lost` (failed drones; the battery rule adds those that
-//! ran dry) and `drones_active` at the end.
+//! **Metrics.** `drones_failed` and `drones_active` at the end. A failure is imposed on the
+//! policy, so it is not a `drones_lost` (the score's "a drone lost" means a loss the policy
+//! caused, as a battery run dry away from home would be).
 
 use std::collections::BTreeMap;
 
@@ -136,7 +137,6 @@ impl Rules for FailureRules {
     fn metrics(&self, sim: &Sim, out: &mut BTreeMap<String, f64>) {
         let failed = self.failed.iter().filter(|&&f| f).count() as f64;
         out.insert("drones_failed".into(), failed);
-        *out.entry("drones_lost".into()).or_insert(0.0) += failed;
         out.insert("drones_active".into(), sim.n_active() as f64);
     }
 
@@ -195,7 +195,7 @@ mod tests {
         assert_eq!(w.agent_terms(1).0, 0.0);
         let m = w.metrics();
         assert_eq!(m.extra["drones_failed"], 1.0);
-        assert_eq!(m.extra["drones_lost"], 1.0);
+        assert!(!m.extra.contains_key("drones_lost"));
         assert_eq!(m.extra["drones_active"], 2.0);
         let mut obs = vec![0f32; 3 * w.obs_dim()];
         w.observe_all(&mut obs);
@@ -225,7 +225,7 @@ mod tests {
             }
         }
         assert!(ended);
-        assert_eq!(w.metrics().extra["drones_lost"], 2.0);
+        assert_eq!(w.metrics().extra["drones_failed"], 2.0);
     }
 
     #[test]
