@@ -38,7 +38,7 @@ def main() -> None:
         c = m["controller"]
         ok = "met" if m["coverage"] >= 0.99 else "MISSED"
         print(
-            f"{name:14s} N={args.n}: coverage {m['coverage']:.4f} ({ok}), T99 {m['time_to_99_s']} s, "
+            f"{name:14s} N={args.n}: coverage {m['coverage']:.4f} ({ok}), T99 {m['time_to_99_s']:.1f} s, "
             f"steps {m['steps']}, unsafe steps {m['unsafe_steps']}, min distance {m['min_distance_m']:.3f} m, "
             f"drones lost {m.get('drones_lost', 0):.0f}, hard-slack solves {c['slack_active']}, wall {m['wall_s']:.1f} s"
         )

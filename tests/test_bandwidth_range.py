@@ -18,6 +18,8 @@ from swarmcover._engine import World
 from swarmcover.config import resolve_config
 from swarmcover.coverage_v0 import CoverageEnv
 
+from lockstep import assert_lockstep
+
 KW = dict(n_drones=3, raster_cell_m=0.5, max_cycles=12)
 FEATURES = ["drifting", "measured", "ranged"]
 
@@ -136,25 +138,9 @@ def test_paper_config_is_unchanged_by_the_new_sections():
 def test_batch_is_lock_step_identical_to_parallel_env(scenario):
     m = 3
     batch = vector.BatchCoverageEnv(m, scenario=scenario, **KW)
-    obs = batch.reset(seed=70)
     singles = [CoverageEnv(scenario=scenario, **KW) for _ in range(m)]
-    agents = singles[0].possible_agents
-    for e, env in enumerate(singles):
-        o, _ = env.reset(seed=70 + e)
-        np.testing.assert_array_equal(obs[e], np.stack([o[a] for a in agents]))
     rng = np.random.default_rng(1)
-    for t in range(25):
-        acts = rng.uniform(-1.2, 1.2, (m, 3, 3)).astype(np.float32)
-        obs, rew, term, trunc = batch.step(acts)
-        for e, env in enumerate(singles):
-            o, r, te, tr, _ = env.step({a: acts[e, k] for k, a in enumerate(agents)})
-            assert rew[e] == np.float32(r[agents[0]]), (t, e)
-            single = np.stack([o[a] for a in agents])
-            if te[agents[0]] or tr[agents[0]]:
-                np.testing.assert_array_equal(batch.terminal_obs[e], single)
-                o, _ = env.reset(seed=int(batch.episode_seeds()[e]))
-                single = np.stack([o[a] for a in agents])
-            np.testing.assert_array_equal(obs[e], single, err_msg=f"{scenario} step {t} env {e}")
+    assert_lockstep(batch, singles, 70, 25, lambda t: rng.uniform(-1.2, 1.2, (m, 3, 3)).astype(np.float32), label=f"{scenario} ")
 
 
 def _digest(scenario: str) -> str:

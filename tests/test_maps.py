@@ -18,6 +18,8 @@ from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 from swarmcover import ConfigError, scenarios, vector
 from swarmcover.coverage_v0 import CoverageEnv, env as aec_env, parallel_env
 
+from lockstep import assert_lockstep
+
 FAST = dict(raster_cell_m=0.5)
 
 # ----- independent geometry -----
@@ -471,30 +473,18 @@ def test_keep_out_block_points_at_a_zone_in_reach():
 def test_batch_on_procedural_is_lock_step_with_single_envs():
     m, seed, kw = 3, 40, dict(scenario="procedural", n_drones=3, max_cycles=25, **FAST)
     batch = vector.BatchCoverageEnv(num_envs=m, **kw)
-    obs = batch.reset(seed=seed)
     singles = [CoverageEnv(**kw) for _ in range(m)]
-    agents = singles[0].possible_agents
-    for e, env in enumerate(singles):
-        o, _ = env.reset(seed=seed + e)
-        np.testing.assert_array_equal(obs[e], np.stack([o[a] for a in agents]))
     rng = np.random.default_rng(1)
     areas = set()
-    for t in range(60):  # two auto-resets per env: new layouts drawn in both
-        acts = rng.uniform(-1.2, 1.2, (m, 3, 3)).astype(np.float32)
-        obs, rew, term, trunc = batch.step(acts)
-        for e, env in enumerate(singles):
-            o, r, te, tr, _ = env.step({a: acts[e, k] for k, a in enumerate(agents)})
-            assert rew[e] == np.float32(r[agents[0]]), (t, e)
-            single = np.stack([o[a] for a in agents])
-            if te[agents[0]] or tr[agents[0]]:
-                np.testing.assert_array_equal(batch.terminal_obs[e], single)
-                o, _ = env.reset(seed=int(batch.episode_seeds()[e]))
-                single = np.stack([o[a] for a in agents])
-            np.testing.assert_array_equal(obs[e], single, err_msg=f"step {t} env {e}")
-            # The same layout: its no-fly zones fix the coverable area (the batch has no
-            # map_geometry; its metrics carry the area).
-            assert batch.metrics(e)["coverable_area_m2"] == env.metrics()["coverable_area_m2"]
-            areas.add(env.metrics()["coverable_area_m2"])
+
+    def same_layout(t, e, env, *_):
+        # The same layout: its no-fly zones fix the coverable area (the batch has no
+        # map_geometry; its metrics carry the area).
+        assert batch.metrics(e)["coverable_area_m2"] == env.metrics()["coverable_area_m2"]
+        areas.add(env.metrics()["coverable_area_m2"])
+
+    # 60 steps: two auto-resets per env, new layouts drawn in both.
+    assert_lockstep(batch, singles, seed, 60, lambda t: rng.uniform(-1.2, 1.2, (m, 3, 3)).astype(np.float32), same_layout)
     assert len(areas) > 3  # the layouts differ between envs and episodes
 
 

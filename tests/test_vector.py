@@ -14,6 +14,8 @@ import swarmcover
 from swarmcover import ActionError, ArgumentError, StateError, vector
 from swarmcover.coverage_v0 import CoverageEnv
 
+from lockstep import assert_lockstep
+
 KW = dict(n_drones=3, raster_cell_m=0.5, max_cycles=12)
 
 
@@ -25,29 +27,15 @@ def _random_actions(rng, m, n):
 def test_batch_is_lock_step_identical_to_parallel_env_across_auto_reset(field):
     m, steps = 4, 30  # 30 steps with max_cycles=12: two auto-resets per env
     batch = vector.BatchCoverageEnv(m, bandwidth_field=field, **KW)
-    obs = batch.reset(seed=50)
     singles = [CoverageEnv(bandwidth_field=field, **KW) for _ in range(m)]
     agents = singles[0].possible_agents
-    for e, env in enumerate(singles):
-        o, _ = env.reset(seed=50 + e)
-        np.testing.assert_array_equal(obs[e], np.stack([o[a] for a in agents]))
     rng = np.random.default_rng(0)
-    resets = 0
-    for t in range(steps):
-        acts = _random_actions(rng, m, 3)
-        obs, rew, term, trunc = batch.step(acts)
-        for e, env in enumerate(singles):
-            o, r, te, tr, _ = env.step({a: acts[e, k] for k, a in enumerate(agents)})
-            assert rew[e] == np.float32(r[agents[0]]), (t, e)
-            assert bool(term[e]) == te[agents[0]] and bool(trunc[e]) == tr[agents[0]]
-            single_obs = np.stack([o[a] for a in agents])
-            if te[agents[0]] or tr[agents[0]]:
-                np.testing.assert_array_equal(batch.terminal_obs[e], single_obs)
-                o, _ = env.reset(seed=int(batch.episode_seeds()[e]))
-                single_obs = np.stack([o[a] for a in agents])
-                resets += 1
-            np.testing.assert_array_equal(obs[e], single_obs, err_msg=f"step {t} env {e}")
-            assert batch.metrics(e)["steps"] == env.metrics()["steps"]
+
+    def flags_and_steps(t, e, env, term, trunc, te, tr):
+        assert bool(term[e]) == te[agents[0]] and bool(trunc[e]) == tr[agents[0]]
+        assert batch.metrics(e)["steps"] == env.metrics()["steps"]
+
+    resets = assert_lockstep(batch, singles, 50, steps, lambda t: _random_actions(rng, m, 3), flags_and_steps)
     assert resets == 2 * m
     # Each env's episodes were seeded from its own stream: all distinct.
     assert len(set(batch.episode_seeds().tolist())) == m

@@ -162,6 +162,9 @@ class CoverageEnv(ParallelEnv, EzPickle):
         self.engine = World(resolve_config(config, n_drones=n_drones, max_cycles=max_cycles, **fields))
         self.config: dict[str, Any] = json.loads(self.engine.config_json())
         self._shared_reward = self.config["reward"]["mode"] == "shared"
+        failures = self.config["failures"]
+        # Without [failures] every drone flies the whole episode: step skips the active mask.
+        self._can_fail = bool(failures["schedule"]) or failures["hazard_per_hour"] > 0
         self.max_cycles = self.config["max_cycles"]
         n = self.engine.n_drones
         self.possible_agents = [f"drone_{i}" for i in range(n)]
@@ -237,7 +240,7 @@ class CoverageEnv(ParallelEnv, EzPickle):
             own = self.engine.agent_rewards
             rewards = {a: own[index[a]] for a in agents}
         infos = self._infos()
-        if len(agents) == len(self.possible_agents) and self.engine.active.all():
+        if not self._can_fail or (len(agents) == len(self.possible_agents) and self.engine.active.all()):
             terminations = dict.fromkeys(agents, bool(terminated))
             flying = agents
         else:

@@ -543,15 +543,21 @@ impl ReferenceController {
     fn solve_compacted(&mut self, inp: &swarm::StepInputs<'_>) -> Result<Vec<[f64; 3]>, ControlError> {
         let n = self.n;
         let ids = inp.ids;
+        if ids.len() == n {
+            return self.solve_swarm(inp);
+        }
         let mut plans = std::mem::take(&mut self.plans);
         let mut applied = std::mem::take(&mut self.applied);
+        let mut warm = std::mem::take(&mut self.active_sets);
         self.plans = ids.iter().map(|&k| std::mem::take(&mut plans[k])).collect();
         self.applied = ids.iter().map(|&k| applied[k]).collect();
+        self.active_sets = ids.iter().map(|&k| std::mem::take(&mut warm[k])).collect();
         self.n = ids.len();
         let out = self.solve_swarm(inp);
         for (j, &k) in ids.iter().enumerate() {
             plans[k] = std::mem::take(&mut self.plans[j]);
             applied[k] = self.applied[j];
+            warm[k] = std::mem::take(&mut self.active_sets[j]);
         }
         for (k, p) in plans.iter_mut().enumerate() {
             if p.is_empty() {
@@ -559,7 +565,7 @@ impl ReferenceController {
                 applied[k] = [0.0; 3]; // a drone out of the mission holds still
             }
         }
-        (self.n, self.plans, self.applied) = (n, plans, applied);
+        (self.n, self.plans, self.applied, self.active_sets) = (n, plans, applied, warm);
         let compact = out?;
         let mut actions = vec![[0.0; 3]; n];
         for (j, &k) in ids.iter().enumerate() {

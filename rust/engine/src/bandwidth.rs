@@ -5,7 +5,7 @@
 
 use std::sync::Mutex;
 
-use crate::config::{BandwidthConfig, DroneConfig, FieldKind, Interpolation, ScenarioConfig};
+use crate::config::{within, BandwidthConfig, DroneConfig, FieldKind, Interpolation, ScenarioConfig};
 use crate::error::{Error, Result};
 use crate::geometry::Area;
 use crate::rng::SimRng;
@@ -171,22 +171,13 @@ pub const MAX_SPOTS: usize = 256;
 /// Largest time constant and update period of the drift, seconds (one day).
 pub const MAX_DRIFT_TAU_S: f64 = 86_400.0;
 
-/// `v` finite and in [lo, hi], else an error naming `field`.
-fn range(field: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
-    if v.is_finite() && (lo..=hi).contains(&v) {
-        Ok(())
-    } else {
-        Err(Error::config(field, format!("must lie in [{lo}, {hi}], got {v}")))
-    }
-}
-
 /// Checks `bandwidth.raster` (always; its samples only when the field is `raster`).
 pub fn validate_raster(cfg: &ScenarioConfig) -> Result<()> {
     let r = &cfg.bandwidth.raster;
-    range("bandwidth.raster.cell_m", r.cell_m, 1e-3, crate::config::MAX_AREA_SIDE_M)?;
+    within("bandwidth.raster.cell_m", r.cell_m, 1e-3, crate::config::MAX_AREA_SIDE_M)?;
     let side = crate::config::MAX_AREA_SIDE_M;
-    range("bandwidth.raster.origin_m[0]", r.origin_m[0], -side, side)?;
-    range("bandwidth.raster.origin_m[1]", r.origin_m[1], -side, side)?;
+    within("bandwidth.raster.origin_m[0]", r.origin_m[0], -side, side)?;
+    within("bandwidth.raster.origin_m[1]", r.origin_m[1], -side, side)?;
     let cells = r.nx.checked_mul(r.ny).filter(|&c| c <= MAX_RASTER_CELLS);
     let Some(cells) = cells else {
         return Err(Error::config("bandwidth.raster.nx", format!("nx·ny must be at most {MAX_RASTER_CELLS} samples, got {} × {}", r.nx, r.ny)));
@@ -210,21 +201,21 @@ pub fn validate_raster(cfg: &ScenarioConfig) -> Result<()> {
 /// Checks `bandwidth.time_varying`; errors name the field.
 pub fn validate_time_varying(cfg: &ScenarioConfig) -> Result<()> {
     let t = &cfg.bandwidth.time_varying;
-    range("bandwidth.time_varying.amplitude_kbps", t.amplitude_kbps, 0.0, 1e9)?;
-    range("bandwidth.time_varying.tau_s", t.tau_s, 0.0, MAX_DRIFT_TAU_S)?;
+    within("bandwidth.time_varying.amplitude_kbps", t.amplitude_kbps, 0.0, 1e9)?;
+    within("bandwidth.time_varying.tau_s", t.tau_s, 0.0, MAX_DRIFT_TAU_S)?;
     // At least one step while the feature is on; when it is off the default (1 s) must not
     // reject a config with a longer step T_s.
     let on = t.amplitude_kbps > 0.0 || t.n_spots > 0;
-    range("bandwidth.time_varying.period_s", t.period_s, if on { cfg.dt_s } else { f64::MIN_POSITIVE }, MAX_DRIFT_TAU_S)?;
+    within("bandwidth.time_varying.period_s", t.period_s, if on { cfg.dt_s } else { f64::MIN_POSITIVE }, MAX_DRIFT_TAU_S)?;
     if t.amplitude_kbps > 0.0 && t.tau_s <= 0.0 {
         return Err(Error::config("bandwidth.time_varying.tau_s", "must be > 0 when the drift is on (amplitude_kbps > 0)"));
     }
     if t.n_spots > MAX_SPOTS {
         return Err(Error::config("bandwidth.time_varying.n_spots", format!("must be at most {MAX_SPOTS}, got {}", t.n_spots)));
     }
-    range("bandwidth.time_varying.spot_radius_m", t.spot_radius_m, 0.01, crate::config::MAX_AREA_SIDE_M)?;
-    range("bandwidth.time_varying.spot_depth", t.spot_depth, 0.0, 1.0)?;
-    range("bandwidth.time_varying.spot_speed_mps", t.spot_speed_mps, 0.0, 1e3)
+    within("bandwidth.time_varying.spot_radius_m", t.spot_radius_m, 0.01, crate::config::MAX_AREA_SIDE_M)?;
+    within("bandwidth.time_varying.spot_depth", t.spot_depth, 0.0, 1.0)?;
+    within("bandwidth.time_varying.spot_speed_mps", t.spot_speed_mps, 0.0, 1e3)
 }
 
 /// A measured map (`bandwidth.field = "raster"`): samples on a regular grid, read nearest or

@@ -35,7 +35,7 @@
 //! TR 36.942 V17 Annex A.2 uplink: SE = 0 for SNR < −10 dB, else min(α·log2(1 + SNR), 2.0 b/s/Hz)
 //! with α = 0.4; b = B·SE.
 
-use crate::config::{BandwidthConfig, CellScenario, CellularConfig, FieldKind, ScenarioConfig};
+use crate::config::{within, BandwidthConfig, CellScenario, CellularConfig, FieldKind, ScenarioConfig};
 use crate::error::{Error, Result};
 use crate::geometry::Area;
 use crate::rng::SimRng;
@@ -44,28 +44,19 @@ use crate::rng::SimRng;
 /// path-loss tables hold to 5 km).
 pub const MAX_STATION_DISTANCE_M: f64 = 5_000.0;
 
-/// `v` finite and in [lo, hi], else an error naming `field`.
-fn range(field: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
-    if v.is_finite() && (lo..=hi).contains(&v) {
-        Ok(())
-    } else {
-        Err(Error::config(field, format!("must lie in [{lo}, {hi}], got {v}")))
-    }
-}
-
 /// Checks `bandwidth.cellular` (always: a config keeps its sections valid whichever field is on).
 pub fn validate(cfg: &ScenarioConfig) -> Result<()> {
     let c = &cfg.bandwidth.cellular;
-    range("bandwidth.cellular.carrier_ghz", c.carrier_ghz, 0.5, 100.0)?;
-    range("bandwidth.cellular.bandwidth_mhz", c.bandwidth_mhz, 0.01, 400.0)?;
-    range("bandwidth.cellular.tx_power_dbm", c.tx_power_dbm, -40.0, 46.0)?;
-    range("bandwidth.cellular.noise_figure_db", c.noise_figure_db, 0.0, 30.0)?;
-    range("bandwidth.cellular.interference_margin_db", c.interference_margin_db, 0.0, 60.0)?;
-    range("bandwidth.cellular.shadowing_corr_m", c.shadowing_corr_m, 1.0, 1e4)?;
-    range("bandwidth.cellular.los_corr_m", c.los_corr_m, 1.0, 1e4)?;
-    range("bandwidth.cellular.grid_m", c.grid_m, 0.1, 1e4)?;
-    range("bandwidth.cellular.bs_height_m", c.bs_height_m, 1.0, 300.0)?;
-    range("bandwidth.cellular.placement_radius_m", c.placement_radius_m, 0.0, MAX_STATION_DISTANCE_M)?;
+    within("bandwidth.cellular.carrier_ghz", c.carrier_ghz, 0.5, 100.0)?;
+    within("bandwidth.cellular.bandwidth_mhz", c.bandwidth_mhz, 0.01, 400.0)?;
+    within("bandwidth.cellular.tx_power_dbm", c.tx_power_dbm, -40.0, 46.0)?;
+    within("bandwidth.cellular.noise_figure_db", c.noise_figure_db, 0.0, 30.0)?;
+    within("bandwidth.cellular.interference_margin_db", c.interference_margin_db, 0.0, 60.0)?;
+    within("bandwidth.cellular.shadowing_corr_m", c.shadowing_corr_m, 1.0, 1e4)?;
+    within("bandwidth.cellular.los_corr_m", c.los_corr_m, 1.0, 1e4)?;
+    within("bandwidth.cellular.grid_m", c.grid_m, 0.1, 1e4)?;
+    within("bandwidth.cellular.bs_height_m", c.bs_height_m, 1.0, 300.0)?;
+    within("bandwidth.cellular.placement_radius_m", c.placement_radius_m, 0.0, MAX_STATION_DISTANCE_M)?;
     if c.n_base_stations < 1 || c.n_base_stations > 64 {
         return Err(Error::config("bandwidth.cellular.n_base_stations", "must lie in [1, 64]"));
     }
@@ -76,9 +67,9 @@ pub fn validate(cfg: &ScenarioConfig) -> Result<()> {
     let d = MAX_STATION_DISTANCE_M;
     for (i, p) in c.base_stations.iter().enumerate() {
         let f = format!("bandwidth.cellular.base_stations[{i}]");
-        range(&f, p[0], -d, w + d)?;
-        range(&f, p[1], -d, h + d)?;
-        range(&format!("{f}[2]"), p[2], 1.0, 300.0)?;
+        within(&f, p[0], -d, w + d)?;
+        within(&f, p[1], -d, h + d)?;
+        within(&format!("{f}[2]"), p[2], 1.0, 300.0)?;
     }
     if cfg.bandwidth.field == FieldKind::Cellular {
         if c.scenario == CellScenario::Umi && cfg.drones.z_max_m > AERIAL_ABOVE_M {

@@ -1120,7 +1120,7 @@ pub const MAX_BANDWIDTH_CELLS: f64 = 16.0e6;
 pub const MAX_WORLD_BYTES: f64 = (1u64 << 30) as f64;
 
 /// `v` finite and within [lo, hi], else an error naming the field and the bounds.
-fn within(field: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
+pub(crate) fn within(field: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
     if v.is_finite() && (lo..=hi).contains(&v) {
         Ok(())
     } else {
