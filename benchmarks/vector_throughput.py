@@ -10,9 +10,10 @@ actions in [−1, 1] (a pool drawn before timing, so the RNG is not timed). An *
 drone advancing one step; M environments × N drones = M·N agent-steps per vector step.
 
 Rows:
-* ``native raw``: ``swarmcover.vector.BatchCoverageEnv`` (engine buffers, zero-copy).
-* ``native raw 1thr`` / ``2thr``: the same with ``threads=1`` (the default) / ``threads=2``.
-* ``native SB3``: ``swarmcover.vector.make_sb3_vec_env`` (SB3 VecEnv, default threads=1, observations copied,
+* ``native raw``: ``swarmcover.vector.BatchCoverageEnv`` as a user gets it (default ``threads``:
+  every core of the process, used from M = 128 on; engine buffers, zero-copy).
+* ``native raw 1thr``: the same with ``threads=1``.
+* ``native SB3``: ``swarmcover.vector.make_sb3_vec_env`` (SB3 VecEnv, default threads, observations copied,
   per-sub-env info dicts), what ``train_ppo.py`` uses.
 * ``supersuit``: ``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(CoverageEnv), M,
   base_class="stable_baselines3")``, in-process (``num_cpus=0``).
@@ -91,7 +92,7 @@ def _rss_bytes():
         return 0
 
 
-def bench_native_raw(m, n, cell, seconds, threads=2):
+def bench_native_raw(m, n, cell, seconds, threads=None):
     from swarmcover import vector
 
     env = vector.BatchCoverageEnv(m, n_drones=n, raster_cell_m=cell, threads=threads)
@@ -183,23 +184,22 @@ def _goals(rows, ms, cell):
 
     print(f"\n# issue 14 goals (cell {cell} m, same run)")
     for m in ms:
-        x, v = get("native raw 1thr", m), get("vmas simple_spread", m)
-        best = max(filter(None, [x, get("native raw 2thr", m)]), default=None)
-        if best and v:
-            goal(f"ahead of VMAS CPU at M={m}", best > v, f"native {best:,.0f} (best of 1/2 threads) vs vmas {v:,.0f} agent-steps/s = {best / v:.2f}x")
+        x, v = get("native raw", m), get("vmas simple_spread", m)
+        if x and v:
+            goal(f"ahead of VMAS CPU at M={m}", x > v, f"native {x:,.0f} (default threads) vs vmas {v:,.0f} agent-steps/s = {x / v:.2f}x")
         mem = get("native raw 1thr", m, "memory_per_env_mb")
         if mem is not None:
             goal(f"<= 1 MB per env at M={m}", mem <= 1.0, f"{mem:.2f} MB resident per env")
     if 1024 in ms:
-        best = max(filter(None, [get("native raw 1thr", 1024), get("native raw 2thr", 1024)]), default=0)
-        goal(">= 2 M agent-steps/s at M=1024", best >= 2e6, f"{best:,.0f} agent-steps/s")
+        x = get("native raw", 1024) or 0
+        goal(">= 2 M agent-steps/s at M=1024", x >= 2e6, f"{x:,.0f} agent-steps/s (default threads)")
     for m in ms:
-        x, s = get("native raw 1thr", m), get("supersuit", m)
+        x, s = get("native raw", m), get("supersuit", m)
         if x and s:
-            goal(f">= 20x SuperSuit at M={m}", x / s >= 20, f"{x / s:.1f}x (1 thread)")
+            goal(f">= 20x SuperSuit at M={m}", x / s >= 20, f"{x / s:.1f}x (default threads)")
         b = get("native SB3", m)
         if x and b:
-            goal(f"SB3 VecEnv within 1.3x of raw at M={m}", x / b <= 1.3, f"raw 1thr / SB3 = {x / b:.2f}x")
+            goal(f"SB3 VecEnv within 1.3x of raw at M={m}", x / b <= 1.3, f"raw / SB3 = {x / b:.2f}x (both default threads)")
     return out
 
 
@@ -218,7 +218,9 @@ def main(argv=None):
     ap.add_argument("--json", help="write the results here")
     a = ap.parse_args(argv)
 
-    print(f"# vector_throughput  N={a.n}  cpus={os.cpu_count()}  {platform.processor() or platform.machine()}  load={os.getloadavg()[0]:.2f}")
+    from swarmcover.vector import default_threads
+
+    print(f"# vector_throughput  N={a.n}  cpus={os.cpu_count()}  default threads={default_threads()}  {platform.processor() or platform.machine()}  load={os.getloadavg()[0]:.2f}")
     rows = []
 
     def row(name, m, cell, v, mem=None):
@@ -231,7 +233,7 @@ def main(argv=None):
     for m in a.m:
         for cell in a.cells:
             try:
-                row("native raw 2thr", m, cell, bench_native_raw(m, a.n, cell, a.seconds, threads=2))
+                row("native raw", m, cell, bench_native_raw(m, a.n, cell, a.seconds))
                 row("native raw 1thr", m, cell, bench_native_raw(m, a.n, cell, a.seconds, threads=1), memory_per_env(m, a.n, cell) / 1e6)
                 if not a.no_sb3:
                     row("native SB3", m, cell, bench_native_sb3(m, a.n, cell, a.seconds))
@@ -248,7 +250,7 @@ def main(argv=None):
     for m in a.m:
         get = lambda impl, cell=None: next((r["agent_steps_per_s"] for r in rows if r["impl"] == impl and r["M"] == m and (cell is None or r["cell_m"] == cell)), None)
         c0 = a.cells[0]
-        for nat in ("native raw 1thr", "native raw 2thr", "native SB3"):
+        for nat in ("native raw", "native raw 1thr", "native SB3"):
             for peer in ("supersuit", "vmas simple_spread"):
                 x, y = get(nat, c0), get(peer)
                 if x and y:

@@ -3,6 +3,7 @@ auto-resets, thread-count and cross-process determinism, zero-copy buffers, bad 
 Gymnasium VectorEnv adapter. (SB3 and SuperSuit are in test_sb3.py.)"""
 
 import hashlib
+import os
 import pickle
 import subprocess
 import sys
@@ -94,6 +95,14 @@ def test_results_do_not_depend_on_thread_count():
     ref = _trajectory(1)
     assert _trajectory(2) == ref
     assert _trajectory(5) == ref
+    assert _trajectory(None) == ref  # the default: every core of the process
+
+
+def test_default_threads_are_the_process_cores():
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    assert vector.default_threads() == max(1, min(64, cores))
+    assert vector.BatchCoverageEnv(2, **KW).engine.threads == vector.default_threads()
+    assert vector.BatchCoverageEnv(2, threads=1, **KW).engine.threads == 1
 
 
 def test_bit_identical_across_processes():

@@ -1,6 +1,6 @@
 """Batched vector environments over the Rust engine (``swarmcover._engine.BatchWorld``).
 
-M environments with N drones each are stepped in one Rust call (on ``threads`` cores when M ≥ 128); every
+M environments with N drones each are stepped in one Rust call (on ``threads`` cores when M ≥ 128; by default every core the process may use); every
 drone of every environment is one *sub-env*, with index ``e·N + k`` (environment ``e``, drone
 ``k``), the layout of SuperSuit's ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``: one
 policy is shared by all drones (parameter sharing), and sub-env ``e·N + k`` gets drone ``k``'s
@@ -34,6 +34,7 @@ moves. Counts and seeds are strict integers (numpy integers work, bools and floa
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Sequence
 from typing import Any
 
@@ -51,9 +52,20 @@ __all__ = [
     "BatchCoverageEnv",
     "GymVectorEnv",
     "SB3VecEnv",
+    "default_threads",
     "make_sb3_vec_env",
     "supersuit_vec_env",
 ]
+
+
+def default_threads() -> int:
+    """Engine threads a batch gets by default: the cores this process may run on (its CPU
+    affinity where the OS reports one), at most 64."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    return max(1, min(64, cores))
 
 
 class BatchCoverageEnv:
@@ -61,10 +73,12 @@ class BatchCoverageEnv:
 
     Arguments: ``num_envs`` (M), ``n_drones``, ``max_cycles``, ``config`` and any scenario keyword
     as for :class:`swarmcover.CoverageEnv` (e.g. ``raster_cell_m=0.5``), ``threads`` (engine
-    threads; results do not depend on it). The default is 1: on the shared 2-core development
-    machine, where other processes hold the second core, ``threads=2`` measured *slower*
-    (``benchmarks/vector_throughput.py``: every step joins the second thread, which waits for the
-    scheduler); on a dedicated multi-core machine pass ``threads=2`` or more. ``keep_metrics`` (keep the SPEC §4 metrics
+    threads; results do not depend on it). The default ``None`` takes the cores this process may
+    run on (:func:`default_threads`); the engine uses more than one only from
+    ``PARALLEL_MIN_ENVS`` = 128 environments on, where a step is long enough to pay for waking a
+    second thread (``benches/batch_step.rs``, ``docs/decisions.md``). Pass ``threads=1`` where
+    other processes hold the other cores (e.g. a learner on the same machine): every step joins
+    the workers, so a worker waiting for the scheduler holds the step up. ``keep_metrics`` (keep the SPEC §4 metrics
     of each finished episode, see :meth:`last_episode_metrics`). ``action_repeat`` (k ≥ 1,
     default 1): every action is held for k engine steps of ``dt_s`` (frame skip); the reward is
     their sum, the observation the one after the last, and an episode that ends part-way stops
@@ -79,10 +93,10 @@ class BatchCoverageEnv:
     """
 
     def __init__(self, num_envs: int = 64, n_drones: int | None = None, max_cycles: int | None = None, config: Any = None,
-                 threads: int = 1, keep_metrics: bool = False, action_repeat: int = 1, **fields: Any):
+                 threads: int | None = None, keep_metrics: bool = False, action_repeat: int = 1, **fields: Any):
         num_envs = as_int(num_envs, "num_envs", 1, 2**32)
         action_repeat = as_int(action_repeat, "action_repeat", 1, 10_000)
-        threads = as_int(threads, "threads", 1, 4096)
+        threads = default_threads() if threads is None else as_int(threads, "threads", 1, 4096)
         self._init_kwargs = dict(num_envs=num_envs, n_drones=n_drones, max_cycles=max_cycles, config=config, threads=threads,
                                  keep_metrics=keep_metrics, action_repeat=action_repeat, **fields)
         self.engine = BatchWorld(resolve_config(config, n_drones=n_drones, max_cycles=max_cycles, **fields), num_envs, threads)

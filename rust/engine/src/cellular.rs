@@ -97,27 +97,58 @@ const FEATURES: usize = 48;
 pub mod model {
     use super::*;
 
+    /// The terms of the path loss and LOS formulas below that depend only on the drone's
+    /// altitude and the carrier: computed once per position and shared by every station.
+    #[derive(Clone, Copy, Debug)]
+    pub struct UtTerms {
+        scn: CellScenario,
+        h_ut_m: f64,
+        fc_ghz: f64,
+        /// log10(f_c / GHz).
+        lf: f64,
+        /// Aerial UMa (h_UT > 22.5 m): log10(h_UT), σ_SF of LOS and 20·log10(40π f_c / 3).
+        aerial: Option<(f64, f64, f64)>,
+        /// Ground UMa: C'(h_UT) = ((h_UT − 13) / 10)^1.5 above 13 m, else 0.
+        uma_c: f64,
+    }
+
+    impl UtTerms {
+        pub fn new(scn: CellScenario, h_ut_m: f64, fc_ghz: f64) -> UtTerms {
+            let aerial = (scn == CellScenario::Uma && h_ut_m > AERIAL_ABOVE_M).then(|| {
+                (h_ut_m.log10(), 4.64 * (-0.0066 * h_ut_m).exp(), 20.0 * (40.0 * std::f64::consts::PI * fc_ghz / 3.0).log10())
+            });
+            let uma_c = if h_ut_m <= 13.0 { 0.0 } else { ((h_ut_m - 13.0) / 10.0).powf(1.5) };
+            UtTerms { scn, h_ut_m, fc_ghz, lf: fc_ghz.log10(), aerial, uma_c }
+        }
+    }
+
     /// TR 38.901 Table 7.4.1-1 and TR 36.777 Table B-2: (path loss dB, σ_SF dB).
     pub fn path_loss_db(scn: CellScenario, los: bool, d2d_m: f64, h_bs_m: f64, h_ut_m: f64, fc_ghz: f64) -> (f64, f64) {
+        path_loss_db_at(los, d2d_m, h_bs_m, &UtTerms::new(scn, h_ut_m, fc_ghz))
+    }
+
+    /// [`path_loss_db`] with the altitude's terms computed once.
+    pub fn path_loss_db_at(los: bool, d2d_m: f64, h_bs_m: f64, t: &UtTerms) -> (f64, f64) {
+        let (scn, h_ut_m, fc_ghz, lf) = (t.scn, t.h_ut_m, t.fc_ghz, t.lf);
         let d2 = d2d_m.max(10.0);
         let d3 = (d2 * d2 + (h_bs_m - h_ut_m).powi(2)).sqrt();
-        let (lg, lf) = (d3.log10(), fc_ghz.log10());
-        if scn == CellScenario::Uma && h_ut_m > AERIAL_ABOVE_M {
+        let lg = d3.log10();
+        if let Some((lh, sigma_los, nlos_fc_db)) = t.aerial {
             let pl_los = 28.0 + 22.0 * lg + 20.0 * lf;
             if los {
-                return (pl_los, 4.64 * (-0.0066 * h_ut_m).exp());
+                return (pl_los, sigma_los);
             }
-            let nlos = -17.5 + (46.0 - 7.0 * h_ut_m.log10()) * lg + 20.0 * (40.0 * std::f64::consts::PI * fc_ghz / 3.0).log10();
+            let nlos = -17.5 + (46.0 - 7.0 * lh) * lg + nlos_fc_db;
             return (nlos.max(pl_los), 6.0);
         }
         let d_bp = 4.0 * (h_bs_m - 1.0) * (h_ut_m - 1.0).max(0.0) * fc_ghz * 1e9 / C_MPS;
-        let beyond = d2 > d_bp;
-        let breakpoint = (d_bp * d_bp + (h_bs_m - h_ut_m).powi(2)).log10();
-        let pl_los = match (scn, beyond) {
+        // log10(d'_BP² + (h_BS − h_UT)²), needed beyond the breakpoint only.
+        let breakpoint = || (d_bp * d_bp + (h_bs_m - h_ut_m).powi(2)).log10();
+        let pl_los = match (scn, d2 > d_bp) {
             (CellScenario::Uma, false) => 28.0 + 22.0 * lg + 20.0 * lf,
-            (CellScenario::Uma, true) => 28.0 + 40.0 * lg + 20.0 * lf - 9.0 * breakpoint,
+            (CellScenario::Uma, true) => 28.0 + 40.0 * lg + 20.0 * lf - 9.0 * breakpoint(),
             (CellScenario::Umi, false) => 32.4 + 21.0 * lg + 20.0 * lf,
-            (CellScenario::Umi, true) => 32.4 + 40.0 * lg + 20.0 * lf - 9.5 * breakpoint,
+            (CellScenario::Umi, true) => 32.4 + 40.0 * lg + 20.0 * lf - 9.5 * breakpoint(),
         };
         if los {
             return (pl_los, 4.0);
@@ -130,12 +161,16 @@ pub mod model {
 
     /// TR 38.901 Table 7.4.2-1 and TR 36.777 Table B-1: P_LOS.
     pub fn los_probability(scn: CellScenario, d2d_m: f64, h_ut_m: f64) -> f64 {
+        los_probability_at(d2d_m, &UtTerms::new(scn, h_ut_m, 1.0))
+    }
+
+    /// [`los_probability`] with the altitude's terms computed once.
+    pub fn los_probability_at(d2d_m: f64, t: &UtTerms) -> f64 {
         let d = d2d_m;
-        if scn == CellScenario::Uma && h_ut_m > AERIAL_ABOVE_M {
-            if h_ut_m > 100.0 {
+        if let Some((lh, _, _)) = t.aerial {
+            if t.h_ut_m > 100.0 {
                 return 1.0;
             }
-            let lh = h_ut_m.log10();
             let d1 = (460.0 * lh - 700.0).max(18.0);
             let p1 = 4300.0 * lh - 3800.0;
             return if d <= d1 { 1.0 } else { d1 / d + (-d / p1).exp() * (1.0 - d1 / d) };
@@ -143,11 +178,12 @@ pub mod model {
         if d <= 18.0 {
             return 1.0;
         }
-        match scn {
+        match t.scn {
             CellScenario::Umi => 18.0 / d + (-d / 36.0).exp() * (1.0 - 18.0 / d),
             CellScenario::Uma => {
-                let c = if h_ut_m <= 13.0 { 0.0 } else { ((h_ut_m - 13.0) / 10.0).powf(1.5) };
-                (18.0 / d + (-d / 63.0).exp() * (1.0 - 18.0 / d)) * (1.0 + c * 1.25 * (d / 100.0).powi(3) * (-d / 150.0).exp())
+                let ground = 18.0 / d + (-d / 63.0).exp() * (1.0 - 18.0 / d);
+                // With C' = 0 the factor is exactly 1: skip its exp.
+                if t.uma_c == 0.0 { ground } else { ground * (1.0 + t.uma_c * 1.25 * (d / 100.0).powi(3) * (-d / 150.0).exp()) }
             }
         }
     }
@@ -186,27 +222,58 @@ impl Grid {
             })
             .collect();
         let norm = (2.0 / FEATURES as f64).sqrt();
-        let mut values = Vec::with_capacity(nx * ny);
-        for j in 0..ny {
+        // cos(ω_x·x + ω_y·y + φ) = cos(ω_x·x)·cos(ω_y·y + φ) − sin(ω_x·x)·sin(ω_y·y + φ): the
+        // sines and cosines per column and per row, so a grid costs FEATURES·(nx + ny) of them
+        // instead of FEATURES·nx·ny (a reset of the default field took ~50 ms that way).
+        let (mut col_cos, mut col_sin) = (vec![0.0; FEATURES * nx], vec![0.0; FEATURES * nx]);
+        for (f, (w, _)) in feats.iter().enumerate() {
             for i in 0..nx {
-                let (x, y) = (i as f64 * cell_m, j as f64 * cell_m);
-                let g: f64 = feats.iter().map(|(w, p)| (w[0] * x + w[1] * y + p).cos()).sum();
-                values.push((norm * g) as f32);
+                (col_sin[f * nx + i], col_cos[f * nx + i]) = (w[0] * (i as f64 * cell_m)).sin_cos();
             }
+        }
+        let mut values = Vec::with_capacity(nx * ny);
+        let mut row = vec![0.0f64; nx];
+        for j in 0..ny {
+            row.fill(0.0);
+            for (f, (w, p)) in feats.iter().enumerate() {
+                let (rs, rc) = (w[1] * (j as f64 * cell_m) + p).sin_cos();
+                let (cc, cs) = (&col_cos[f * nx..(f + 1) * nx], &col_sin[f * nx..(f + 1) * nx]);
+                for ((g, &c), &s) in row.iter_mut().zip(cc).zip(cs) {
+                    *g += c * rc - s * rs;
+                }
+            }
+            values.extend(row.iter().map(|&g| (norm * g) as f32));
         }
         Grid { nx, ny, cell_m, values }
     }
 
-    /// Bilinear value at (x, y) (clamped to the grid).
-    fn at(&self, x: f64, y: f64) -> f64 {
+    /// Where (x, y) falls in this grid's cells (clamped to the grid): every grid of a field has
+    /// the same shape, so one lookup serves all of its stations' fields.
+    fn locate(&self, x: f64, y: f64) -> GridPoint {
         let fx = (x / self.cell_m).clamp(0.0, (self.nx - 1) as f64);
         let fy = (y / self.cell_m).clamp(0.0, (self.ny - 1) as f64);
         let (i, j) = ((fx as usize).min(self.nx.saturating_sub(2)), (fy as usize).min(self.ny.saturating_sub(2)));
         let (i1, j1) = ((i + 1).min(self.nx - 1), (j + 1).min(self.ny - 1));
-        let (tx, ty) = (fx - i as f64, fy - j as f64);
-        let v = |a: usize, b: usize| f64::from(self.values[b * self.nx + a]);
-        (v(i, j) * (1.0 - tx) + v(i1, j) * tx) * (1.0 - ty) + (v(i, j1) * (1.0 - tx) + v(i1, j1) * tx) * ty
+        GridPoint { i, j, i1, j1, tx: fx - i as f64, ty: fy - j as f64 }
     }
+
+    /// Bilinear value at a located point.
+    fn at(&self, p: &GridPoint) -> f64 {
+        let v = |a: usize, b: usize| f64::from(self.values[b * self.nx + a]);
+        let (tx, ty) = (p.tx, p.ty);
+        (v(p.i, p.j) * (1.0 - tx) + v(p.i1, p.j) * tx) * (1.0 - ty) + (v(p.i, p.j1) * (1.0 - tx) + v(p.i1, p.j1) * tx) * ty
+    }
+}
+
+/// A point located in a [`Grid`]: its cell's corners and the fractions across it.
+#[derive(Clone, Copy, Debug)]
+struct GridPoint {
+    i: usize,
+    j: usize,
+    i1: usize,
+    j1: usize,
+    tx: f64,
+    ty: f64,
 }
 
 /// One base station with its shadowing and LOS fields.
@@ -284,12 +351,15 @@ impl CellularField {
     /// The best uplink SNR over the stations at (x, y, z), dB.
     pub fn snr_db(&self, x_m: f64, y_m: f64, z_m: f64) -> f64 {
         let mut best = f64::NEG_INFINITY;
+        let Some(first) = self.stations.first() else { return best };
+        let p = first.shadow.locate(x_m, y_m);
+        let terms = model::UtTerms::new(self.scn, z_m, self.fc_ghz);
         for s in &self.stations {
             let d2d = (s.pos[0] - x_m).hypot(s.pos[1] - y_m);
-            let u = crate::bandwidth::normal_cdf(s.los_u.at(x_m, y_m));
-            let los = u < model::los_probability(self.scn, d2d, z_m);
-            let (pl, sigma) = model::path_loss_db(self.scn, los, d2d, s.pos[2], z_m, self.fc_ghz);
-            let snr = self.tx_power_dbm - pl - sigma * s.shadow.at(x_m, y_m) - self.noise_dbm;
+            let u = crate::bandwidth::normal_cdf(s.los_u.at(&p));
+            let los = u < model::los_probability_at(d2d, &terms);
+            let (pl, sigma) = model::path_loss_db_at(los, d2d, s.pos[2], &terms);
+            let snr = self.tx_power_dbm - pl - sigma * s.shadow.at(&p) - self.noise_dbm;
             best = best.max(snr);
         }
         best

@@ -395,11 +395,16 @@ impl CoverageRaster {
         let k = ((block_cell_m / self.cell_m).round() as usize).max(1);
         self.blocks = BlockGrid::new(self.nx, self.ny, k, self.cell_m, open_below);
         self.blocks.set_blocked(self.nx, self.blocked.as_ref());
-        for j in 0..self.ny {
-            let brow = (j / k) * self.blocks.nx;
-            for i in 0..self.nx {
-                if self.is_covered_idx(j * self.nx + i) {
-                    let b = brow + self.blocks.col[i] as usize;
+        // Only the set bits: a fresh raster (every construction) has none, and walking 1e6 cells
+        // bit by bit made building a large batch take seconds.
+        let nx = self.nx;
+        for (w, &word) in self.covered.iter().enumerate() {
+            let mut bits = word;
+            while bits != 0 {
+                let idx = w * 64 + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                if idx < nx * self.ny {
+                    let b = (idx / nx / k) * self.blocks.nx + self.blocks.col[idx % nx] as usize;
                     self.blocks.add(b);
                 }
             }
