@@ -49,6 +49,9 @@ pub struct ScenarioConfig {
     pub wind: WindConfig,
     /// Drone failures: a schedule and/or a hazard rate (off by default; see `rules::failures`).
     pub failures: FailuresConfig,
+    /// Batteries: capacity, the power model, the reserve and return home, spares (off while
+    /// `capacity_wh` is 0; see `rules::battery`).
+    pub battery: BatteryConfig,
     /// Communication range between drones, metres (unset: unlimited, the paper's). Neighbours
     /// beyond it are invisible in observations (zeros plus a mask) and the reference controller
     /// uses only drones within it (see `rules::comm_range`).
@@ -76,6 +79,7 @@ impl Default for ScenarioConfig {
             nmpc: NmpcConfig::default(),
             wind: WindConfig::default(),
             failures: FailuresConfig::default(),
+            battery: BatteryConfig::default(),
             comm_range_m: None,
         }
     }
@@ -760,6 +764,70 @@ impl FailuresConfig {
     }
 }
 
+/// Batteries (`rules::battery`): every drone draws the rotary-wing power of Zeng, Xu & Zhang
+/// (IEEE TWC 18(4), 2019, eq. (12)) plus a climb term from its battery; a drone below the reserve
+/// within `home_radius_m` of its launch point lands (a return), one run dry away from it is
+/// lost. The power-model defaults are that paper's Table I (a 20 N rotary-wing drone).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BatteryConfig {
+    /// Usable energy per drone at launch, Wh (0: no batteries, the rule is off).
+    pub capacity_wh: f64,
+    /// Reserve as a fraction of `capacity_wh`: below it a drone within `home_radius_m` of its
+    /// launch point lands (a return home). In [0, 0.9].
+    pub reserve_fraction: f64,
+    /// Horizontal distance from the launch point within which a drone counts as home, metres.
+    pub home_radius_m: f64,
+    /// Spare drones: the last `spares` of the `n_drones` slots wait on the ground at their
+    /// launch points, and one launches (full charge) whenever a drone leaves the mission.
+    pub spares: usize,
+    /// Mass m of the climb term m·g·max(v_z, 0), kg (Zeng's W = 20 N).
+    pub mass_kg: f64,
+    /// Blade profile power in hover P0, W.
+    pub p0_w: f64,
+    /// Induced power in hover P_i, W.
+    pub pi_w: f64,
+    /// Rotor blade tip speed U_tip, m/s.
+    pub u_tip_mps: f64,
+    /// Mean rotor induced velocity in hover v0, m/s.
+    pub v0_mps: f64,
+    /// Fuselage drag ratio d0.
+    pub d0: f64,
+    /// Air density ρ, kg/m³.
+    pub rho_kg_m3: f64,
+    /// Rotor solidity s.
+    pub solidity: f64,
+    /// Rotor disc area A, m².
+    pub disc_area_m2: f64,
+}
+
+impl Default for BatteryConfig {
+    fn default() -> Self {
+        BatteryConfig {
+            capacity_wh: 0.0,
+            reserve_fraction: 0.1,
+            home_radius_m: 3.0,
+            spares: 0,
+            mass_kg: 20.0 / 9.81,
+            p0_w: 79.8563,
+            pi_w: 88.6279,
+            u_tip_mps: 120.0,
+            v0_mps: 4.03,
+            d0: 0.6,
+            rho_kg_m3: 1.225,
+            solidity: 0.05,
+            disc_area_m2: 0.503,
+        }
+    }
+}
+
+impl BatteryConfig {
+    /// Whether drones carry batteries (the rule is on).
+    pub fn is_on(&self) -> bool {
+        self.capacity_wh > 0.0
+    }
+}
+
 fn parse_error(path: &str, message: impl std::fmt::Display) -> Error {
     let field = if path.is_empty() || path == "." { "<root>".to_string() } else { path.to_string() };
     Error::config(field, message.to_string())
@@ -981,6 +1049,7 @@ impl ScenarioConfig {
         crate::map::validate::zones(self)?;
         crate::rules::wind::validate(&self.wind)?;
         crate::rules::failures::validate(self)?;
+        crate::rules::battery::validate(self)?;
         crate::rules::comm_range::validate(self)?;
         self.check_memory()
     }

@@ -61,6 +61,11 @@ pub trait Rules: std::fmt::Debug + Send + Sync {
         None
     }
 
+    /// After the start positions are chosen (`starts`, one per drone), before the drones are
+    /// placed: may keep drones out of the mission at the start by clearing their entry of
+    /// `active` (all `true` on entry; e.g. spare drones waiting on the ground).
+    fn on_spawn(&mut self, _sim: &Sim, _starts: &[[f64; 2]], _active: &mut [bool]) {}
+
     /// This rule's term of the team reward for the step just taken.
     fn reward(&self, _sim: &Sim, _step: &Advance) -> f64 {
         0.0
@@ -124,6 +129,10 @@ pub trait Rules: std::fmt::Debug + Send + Sync {
 
     /// Installs values from [`Rules::save_episode_state`] (the right number, all finite).
     fn load_episode_state(&mut self, _values: &[f64]) {}
+
+    /// After a snapshot's state is installed: may set core state derived from this rule's
+    /// episode state (the battery's returning flags) that the snapshot does not store.
+    fn on_restore(&mut self, _sim: &mut Sim) {}
 }
 
 /// The rules a config asks for, in hook order.
@@ -140,6 +149,9 @@ pub fn build(cfg: &ScenarioConfig) -> Vec<Box<dyn Rules>> {
     }
     if rules::failures::enabled(cfg) {
         out.push(Box::new(rules::failures::FailureRules::new(cfg)));
+    }
+    if rules::battery::enabled(cfg) {
+        out.push(Box::new(rules::battery::BatteryRules::new(cfg)));
     }
     if rules::comm_range::enabled(cfg) {
         out.push(Box::new(rules::comm_range::CommRangeRules::new(cfg)));

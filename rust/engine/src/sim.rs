@@ -52,8 +52,12 @@ pub struct Sim {
     pub(crate) active: Vec<bool>,
     /// Whether every drone is active (the paper's case: the fast paths stay bit-identical).
     pub(crate) all_active: bool,
-    /// The leader: the lowest-index active drone (drone 0 unless it left the mission; 0 when
-    /// none is left). Its input bounds are the leader's of (6).
+    /// Whether each drone is flying home (`[battery]`: below the reserve); such a drone leads
+    /// only when every active drone is returning. All `false` without batteries.
+    pub(crate) returning: Vec<bool>,
+    /// The leader: the lowest-index active drone not returning home (else the lowest-index
+    /// active one; drone 0 unless it left the mission; 0 when none is left). Its input bounds are
+    /// the leader's of (6).
     pub(crate) leader: usize,
     pub(crate) states: Vec<[f64; 3]>,
     pub(crate) velocities: Vec<[f64; 3]>,
@@ -109,6 +113,7 @@ impl Sim {
             u_max,
             active: vec![true; n],
             all_active: true,
+            returning: vec![false; n],
             leader: 0,
             states: vec![[0.0; 3]; n],
             velocities: vec![[0.0; 3]; n],
@@ -151,14 +156,15 @@ impl Sim {
         self.map = map;
     }
 
-    /// Puts the drones at `starts` (x, y) at the start altitude, at rest, and covers their
-    /// first footprints.
-    pub(crate) fn place(&mut self, starts: &[[f64; 2]]) {
+    /// Puts the drones at `starts` (x, y) at the start altitude, at rest, in the mission or not
+    /// as `active` says, and covers the first footprints of those in it.
+    pub(crate) fn place(&mut self, starts: &[[f64; 2]], active: &[bool]) {
         self.raster.reset();
         for (k, p) in starts.iter().enumerate() {
             self.states[k] = [p[0], p[1], self.cfg.drones.z_start_m];
             self.velocities[k] = [0.0; 3];
-            self.active[k] = true;
+            self.active[k] = active[k];
+            self.returning[k] = false;
         }
         self.refresh_roles();
         self.step_count = 0;
@@ -232,6 +238,7 @@ impl Sim {
     pub(crate) fn set_active(&mut self, k: usize, on: bool) {
         if self.active[k] != on {
             self.active[k] = on;
+            self.returning[k] = false;
             if !on {
                 self.velocities[k] = [0.0; 3];
             }
@@ -239,10 +246,25 @@ impl Sim {
         }
     }
 
+    /// Marks drone `k` as flying home (or not); the leader's role passes to the lowest-index
+    /// active drone not returning.
+    pub(crate) fn set_returning(&mut self, k: usize, on: bool) {
+        if self.returning[k] != on {
+            self.returning[k] = on;
+            self.refresh_roles();
+        }
+    }
+
+    /// Whether drone `k` is flying home (`[battery]`: below the reserve).
+    pub fn is_returning(&self, k: usize) -> bool {
+        self.returning[k]
+    }
+
     /// `all_active`, the leader and the per-role input bounds (6) from `active`.
     pub(crate) fn refresh_roles(&mut self) {
         self.all_active = self.active.iter().all(|&a| a);
-        self.leader = self.active.iter().position(|&a| a).unwrap_or(0);
+        let (act, ret) = (&self.active, &self.returning);
+        self.leader = (0..act.len()).find(|&k| act[k] && !ret[k]).or_else(|| act.iter().position(|&a| a)).unwrap_or(0);
         for k in 0..self.cfg.n_drones {
             let role = if k == self.leader { Role::Leader } else { Role::Follower };
             self.u_max[k] = input_bounds(&self.cfg.drones, role);

@@ -730,6 +730,9 @@ impl World {
             r.load_episode_state(mine);
             rest = tail;
         }
+        for r in self.rules.iter_mut() {
+            r.on_restore(&mut self.sim);
+        }
         self.measure();
         self.phase = if e.done { Phase::Done } else { Phase::Running };
     }

@@ -149,7 +149,11 @@ impl World {
             r.on_reset(&mut self.sim);
         }
         let starts = self.rules.iter().find_map(|r| r.spawn(&self.sim)).expect("the paper rules spawn");
-        self.sim.place(&starts);
+        let mut active = vec![true; starts.len()];
+        for r in self.rules.iter_mut() {
+            r.on_spawn(&self.sim, &starts, &mut active);
+        }
+        self.sim.place(&starts, &active);
         self.measure();
         self.metrics = Metrics::new();
         self.agent_rewards.fill(0.0);
