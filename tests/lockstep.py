@@ -14,26 +14,40 @@ def assert_lockstep(batch, singles, seed: int, steps: int, actions: Callable[[in
     ``steps`` times with ``actions(t)`` (shape (M, N, 3)): observations, team rewards and, where an
     episode ends, the batch's terminal observation equal the single envs' (which are then reset to
     the batch's next episode seed). ``each(t, e, env, term, trunc, te, tr)`` adds checks per env
-    and step. Returns the number of auto-resets."""
+    and step. Returns the number of auto-resets.
+
+    With a fleet that changes (``[failures]``, ``[battery]``) a single env takes actions only
+    from its ``agents``, so the batch's rows of the other slots are zeroed first (the action a
+    spare launching in the step flies, as the single env gives it); the batch's ``active`` mask
+    must equal the single env's ``agents``, and the observations of the agents a single env
+    returns must equal the batch's rows."""
     obs = batch.reset(seed=seed)
     agents = singles[0].possible_agents
     for e, env in enumerate(singles):
         o, _ = env.reset(seed=seed + e)
-        np.testing.assert_array_equal(obs[e], np.stack([o[a] for a in agents]))
+        np.testing.assert_array_equal(obs[e], np.stack([o.get(a, obs[e, k]) for k, a in enumerate(agents)]))
     resets = 0
     for t in range(steps):
-        acts = actions(t)
+        acts = np.array(actions(t), copy=True)
+        for e, env in enumerate(singles):
+            acts[e, [a not in env.agents for a in agents]] = 0.0
         obs, rew, term, trunc = batch.step(acts)
         for e, env in enumerate(singles):
-            o, r, te, tr, _ = env.step({a: acts[e, k] for k, a in enumerate(agents)})
-            assert rew[e] == np.float32(r[agents[0]]), (t, e)
-            single = np.stack([o[a] for a in agents])
-            if te[agents[0]] or tr[agents[0]]:
-                np.testing.assert_array_equal(batch.terminal_obs[e], single)
+            was = list(env.agents)
+            o, r, te, tr, _ = env.step({a: acts[e, k] for k, a in enumerate(agents) if a in was})
+            first = next(iter(r))
+            assert rew[e] == np.float32(r[first]), (t, e)
+            rows = [k for k, a in enumerate(agents) if a in o]
+            single = np.stack([o[agents[k]] for k in rows])
+            if not env.agents:
+                assert term[e] or trunc[e], (t, e)
+                np.testing.assert_array_equal(batch.terminal_obs[e][rows], single)
                 o, _ = env.reset(seed=int(batch.episode_seeds()[e]))
-                single = np.stack([o[a] for a in agents])
+                rows = [k for k, a in enumerate(agents) if a in o]
+                single = np.stack([o[agents[k]] for k in rows])
                 resets += 1
-            np.testing.assert_array_equal(obs[e], single, err_msg=f"{label}step {t} env {e}")
+            np.testing.assert_array_equal(obs[e][rows], single, err_msg=f"{label}step {t} env {e}")
+            np.testing.assert_array_equal(batch.active[e], [a in env.agents for a in agents], err_msg=f"{label}step {t} env {e}")
             if each is not None:
                 each(t, e, env, term, trunc, te, tr)
     return resets

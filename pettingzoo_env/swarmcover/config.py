@@ -70,6 +70,15 @@ _OPTIONAL: dict[str, tuple[str, ...]] = {
 _TOP_OPTIONAL = ("comm_range_m",)
 
 
+def fleet_can_change(config: Mapping[str, Any]) -> bool:
+    """Whether a resolved config (the engine's JSON) lets drones leave or join the mission
+    during an episode: ``[failures]`` with a schedule or a hazard rate, or ``[battery]`` on
+    (returns home, losses, spares). Without, every drone flies the whole episode and the envs
+    skip the ``active`` mask."""
+    fails = config["failures"]
+    return bool(fails["schedule"]) or fails["hazard_per_hour"] > 0 or config["battery"]["capacity_wh"] > 0
+
+
 def _resolve_keyword(name: str) -> str:
     if (name in _DEFAULT and name not in _SECTIONS) or name in _TOP_OPTIONAL:
         return name

@@ -23,7 +23,7 @@ from . import _snapshot
 from ._checks import ActionRejected, as_int, as_seed, convert_actions, entropy_seed
 from ._engine import World, episode_seed
 from ._render import Renderer
-from .config import resolve_config
+from .config import fleet_can_change, resolve_config
 from .errors import ActionError, StateError, SwarmcoverError
 
 __all__ = ["CoverageEnv", "parallel_env", "raw_env", "env", "observation_table"]
@@ -76,7 +76,8 @@ class CoverageEnv(ParallelEnv, EzPickle):
     altitude) and ``keep_out_patch`` (a keep-out channel on the patch's cells);
     ``observation_keep_out`` forces them on or off. With ``comm_range_m`` set, a neighbour slot
     whose drone is farther than the range (horizontally) is all zeros in ``neighbours`` and two
-    blocks follow the others; with ``[failures]`` the ``fleet`` block follows. The blocks the
+    blocks follow the others; with ``[failures]`` the ``fleet`` block follows, with ``[battery]``
+    the ``battery`` block. The blocks the
     scenario modules add, in this order after the default ones:
 
 {feature_table}
@@ -118,6 +119,21 @@ class CoverageEnv(ParallelEnv, EzPickle):
     leader fails, the lowest-index drone still flying becomes the leader (its bound and ``role``
     flag). Infos carry ``active``; ``metrics()`` adds ``drones_failed`` and
     ``drones_active`` (imposed failures are not the score's ``drones_lost``). Failure times are drawn from the episode seed.
+
+    **Batteries** (``config={"battery": {"capacity_wh": 42.1, "spares": 3}}``, off while
+    ``capacity_wh`` is 0): every flying drone draws the rotary-wing power of Zeng, Xu & Zhang
+    (IEEE TWC 2019, eq. (12); hover 168.5 W with the defaults) plus m·g·max(v_z, 0) from its
+    battery. Below ``reserve_fraction`` of the capacity a drone is *returning*: it no longer
+    leads (the leader's role passes to the lowest-index drone in the mission not returning),
+    and once within ``home_radius_m`` of its launch point (its start position) it lands: a
+    return home (``returns_home``). A drone that runs dry farther away is lost
+    (``drones_lost``, the score's penalty). Either way its agent is terminated and leaves
+    ``agents``, as a failed one. With ``spares = S`` the last S agents start on the ground, not in
+    ``agents``; when a drone leaves the mission the next spare launches (full charge) from its
+    start position and *joins* ``agents``: it is in that step's dicts (``terminations`` False;
+    its first action was zero) and takes actions from the next step. ``metrics()`` adds
+    ``energy_used_wh``, ``returns_home``, ``drones_lost``, ``spares_launched`` and
+    ``drones_active``; the vector envs keep all N slots with ``infos["active"]``.
 
     **Infos** (per agent, every step): ``coverage``, ``new_area_m2``, ``quality_gain_m2``,
     ``mean_quality``, ``stitchable``, ``min_distance_m``, ``unsafe_pairs``,
@@ -162,9 +178,9 @@ class CoverageEnv(ParallelEnv, EzPickle):
         self.engine = World(resolve_config(config, n_drones=n_drones, max_cycles=max_cycles, **fields))
         self.config: dict[str, Any] = json.loads(self.engine.config_json())
         self._shared_reward = self.config["reward"]["mode"] == "shared"
-        failures = self.config["failures"]
-        # Without [failures] every drone flies the whole episode: step skips the active mask.
-        self._can_fail = bool(failures["schedule"]) or failures["hazard_per_hour"] > 0
+        # Without [failures] or [battery] every drone flies the whole episode: step skips the
+        # active mask.
+        self._can_fail = fleet_can_change(self.config)
         self.max_cycles = self.config["max_cycles"]
         n = self.engine.n_drones
         self.possible_agents = [f"drone_{i}" for i in range(n)]
@@ -231,24 +247,28 @@ class CoverageEnv(ParallelEnv, EzPickle):
             agent = self.possible_agents[e.agent_index]
             raise ActionError(f"action for agent {agent!r} is not usable: {e}", agent=agent) from None
         obs = self.engine.observe()
-        agents = self.agents
         index = self._index
+        if not self._can_fail or (len(self.agents) == len(self.possible_agents) and self.engine.active.all()):
+            agents = self.agents
+            terminations = dict.fromkeys(agents, bool(terminated))
+            flying = agents
+        else:
+            # A drone that left the mission in this step (failure, landing, empty battery) is
+            # terminated and leaves ``agents``; a spare launched in this step joins them (it is
+            # in this step's dicts, its first action was zero); the episode goes on while any
+            # drone flies.
+            active = self.engine.active
+            was = set(self.agents)
+            agents = [a for a in self.possible_agents if a in was or active[index[a]]]
+            terminations = {a: bool(terminated) or not active[index[a]] for a in agents}
+            flying = [a for a in agents if active[index[a]]]
         observations = {a: obs[index[a]] for a in agents}
         if self._shared_reward:
             rewards = dict.fromkeys(agents, float(reward))
         else:
             own = self.engine.agent_rewards
             rewards = {a: own[index[a]] for a in agents}
-        infos = self._infos()
-        if not self._can_fail or (len(agents) == len(self.possible_agents) and self.engine.active.all()):
-            terminations = dict.fromkeys(agents, bool(terminated))
-            flying = agents
-        else:
-            # A drone that left the mission in this step (failure) is terminated and leaves
-            # ``agents``; the others go on while any drone flies.
-            active = self.engine.active
-            terminations = {a: bool(terminated) or not active[index[a]] for a in agents}
-            flying = [a for a in agents if active[index[a]]]
+        infos = self._infos(agents)
         truncations = dict.fromkeys(agents, bool(truncated))
         self._renderer.record(self.engine.states)
         self.agents = [] if terminated or truncated else flying
@@ -433,9 +453,9 @@ class CoverageEnv(ParallelEnv, EzPickle):
             raise ActionError(f"action for agent {agent!r} must have shape (3,), got {arr.shape}", agent=agent)
         return arr
 
-    def _infos(self) -> dict[str, dict[str, Any]]:
+    def _infos(self, agents: list[str] | None = None) -> dict[str, dict[str, Any]]:
         infos = self.engine.agent_infos()
-        return {a: infos[self._index[a]] for a in self.agents}
+        return {a: infos[self._index[a]] for a in (self.agents if agents is None else agents)}
 
 
 def observation_table(layout: list[tuple[str, int, int, str]], indent: str = "    ") -> str:
@@ -471,7 +491,7 @@ def feature_table(indent: str = "    ") -> str:
     base = {b[0] for b in World(resolve_config()).observation_layout()}
     rows = []
     modules = (("keep_out", {"observation": {"keep_out": True}}), ("comm_range", {"comm_range_m": 30.0}),
-               ("failures", {"failures": {"hazard_per_hour": 1.0}}))
+               ("failures", {"failures": {"hazard_per_hour": 1.0}}), ("battery", {"battery": {"capacity_wh": 40.0}}))
     for module, cfg in modules:
         for name, a, b, desc in World(resolve_config(cfg)).observation_layout():
             if name not in base:

@@ -44,7 +44,7 @@ from gymnasium import spaces
 from . import _snapshot
 from ._checks import ActionRejected, as_int, as_seed, convert_actions, entropy_seed
 from ._engine import BatchWorld
-from .config import resolve_config
+from .config import fleet_can_change, resolve_config
 from .errors import ActionError, ArgumentError, StateError
 
 __all__ = [
@@ -106,12 +106,12 @@ class BatchCoverageEnv:
         self.truncated: np.ndarray = self.engine.truncated
         self.coverage: np.ndarray = self.engine.coverage
         #: (M, N) bool: whether each drone of the rows of ``obs`` is in the mission (slots stay
-        #: fixed when ``[failures]`` takes drones out; a drone out holds still).
+        #: fixed when ``[failures]`` or ``[battery]`` takes drones out or a spare launches; a drone
+        #: out holds still).
         self.active: np.ndarray = self.engine.active
-        #: Whether a scenario rule can take drones out of the mission (then the vector envs'
-        #: infos carry the ``active`` mask).
-        fails = self.config["failures"]
-        self.has_fleet_changes: bool = bool(fails["schedule"]) or fails["hazard_per_hour"] > 0
+        #: Whether a scenario rule can take drones out of the mission or into it (then the vector
+        #: envs' infos carry the ``active`` mask).
+        self.has_fleet_changes: bool = fleet_can_change(self.config)
 
     def __reduce__(self):
         # Rebuilt from the constructor arguments (the native handle is not picklable), then
@@ -349,8 +349,8 @@ class GymVectorEnv(_VecCore, gymnasium.vector.VectorEnv):
     sub-env's returned observation is already the first of the next episode, the final one is in
     ``infos["final_obs"]`` (masked by ``infos["_final_obs"]``). Infos also carry ``coverage``
     (covered fraction of each sub-env's environment after the step, before any reset).
-    With ``[failures]`` the slots stay fixed and ``infos["active"]`` (M·N bool) says which drones
-    are still in the mission (a drone out holds still; its observation's ``fleet`` block says so).
+    With ``[failures]`` or ``[battery]`` the slots stay fixed and ``infos["active"]`` (M·N bool)
+    says which drones are in the mission (a spare on the ground is not yet) (a drone out holds still; its observation's ``fleet`` block says so).
     ``copy_obs=False`` returns the engine buffer itself (overwritten by the next step).
     """
 
