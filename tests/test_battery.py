@@ -84,7 +84,8 @@ def test_the_returning_leader_hands_over_its_role():
         obs, *_ = env.step({k: v for k, v in a.items() if k in env.agents})
         if obs["drone_0"][b + 1] == 1.0:
             break
-    obs, *_ = env.step({k: v for k, v in a.items() if k in env.agents})
+    # The role passes in the step the charge crosses the reserve.
+    assert obs["drone_1"][b + 1] == 0.0
     assert "drone_0" in env.agents and env.engine.leader == 1
     assert obs["drone_1"][role] == 1.0 and obs["drone_0"][role] == 0.0
 
@@ -231,3 +232,35 @@ def test_returns_home_are_not_losses_in_the_score():
     m = env.metrics()
     assert m["returns_home"] == 2 and m["drones_lost"] == 0
     assert score(m)["safety"] == 1.0
+
+
+def test_a_spare_waits_while_a_drone_hovers_over_its_launch_point():
+    env = battery(3, spares=1)
+    env.reset(seed=7)
+    start = env.engine.states.copy()
+    pad = start[2, :2]
+    launched_at = None
+    for t in range(200):
+        p = env.engine.states[1, :2]
+        go = np.clip((pad - p) / 0.1, -1, 1).astype(np.float32)  # drone 1 flies onto the spare's pad
+        acts = {"drone_0": np.zeros(3, np.float32), "drone_1": np.array([go[0], go[1], 0.0], np.float32), "drone_2": np.zeros(3, np.float32)}
+        env.step({a: acts[a] for a in env.agents})
+        if "drone_0" not in env.agents and "drone_1" in env.agents:
+            assert "drone_2" not in env.agents, "the spare launched under drone 1"
+        if launched_at is None and "drone_2" in env.agents:
+            launched_at = t
+            break
+    m = env.metrics()
+    # Drone 0 landed at home; drone 1 ran dry over the pad (away from its own home): then the
+    # pad was clear and the spare launched.
+    assert launched_at is not None and m["returns_home"] == 1 and m["drones_lost"] == 1 and m["spares_launched"] == 1
+
+
+def test_battery_scenario_is_shipped_and_valid():
+    assert "battery" in scenarios.names()
+    env = coverage_v0.parallel_env(scenario="battery", **FAST)
+    obs, _ = env.reset(seed=0)
+    assert env.config["n_drones"] == 12 and env.config["battery"]["spares"] == 6 and env.config["max_cycles"] == 15000
+    assert len(env.agents) == 6
+    # 42.12 Wh last 900 s at the hover power.
+    assert env.config["battery"]["capacity_wh"] * 3600 / HOVER_W == pytest.approx(900.0, rel=1e-6)

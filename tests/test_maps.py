@@ -274,7 +274,8 @@ KNOWN_AREAS = {
 
 @pytest.mark.parametrize("scenario", scenarios.names())
 def test_coverable_area_is_exact(scenario):
-    env = parallel_env(scenario=scenario, n_drones=3, **FAST)
+    # The battery scenario's six spares need more than three drones.
+    env = parallel_env(scenario=scenario, n_drones=12 if scenario == "battery" else 3, **FAST)
     env.reset(seed=5)
     geo = env.map_geometry()
     got = env.metrics()["coverable_area_m2"]

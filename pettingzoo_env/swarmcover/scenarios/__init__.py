@@ -17,6 +17,7 @@ windy      the paper's area in a light breeze with gusts and GPS error (``[wind]
 gusty      a 4 m/s wind with gusts and GPS error, drones with 10× the paper's horizontal bounds
 cellular   the paper's area under the 3GPP cellular uplink field (``bandwidth.field``)
 failures   the paper's area, N = 6, a follower fails at t = 300 s (``[failures]``)
+battery    the paper's area, 6 drones flying + 6 spares, 900 s batteries, a 1500 s mission (``[battery]``)
 drifting   the paper's area with an AR(1) drift per cell and 3 moving congestion spots
 measured   the paper's area over a bandwidth map read from ``maps/uplink_5m.csv`` (``raster``)
 ranged     the paper's area with a 20 m drone-to-drone range and the cellular uplink

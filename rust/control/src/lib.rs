@@ -44,6 +44,7 @@
 pub mod active_set;
 pub mod error;
 pub mod graph;
+pub mod homing;
 pub mod keep_out;
 pub mod machine;
 pub mod nmpc;
@@ -393,12 +394,17 @@ impl ReferenceController {
         // rest re-form as a swarm of their own: the lowest index leads (the engine gives it the
         // leader's bounds), the chain graph runs over them, and the planner goes on from its
         // explored polygon and tour with the new leader's position.
-        let ids: Vec<usize> = (0..self.n).filter(|&k| world.active()[k]).collect();
+        // Under `[battery]` a drone below the reserve (`World::returning`) leaves the formation
+        // and flies home on its own ([`homing`]); the engine already passed the leader's role on.
+        let (act, ret) = (world.active(), world.returning());
+        let ids: Vec<usize> = (0..self.n).filter(|&k| act[k] && !ret[k]).collect();
         if let Some(w) = &mut self.wind {
             w.observe(ws, world.measured_states());
         }
         if ids.is_empty() {
-            return Ok(vec![[0.0; 3]; self.n]);
+            let mut out = vec![[0.0; 3]; self.n];
+            homing::add_actions(world, &mut out);
+            return Ok(out);
         }
         let pick = |v: &[[f64; 3]]| -> Vec<[f64; 3]> { ids.iter().map(|&k| v[k]).collect() };
         let cfg = &self.cfg;
@@ -477,7 +483,8 @@ impl ReferenceController {
             map: world.map(),
             leader_heard: &leader_heard,
         };
-        let actions = self.solve_compacted(&inputs)?;
+        let mut actions = self.solve_compacted(&inputs)?;
+        homing::add_actions(world, &mut actions);
         let (cfg, d) = (&self.cfg, &self.cfg.drones);
         let s = &mut self.stats;
         // Figures of the state this step acted on.

@@ -66,6 +66,11 @@ pub trait Rules: std::fmt::Debug + Send + Sync {
     /// `active` (all `true` on entry; e.g. spare drones waiting on the ground).
     fn on_spawn(&mut self, _sim: &Sim, _starts: &[[f64; 2]], _active: &mut [bool]) {}
 
+    /// The drones' launch points (x, y), metres, if this rule has them (the battery's homes).
+    fn launch_points(&self) -> Option<&[[f64; 2]]> {
+        None
+    }
+
     /// This rule's term of the team reward for the step just taken.
     fn reward(&self, _sim: &Sim, _step: &Advance) -> f64 {
         0.0
@@ -102,6 +107,11 @@ pub trait Rules: std::fmt::Debug + Send + Sync {
 
     /// After every step (accumulate metrics).
     fn on_step(&mut self, _sim: &Sim, _step: &Advance) {}
+
+    /// After every step's `on_step`: may change core flags that do not touch the step's geometry
+    /// (the battery's returning flags, so the leader's role passes in the step the charge
+    /// crosses the reserve).
+    fn after_step(&mut self, _sim: &mut Sim) {}
 
     /// Extra episode metrics, by name.
     fn metrics(&self, _sim: &Sim, _out: &mut BTreeMap<String, f64>) {}

@@ -229,6 +229,9 @@ impl World {
         for r in self.rules.iter_mut() {
             r.on_step(&self.sim, &adv);
         }
+        for r in self.rules.iter_mut() {
+            r.after_step(&mut self.sim);
+        }
         self.measure();
         let sim = &self.sim;
         let cell_a = sim.raster.cell_area_m2();
@@ -423,9 +426,19 @@ impl World {
     pub fn active(&self) -> &[bool] {
         &self.sim.active
     }
-    /// The current leader: the lowest-index drone in the mission (drone 0 unless it left).
+    /// The current leader: the lowest-index drone in the mission not returning home (drone 0
+    /// unless it left or, under `[battery]`, is below the reserve).
     pub fn leader(&self) -> usize {
         self.sim.leader
+    }
+    /// Per drone, whether it is flying home (`[battery]`: below the reserve; all false without).
+    pub fn returning(&self) -> &[bool] {
+        &self.sim.returning
+    }
+    /// Per drone, its launch point (x, y) in metres, where it must return (`[battery]`; `None`
+    /// without batteries).
+    pub fn launch_points(&self) -> Option<&[[f64; 2]]> {
+        self.rules.iter().find_map(|r| r.launch_points())
     }
     /// Velocities applied in the last step, m/s.
     pub fn velocities(&self) -> &[[f64; 3]] {

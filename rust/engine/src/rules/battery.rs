@@ -23,7 +23,8 @@
 //! **Spares.** With `spares = S` the last S drone slots start on the ground, out of the mission,
 //! at their start positions; when a drone leaves the mission (lands, is lost, or another rule
 //! takes it out), the lowest-index spare still on the ground launches with a full charge from its
-//! start position. The episode ends (`terminated`) when no drone flies and none is left.
+//! start position, as soon as no drone in the mission is within d_safe = 2·R_safe of that point
+//! (until then the spare is owed and waits). The episode ends (`terminated`) when no drone flies and none is left.
 //!
 //! **Observation.** One block, `battery`: state of charge, below-reserve flag, distance home over
 //! the area's diagonal, fraction of the spares still on the ground. **Metrics.** `energy_used_wh`,
@@ -133,9 +134,11 @@ pub struct BatteryRules {
     /// Per drone, the energy left, Wh.
     charge_wh: Vec<f64>,
     phase: Vec<Phase>,
-    /// Per drone, whether it was below the reserve at the last step's start (the core's
-    /// returning flag, kept here for snapshots).
+    /// Per drone, whether it is below the reserve (the core's returning flag, set after each
+    /// step's drain; kept here for snapshots).
     returning: Vec<bool>,
+    /// Spares owed (drones that left while the next spare's launch point was not clear).
+    owed: usize,
     /// Energy drawn by all drones this episode, Wh.
     energy_used_wh: f64,
     /// The area's diagonal (distance-home normaliser), metres.
@@ -153,6 +156,7 @@ impl BatteryRules {
             charge_wh: vec![cfg.battery.capacity_wh; n],
             phase: vec![Phase::Flying; n],
             returning: vec![false; n],
+            owed: 0,
             energy_used_wh: 0.0,
             diag_m: w.hypot(h),
         }
@@ -181,14 +185,31 @@ impl BatteryRules {
         self.phase.iter().filter(|&&p| p == ph).count()
     }
 
-    /// Takes drone `k` out of the mission in phase `ph` and launches the next spare.
+    /// Takes drone `k` out of the mission in phase `ph`; a spare is owed.
     fn leave(&mut self, sim: &mut Sim, k: usize, ph: Phase) {
         self.phase[k] = ph;
         self.returning[k] = false;
         sim.set_active(k, false);
-        if let Some(s) = self.phase.iter().position(|&p| p == Phase::Ground) {
+        self.owed += 1;
+    }
+
+    /// Launches the owed spares, lowest index first, each once no drone in the mission is
+    /// within d_safe = 2·R_safe of its launch point (a spare does not take off under another).
+    fn launch_owed(&mut self, sim: &mut Sim) {
+        let d_safe = 2.0 * sim.cfg.drones.r_safe_m;
+        while self.owed > 0 {
+            let Some(s) = self.phase.iter().position(|&p| p == Phase::Ground) else {
+                self.owed = 0;
+                return;
+            };
+            let h = self.home_xy[s];
+            let clear = (0..self.phase.len()).all(|j| !sim.is_active(j) || (sim.states[j][0] - h[0]).hypot(sim.states[j][1] - h[1]) >= d_safe);
+            if !clear {
+                return;
+            }
             self.phase[s] = Phase::Flying;
             self.charge_wh[s] = self.cfg.capacity_wh;
+            self.owed -= 1;
             sim.set_active(s, true);
         }
     }
@@ -199,11 +220,16 @@ impl Rules for BatteryRules {
         "battery"
     }
 
+    fn launch_points(&self) -> Option<&[[f64; 2]]> {
+        Some(&self.home_xy)
+    }
+
     fn on_spawn(&mut self, _sim: &Sim, starts: &[[f64; 2]], active: &mut [bool]) {
         let n = self.phase.len();
         self.home_xy.copy_from_slice(starts);
         self.charge_wh.fill(self.cfg.capacity_wh);
         self.returning.fill(false);
+        self.owed = 0;
         self.energy_used_wh = 0.0;
         for k in 0..n {
             let spare = k >= n - self.cfg.spares;
@@ -228,11 +254,9 @@ impl Rules for BatteryRules {
                 self.leave(sim, k, if home { Phase::Home } else { Phase::Lost });
             } else if charge < reserve && home {
                 self.leave(sim, k, Phase::Home);
-            } else {
-                self.returning[k] = charge < reserve;
-                sim.set_returning(k, self.returning[k]);
             }
         }
+        self.launch_owed(sim);
     }
 
     fn on_restore(&mut self, sim: &mut Sim) {
@@ -252,6 +276,16 @@ impl Rules for BatteryRules {
             let drawn = e_wh.min(self.charge_wh[k]);
             self.charge_wh[k] -= drawn;
             self.energy_used_wh += drawn;
+        }
+    }
+
+    fn after_step(&mut self, sim: &mut Sim) {
+        let reserve = self.reserve_wh();
+        for k in 0..self.phase.len() {
+            if self.phase[k] == Phase::Flying && sim.is_active(k) {
+                self.returning[k] = self.charge_wh[k] < reserve;
+                sim.set_returning(k, self.returning[k]);
+            }
         }
     }
 
@@ -285,7 +319,7 @@ impl Rules for BatteryRules {
     }
 
     fn episode_state_len(&self) -> usize {
-        3 * self.phase.len() + 1
+        3 * self.phase.len() + 2
     }
 
     fn save_episode_state(&self, out: &mut Vec<f64>) {
@@ -293,6 +327,7 @@ impl Rules for BatteryRules {
         out.extend(self.phase.iter().map(|p| p.code()));
         out.extend(self.returning.iter().map(|&r| r as u8 as f64));
         out.push(self.energy_used_wh);
+        out.push(self.owed as f64);
     }
 
     fn load_episode_state(&mut self, values: &[f64]) {
@@ -303,6 +338,7 @@ impl Rules for BatteryRules {
             self.returning[k] = values[2 * n + k] != 0.0;
         }
         self.energy_used_wh = values[3 * n].max(0.0);
+        self.owed = values[3 * n + 1].clamp(0.0, n as f64) as usize;
     }
 }
 
@@ -470,7 +506,7 @@ mod tests {
         let mut obs = vec![0f32; 3 * w.obs_dim()];
         w.observe_all(&mut obs);
         let b = w.layout_block("battery").unwrap().start;
-        assert_eq!((obs[b + 1], obs[w.obs_dim() + b + 1]), (1.0, 1.0));
+        assert_eq!((obs[b + 1], obs[w.obs_dim() + b + 1]), (1.0, 0.0), "only drone 0 is below the reserve");
         let blob = w.snapshot(b"");
         let mut copy = World::new(c).unwrap();
         copy.restore(&blob).unwrap();

@@ -1,0 +1,99 @@
+//! Flying home under `[battery]`: a drone below the reserve ([`World::returning`]) leaves the
+//! formation (the NMPC swarm is the other drones) and flies straight to its launch point at its
+//! horizontal bound, holding its altitude (climbing costs energy, descending recovers none). It
+//! keeps clear of every other drone in the mission by a repulsion inside 2·d_safe (d_safe =
+//! 2·R_safe) that also fades its pull home: the formation does not see it, so the homing drone
+//! gives way.
+
+use swarmcover::World;
+
+/// Repulsion range, in units of d_safe = 2·R_safe.
+const AVOID_RANGE: f64 = 2.0;
+/// Weight of the repulsion against the unit pull home at the edge of d_safe.
+const AVOID_GAIN: f64 = 3.0;
+
+/// Writes the normalised action of every returning drone into `out` (others unchanged).
+pub fn add_actions(world: &World, out: &mut [[f64; 3]]) {
+    let Some(homes) = world.launch_points() else { return };
+    let (act, ret) = (world.active(), world.returning());
+    let p = world.measured_states();
+    let cfg = world.config();
+    let d_safe = 2.0 * cfg.drones.r_safe_m;
+    for k in (0..out.len()).filter(|&k| act[k] && ret[k]) {
+        let u = world.u_max()[k];
+        out[k] = action_home(p, act, k, homes[k], [u[0], u[1]], cfg.dt_s, d_safe);
+    }
+}
+
+/// Drone `k`'s action: the pull to `home` (slowing to land on it within a step), faded out as
+/// another active drone comes within the repulsion range, plus the repulsion from each of them
+/// (0 at the range's edge, `AVOID_GAIN` at d_safe); clipped to the unit disc.
+fn action_home(p: &[[f64; 3]], act: &[bool], k: usize, home: [f64; 2], u_max: [f64; 2], dt_s: f64, d_safe: f64) -> [f64; 3] {
+    let (dx, dy) = (home[0] - p[k][0], home[1] - p[k][1]);
+    let dist = dx.hypot(dy);
+    let mut pull = [0.0, 0.0];
+    if dist > 1e-9 {
+        let speed = (dist / (u_max[0].max(u_max[1]) * dt_s)).min(1.0);
+        pull = [speed * dx / dist, speed * dy / dist];
+    }
+    let range = AVOID_RANGE * d_safe;
+    let (mut rep, mut near) = ([0.0, 0.0], 0.0f64);
+    for j in (0..p.len()).filter(|&j| j != k && act[j]) {
+        let (ex, ey) = (p[k][0] - p[j][0], p[k][1] - p[j][1]);
+        let d = ex.hypot(ey);
+        if d < range && d > 1e-9 {
+            let c = ((range - d) / (range - d_safe).max(1e-9)).min(1.0);
+            near = near.max(c);
+            rep[0] += AVOID_GAIN * c * ex / d;
+            rep[1] += AVOID_GAIN * c * ey / d;
+        }
+    }
+    let mut v = [pull[0] * (1.0 - near) + rep[0], pull[1] * (1.0 - near) + rep[1]];
+    // Never close in on a drone already within the inner band (d_safe + one step at the bound,
+    // twice): the approach component toward each is removed (two passes of projections).
+    let band = d_safe + 2.0 * u_max[0].max(u_max[1]) * dt_s;
+    for _ in 0..2 {
+        for j in (0..p.len()).filter(|&j| j != k && act[j]) {
+            let (ex, ey) = (p[k][0] - p[j][0], p[k][1] - p[j][1]);
+            let d = ex.hypot(ey);
+            if d < band && d > 1e-9 {
+                let radial = (v[0] * ex + v[1] * ey) / d;
+                if radial < 0.0 {
+                    v = [v[0] - radial * ex / d, v[1] - radial * ey / d];
+                }
+            }
+        }
+    }
+    let n = v[0].hypot(v[1]);
+    if n > 1.0 {
+        v = [v[0] / n, v[1] / n];
+    }
+    [v[0], v[1], 0.0]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flies_home_and_gives_way() {
+        let p = [[10.0, 0.0, 8.0], [50.0, 50.0, 8.0]];
+        let a = action_home(&p, &[true, true], 0, [0.0, 0.0], [1.0, 1.0], 0.1, 4.0);
+        assert_eq!(a, [-1.0, 0.0, 0.0]);
+        // Close to home it slows so as to stop on it.
+        let near = [[0.05, 0.0, 8.0], [50.0, 50.0, 8.0]];
+        let a = action_home(&near, &[true, true], 0, [0.0, 0.0], [1.0, 1.0], 0.1, 4.0);
+        assert!((a[0] + 0.5).abs() < 1e-12 && a[1] == 0.0);
+        // A drone 5 m ahead on the way home pushes it back and aside.
+        let blocked = [[10.0, 0.0, 8.0], [5.0, 0.5, 8.0]];
+        let a = action_home(&blocked, &[true, true], 0, [0.0, 0.0], [1.0, 1.0], 0.1, 4.0);
+        assert!(a[0] > 0.0 && a[1] < 0.0, "{a:?}");
+        // Between two drones at d_safe it closes in on neither.
+        let squeezed = [[10.0, 0.0, 8.0], [10.0, 4.0, 8.0], [14.0, 0.0, 8.0]];
+        let a = action_home(&squeezed, &[true, true, true], 0, [20.0, 20.0], [1.0, 1.0], 0.1, 4.0);
+        assert!(a[0] <= 1e-12 && a[1] <= 1e-12, "{a:?}");
+        // An inactive drone is no obstacle.
+        let a = action_home(&blocked, &[true, false], 0, [0.0, 0.0], [1.0, 1.0], 0.1, 4.0);
+        assert_eq!(a, [-1.0, 0.0, 0.0]);
+    }
+}
