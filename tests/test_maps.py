@@ -272,10 +272,15 @@ KNOWN_AREAS = {
 }
 
 
+def _drones(scenario, n):
+    """``n`` drones, or the scenario's own count when its spares need more (``battery``)."""
+    spares = scenarios.load(scenario).get("battery", {}).get("spares", 0)
+    return n if n > spares else scenarios.load(scenario)["n_drones"]
+
+
 @pytest.mark.parametrize("scenario", scenarios.names())
 def test_coverable_area_is_exact(scenario):
-    # The battery scenario's six spares need more than three drones.
-    env = parallel_env(scenario=scenario, n_drones=12 if scenario == "battery" else 3, **FAST)
+    env = parallel_env(scenario=scenario, n_drones=_drones(scenario, 3), **FAST)
     env.reset(seed=5)
     geo = env.map_geometry()
     got = env.metrics()["coverable_area_m2"]
@@ -442,7 +447,7 @@ def _cycles(scenario: str, cycles: int) -> int:
 
 @pytest.mark.parametrize("scenario", scenarios.names())
 def test_observations_stay_in_the_unit_box_on_every_map(scenario):
-    env = parallel_env(scenario=scenario, n_drones=4, max_cycles=_cycles(scenario, 300), **FAST)
+    env = parallel_env(scenario=scenario, n_drones=_drones(scenario, 4), max_cycles=_cycles(scenario, 300), **FAST)
     obs, _ = env.reset(seed=4)
     rng = np.random.default_rng(4)
     while env.agents:
@@ -553,7 +558,7 @@ def test_infinite_height_from_python_dicts():
 
 @pytest.mark.parametrize("scenario", scenarios.names())
 def test_render_every_scenario(scenario):
-    env = parallel_env(scenario=scenario, n_drones=3, render_mode="rgb_array", max_cycles=_cycles(scenario, 20), **FAST)
+    env = parallel_env(scenario=scenario, n_drones=_drones(scenario, 3), render_mode="rgb_array", max_cycles=_cycles(scenario, 20), **FAST)
     env.reset(seed=0)
     for _ in range(5):
         env.step({a: np.zeros(3, np.float32) for a in env.agents})

@@ -57,11 +57,12 @@ def test_the_tour_is_in_the_stats_and_zero_on_the_paper():
 def test_bench_runs_and_draws_every_shipped_map(name, tmp_path, capsys):
     out = tmp_path / name
     cycles = 3010 if "failures" in scenarios.load(name) else 150  # the failure at 300 s inside the mission
-    code = cli.main(["bench", "--scenario", name, "--drones", "3", "--max-cycles", str(cycles),
+    drones = str(scenarios.load(name)["n_drones"]) if "battery" in scenarios.load(name) else "3"  # its 6 spares need 12
+    code = cli.main(["bench", "--scenario", name, "--drones", drones, "--max-cycles", str(cycles),
                      "--set", "raster_cell_m=0.5", "--no-progress", "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 0, err
     doc = json.loads((out / "results.json").read_text())
     assert doc["complete"] is True and doc["scenario"] == name
-    assert (out / "fig4_trajectories_N3_reference.png").stat().st_size > 10_000
+    assert (out / f"fig4_trajectories_N{drones}_reference.png").stat().st_size > 10_000
     assert (out / "fig6_coverage.png").stat().st_size > 10_000
