@@ -61,6 +61,16 @@ pub trait Rules: std::fmt::Debug + Send + Sync {
         None
     }
 
+    /// After the start positions are chosen (`starts`, one per drone), before the drones are
+    /// placed: may keep drones out of the mission at the start by clearing their entry of
+    /// `active` (all `true` on entry; e.g. spare drones waiting on the ground).
+    fn on_spawn(&mut self, _sim: &Sim, _starts: &[[f64; 2]], _active: &mut [bool]) {}
+
+    /// The drones' launch points (x, y), metres, if this rule has them (the battery's homes).
+    fn launch_points(&self) -> Option<&[[f64; 2]]> {
+        None
+    }
+
     /// This rule's term of the team reward for the step just taken.
     fn reward(&self, _sim: &Sim, _step: &Advance) -> f64 {
         0.0
@@ -98,6 +108,11 @@ pub trait Rules: std::fmt::Debug + Send + Sync {
     /// After every step (accumulate metrics).
     fn on_step(&mut self, _sim: &Sim, _step: &Advance) {}
 
+    /// After every step's `on_step`: may change core flags that do not touch the step's geometry
+    /// (the battery's returning flags, so the leader's role passes in the step the charge
+    /// crosses the reserve).
+    fn after_step(&mut self, _sim: &mut Sim) {}
+
     /// Extra episode metrics, by name.
     fn metrics(&self, _sim: &Sim, _out: &mut BTreeMap<String, f64>) {}
 
@@ -124,6 +139,10 @@ pub trait Rules: std::fmt::Debug + Send + Sync {
 
     /// Installs values from [`Rules::save_episode_state`] (the right number, all finite).
     fn load_episode_state(&mut self, _values: &[f64]) {}
+
+    /// After a snapshot's state is installed: may set core state derived from this rule's
+    /// episode state (the battery's returning flags) that the snapshot does not store.
+    fn on_restore(&mut self, _sim: &mut Sim) {}
 }
 
 /// The rules a config asks for, in hook order.
@@ -140,6 +159,9 @@ pub fn build(cfg: &ScenarioConfig) -> Vec<Box<dyn Rules>> {
     }
     if rules::failures::enabled(cfg) {
         out.push(Box::new(rules::failures::FailureRules::new(cfg)));
+    }
+    if rules::battery::enabled(cfg) {
+        out.push(Box::new(rules::battery::BatteryRules::new(cfg)));
     }
     if rules::comm_range::enabled(cfg) {
         out.push(Box::new(rules::comm_range::CommRangeRules::new(cfg)));

@@ -149,7 +149,11 @@ impl World {
             r.on_reset(&mut self.sim);
         }
         let starts = self.rules.iter().find_map(|r| r.spawn(&self.sim)).expect("the paper rules spawn");
-        self.sim.place(&starts);
+        let mut active = vec![true; starts.len()];
+        for r in self.rules.iter_mut() {
+            r.on_spawn(&self.sim, &starts, &mut active);
+        }
+        self.sim.place(&starts, &active);
         self.measure();
         self.metrics = Metrics::new();
         self.agent_rewards.fill(0.0);
@@ -224,6 +228,9 @@ impl World {
         self.metrics.record(sim, &adv, coverage, sim.cfg.coverage_target);
         for r in self.rules.iter_mut() {
             r.on_step(&self.sim, &adv);
+        }
+        for r in self.rules.iter_mut() {
+            r.after_step(&mut self.sim);
         }
         self.measure();
         let sim = &self.sim;
@@ -419,9 +426,19 @@ impl World {
     pub fn active(&self) -> &[bool] {
         &self.sim.active
     }
-    /// The current leader: the lowest-index drone in the mission (drone 0 unless it left).
+    /// The current leader: the lowest-index drone in the mission not returning home (drone 0
+    /// unless it left or, under `[battery]`, is below the reserve).
     pub fn leader(&self) -> usize {
         self.sim.leader
+    }
+    /// Per drone, whether it is flying home (`[battery]`: below the reserve; all false without).
+    pub fn returning(&self) -> &[bool] {
+        &self.sim.returning
+    }
+    /// Per drone, its launch point (x, y) in metres, where it must return (`[battery]`; `None`
+    /// without batteries).
+    pub fn launch_points(&self) -> Option<&[[f64; 2]]> {
+        self.rules.iter().find_map(|r| r.launch_points())
     }
     /// Velocities applied in the last step, m/s.
     pub fn velocities(&self) -> &[[f64; 3]] {
