@@ -207,3 +207,13 @@ def test_failures_scenario_is_shipped_and_valid():
     assert "failures" in scenarios.names()
     env = coverage_v0.parallel_env(scenario="failures", **FAST)
     assert env.config["n_drones"] == 6 and env.config["failures"]["schedule"]
+
+
+@pytest.mark.parametrize("policy", ["random", "iid_random", "frontier"])
+def test_bench_policies_play_on_past_a_failure(policy):
+    """The bench/evaluate runner hands policies only the drones still flying."""
+    from swarmcover.bench import run_episode
+
+    cfg = {"failures": {"schedule": [{"agent": 1, "time_s": 0.5}]}}
+    r = run_episode(dict(n_drones=3, max_cycles=40, config=cfg), policy, seed=0)
+    assert r["metrics"]["steps"] == 40 and r["metrics"]["drones_failed"] == 1

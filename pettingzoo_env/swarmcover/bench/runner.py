@@ -87,6 +87,9 @@ def _loop(env: CoverageEnv, policy: Any, observations, recorder, progress, every
     t0 = time.perf_counter()
     while env.agents:
         observations, _, _, _, _ = env.step(policy.act(observations))
+        if len(observations) != len(env.agents):
+            # A drone that left the mission this step gets its final observation; it acts no more.
+            observations = {a: observations[a] for a in env.agents}
         steps += 1
         if recorder is not None:
             recorder.snapshot()
