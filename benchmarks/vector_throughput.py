@@ -45,9 +45,14 @@ import time
 import numpy as np
 
 
-def _timeit(step, agent_steps_per_call: int, seconds: float, warmup: int = 3) -> float:
-    for _ in range(warmup):
+def _timeit(step, agent_steps_per_call: int, seconds: float, warmup: int = 3, warmup_s: float = 0.5) -> float:
+    # At least `warmup` calls and `warmup_s` seconds untimed: a fresh batch's first steps fault
+    # in its raster pages, which made whichever row ran first at an M look slower.
+    t0 = time.perf_counter()
+    k = 0
+    while k < warmup or time.perf_counter() - t0 < warmup_s:
         step()
+        k += 1
     t0 = time.perf_counter()
     calls = 0
     while True:
