@@ -1,11 +1,43 @@
-"""The lock-step check shared by the batch tests: a ``BatchCoverageEnv`` against one
-``CoverageEnv`` per slot, stepped with the same actions (EnvPool's style of test)."""
+"""Checks shared by the batch and fleet tests: the lock-step check of a ``BatchCoverageEnv``
+against one ``CoverageEnv`` per slot, stepped with the same actions (EnvPool's style of test),
+and the digest of an episode played in a fresh process (determinism across processes)."""
 
 from __future__ import annotations
 
-from typing import Callable
+import json
+import subprocess
+import sys
+from typing import Any, Callable
 
 import numpy as np
+
+_EPISODE = """
+import hashlib, json, sys
+import numpy as np
+from swarmcover import coverage_v0
+env = coverage_v0.parallel_env(n_drones=5, raster_cell_m=0.5, config=json.loads(sys.argv[2]))
+obs, _ = env.reset(seed=int(sys.argv[1]))
+rng = np.random.default_rng(3)
+h = hashlib.sha256()
+for _ in range(400):
+    if not env.agents:
+        break
+    obs, rew, term, *_ = env.step({a: rng.uniform(-1, 1, 3).astype(np.float32) for a in env.agents})
+    for a in sorted(obs):
+        h.update(obs[a].tobytes())
+        h.update(np.float64(rew[a]).tobytes())
+        h.update(bytes([term[a]]))
+    h.update(env.engine.states.tobytes())
+print(h.hexdigest(), json.dumps(env.metrics().get(sys.argv[3])), len(env.agents))
+"""
+
+
+def episode_digest(seed: int, config: dict[str, Any], metric: str = "") -> str:
+    """Plays 400 steps of random actions (N = 5, 0.5 m raster, ``config``) in a fresh process and
+    returns the digest of its observations, rewards, terminations and states, then the final
+    value of ``metric`` and the number of agents left."""
+    args = [sys.executable, "-c", _EPISODE, str(seed), json.dumps(config), metric]
+    return subprocess.run(args, capture_output=True, text=True, check=True).stdout.strip()
 
 
 def assert_lockstep(batch, singles, seed: int, steps: int, actions: Callable[[int], np.ndarray],

@@ -3,14 +3,11 @@ semantics (a drone that leaves is terminated and leaves ``agents``; a launched s
 them), the batch's fixed slots with the ``active`` mask, metrics, validated fields, determinism
 across processes and lock-step with the batch."""
 
-import json
 import pickle
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from lockstep import assert_lockstep
+from lockstep import assert_lockstep, episode_digest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 from swarmcover import ConfigError, coverage_v0, scenarios, vector
@@ -139,32 +136,11 @@ def test_keywords_reach_the_section():
         coverage_v0.parallel_env(n_drones=3, battery_capacity_wh=-10.0)
 
 
-SCRIPT = """
-import hashlib, json, sys
-import numpy as np
-from swarmcover import coverage_v0
-env = coverage_v0.parallel_env(n_drones=5, raster_cell_m=0.5, config={"battery": json.loads(sys.argv[2])})
-obs, _ = env.reset(seed=int(sys.argv[1]))
-rng = np.random.default_rng(3)
-h = hashlib.sha256()
-for _ in range(400):
-    if not env.agents:
-        break
-    obs, rew, term, *_ = env.step({a: rng.uniform(-1, 1, 3).astype(np.float32) for a in env.agents})
-    for a in sorted(obs):
-        h.update(obs[a].tobytes())
-        h.update(np.float64(rew[a]).tobytes())
-        h.update(bytes([term[a]]))
-    h.update(env.engine.states.tobytes())
-print(h.hexdigest(), json.dumps(env.metrics()["energy_used_wh"]), len(env.agents))
-"""
-
-
 def test_same_seed_same_episode_across_processes_other_seed_differs():
-    cfg = json.dumps({**SMALL, "spares": 2})
+    cfg = {**SMALL, "spares": 2}
 
     def digest(seed):
-        return subprocess.run([sys.executable, "-c", SCRIPT, str(seed), cfg], capture_output=True, text=True, check=True).stdout.strip()
+        return episode_digest(seed, {"battery": cfg}, 'energy_used_wh')
 
     a = digest(11)
     assert a == digest(11) and len(a.split()[0]) == 64

@@ -2,13 +2,11 @@
 ``agents`` with ``terminations[agent] = True``), the batch's fixed slots with the ``active``
 mask, metrics, validated fields, determinism across processes and lock-step with the batch."""
 
-import json
 import pickle
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from lockstep import episode_digest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 from swarmcover import ConfigError, coverage_v0, scenarios, vector
@@ -102,32 +100,11 @@ def test_bad_fields_raise_config_error_naming_them(failures, field):
     assert field in str(e.value)
 
 
-SCRIPT = """
-import hashlib, json, sys
-import numpy as np
-from swarmcover import coverage_v0
-env = coverage_v0.parallel_env(n_drones=5, raster_cell_m=0.5, config={"failures": json.loads(sys.argv[2])})
-obs, _ = env.reset(seed=int(sys.argv[1]))
-rng = np.random.default_rng(3)
-h = hashlib.sha256()
-for _ in range(400):
-    if not env.agents:
-        break
-    obs, rew, term, *_ = env.step({a: rng.uniform(-1, 1, 3).astype(np.float32) for a in env.agents})
-    for a in sorted(obs):
-        h.update(obs[a].tobytes())
-        h.update(np.float64(rew[a]).tobytes())
-        h.update(bytes([term[a]]))
-    h.update(env.engine.states.tobytes())
-print(h.hexdigest(), len(env.agents))
-"""
-
-
 def test_same_seed_same_failures_across_processes_other_seed_differs():
-    cfg = json.dumps({"hazard_per_hour": 200.0})
+    cfg = {"hazard_per_hour": 200.0}
 
     def digest(seed):
-        return subprocess.run([sys.executable, "-c", SCRIPT, str(seed), cfg], capture_output=True, text=True, check=True).stdout.strip()
+        return episode_digest(seed, {"failures": cfg})
 
     a = digest(11)
     assert a == digest(11) and len(a.split()[0]) == 64
