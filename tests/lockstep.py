@@ -83,3 +83,22 @@ def assert_lockstep(batch, singles, seed: int, steps: int, actions: Callable[[in
             if each is not None:
                 each(t, e, env, term, trunc, te, tr)
     return resets
+
+
+def assert_pickled_copy_continues_alike(env, steps: int = 100) -> None:
+    """Pickles ``env`` mid-episode and steps it and its copy ``steps`` more times (or to the end)
+    with the same random actions: the agents, observations and final metrics agree."""
+    import pickle
+
+    copy = pickle.loads(pickle.dumps(env))
+    assert copy.agents == env.agents
+    rng_a, rng_b = np.random.default_rng(0), np.random.default_rng(0)
+    for _ in range(steps):
+        if not env.agents:
+            break
+        a = env.step({x: rng_a.uniform(-1, 1, 3).astype(np.float32) for x in env.agents})
+        b = copy.step({x: rng_b.uniform(-1, 1, 3).astype(np.float32) for x in copy.agents})
+        assert copy.agents == env.agents
+        for k in a[0]:
+            np.testing.assert_array_equal(a[0][k], b[0][k])
+    assert copy.metrics() == env.metrics()

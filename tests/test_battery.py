@@ -3,11 +3,10 @@ semantics (a drone that leaves is terminated and leaves ``agents``; a launched s
 them), the batch's fixed slots with the ``active`` mask, metrics, validated fields, determinism
 across processes and lock-step with the batch."""
 
-import pickle
 
 import numpy as np
 import pytest
-from lockstep import assert_lockstep, episode_digest
+from lockstep import assert_lockstep, assert_pickled_copy_continues_alike, episode_digest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 from swarmcover import ConfigError, coverage_v0, scenarios, vector
@@ -179,18 +178,7 @@ def test_pickle_mid_episode_keeps_the_batteries():
     rng = np.random.default_rng(9)
     for _ in range(50):
         env.step({a: rng.uniform(-1, 1, 3).astype(np.float32) for a in env.agents})
-    copy = pickle.loads(pickle.dumps(env))
-    assert copy.agents == env.agents
-    rng_a, rng_b = np.random.default_rng(0), np.random.default_rng(0)
-    for _ in range(100):
-        if not env.agents:
-            break
-        a = env.step({x: rng_a.uniform(-1, 1, 3).astype(np.float32) for x in env.agents})
-        b = copy.step({x: rng_b.uniform(-1, 1, 3).astype(np.float32) for x in copy.agents})
-        assert copy.agents == env.agents
-        for k in a[0]:
-            np.testing.assert_array_equal(a[0][k], b[0][k])
-    assert copy.metrics() == env.metrics()
+    assert_pickled_copy_continues_alike(env)
 
 
 def test_battery_off_by_default_keeps_the_layout():

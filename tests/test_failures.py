@@ -2,11 +2,10 @@
 ``agents`` with ``terminations[agent] = True``), the batch's fixed slots with the ``active``
 mask, metrics, validated fields, determinism across processes and lock-step with the batch."""
 
-import pickle
 
 import numpy as np
 import pytest
-from lockstep import episode_digest
+from lockstep import assert_pickled_copy_continues_alike, episode_digest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 from swarmcover import ConfigError, coverage_v0, scenarios, vector
@@ -160,18 +159,7 @@ def test_pickle_mid_episode_keeps_the_failures():
     env.reset(seed=5)
     for _ in range(15):
         env.step(act(env))
-    copy = pickle.loads(pickle.dumps(env))
-    assert copy.agents == env.agents
-    rng_a, rng_b = np.random.default_rng(0), np.random.default_rng(0)
-    for _ in range(100):
-        if not env.agents:
-            break
-        a = env.step(act(env, rng_a))
-        b = copy.step(act(copy, rng_b))
-        assert copy.agents == env.agents
-        for k in a[0]:
-            np.testing.assert_array_equal(a[0][k], b[0][k])
-    assert copy.metrics() == env.metrics()
+    assert_pickled_copy_continues_alike(env)
 
 
 def test_failures_off_by_default_keeps_the_layout():
