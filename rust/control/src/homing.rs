@@ -2,8 +2,10 @@
 //! formation (the NMPC swarm is the other drones) and flies straight to its launch point at its
 //! horizontal bound, holding its altitude (climbing costs energy, descending recovers none). It
 //! keeps clear of every other drone in the mission by a repulsion inside 2·d_safe (d_safe =
-//! 2·R_safe) that also fades its pull home: the formation does not see it, so the homing drone
-//! gives way.
+//! 2·R_safe) that also fades its pull home. Its action is decided before the formation's NMPC,
+//! which sees the resulting straight-line plan as a committed obstacle ([`HomingPlan`]): the
+//! next position is exact (the engine integrates (3)), so the formation keeps (5) against it
+//! with hard rows, as against any drone solved earlier.
 
 use swarmcover::World;
 
@@ -12,16 +14,47 @@ const AVOID_RANGE: f64 = 2.0;
 /// Weight of the repulsion against the unit pull home at the edge of d_safe.
 const AVOID_GAIN: f64 = 3.0;
 
-/// Writes the normalised action of every returning drone into `out` (others unchanged).
-pub fn add_actions(world: &World, out: &mut [[f64; 3]]) {
-    let Some(homes) = world.launch_points() else { return };
+/// One returning drone's step: its normalised action and the plan it implies.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HomingPlan {
+    /// World index of the drone.
+    pub drone: usize,
+    /// Normalised action (u/u_max).
+    pub action: [f64; 3],
+    /// Measured position now.
+    pub pos: [f64; 3],
+    /// X(k), k = 1…n_p, holding the action's velocity (exact at k = 1).
+    pub traj: Vec<[f64; 3]>,
+}
+
+/// The plan of every returning drone (none without `[battery]`), `n_p` steps long.
+pub fn plans(world: &World, n_p: usize) -> Vec<HomingPlan> {
+    let Some(homes) = world.launch_points() else { return vec![] };
     let (act, ret) = (world.active(), world.returning());
     let p = world.measured_states();
     let cfg = world.config();
     let d_safe = 2.0 * cfg.drones.r_safe_m;
-    for k in (0..out.len()).filter(|&k| act[k] && ret[k]) {
-        let u = world.u_max()[k];
-        out[k] = action_home(p, act, k, homes[k], [u[0], u[1]], cfg.dt_s, d_safe);
+    (0..world.n_drones())
+        .filter(|&k| act[k] && ret[k])
+        .map(|k| {
+            let u = world.u_max()[k];
+            let action = action_home(p, act, k, homes[k], [u[0], u[1]], cfg.dt_s, d_safe);
+            let v = [action[0] * u[0], action[1] * u[1], action[2] * u[2]];
+            let traj = (1..=n_p)
+                .map(|s| {
+                    let t = s as f64 * cfg.dt_s;
+                    [p[k][0] + t * v[0], p[k][1] + t * v[1], p[k][2] + t * v[2]]
+                })
+                .collect();
+            HomingPlan { drone: k, action, pos: p[k], traj }
+        })
+        .collect()
+}
+
+/// Writes the action of each plan into `out` (the other drones' actions unchanged).
+pub fn add_actions(plans: &[HomingPlan], out: &mut [[f64; 3]]) {
+    for h in plans {
+        out[h.drone] = h.action;
     }
 }
 

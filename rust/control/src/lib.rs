@@ -113,7 +113,8 @@ pub struct ControllerStats {
     /// slack; that drone then gives way, `separation` module docs).
     pub yields: u64,
     /// Steps solved again because a follower was caught between drones solved before it and
-    /// could not meet (5) at k = 1; it then solves right after the leader (`swarm` module).
+    /// could not meet (5) at k = 1; it then solves ahead of the earliest of them (`swarm`
+    /// module).
     pub reorders: u64,
     /// Planner reference point X̄ for the next step and its last p / turning flag / flip count.
     pub reference_xy: [f64; 2],
@@ -401,9 +402,10 @@ impl ReferenceController {
         if let Some(w) = &mut self.wind {
             w.observe(ws, world.measured_states());
         }
+        let homing = homing::plans(world, self.cfg.nmpc.n_p);
         if ids.is_empty() {
             let mut out = vec![[0.0; 3]; self.n];
-            homing::add_actions(world, &mut out);
+            homing::add_actions(&homing, &mut out);
             return Ok(out);
         }
         let pick = |v: &[[f64; 3]]| -> Vec<[f64; 3]> { ids.iter().map(|&k| v[k]).collect() };
@@ -482,9 +484,10 @@ impl ReferenceController {
             tracking,
             map: world.map(),
             leader_heard: &leader_heard,
+            homing: &homing,
         };
         let mut actions = self.solve_compacted(&inputs)?;
-        homing::add_actions(world, &mut actions);
+        homing::add_actions(&homing, &mut actions);
         let (cfg, d) = (&self.cfg, &self.cfg.drones);
         let s = &mut self.stats;
         // Figures of the state this step acted on.

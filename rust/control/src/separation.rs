@@ -22,8 +22,13 @@
 
 use crate::nmpc::HalfPlane;
 
-/// Slack-penalty multiplier of the hard rows (against committed drones and zones).
-pub const HARD_SLACK_WEIGHT: f64 = 1.0;
+/// Slack-penalty multiplier of the hard rows (against committed drones and zones). The penalty
+/// is exact (linear in the slack), so a hard row is kept whenever its multiplier stays below
+/// this weight × `slack_penalty`; it is far above [`YIELD_SLACK_WEIGHT`] because a row's price
+/// is per metre along its own normal: at a ratio of 2, a follower whose hard row and a soft row
+/// pointed apart gave up the hard one (0.455 m of it per metre moved against 0.972 m of the soft
+/// one), 8–27 steps under 2·R_safe in N = 10 missions (`docs/decisions.md`).
+pub const HARD_SLACK_WEIGHT: f64 = 100.0;
 
 /// Slack-penalty multiplier of a follower's soft rows towards drones solved after it. Below
 /// [`HARD_SLACK_WEIGHT`], so that a follower pushed by a committed drone gives way into the cell

@@ -5,7 +5,7 @@ use swarmcover::geometry::Rect;
 use swarmcover::map::Map;
 
 use crate::error::ControlError;
-use crate::keep_out::{altitude_floor_m, keep_out_rows};
+use crate::keep_out::{altitude_floor_m, keep_out_rows, KEEP_OUT_SOURCE};
 use crate::nmpc::{NmpcProblem, NmpcSolution, QpStatus, Weights, DEFAULT_NORM_EPS};
 use crate::separation::{collision_rows, Obstacle, ObstacleKind, RowContext, Rows};
 use crate::{graph, FormationAltitude, ReferenceController};
@@ -31,13 +31,21 @@ pub(crate) struct StepInputs<'a> {
     /// Per drone, whether it hears the leader through the range graph (`comm_range_m`; all
     /// true without it).
     pub leader_heard: &'a [bool],
+    /// The drones flying home outside the formation (`[battery]`), committed obstacles of
+    /// every drone of it, the leader's too (they are not in the paper's swarm).
+    pub homing: &'a [crate::homing::HomingPlan],
 }
 
 impl StepInputs<'_> {
     /// Whether drone `i` hears drone `j` directly (`comm_range_m`, horizontal distance of the
     /// measured positions; always without a range).
     pub fn hears(&self, range_m: Option<f64>, i: usize, j: usize) -> bool {
-        let (a, b) = (self.states[i], self.states[j]);
+        self.hears_at(range_m, i, self.states[j])
+    }
+
+    /// Whether drone `i` hears a drone measured at `b` (`comm_range_m`).
+    pub fn hears_at(&self, range_m: Option<f64>, i: usize, b: [f64; 3]) -> bool {
+        let a = self.states[i];
         range_m.is_none_or(|r| swarmcover::rules::comm_range::in_range([a[0], a[1]], [b[0], b[1]], r))
     }
 }
@@ -65,24 +73,30 @@ pub fn solve_order(states: &[[f64; 3]]) -> Vec<usize> {
 impl ReferenceController {
     /// Solves every drone's NMPC (priority order) and returns the normalised actions; updates
     /// the plans, the solver counts and the recording. A follower that cannot meet a hard row at
-    /// k = 1 (it is caught between drones solved before it) is promoted to solve right after the
-    /// leader and the step is solved again, up to [`MAX_PASSES`] passes.
+    /// k = 1 (it is caught between drones solved before it) moves ahead of the earliest of the
+    /// followers that caught it, or right after the leader, and the step is solved again
+    /// ([`reorder`]), up to [`MAX_PASSES`] passes or until an order repeats; the pass with the
+    /// least k = 1 slack is flown.
     pub(crate) fn solve_swarm(&mut self, inp: &StepInputs<'_>) -> Result<Vec<[f64; 3]>, ControlError> {
-        let mut promoted: Vec<usize> = vec![];
+        let mut order = solve_order(inp.states);
+        let mut tried = vec![order.clone()];
         let mut best: Option<(f64, Vec<Solved>)> = None;
         for pass in 0..MAX_PASSES {
-            let order = promote(solve_order(inp.states), &promoted);
             let (solved, caught) = self.solve_pass(inp, &order)?;
-            let excess: f64 = caught.iter().map(|c| c.1).sum();
+            let excess: f64 = caught.iter().map(|c| c.slack_m).sum();
             if best.as_ref().is_none_or(|b| excess < b.0) {
                 best = Some((excess, solved));
             }
-            let fresh: Vec<usize> = caught.iter().map(|c| c.0).filter(|i| !promoted.contains(i)).collect();
-            if fresh.is_empty() || pass + 1 == MAX_PASSES {
+            if caught.is_empty() || pass + 1 == MAX_PASSES {
+                break;
+            }
+            let next = reorder(&order, &caught);
+            if tried.contains(&next) {
                 break;
             }
             self.stats.reorders += 1;
-            promoted.extend(fresh);
+            tried.push(next.clone());
+            order = next;
         }
         let solved = best.expect("one pass at least").1;
         for (_, sol, hard) in &solved {
@@ -109,8 +123,8 @@ impl ReferenceController {
     }
 
     /// One pass over the drones in `order`: the solves by drone index, and the followers whose
-    /// hard rows at k = 1 took slack, with their largest such slack.
-    fn solve_pass(&mut self, inp: &StepInputs<'_>, order: &[usize]) -> Result<(Vec<Solved>, Vec<(usize, f64)>), ControlError> {
+    /// hard rows at k = 1 took slack ([`Caught`]).
+    fn solve_pass(&mut self, inp: &StepInputs<'_>, order: &[usize]) -> Result<(Vec<Solved>, Vec<Caught>), ControlError> {
         let n = self.n;
         let mut committed: Vec<Option<Vec<[f64; 3]>>> = vec![None; n];
         let mut solved: Vec<Option<(NmpcProblem, NmpcSolution, Vec<bool>)>> = vec![None; n];
@@ -125,24 +139,20 @@ impl ReferenceController {
             self.active_sets[i] = sol.active_set.clone();
             self.stats.nmpc_time_s += t_nmpc.elapsed().as_secs_f64();
             self.count_solve(&sol);
-            let k1 = prob
-                .collision
-                .iter()
-                .filter_map(|h| h.slack.filter(|&s| h.k == 1 && rows.hard[s]))
-                .map(|s| sol.slack[s])
-                .fold(0.0, f64::max);
-            if k1 > SLACK_TOL_M {
-                caught.push((i, k1));
+            let traj = prob.trajectory(&sol.u);
+            if let Some(c) = Caught::of(i, n, &prob, &sol, &rows.hard, traj[0]) {
+                caught.push(c);
             }
-            committed[i] = Some(prob.trajectory(&sol.u));
+            committed[i] = Some(traj);
             solved[i] = Some((prob, sol, rows.hard));
         }
         Ok((solved.into_iter().map(|s| s.expect("every drone solved")).collect(), caught))
     }
 
-    /// The rows of drone i and its altitude floor: the keep-out rows of the map, and for a
-    /// follower (5) (committed rows against the drones already solved, soft yield rows against
-    /// the others); the leader ignores (5).
+    /// The rows of drone i and its altitude floor: the keep-out rows of the map, committed rows
+    /// against the homing drones, and for a follower (5) (committed rows against the drones
+    /// already solved, soft yield rows against the others); the leader ignores (5) within the
+    /// swarm.
     fn rows(&self, i: usize, inp: &StepInputs<'_>, committed: &[Option<Vec<[f64; 3]>>]) -> (Rows, f64) {
         let mut rows = Rows::default();
         let d = &self.cfg.drones;
@@ -157,18 +167,23 @@ impl ReferenceController {
         let z = inp.states[i][2];
         keep_out_rows(&ctx, inp.map, z, d.r_safe_m, &mut rows);
         let z_floor_m = altitude_floor_m(&ctx, inp.map, z, d.r_safe_m, d.z_min_m);
-        if i == 0 || d.r_safe_m <= 0.0 {
+        if d.r_safe_m <= 0.0 {
             return (rows, z_floor_m);
         }
         // Under `comm_range_m` only the drones it hears (the others are farther than 2·R_safe).
         let range = self.cfg.comm_range_m;
-        let obstacles: Vec<Obstacle<'_>> = (0..self.n)
-            .filter(|&j| j != i && inp.hears(range, i, j))
-            .map(|j| match &committed[j] {
-                Some(t) => Obstacle { id: j, pos: inp.states[j], traj: t, kind: ObstacleKind::Committed },
-                None => Obstacle { id: j, pos: inp.states[j], traj: &[], kind: ObstacleKind::Yields },
-            })
-            .collect();
+        let swarm = (0..self.n).filter(|&j| i != 0 && j != i && inp.hears(range, i, j)).map(|j| match &committed[j] {
+            Some(t) => Obstacle { id: j, pos: inp.states[j], traj: t, kind: ObstacleKind::Committed },
+            None => Obstacle { id: j, pos: inp.states[j], traj: &[], kind: ObstacleKind::Yields },
+        });
+        // Homing drones carry ids after the swarm's (world index offset by the swarm size).
+        let homing = inp.homing.iter().filter(|h| inp.hears_at(range, i, h.pos)).map(|h| Obstacle {
+            id: self.n + h.drone,
+            pos: h.pos,
+            traj: &h.traj,
+            kind: ObstacleKind::Committed,
+        });
+        let obstacles: Vec<Obstacle<'_>> = swarm.chain(homing).collect();
         collision_rows(&ctx, &obstacles, d.r_safe_m, &mut rows);
         (rows, z_floor_m)
     }
@@ -290,12 +305,82 @@ fn clip_to_interval(x: f64, u: f64, lo: f64, hi: f64, dt: f64) -> f64 {
 /// A slack above this counts as active, metres.
 pub const SLACK_TOL_M: f64 = 1e-6;
 
-/// `order` with the `promoted` drones moved right after the leader (in promotion order).
-fn promote(order: Vec<usize>, promoted: &[usize]) -> Vec<usize> {
-    let mut out = vec![order[0]];
-    out.extend(promoted.iter().copied().filter(|&i| i != order[0]));
-    out.extend(order.into_iter().skip(1).filter(|i| !promoted.contains(i)));
+/// A follower whose hard rows at k = 1 took slack in a pass.
+#[derive(Clone, Debug, PartialEq)]
+struct Caught {
+    drone: usize,
+    /// Its largest k = 1 hard slack, m.
+    slack_m: f64,
+    /// The followers whose committed plans its k = 1 hard rows keep it from, among the rows
+    /// that took slack or hold with equality (the slack lands on one row of a squeeze, the
+    /// others are just as much to blame).
+    trappers: Vec<usize>,
+}
+
+/// A k = 1 row within this of equality counts as binding, m.
+const BINDING_TOL_M: f64 = 1e-6;
+
+impl Caught {
+    /// Drone i's k = 1 hard slacks in `sol` (a swarm of `n` drones) with its next position
+    /// `x1`, if any is active.
+    fn of(i: usize, n: usize, prob: &NmpcProblem, sol: &NmpcSolution, hard: &[bool], x1: [f64; 3]) -> Option<Caught> {
+        let mut c = Caught { drone: i, slack_m: 0.0, trappers: vec![] };
+        for h in &prob.collision {
+            let Some(s) = h.slack.filter(|&s| h.k == 1 && hard[s]) else { continue };
+            let slack = sol.slack[s];
+            c.slack_m = c.slack_m.max(slack);
+            let binding = h.n[0] * x1[0] + h.n[1] * x1[1] + slack - h.c <= BINDING_TOL_M;
+            // Drone rows carry the obstacle's index + 1 (zone rows have KEEP_OUT_SOURCE set,
+            // homing drones an index ≥ n): the trappers are the followers among them.
+            let j = h.source as usize;
+            if (binding || slack > SLACK_TOL_M) && h.source & KEEP_OUT_SOURCE == 0 && (2..=n).contains(&j) && !c.trappers.contains(&(j - 1)) {
+                c.trappers.push(j - 1);
+            }
+        }
+        (c.slack_m > SLACK_TOL_M).then_some(c)
+    }
+}
+
+/// The next pass's order: each caught follower (in `order`'s sequence) moved just ahead of the
+/// earliest follower that caught it, so that one plans around it instead; a follower caught by
+/// the leader, a zone or the border alone moves right after the leader (the drones solved
+/// before it then yield to it).
+fn reorder(order: &[usize], caught: &[Caught]) -> Vec<usize> {
+    let mut out = order.to_vec();
+    let pos = |o: &[usize], i: usize| o.iter().position(|&x| x == i).expect("every drone in the order");
+    let mut by_position: Vec<&Caught> = caught.iter().collect();
+    by_position.sort_by_key(|c| pos(order, c.drone));
+    for c in by_position {
+        let at = pos(&out, c.drone);
+        let first = c.trappers.iter().map(|&j| pos(&out, j)).min().unwrap_or(1);
+        if first < at {
+            let d = out.remove(at);
+            out.insert(first, d);
+        }
+    }
     out
+}
+
+#[cfg(test)]
+mod reorder_tests {
+    use super::*;
+
+    fn caught(drone: usize, trappers: &[usize]) -> Caught {
+        Caught { drone, slack_m: 0.01, trappers: trappers.to_vec() }
+    }
+
+    #[test]
+    fn a_caught_follower_moves_ahead_of_its_earliest_trapper() {
+        let order = [0, 3, 1, 6, 2, 5];
+        assert_eq!(reorder(&order, &[caught(5, &[6, 2])]), vec![0, 3, 1, 5, 6, 2]);
+        // Caught by the leader, a zone or the border only: right after the leader.
+        assert_eq!(reorder(&order, &[caught(3, &[])]), order.to_vec());
+        assert_eq!(reorder(&order, &[caught(6, &[])]), vec![0, 6, 3, 1, 2, 5]);
+        // Two caught, taken in the order's sequence: 2 before 1, then 5 before 3.
+        assert_eq!(reorder(&order, &[caught(5, &[3]), caught(2, &[1])]), vec![0, 5, 3, 2, 1, 6]);
+        // A trapper behind it (solved later) is no reason to move.
+        assert_eq!(reorder(&order, &[caught(1, &[5])]), order.to_vec());
+    }
 }
 
 #[cfg(test)]

@@ -86,7 +86,8 @@ fn check(p: &NmpcProblem, s: &NmpcSolution, t: &mut Tally) {
             if du > 1e-6 {
                 t.flat += 1;
                 let excess = (obj_ref - obj).max(0.0);
-                assert!((dp <= 1e-6 || dp * dp <= 2.0 * excess + 1e-12) && obj <= obj_ref + 1e-9, "U differs by {du:e} (P-norm {dp:e}): {:?} vs Clarabel {:?}; objective {obj} vs {obj_ref}", a.x, u_ref);
+                // Clarabel's objective is itself accurate to ~1e-10 relative (at tol 1e-12).
+                assert!((dp <= 1e-6 || dp * dp <= 2.0 * excess + 1e-12) && obj <= obj_ref + 1e-9 * (1.0 + obj_ref.abs()), "U differs by {du:e} (P-norm {dp:e}): {:?} vs Clarabel {:?}; objective {obj} vs {obj_ref}", a.x, u_ref);
             }
             assert!((obj - obj_ref).abs() <= 1e-6 * (1.0 + obj_ref.abs()), "objective {obj} vs Clarabel {obj_ref}");
             assert!(max_slack <= 1e-6, "Clarabel used slack {max_slack} where the fast path certified σ = 0");

@@ -1,7 +1,8 @@
 //! (5) over missions: zero steps with a pair under 2·R_safe (the engine's `unsafe_steps`).
 //!
 //! Missions are cut at `STEPS` steps (the start, the first passes and turns, where the swarm is
-//! most crowded); `cargo test --release -p swarmcover-control --test safety`.
+//! most crowded), except the whole missions below; `cargo test --release -p swarmcover-control
+//! --test safety`.
 use swarmcover::{ScenarioConfig, World};
 use swarmcover_control::{ReferenceController, Variant};
 
@@ -33,6 +34,28 @@ fn paper_scenario_every_pair_safe() {
         let (unsafe_steps, hits, d) = mission(&cfg, 0, STEPS);
         assert_eq!((unsafe_steps, hits), (0, 0), "N = {n}: min distance {d}");
     }
+}
+
+/// Whole N = 10 missions (to 99 %) on the two leaderboard test seeds that broke (5) while a
+/// hard row cost only twice a yield row (8 and 27 steps under 2·R_safe, down to 3.958 m: a
+/// follower took slack on its hard row rather than enter a later drone's cell,
+/// `docs/decisions.md`).
+#[test]
+fn paper_n10_whole_missions_every_pair_safe() {
+    for seed in [1_000_000_002, 1_000_000_005] {
+        let cfg = ScenarioConfig { n_drones: 10, ..scenario("paper") };
+        let (unsafe_steps, hits, d) = mission(&cfg, seed, u64::MAX);
+        assert_eq!((unsafe_steps, hits), (0, 0), "seed {seed}: min distance {d}");
+    }
+}
+
+/// The shipped `battery` scenario, seed 0, the whole 1500 s mission: the homing drones are
+/// committed obstacles of the formation and spares launch only onto a pad no drone can reach
+/// within the step (10 steps under 2·R_safe before, down to 3.617 m).
+#[test]
+fn battery_whole_mission_every_pair_safe() {
+    let (unsafe_steps, hits, d) = mission(&scenario("battery"), 0, u64::MAX);
+    assert_eq!((unsafe_steps, hits), (0, 0), "min distance {d}");
 }
 
 /// The keep-out rows hold every drone out of the zones: no geofence hit on the maps whose

@@ -45,7 +45,12 @@ pub struct Sim {
     /// The RNG as it was when this episode began (before the field was drawn): a snapshot
     /// rebuilds the episode's field, map and rules from it (see [`crate::snapshot`]).
     pub(crate) episode_rng: SimRng,
+    /// Per drone, the input bounds (6) of its role now.
     pub(crate) u_max: Vec<[f64; 3]>,
+    /// The bounds the current step's actions were chosen under (`u_max` before the rules'
+    /// `before_step`): a role that passes in that hook (a leader failing or turning home) applies
+    /// from the next step, so a drone flies the velocity its controller normalised.
+    pub(crate) step_u_max: Vec<[f64; 3]>,
     /// Whether each drone is in the mission (flying); rules take drones out (failures, batteries)
     /// through [`Sim::set_active`]. An inactive drone does not move, cover, or count in the pair
     /// geometry, the neighbour blocks and the frontier ownership.
@@ -95,7 +100,7 @@ impl Sim {
         let field = make_episode_field(&cfg, &area, &mut rng);
         let raster = CoverageRaster::new(&area, cfg.coverage.cell_m, cfg.coverage.map_cell_m, n)
             .with_blocks(cfg.observation.frontier_cell_m, cfg.observation.frontier_open_below);
-        let u_max = (0..n).map(|i| input_bounds(&cfg.drones, Role::of(i))).collect();
+        let u_max: Vec<[f64; 3]> = (0..n).map(|i| input_bounds(&cfg.drones, Role::of(i))).collect();
         let mut sim = Sim {
             fov_rad: cfg.drones.fov_deg.to_radians(),
             tan_half_fov: (0.5 * cfg.drones.fov_deg.to_radians()).tan(),
@@ -110,6 +115,7 @@ impl Sim {
             raster,
             episode_rng: rng.clone(),
             rng,
+            step_u_max: u_max.clone(),
             u_max,
             active: vec![true; n],
             all_active: true,
@@ -298,7 +304,7 @@ impl Sim {
                 self.velocities[k] = [0.0; 3];
                 continue;
             }
-            let mut u = scale_action(&actions[k], &self.u_max[k]);
+            let mut u = scale_action(&actions[k], &self.step_u_max[k]);
             if let Some(w) = air {
                 u = [u[0] + w[k][0], u[1] + w[k][1], u[2] + w[k][2]];
             }

@@ -202,7 +202,8 @@ impl World {
 
     /// Advances one step with normalised actions a_i ∈ [−1, 1]³ (finite values outside are
     /// clipped; NaN or ±∞ is an error naming the agent and leaves the world unchanged). The
-    /// velocity is u_i = a_i ⊙ u_max(role) (6), integrated by (3) with the limits (4) and the
+    /// velocity is u_i = a_i ⊙ u_max(role) (6), the role as observed before the step (a leader's
+    /// role that passes during it applies from the next step), integrated by (3) with the limits (4) and the
     /// geofence; the reward is the sum of the rules' terms ([`crate::rules::paper`] has the
     /// paper's).
     pub fn step(&mut self, actions: &[[f64; 3]]) -> Result<&StepInfo> {
@@ -212,6 +213,7 @@ impl World {
             Phase::Running => {}
         }
         self.check_actions(actions)?;
+        self.sim.step_u_max.copy_from_slice(&self.sim.u_max);
         for r in self.rules.iter_mut() {
             r.before_step(&mut self.sim);
         }

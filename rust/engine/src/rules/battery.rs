@@ -23,8 +23,9 @@
 //! **Spares.** With `spares = S` the last S drone slots start on the ground, out of the mission,
 //! at their start positions; when a drone leaves the mission (lands, is lost, or another rule
 //! takes it out), the lowest-index spare still on the ground launches with a full charge from its
-//! start position, as soon as no drone in the mission is within d_safe = 2·R_safe of that point
-//! (until then the spare is owed and waits). The episode ends (`terminated`) when no drone flies and none is left.
+//! start position, as soon as no drone in the mission can come within d_safe = 2·R_safe of that
+//! point during the step (d_safe plus one step at its horizontal bound; until then the spare is
+//! owed and waits). The episode ends (`terminated`) when no drone flies and none is left.
 //!
 //! **Observation.** One block, `battery`: state of charge, below-reserve flag, distance home over
 //! the area's diagonal, fraction of the spares still on the ground. **Metrics.** `energy_used_wh`,
@@ -193,17 +194,23 @@ impl BatteryRules {
         self.owed += 1;
     }
 
-    /// Launches the owed spares, lowest index first, each once no drone in the mission is
-    /// within d_safe = 2·R_safe of its launch point (a spare does not take off under another).
+    /// Launches the owed spares, lowest index first, each once no drone in the mission can come
+    /// within d_safe = 2·R_safe of its launch point during this step (d_safe plus one step at
+    /// the drone's horizontal bound: the step's actions were chosen before the spare was in the
+    /// mission, so no controller could have given way to it yet).
     fn launch_owed(&mut self, sim: &mut Sim) {
         let d_safe = 2.0 * sim.cfg.drones.r_safe_m;
+        let dt = sim.cfg.dt_s;
         while self.owed > 0 {
             let Some(s) = self.phase.iter().position(|&p| p == Phase::Ground) else {
                 self.owed = 0;
                 return;
             };
             let h = self.home_xy[s];
-            let clear = (0..self.phase.len()).all(|j| !sim.is_active(j) || (sim.states[j][0] - h[0]).hypot(sim.states[j][1] - h[1]) >= d_safe);
+            let clear = (0..self.phase.len()).all(|j| {
+                let reach = dt * sim.u_max[j][0].hypot(sim.u_max[j][1]);
+                !sim.is_active(j) || (sim.states[j][0] - h[0]).hypot(sim.states[j][1] - h[1]) >= d_safe + reach
+            });
             if !clear {
                 return;
             }

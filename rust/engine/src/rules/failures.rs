@@ -228,6 +228,25 @@ mod tests {
         assert_eq!(w.metrics().extra["drones_failed"], 2.0);
     }
 
+    /// The step in which the leader fails was chosen under the old roles: the new leader flies
+    /// it at its follower bound, and at the leader's bound from the next step on.
+    #[test]
+    fn a_role_that_passes_in_a_step_applies_from_the_next() {
+        let mut w = World::new(cfg(2, &[(0, 0.5)], 0.0)).unwrap();
+        w.reset(Some(2));
+        let a = [[1.0, 0.0, 0.0]; 2];
+        for _ in 0..5 {
+            w.step(&a).unwrap();
+        }
+        let x = w.states()[1][0];
+        w.step(&a).unwrap(); // the step that starts at t = 0.5 s: drone 0 fails in it
+        assert_eq!(w.sim.leader(), 1);
+        assert!((w.states()[1][0] - x - 0.1 * 1.0).abs() < 1e-12, "follower bound in the step of the handover");
+        let x = w.states()[1][0];
+        w.step(&a).unwrap();
+        assert!((w.states()[1][0] - x - 0.1 * 0.7).abs() < 1e-12, "leader bound after it");
+    }
+
     #[test]
     fn hazard_failures_follow_the_seed() {
         let run = |seed| {
