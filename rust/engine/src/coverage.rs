@@ -24,6 +24,7 @@
 
 use crate::geometry::{Area, Rect};
 use crate::map::mask::CellBits;
+use std::mem::take;
 
 /// Best quality [`CoverageRaster::best_quality`] reports for a cell that is not coverable (a
 /// hole, a no-fly zone, outside the outline). Such a cell is marked covered from the start, so
@@ -614,29 +615,42 @@ impl CoverageRaster {
     /// (credited with their quality cell's current value; [`CoverageRaster::raise`] follows),
     /// the ones covered before this step are seen again. Word by word over the bitsets.
     fn visit_with_new(&mut self, r: CellRange, step: u32, d: &mut CoverageDelta) {
+        if r.is_empty() {
+            return;
+        }
         self.fresh_ranges.push(r);
-        let nx = self.nx;
+        // The three bitsets leave `self` for the pass (a pointer swap), so each row borrows its
+        // words once while `count_new` updates the counts.
+        let (mut covered, mut fresh, mut seen) = (take(&mut self.covered), take(&mut self.fresh), take(&mut self.seen_again));
+        let mut again = 0u64;
         for j in r.j0..r.j1 {
-            let row = j * nx;
-            let mut w = (row + r.i0) >> 6;
-            while w << 6 < row + r.i1 {
-                let base = w << 6;
-                let m = bit_span((row + r.i0).max(base) - base, (row + r.i1).min(base + 64) - base);
-                let cov = self.covered[w];
-                let old = m & cov & !self.fresh[w];
-                if old != 0 {
-                    self.seen_again_cells += (old & !self.seen_again[w]).count_ones() as u64;
-                    self.seen_again[w] |= old;
+            let row = j * self.nx;
+            let (a, b) = (row + r.i0, row + r.i1);
+            let (w0, w1) = (a >> 6, (b - 1) >> 6);
+            let words = covered[w0..=w1].iter_mut().zip(&mut fresh[w0..=w1]).zip(&mut seen[w0..=w1]);
+            for (k, ((cov, fr), sa)) in words.enumerate() {
+                let w = w0 + k;
+                let mut m = !0u64;
+                if w == w0 {
+                    m &= !0u64 << (a & 63);
                 }
-                let new = m & !cov;
+                if w == w1 {
+                    m &= !0u64 >> (63 - ((b - 1) & 63));
+                }
+                let c = *cov;
+                let old = m & c & !*fr;
+                again += (old & !*sa).count_ones() as u64;
+                *sa |= old;
+                let new = m & !c;
                 if new != 0 {
-                    self.covered[w] |= new;
-                    self.fresh[w] |= new;
-                    self.count_new(j, base.wrapping_sub(row), new, step, d);
+                    *cov = c | new;
+                    *fr |= new;
+                    self.count_new(j, (w << 6).wrapping_sub(row), new, step, d);
                 }
-                w += 1;
             }
         }
+        self.seen_again_cells += again;
+        (self.covered, self.fresh, self.seen_again) = (covered, fresh, seen);
     }
 
     /// Bookkeeping of the newly covered cells `bits` of row `j`: bit b is column `col0 + b`
@@ -744,17 +758,20 @@ impl CoverageRaster {
             inv_c[c] = 1.0 / (full * (c_hi[c] - c_lo[c]) as f64);
         }
         let span = m1.saturating_sub(m0);
-        // Column sums of one patch row: on the stack for usual patches (the default spans ~24
-        // map cells), on the heap for very wide ones.
+        // Prefix sums of the map columns' counts over one patch row's map rows (entry k: the
+        // columns m0..m0 + k), so a patch cell is one subtraction whatever its width. On the
+        // stack for usual patches (the default spans ~24 map cells), on the heap for very wide
+        // ones.
         let mut stack = [[0u32; 4]; MAXP];
         let stack = stack.as_flattened_mut();
         let mut heap = Vec::new();
-        let sums: &mut [u32] = if span <= stack.len() {
-            &mut stack[..span]
+        let prefix: &mut [u32] = if span < stack.len() {
+            &mut stack[..span + 1]
         } else {
-            heap.resize(span, 0);
+            heap.resize(span + 1, 0);
             &mut heap
         };
+        let (c_lo, c_hi, inv_c) = (&c_lo[c0..c1], &c_hi[c0..c1], &inv_c[c0..c1]);
         for r in 0..p {
             let row_out = &mut out[r * p..(r + 1) * p];
             if r_lo[r] == usize::MAX || c0 == c1 {
@@ -762,19 +779,27 @@ impl CoverageRaster {
                 continue;
             }
             let inv_r = 1.0 / (r_hi[r] - r_lo[r]) as f64;
-            sums.fill(0);
-            for j in r_lo[r]..r_hi[r] {
+            let (sums, rest) = prefix.split_at_mut(span);
+            let first = r_lo[r] * self.map_nx + m0;
+            sums.copy_from_slice(&self.map_counts[first..first + span]);
+            for j in r_lo[r] + 1..r_hi[r] {
                 let base = j * self.map_nx + m0;
                 for (s, &v) in sums.iter_mut().zip(&self.map_counts[base..base + span]) {
                     *s += v;
                 }
             }
+            // Exclusive scan in place: entry k becomes the sum of columns < k.
+            let mut acc = 0u32;
+            for s in sums.iter_mut() {
+                (*s, acc) = (acc, acc + *s);
+            }
+            rest[0] = acc;
             row_out[..c0].fill(-1.0);
             row_out[c1..].fill(-1.0);
-            for c in c0..c1 {
+            for (((o, &lo), &hi), &ic) in row_out[c0..c1].iter_mut().zip(c_lo).zip(c_hi).zip(inv_c) {
                 // u32 (not u64): counts of one patch cell fit, and u32 → f64 is one instruction.
-                let s: u32 = sums[c_lo[c] - m0..c_hi[c] - m0].iter().sum();
-                row_out[c] = (s as f64 * inv_c[c] * inv_r) as f32;
+                let s = prefix[hi - m0] - prefix[lo - m0];
+                *o = (s as f64 * ic * inv_r) as f32;
             }
         }
     }
