@@ -771,6 +771,9 @@ impl CoverageRaster {
             heap.resize(span + 1, 0);
             &mut heap
         };
+        // The usual case (patch cells two map cells wide, side by side from m0 on): a patch
+        // cell is the sum of one pair of column sums, no scan needed. Same values either way.
+        let pairs = (c0..c1).all(|c| c_hi[c] - c_lo[c] == 2 && c_lo[c] == m0 + 2 * (c - c0));
         let (c_lo, c_hi, inv_c) = (&c_lo[c0..c1], &c_hi[c0..c1], &inv_c[c0..c1]);
         for r in 0..p {
             let row_out = &mut out[r * p..(r + 1) * p];
@@ -788,14 +791,21 @@ impl CoverageRaster {
                     *s += v;
                 }
             }
+            row_out[..c0].fill(-1.0);
+            row_out[c1..].fill(-1.0);
+            if pairs {
+                let ic = inv_c.first().copied().unwrap_or(0.0);
+                for (o, pair) in row_out[c0..c1].iter_mut().zip(sums.as_chunks::<2>().0) {
+                    *o = ((pair[0] + pair[1]) as f64 * ic * inv_r) as f32;
+                }
+                continue;
+            }
             // Exclusive scan in place: entry k becomes the sum of columns < k.
             let mut acc = 0u32;
             for s in sums.iter_mut() {
                 (*s, acc) = (acc, acc + *s);
             }
             rest[0] = acc;
-            row_out[..c0].fill(-1.0);
-            row_out[c1..].fill(-1.0);
             for (((o, &lo), &hi), &ic) in row_out[c0..c1].iter_mut().zip(c_lo).zip(c_hi).zip(inv_c) {
                 // u32 (not u64): counts of one patch cell fit, and u32 → f64 is one instruction.
                 let s = prefix[hi - m0] - prefix[lo - m0];
@@ -1113,6 +1123,57 @@ mod tests {
         assert_eq!(r.map_fraction(&Rect::square(50.0, 50.0, 2.0)), Some(0.0));
         assert_eq!(r.map_fraction(&Rect::square(-5.0, 50.0, 2.0)), None);
         assert!((r.mean_quality() - 0.6).abs() < 0.3);
+    }
+
+    /// The patch by its definition, cell by cell: the map cells of [`map_span`] per patch row
+    /// and column, their count sum times the two reciprocals.
+    fn patch_by_definition(r: &CoverageRaster, cx: f64, cy: f64, p: usize, cell_m: f64) -> Vec<f32> {
+        let inv_mh = 1.0 / r.map_cell_m();
+        let (w, h) = (r.nx as f64 * r.cell_m, r.ny as f64 * r.cell_m);
+        let full = (r.map_k * r.map_k) as f64;
+        let half = (p / 2) as f64;
+        let mut out = vec![0f32; p * p];
+        for row in 0..p {
+            for col in 0..p {
+                let (x, y) = (cx + cell_m * (col as f64 - half), cy - cell_m * (row as f64 - half));
+                if !(x >= 0.0 && x < w && y >= 0.0 && y < h) {
+                    out[row * p + col] = -1.0;
+                    continue;
+                }
+                let (i0, i1) = map_span(x - 0.5 * cell_m, x + 0.5 * cell_m, x, inv_mh, r.map_nx);
+                let (j0, j1) = map_span(y - 0.5 * cell_m, y + 0.5 * cell_m, y, inv_mh, r.map_ny);
+                let s: u32 = (j0..j1).flat_map(|j| (i0..i1).map(move |i| (i, j))).map(|(i, j)| r.map_counts[j * r.map_nx + i]).sum();
+                let (inv_c, inv_r) = (1.0 / (full * (i1 - i0) as f64), 1.0 / (j1 - j0) as f64);
+                out[row * p + col] = (s as f64 * inv_c * inv_r) as f32;
+            }
+        }
+        out
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// Bit for bit, on both of the patch's paths (pairs of map columns, and the prefix scan
+        /// for other widths: cell sides other than 2 m, edges on a map cell's centre).
+        #[test]
+        fn patch_equals_its_definition(
+            rects in prop::collection::vec((0.0f64..100.0, 0.0f64..100.0, 3.0f64..30.0), 1..6),
+            centre in (-20.0f64..120.0, -20.0f64..120.0),
+            on_centre in any::<bool>(),
+            cell in prop::sample::select(vec![2.0, 1.0, 3.0, 0.7, 2.5]),
+        ) {
+            let (mut r, _) = raster(0.1, rects.len());
+            for (k, &(x, y, side)) in rects.iter().enumerate() {
+                r.update(k, &Rect::square(x, y, side), 0.5, 0);
+            }
+            // A patch edge on a map cell's centre makes that column three map cells wide.
+            let (cx, cy) = if on_centre { (centre.0.floor() + 0.5, centre.1.floor() + 0.5) } else { centre };
+            let mut out = vec![0f32; 121];
+            r.patch_into(cx, cy, 11, cell, &mut out);
+            let want = patch_by_definition(&r, cx, cy, 11, cell);
+            for (k, (g, w)) in out.iter().zip(&want).enumerate() {
+                prop_assert_eq!(g.to_bits(), w.to_bits(), "cell {} at ({}, {}), side {}", k, cx, cy, cell);
+            }
+        }
     }
 
     #[test]
