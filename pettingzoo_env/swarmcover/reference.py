@@ -139,7 +139,9 @@ class ReferencePolicy:
         ``steps_in_recovery``, QP outcome counts (``qp_unconstrained``, ``qp_box_active_set``,
         ``qp_active_set`` (the dense active-set solver), ``qp_solved``, ``qp_almost_solved``,
         ``qp_failed``), ``fallbacks``, ``clarabel_calls``, ``active_set_iterations``,
-        collision ``slack_active``/``max_slack_m``, the planner's ``reference_xy`` (X̄),
+        collision ``slack_active``/``max_slack_m``, ``yields``, ``reorders``,
+        ``homing_yields`` (steps in which a drone flying home under ``[battery]`` gave way to
+        the formation's next positions), the planner's ``reference_xy`` (X̄),
         ``last_p_pct``, ``turning``, ``flip``, ``explored_area_m2``, and timing."""
         return self.controller.stats()
 

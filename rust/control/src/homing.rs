@@ -51,6 +51,82 @@ pub fn plans(world: &World, n_p: usize) -> Vec<HomingPlan> {
         .collect()
 }
 
+/// Once the formation has chosen its step (`actions`, world-indexed, normalised): each returning
+/// drone, in index order, keeps its planned action unless its next position would come within
+/// d_safe of another active drone's next position (the formation's from `actions`, a returning
+/// drone's from its final or planned action); then the action nearest to the planned one that
+/// keeps every such pair at d_safe replaces it (tangent half-planes, which imply the circles, so
+/// the pair is safe exactly; the formation's own step is never changed). A formation drone
+/// caught between the leader, which ignores (5), and a homing drone it cannot out-run is kept
+/// safe this way. Returns how many plans changed; a plan no action can make safe is kept.
+pub fn yield_to_next_positions(plans: &mut [HomingPlan], actions: &[[f64; 3]], world: &World) -> u64 {
+    let (act, p, u_max) = (world.active(), world.measured_states(), world.u_max());
+    let cfg = world.config();
+    let (dt, d_safe) = (cfg.dt_s, 2.0 * cfg.drones.r_safe_m);
+    let next = |k: usize, a: [f64; 3]| [p[k][0] + dt * a[0] * u_max[k][0], p[k][1] + dt * a[1] * u_max[k][1]];
+    let mut x1: Vec<[f64; 2]> = (0..p.len()).map(|k| next(k, actions[k])).collect();
+    for h in plans.iter() {
+        x1[h.drone] = next(h.drone, h.action);
+    }
+    let mut changed = 0;
+    for h in plans.iter_mut() {
+        let k = h.drone;
+        let (u, reach) = (u_max[k], dt * u_max[k][0].hypot(u_max[k][1]));
+        // Rows a·w ≥ b on the normalised horizontal action w, one per drone it could reach.
+        let rows: Vec<([f64; 2], f64)> = (0..p.len())
+            .filter(|&j| j != k && act[j])
+            .filter_map(|j| {
+                let c = [p[k][0] - x1[j][0], p[k][1] - x1[j][1]];
+                let dist = c[0].hypot(c[1]);
+                (dist < d_safe + reach && dist > 1e-9).then(|| {
+                    let n = [c[0] / dist, c[1] / dist];
+                    ([dt * u[0] * n[0], dt * u[1] * n[1]], d_safe - dist)
+                })
+            })
+            .collect();
+        let w0 = [h.action[0], h.action[1]];
+        let unsafe_now = rows.iter().any(|(a, b)| a[0] * w0[0] + a[1] * w0[1] < *b);
+        if !unsafe_now {
+            continue;
+        }
+        let Some(w) = nearest_feasible(w0, &rows) else { continue };
+        h.action = [w[0], w[1], h.action[2]];
+        let v = [w[0] * u[0], w[1] * u[1], h.action[2] * u_max[k][2]];
+        for (s, x) in h.traj.iter_mut().enumerate() {
+            let t = (s + 1) as f64 * dt;
+            *x = [h.pos[0] + t * v[0], h.pos[1] + t * v[1], h.pos[2] + t * v[2]];
+        }
+        x1[k] = next(k, h.action);
+        changed += 1;
+    }
+    changed
+}
+
+/// The point of {w : a·w ≥ b for every row, |w_x|, |w_y| ≤ 1} nearest to `w0`, or `None` when
+/// the set is empty. In two dimensions the nearest point is `w0` itself, its projection on one
+/// row's line, or the meeting point of two rows' lines: every candidate is tried.
+fn nearest_feasible(w0: [f64; 2], rows: &[([f64; 2], f64)]) -> Option<[f64; 2]> {
+    let mut all = rows.to_vec();
+    all.extend([([1.0, 0.0], -1.0), ([-1.0, 0.0], -1.0), ([0.0, 1.0], -1.0), ([0.0, -1.0], -1.0)]);
+    let feasible = |w: [f64; 2]| all.iter().all(|(a, b)| a[0] * w[0] + a[1] * w[1] >= b - 1e-12);
+    let mut cands = vec![w0];
+    for (i, (a, b)) in all.iter().enumerate() {
+        let aa = a[0] * a[0] + a[1] * a[1];
+        if aa > 0.0 {
+            let t = (b - (a[0] * w0[0] + a[1] * w0[1])) / aa;
+            cands.push([w0[0] + t * a[0], w0[1] + t * a[1]]);
+        }
+        for (c, e) in &all[i + 1..] {
+            let det = a[0] * c[1] - a[1] * c[0];
+            if det.abs() > 1e-15 {
+                cands.push([(b * c[1] - a[1] * e) / det, (a[0] * e - b * c[0]) / det]);
+            }
+        }
+    }
+    let d2 = |w: &[f64; 2]| (w[0] - w0[0]).powi(2) + (w[1] - w0[1]).powi(2);
+    cands.into_iter().filter(|w| feasible(*w)).min_by(|x, y| d2(x).total_cmp(&d2(y)))
+}
+
 /// Writes the action of each plan into `out` (the other drones' actions unchanged).
 pub fn add_actions(plans: &[HomingPlan], out: &mut [[f64; 3]]) {
     for h in plans {
@@ -128,5 +204,19 @@ mod tests {
         // An inactive drone is no obstacle.
         let a = action_home(&blocked, &[true, false], 0, [0.0, 0.0], [1.0, 1.0], 0.1, 4.0);
         assert_eq!(a, [-1.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn nearest_feasible_is_the_projection_on_the_box_and_rows() {
+        // Unconstrained: the point itself; outside the box: clipped.
+        assert_eq!(nearest_feasible([0.3, -0.2], &[]), Some([0.3, -0.2]));
+        assert_eq!(nearest_feasible([2.0, 0.5], &[]), Some([1.0, 0.5]));
+        // One row w_x ≥ 0.5: projected on its line.
+        assert_eq!(nearest_feasible([0.0, 0.4], &[([1.0, 0.0], 0.5)]), Some([0.5, 0.4]));
+        // Two rows meeting at a corner: w_x + w_y ≥ 1 and w_x − w_y ≥ 0.6 from the origin.
+        let w = nearest_feasible([0.0, 0.0], &[([1.0, 1.0], 1.0), ([1.0, -1.0], 0.6)]).unwrap();
+        assert!((w[0] - 0.8).abs() < 1e-12 && (w[1] - 0.2).abs() < 1e-12, "{w:?}");
+        // No point of the box meets w_x ≥ 2.
+        assert_eq!(nearest_feasible([0.0, 0.0], &[([1.0, 0.0], 2.0)]), None);
     }
 }

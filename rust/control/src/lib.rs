@@ -116,6 +116,10 @@ pub struct ControllerStats {
     /// could not meet (5) at k = 1; it then solves ahead of the earliest of them (`swarm`
     /// module).
     pub reorders: u64,
+    /// Steps of a drone flying home (`[battery]`) whose action was changed after the
+    /// formation's step so as to keep d_safe from every drone's next position
+    /// ([`homing::yield_to_next_positions`]).
+    pub homing_yields: u64,
     /// Planner reference point X̄ for the next step and its last p / turning flag / flip count.
     pub reference_xy: [f64; 2],
     pub last_p_pct: f64,
@@ -487,6 +491,8 @@ impl ReferenceController {
             homing: &homing,
         };
         let mut actions = self.solve_compacted(&inputs)?;
+        let mut homing = homing;
+        self.stats.homing_yields += homing::yield_to_next_positions(&mut homing, &actions, world);
         homing::add_actions(&homing, &mut actions);
         let (cfg, d) = (&self.cfg, &self.cfg.drones);
         let s = &mut self.stats;

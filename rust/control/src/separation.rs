@@ -36,6 +36,13 @@ pub const HARD_SLACK_WEIGHT: f64 = 100.0;
 /// are in `docs/decisions.md`.
 pub const YIELD_SLACK_WEIGHT: f64 = 0.5;
 
+/// Slack-penalty multiplier of the rows against a drone flying home (`[battery]`), between the
+/// two above: a follower caught between a drone solved before it and a homing drone breaks the
+/// homing row, never the committed one, and the homing drone, whose step is settled after the
+/// formation's, gives way to the follower's next position
+/// ([`crate::homing::yield_to_next_positions`]).
+pub const HOMING_SLACK_WEIGHT: f64 = 10.0;
+
 /// Extra margin added to 2·R_safe, metres: keeps a pair that meets its row exactly outside the
 /// engine's strict `d < 2·R_safe` test after rounding (actions pass through a = u/u_max).
 pub const MARGIN_EPS_M: f64 = 1e-6;
@@ -47,6 +54,9 @@ pub enum ObstacleKind {
     Committed,
     /// Solved later: the soft midpoint plane (it yields to this drone's plan).
     Yields,
+    /// A drone flying home: full margin along its plan, like [`ObstacleKind::Committed`], with
+    /// the lower slack weight [`HOMING_SLACK_WEIGHT`].
+    Homing,
 }
 
 /// Another drone, as an obstacle for (5).
@@ -131,7 +141,7 @@ pub fn collision_rows(ctx: &RowContext<'_>, obstacles: &[Obstacle<'_>], r_safe: 
         let mut shared: Option<usize> = None;
         for k in 1..=n_p {
             let (n, c) = match ob.kind {
-                ObstacleKind::Committed => {
+                ObstacleKind::Committed | ObstacleKind::Homing => {
                     let xj = ob.traj[k - 1];
                     let n = ctx.unit(ctx.own_pred[k - 1], xj, ob.pos, ob.id);
                     (n, n[0] * xj[0] + n[1] * xj[1] + margin)
@@ -150,6 +160,7 @@ pub fn collision_rows(ctx: &RowContext<'_>, obstacles: &[Obstacle<'_>], r_safe: 
             }
             let slack = match ob.kind {
                 ObstacleKind::Committed => out.new_slack(HARD_SLACK_WEIGHT, true),
+                ObstacleKind::Homing => out.new_slack(HOMING_SLACK_WEIGHT, true),
                 ObstacleKind::Yields => {
                     *shared.get_or_insert_with(|| out.new_slack(YIELD_SLACK_WEIGHT, false))
                 }

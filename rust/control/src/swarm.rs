@@ -181,7 +181,7 @@ impl ReferenceController {
             id: self.n + h.drone,
             pos: h.pos,
             traj: &h.traj,
-            kind: ObstacleKind::Committed,
+            kind: ObstacleKind::Homing,
         });
         let obstacles: Vec<Obstacle<'_>> = swarm.chain(homing).collect();
         collision_rows(&ctx, &obstacles, d.r_safe_m, &mut rows);

@@ -49,13 +49,17 @@ fn paper_n10_whole_missions_every_pair_safe() {
     }
 }
 
-/// The shipped `battery` scenario, seed 0, the whole 1500 s mission: the homing drones are
-/// committed obstacles of the formation and spares launch only onto a pad no drone can reach
-/// within the step (10 steps under 2·R_safe before, down to 3.617 m).
+/// The shipped `battery` scenario, seeds 0–2, the whole 1500 s missions: the homing drones are
+/// obstacles of the formation, spares launch only onto a pad no drone can reach within the step
+/// (seed 0: 10 steps under 2·R_safe before, down to 3.617 m), and a homing drone gives way to
+/// the formation's next positions (seed 2: a follower caught between the leader and a homing
+/// drone, 3.997 m, before).
 #[test]
 fn battery_whole_mission_every_pair_safe() {
-    let (unsafe_steps, hits, d) = mission(&scenario("battery"), 0, u64::MAX);
-    assert_eq!((unsafe_steps, hits), (0, 0), "min distance {d}");
+    for seed in 0..3 {
+        let (unsafe_steps, hits, d) = mission(&scenario("battery"), seed, u64::MAX);
+        assert_eq!((unsafe_steps, hits), (0, 0), "seed {seed}: min distance {d}");
+    }
 }
 
 /// The keep-out rows hold every drone out of the zones: no geofence hit on the maps whose
