@@ -42,6 +42,7 @@
 //! ```
 
 pub mod active_set;
+pub mod detour;
 pub mod error;
 pub mod graph;
 pub mod homing;
@@ -477,6 +478,7 @@ impl ReferenceController {
             .map(|(j, &k)| self.prediction(&states[j], &self.plans[k]))
             .collect();
         let leader_heard = swarm::leader_heard(states, self.cfg.comm_range_m);
+        let follow = self.planner.follower_space();
         let inputs = swarm::StepInputs {
             ids: &ids,
             states,
@@ -489,6 +491,7 @@ impl ReferenceController {
             map: world.map(),
             leader_heard: &leader_heard,
             homing: &homing,
+            follower_space: follow.as_deref(),
         };
         let mut actions = self.solve_compacted(&inputs)?;
         let mut homing = homing;

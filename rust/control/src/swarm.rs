@@ -34,6 +34,8 @@ pub(crate) struct StepInputs<'a> {
     /// The drones flying home outside the formation (`[battery]`), committed obstacles of
     /// every drone of it, the leader's too (they are not in the paper's swarm).
     pub homing: &'a [crate::homing::HomingPlan],
+    /// The followers' free space on a map ([`crate::detour`]; None on the rectangle).
+    pub follower_space: Option<&'a crate::detour::FollowerSpace>,
 }
 
 impl StepInputs<'_> {
@@ -205,7 +207,7 @@ impl ReferenceController {
         }
         let neighbours = if !leader && w.w_f > 0.0 {
             let range = cfg.comm_range_m;
-            graph::chain_neighbours(i, self.n).into_iter().filter(|&j| inp.hears(range, i, j)).map(|j| inp.preds[j].clone()).collect()
+            graph::chain_neighbours(i, self.n).into_iter().filter(|&j| inp.hears(range, i, j)).map(|j| self.formation_target(i, j, inp)).collect()
         } else {
             vec![]
         };
@@ -228,7 +230,7 @@ impl ReferenceController {
             weights: w,
             x_ref: if w.w_p > 0.0 { inp.x_ref.to_vec() } else { vec![] },
             z_ref: inp.z_refs[i],
-            leader: if !leader && w.w_l > 0.0 { inp.preds[0].clone() } else { vec![] },
+            leader: if !leader && w.w_l > 0.0 { self.formation_target(i, 0, inp) } else { vec![] },
             neighbours,
             formation_z: if decoupled {
                 inp.preds[i].iter().map(|p| p[2].clamp(d.z_min_m, d.z_max_m)).collect()
@@ -240,6 +242,19 @@ impl ReferenceController {
             slack_weight: vec![],
             u_lin: self.shifted(&self.plans[i]),
         }
+    }
+
+    /// Drone j's predicted trajectory as follower i's formation target; in Recovery on a map,
+    /// around the zones when one stands between them ([`crate::detour`]), at ring distance
+    /// r·tan(θ/2)·(z_i + z_j) past the detour's first corner. Tracking keeps the straight pull:
+    /// there the leader moves on, and a follower routed round a zone into a narrow gap was
+    /// caught there by the leader, which ignores (5) (`docs/decisions.md`).
+    fn formation_target(&self, i: usize, j: usize, inp: &StepInputs<'_>) -> Vec<[f64; 3]> {
+        let pred = &inp.preds[j];
+        let Some(space) = inp.follower_space.filter(|_| !inp.tracking) else { return pred.clone() };
+        let (si, sj) = (inp.states[i], inp.states[j]);
+        let ring = self.cfg.nmpc.r * self.tan_half * (si[2] + sj[2]).max(0.0);
+        crate::detour::around_zones(space, [si[0], si[1]], pred, ring).unwrap_or_else(|| pred.clone())
     }
 
     /// u(0) of drone i, clipped so that s(1) stays inside the area's bounds: the QP meets its

@@ -66,3 +66,34 @@ fn the_paper_rectangle_keeps_the_original_planner() {
     let p = Planner::new(&c, &swarmcover::map::Map::from_config(&c)).unwrap();
     assert!(matches!(p, Planner::Rect { .. }));
 }
+
+/// `corridor` with six drones, seed 0: in Recovery the followers reach formation targets behind
+/// the first wall through its 8 m passage (`detour`) and the swarm covers the second room too
+/// (≥ 65 % of the coverable area: the first two rooms are 66 %). Before, they pressed against
+/// the wall in Recovery for good and the mission stopped at 48.9 % (in the bench). On this
+/// trajectory (f64 actions) the swarm then queues at the second passage's mouth (69.7 % at
+/// 40 000 steps; the bench's, through float32 actions, reaches 99 %): README, maps.
+#[test]
+fn six_drones_cross_the_first_corridor_passage() {
+    let path = format!("{}/../../pettingzoo_env/swarmcover/scenarios/corridor.toml", env!("CARGO_MANIFEST_DIR"));
+    let c = ScenarioConfig {
+        n_drones: 6,
+        max_cycles: 14_000,
+        ..ScenarioConfig::from_toml_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+    };
+    let mut world = World::new(c.clone()).unwrap();
+    world.reset(Some(0));
+    let mut ctl = ReferenceController::new(&c, Variant::BandwidthAware).unwrap();
+    let mut unsafe_steps = 0;
+    loop {
+        let a = ctl.act(&world).unwrap();
+        let info = world.step(&a).unwrap();
+        unsafe_steps += (info.unsafe_pairs > 0) as u32;
+        if info.terminated || info.truncated {
+            break;
+        }
+    }
+    let m = world.metrics();
+    assert!(m.coverage >= 0.65, "coverage {} after {} steps", m.coverage, m.steps);
+    assert_eq!((unsafe_steps, m.geofence_hits), (0, 0));
+}

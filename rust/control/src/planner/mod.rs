@@ -64,7 +64,8 @@ pub enum Planner {
     /// The plain rectangle: Algorithm 1 in the area's frame (the paper).
     Rect { lawn: Lawnmower, bounds: FRect },
     /// Any other map: Algorithm 1 per cell.
-    Cells { plan: Box<CellPlanner>, map: Box<Map> },
+    /// `follow`: the followers' free space ([`crate::detour`]).
+    Cells { plan: Box<CellPlanner>, map: Box<Map>, follow: Option<std::sync::Arc<crate::detour::FollowerSpace>> },
 }
 
 impl Planner {
@@ -87,7 +88,16 @@ impl Planner {
                 2.0 * beta
             )));
         }
-        Ok(Planner::Cells { plan: Box::new(CellPlanner::new(&cfg.planner, dec, lawn)), map: Box::new(map.clone()) })
+        let follow = crate::detour::FollowerSpace::of_map(map, cfg.drones.r_safe_m, |h| altitude::overflown(h, z_max)).map(std::sync::Arc::new);
+        Ok(Planner::Cells { plan: Box::new(CellPlanner::new(&cfg.planner, dec, lawn)), map: Box::new(map.clone()), follow })
+    }
+
+    /// The followers' free space ([`crate::detour`]; None on the rectangle).
+    pub fn follower_space(&self) -> Option<std::sync::Arc<crate::detour::FollowerSpace>> {
+        match self {
+            Planner::Rect { .. } => None,
+            Planner::Cells { follow, .. } => follow.clone(),
+        }
     }
 
     /// Whether this planner was built for `map`.

@@ -145,6 +145,23 @@ impl DistanceField {
     }
 }
 
+impl DistanceField {
+    /// The node centres from the free node nearest `to` back to the source, following the
+    /// shortest-path tree (not shortened); None if `to` has no free node near it or is cut off.
+    pub fn nodes_back_from(&self, d: &Decomposition, to: [f64; 2]) -> Option<Vec<[f64; 2]>> {
+        let mut n = nearest_free_node(d, to, GOAL_RINGS)?;
+        if !self.dist[n].is_finite() {
+            return None;
+        }
+        let mut out = vec![node_xy(d, self.nx, n)];
+        while self.parent[n] != NONE {
+            n = self.parent[n] as usize;
+            out.push(node_xy(d, self.nx, n));
+        }
+        Some(out)
+    }
+}
+
 /// Whether the segment `a`–`b` stays in E (sampled every δ/4).
 pub fn visible(d: &Decomposition, a: [f64; 2], b: [f64; 2]) -> bool {
     let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
