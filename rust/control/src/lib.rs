@@ -407,7 +407,7 @@ impl ReferenceController {
         if let Some(w) = &mut self.wind {
             w.observe(ws, world.measured_states());
         }
-        let homing = homing::plans(world, self.cfg.nmpc.n_p);
+        let mut homing = homing::plans(world, self.cfg.nmpc.n_p);
         if ids.is_empty() {
             let mut out = vec![[0.0; 3]; self.n];
             homing::add_actions(&homing, &mut out);
@@ -494,7 +494,6 @@ impl ReferenceController {
             follower_space: follow.as_deref(),
         };
         let mut actions = self.solve_compacted(&inputs)?;
-        let mut homing = homing;
         self.stats.homing_yields += homing::yield_to_next_positions(&mut homing, &actions, world);
         homing::add_actions(&homing, &mut actions);
         let (cfg, d) = (&self.cfg, &self.cfg.drones);

@@ -129,23 +129,13 @@ impl DistanceField {
     /// Waypoints from the source to `to` (ending at `to`, or at the free node nearest to it
     /// when `to` is not in E), shortened by line of sight.
     pub fn path_to(&self, d: &Decomposition, from: [f64; 2], to: [f64; 2]) -> Option<Vec<[f64; 2]>> {
-        let goal = nearest_free_node(d, to, GOAL_RINGS)?;
-        if !self.dist[goal].is_finite() {
-            return None;
-        }
-        let to = if d.free(to[0], to[1]) { to } else { node_xy(d, self.nx, goal) };
-        let mut nodes = vec![goal];
-        while self.parent[*nodes.last().unwrap()] != NONE {
-            nodes.push(self.parent[*nodes.last().unwrap()] as usize);
-        }
-        nodes.reverse();
-        let mut pts: Vec<[f64; 2]> = nodes.iter().map(|&n| node_xy(d, self.nx, n)).collect();
+        let mut pts = self.nodes_back_from(d, to)?;
+        let to = if d.free(to[0], to[1]) { to } else { pts[0] };
+        pts.reverse();
         pts.push(to);
         Some(string_pull(d, from, &pts))
     }
-}
 
-impl DistanceField {
     /// The node centres from the free node nearest `to` back to the source, following the
     /// shortest-path tree (not shortened); None if `to` has no free node near it or is cut off.
     pub fn nodes_back_from(&self, d: &Decomposition, to: [f64; 2]) -> Option<Vec<[f64; 2]>> {
