@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 import swarmcover
@@ -30,12 +31,19 @@ def test_a_map_without_cover_raises_plan_error_when_the_controller_is_built():
     assert world.step([[0.0, 0.0, 0.0]])[2] is False
 
 
-def test_an_area_beyond_the_tile_limit_raises_plan_error():
+def test_a_huge_rectangle_builds_and_steps_without_a_grid_sized_from_the_area():
+    # The rectangle's planner stores only what was explored (exact slabs), so a 1e5 m square
+    # that the engine accepts (coarse cells) needs no allocation sized from its extent.
     cfg = resolve_config({"n_drones": 1, "area": {"width_m": 1.0e5, "height_m": 1.0e5},
                           "coverage": {"cell_m": 100.0, "map_cell_m": 100.0}, "bandwidth": {"cell_m": 1000.0},
                           "observation": {"frontier_cell_m": 100.0}})
-    with pytest.raises(swarmcover.PlanError, match="tiles"):
-        ReferenceController(World(cfg))
+    world = World(cfg)
+    ctl = ReferenceController(world)
+    world.reset(0)
+    for _ in range(3):
+        a = np.asarray(ctl.act(world))
+        assert np.isfinite(a).all()
+        world.step(a.tolist())
 
 
 def test_the_tour_is_in_the_stats_and_zero_on_the_paper():

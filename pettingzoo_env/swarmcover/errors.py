@@ -91,8 +91,8 @@ class ControlError(SwarmcoverError, ValueError):
 
 class PlanError(ControlError):
     """The reference controller's planner finds no cover for the map (``kind = "plan"``): the free
-    space, less half a footprint at z_min from the outline and every no-fly zone, is empty, or the
-    map's extent is above the planner's tile limit. Raised when the controller is built (or, on
+    space, less half a footprint at z_min from the outline and every no-fly zone, is empty.
+    Raised when the controller is built (or, on
     procedural maps, at the first ``act`` of an episode whose drawn zones leave no cover)."""
 
     kind: str | None = "plan"

@@ -8,7 +8,8 @@
 //! zone the row through its nearest point is a supporting half-plane, so a plan that meets it
 //! stays out of the buffered zone; on a non-convex one the rows of all near edges together keep
 //! the drone out (each cuts off at most extra free space, never lets it in). Rows are static
-//! (linear in X(k)), so k = 1…N_c and N_p suffice; each edge gets one hard slack.
+//! (linear in X(k)), so k = 1…N_c and N_p suffice; each edge gets one hard slack (priced at
+//! [`ZONE_SLACK_WEIGHT`] for a zone, [`HARD_SLACK_WEIGHT`] for the outline).
 //!
 //! A drone over a building lower than it keeps above the roof: the altitude floor of
 //! [`altitude_floor_m`] raises the QP's z lower bound.
@@ -18,6 +19,15 @@ use swarmcover::map::Map;
 
 use crate::nmpc::HalfPlane;
 use crate::separation::{RowContext, Rows, HARD_SLACK_WEIGHT};
+
+/// Slack-penalty multiplier of a zone's rows, a tenth of [`HARD_SLACK_WEIGHT`] (the rows
+/// against committed drones and the outline). A zone's row keeps R_safe of margin from the
+/// zone, while crossing the outline or the distance 2·R_safe to another drone is the failure
+/// itself; so a follower squeezed between a committed drone and a zone (two drones side by side
+/// in a passage exactly 2·R_safe wide after buffering, or a follower pushed by the leader along
+/// a zone's edge) gives way into the zone's margin, millimetres of its R_safe, instead of coming
+/// under 2·R_safe of the drone (docs/decisions.md).
+pub const ZONE_SLACK_WEIGHT: f64 = 10.0;
 
 /// Margin kept from the map outline, metres (a hair inside, so that rounding does not make the
 /// geofence stop a drone that flies along the border).
@@ -42,7 +52,7 @@ pub fn keep_out_rows(ctx: &RowContext<'_>, map: &Map, z_m: f64, r_safe: f64, out
     let range = reach_m(ctx) + r_safe.max(OUTLINE_EPS_M);
     let p = [ctx.s0[0], ctx.s0[1]];
     // Row source: KEEP_OUT_SOURCE | ring (0 the outline, 1 + zone index) << 16 | edge.
-    let ring_rows = |ring: &swarmcover::map::Ring, ring_ix: usize, buffer: f64, out: &mut Rows| {
+    let ring_rows = |ring: &swarmcover::map::Ring, ring_ix: usize, buffer: f64, weight: f64, out: &mut Rows| {
         if ring.bbox_dist2(p[0], p[1]) > range * range {
             return;
         }
@@ -55,24 +65,25 @@ pub fn keep_out_rows(ctx: &RowContext<'_>, map: &Map, z_m: f64, r_safe: f64, out
             }
             let n = [dx / d, dy / d];
             let source = KEEP_OUT_SOURCE | ((ring_ix as u32) & 0x7fff) << 16 | (e as u32) & 0xffff;
-            edge_rows(ctx, n, n[0] * q[0] + n[1] * q[1] + buffer, source, out);
+            edge_rows(ctx, n, n[0] * q[0] + n[1] * q[1] + buffer, source, weight, out);
         }
     };
-    ring_rows(&map.outline, 0, OUTLINE_EPS_M, out);
+    ring_rows(&map.outline, 0, OUTLINE_EPS_M, HARD_SLACK_WEIGHT, out);
     for (iz, z) in map.zones.iter().enumerate().filter(|(_, z)| z.blocks_at(z_m)) {
-        ring_rows(&z.ring, iz + 1, r_safe, out);
+        ring_rows(&z.ring, iz + 1, r_safe, ZONE_SLACK_WEIGHT, out);
     }
 }
 
-/// The static row nᵀX(k) ≥ c at k = 1…N_c and N_p (those within reach), one hard slack.
-fn edge_rows(ctx: &RowContext<'_>, n: [f64; 2], c: f64, source: u32, out: &mut Rows) {
+/// The static row nᵀX(k) ≥ c at k = 1…N_c and N_p (those within reach), one hard slack of
+/// multiplier `weight`.
+fn edge_rows(ctx: &RowContext<'_>, n: [f64; 2], c: f64, source: u32, weight: f64, out: &mut Rows) {
     let n_p = ctx.own_pred.len();
     let mut slack = None;
     for k in (1..=ctx.n_c.min(n_p)).chain(std::iter::once(n_p).filter(|&k| k > ctx.n_c)) {
         if ctx.out_of_reach(n, c, k) {
             continue;
         }
-        let s = *slack.get_or_insert_with(|| out.new_slack(HARD_SLACK_WEIGHT, true));
+        let s = *slack.get_or_insert_with(|| out.new_slack(weight, true));
         out.rows.push(HalfPlane { k, slack: Some(s), n, c, source });
     }
 }

@@ -1,10 +1,10 @@
-//! The planner's overlap p computed on polygons (geo, explored tiles) agrees with the engine's
+//! The planner's overlap p computed on polygons (exact rectangle unions, the planner's explored polygon) agrees with the engine's
 //! coverage raster on a recorded reference run.
 //!
 //! Setup: an N = 4 reference mission (seed 3) records every step's footprints. At sample steps
 //! t, the explored set is "everything first covered at or before t − K" (K = 400 steps, so the
 //! current shape partly overlaps earlier passes and the top border): on the polygon side the
-//! union shapes of steps 0…t−K committed to `ExploredTiles`; on the raster side the cells covered
+//! union shapes of steps 0…t−K committed to `Explored`; on the raster side the cells covered
 //! after step t − K (its exact covered bits, kept then: `first_step` holds the step of the 1 m map
 //! cell, too coarse for this). p of the current union shape projected by d_x = +0.1 m is computed both
 //! ways. Stated tolerance: 1.5 percentage points (raster cell 0.1 m: each boundary moves by at
@@ -13,7 +13,7 @@ use swarmcover::coverage::NEVER;
 use swarmcover::geometry::Rect;
 use swarmcover::union_area::union_area_m2;
 use swarmcover::{ScenarioConfig, World};
-use swarmcover_control::planner::{overlap_pct_on, union_shape, ExploredTiles};
+use swarmcover_control::planner::{overlap_pct_on, union_shape, Explored};
 use swarmcover_control::{ReferenceController, Variant};
 
 const TOL_PCT: f64 = 1.5;
@@ -87,10 +87,9 @@ fn polygon_p_matches_raster_p() {
         }
         if samples.contains(&t) {
             let upto = t - k_lag;
-            let mut tiles = ExploredTiles::new(cfg.area.width_m, cfg.area.height_m);
-            for fps in &history[..=upto] {
-                tiles.commit(&union_shape(fps));
-            }
+            let mut tiles = Explored::new(cfg.area.width_m, cfg.area.height_m);
+            let shapes: Vec<_> = history[..=upto].iter().map(|fps| union_shape(fps)).collect();
+            tiles.commit(&shapes);
             let cur = w.footprints();
             let p_poly = overlap_pct_on(&tiles, cfg.area.height_m, &union_shape(cur), 0.1);
             let p_rast = raster_p(&w, cur, 0.1, &covered_then[&upto]);

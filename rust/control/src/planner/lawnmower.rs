@@ -22,12 +22,14 @@
 //! push the swarm further down and leave a gap above it. The reference over the NMPC horizon is
 //! the planner's step extrapolated, X̄(t+k) = X_1(t) + k·(d_x, d_y), clipped to the area.
 //!
-//! **Keeping polygon operations cheap.** The overall polygon is stored split into square tiles
-//! (default 10 m): each tile holds the union of the committed shapes clipped to it, and a tile
-//! that becomes fully covered is replaced by its rectangle. Tiles are disjoint, so
-//! area(P ∩ explored) = Σ_tiles area(P ∩ tile), and a step only touches the few tiles under the
-//! union shape: the cost does not grow with the explored area (measured in `benches/planner.rs`).
-//! Every polygon is built counter-clockwise (`Rect::to_polygon`), which `unary_union` requires.
+//! **Exact rectilinear geometry.** Footprints are axis-aligned squares, so the union shape and
+//! the overall polygon are rectilinear unions of rectangles. The union shape is kept as its
+//! footprints ([`UnionShape`]) and the overall polygon as vertical slabs of y-intervals
+//! ([`super::slabs::SlabSet`]); every area of Algorithm 1 (p, the part beyond the top border,
+//! the part beyond a lateral border while turning) is exact up to floating point, and a step
+//! only visits the slabs under the union shape, so its cost does not grow with the explored
+//! area (`benches/nmpc.rs`, `planner_step_early` / `_late`). docs/decisions.md has the history
+//! (general polygon overlays and square tiles before).
 //!
 //! **Frames.** The borders of Algorithm 1 (the lateral borders where a pass ends, the top border
 //! whose far side counts as overlap) are a [`Frame`] passed at every step: the area's rectangle
@@ -35,171 +37,115 @@
 
 use std::collections::VecDeque;
 
-use geo::{coord, Area, BooleanOps, BoundingRect, MultiPolygon, Polygon, Rect, Translate};
 use serde::{Deserialize, Serialize};
 use swarmcover::config::PlannerConfig;
 use swarmcover::geometry::Rect as FRect;
+use swarmcover::union_area::union_area_m2;
 
-/// Side of the explored-polygon tiles, metres.
-pub const TILE_M: f64 = 10.0;
+use super::slabs::{union_area_within, SlabSet};
 
 /// Released shapes are merged and committed this many at a time (they are ≥ `recent_steps`
-/// old and behind the swarm, so the lag of ≤ 16 steps does not touch p). Committing one
-/// shape per step cost ~9 tile intersections and unions per step.
+/// old and behind the swarm, so the lag of ≤ 16 steps does not touch p).
 pub const COMMIT_BATCH: usize = 16;
 
-fn rect_poly(x0: f64, y0: f64, x1: f64, y1: f64) -> Polygon<f64> {
-    Rect::new(coord! { x: x0, y: y0 }, coord! { x: x1, y: y1 }).to_polygon()
+/// The union shape of one step: its footprints of positive area, their bounding box
+/// [x0, y0, x1, y1] and the union's area (m²).
+#[derive(Clone, Debug, PartialEq)]
+pub struct UnionShape {
+    rects: Vec<FRect>,
+    bbox: Option<[f64; 4]>,
+    area_m2: f64,
 }
 
-/// The union shape of a set of footprints (all polygons CCW, as `unary_union` requires).
-pub fn union_shape(footprints: &[FRect]) -> MultiPolygon<f64> {
-    let polys: Vec<Polygon<f64>> = footprints
-        .iter()
-        .filter(|r| r.width() > 0.0 && r.height() > 0.0)
-        .map(|r| rect_poly(r.x0, r.y0, r.x1, r.y1))
-        .collect();
-    geo::unary_union(polys.iter())
+impl UnionShape {
+    pub fn rects(&self) -> &[FRect] {
+        &self.rects
+    }
+    /// Bounding box [x0, y0, x1, y1]; None for an empty shape.
+    pub fn bbox(&self) -> Option<[f64; 4]> {
+        self.bbox
+    }
+    pub fn area_m2(&self) -> f64 {
+        self.area_m2
+    }
+    /// The shape moved by `dx` along x.
+    pub fn translated(&self, dx: f64) -> UnionShape {
+        UnionShape {
+            rects: self.rects.iter().map(|r| FRect { x0: r.x0 + dx, x1: r.x1 + dx, ..*r }).collect(),
+            bbox: self.bbox.map(|b| [b[0] + dx, b[1], b[2] + dx, b[3]]),
+            area_m2: self.area_m2,
+        }
+    }
+    /// Area of the shape inside the box [x0, y0, x1, y1], m².
+    pub fn area_within(&self, b: [f64; 4]) -> f64 {
+        union_area_within(&self.rects, &FRect { x0: b[0], y0: b[1], x1: b[2], y1: b[3] })
+    }
 }
 
-fn bbox(mp: &MultiPolygon<f64>) -> Option<[f64; 4]> {
-    mp.bounding_rect()
-        .map(|r| [r.min().x, r.min().y, r.max().x, r.max().y])
+/// The union shape of a set of footprints.
+pub fn union_shape(footprints: &[FRect]) -> UnionShape {
+    let rects: Vec<FRect> = footprints.iter().copied().filter(|r| r.width() > 0.0 && r.height() > 0.0).collect();
+    let bbox = rects.iter().fold(None, |acc: Option<[f64; 4]>, r| {
+        Some(match acc {
+            None => [r.x0, r.y0, r.x1, r.y1],
+            Some(b) => [b[0].min(r.x0), b[1].min(r.y0), b[2].max(r.x1), b[3].max(r.y1)],
+        })
+    });
+    let area_m2 = union_area_m2(&rects);
+    UnionShape { rects, bbox, area_m2 }
 }
 
 fn boxes_meet(a: &[f64; 4], b: &[f64; 4]) -> bool {
     a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3]
 }
 
-/// The overall (explored) polygon, split into disjoint square tiles over the area.
+/// The overall (explored) polygon of Algorithm 1: the committed union shapes, clipped to the
+/// area's extent [0, w] × [0, h].
 #[derive(Clone, Debug)]
-pub struct ExploredTiles {
+pub struct Explored {
     w: f64,
     h: f64,
-    nx: usize,
-    ny: usize,
-    tiles: Vec<Option<MultiPolygon<f64>>>,
-    full: Vec<bool>,
-    area: f64,
+    set: SlabSet,
 }
 
-impl ExploredTiles {
+impl Explored {
     pub fn new(w: f64, h: f64) -> Self {
-        let nx = ((w / TILE_M).ceil() as usize).max(1);
-        let ny = ((h / TILE_M).ceil() as usize).max(1);
-        ExploredTiles {
-            w,
-            h,
-            nx,
-            ny,
-            tiles: vec![None; nx * ny],
-            full: vec![false; nx * ny],
-            area: 0.0,
-        }
+        Explored { w, h, set: SlabSet::new() }
     }
     pub fn clear(&mut self) {
-        self.tiles.iter_mut().for_each(|t| *t = None);
-        self.full.iter_mut().for_each(|f| *f = false);
-        self.area = 0.0;
-    }
-    fn tile_rect(&self, i: usize, j: usize) -> [f64; 4] {
-        [
-            i as f64 * TILE_M,
-            j as f64 * TILE_M,
-            ((i + 1) as f64 * TILE_M).min(self.w),
-            ((j + 1) as f64 * TILE_M).min(self.h),
-        ]
-    }
-    fn tiles_under(&self, b: &[f64; 4]) -> impl Iterator<Item = (usize, usize)> + use<> {
-        let i0 = ((b[0] / TILE_M).floor().max(0.0) as usize).min(self.nx - 1);
-        let i1 = ((b[2] / TILE_M).floor().max(0.0) as usize).min(self.nx - 1);
-        let j0 = ((b[1] / TILE_M).floor().max(0.0) as usize).min(self.ny - 1);
-        let j1 = ((b[3] / TILE_M).floor().max(0.0) as usize).min(self.ny - 1);
-        (j0..=j1).flat_map(move |j| (i0..=i1).map(move |i| (i, j)))
+        self.set.clear();
     }
     /// Explored area, m² (inside the map).
     pub fn area_m2(&self) -> f64 {
-        self.area
+        self.set.area_m2()
     }
-    /// Number of polygon vertices stored (cost indicator).
+    /// Corners of the rectangles the explored polygon is stored as (cost indicator).
     pub fn vertex_count(&self) -> usize {
-        use geo::CoordsIter;
-        self.tiles.iter().flatten().map(|t| t.coords_count()).sum()
+        self.set.corner_count()
     }
-    /// Adds a shape to the explored polygon.
-    pub fn commit(&mut self, shape: &MultiPolygon<f64>) {
-        let Some(b) = bbox(shape) else { return };
-        for (i, j) in self.tiles_under(&b) {
-            let idx = j * self.nx + i;
-            if self.full[idx] {
-                continue;
-            }
-            let t = self.tile_rect(i, j);
-            if !boxes_meet(&t, &b) {
-                continue;
-            }
-            let tp = rect_poly(t[0], t[1], t[2], t[3]);
-            let piece = shape.intersection(&tp);
-            if piece.0.is_empty() {
-                continue;
-            }
-            let old_area = self.tiles[idx].as_ref().map_or(0.0, |p| p.unsigned_area());
-            let merged = match &self.tiles[idx] {
-                Some(p) => p.union(&piece),
-                None => piece,
-            };
-            let a = merged.unsigned_area();
-            let tile_area = (t[2] - t[0]) * (t[3] - t[1]);
-            if a >= tile_area * (1.0 - 1e-9) {
-                self.full[idx] = true;
-                self.tiles[idx] = Some(MultiPolygon(vec![tp]));
-                self.area += tile_area - old_area;
-            } else {
-                self.area += a - old_area;
-                self.tiles[idx] = Some(merged);
-            }
-        }
+    /// Adds shapes to the explored polygon.
+    pub fn commit(&mut self, shapes: &[UnionShape]) {
+        let extent = FRect { x0: 0.0, y0: 0.0, x1: self.w, y1: self.h };
+        let rects: Vec<FRect> = shapes.iter().flat_map(|s| s.rects.iter().filter_map(|r| r.intersection(&extent))).collect();
+        self.set.insert(&rects);
     }
     /// area(shape ∩ explored), m².
-    pub fn overlap_area_m2(&self, shape: &MultiPolygon<f64>) -> f64 {
-        let Some(b) = bbox(shape) else { return 0.0 };
-        let mut s = 0.0;
-        for (i, j) in self.tiles_under(&b) {
-            let idx = j * self.nx + i;
-            let Some(tp) = &self.tiles[idx] else { continue };
-            let t = self.tile_rect(i, j);
-            if !boxes_meet(&t, &b) {
-                continue;
-            }
-            s += if self.full[idx] {
-                shape
-                    .intersection(&rect_poly(t[0], t[1], t[2], t[3]))
-                    .unsigned_area()
-            } else {
-                shape.intersection(tp).unsigned_area()
-            };
-        }
-        s
+    pub fn overlap_area_m2(&self, shape: &UnionShape) -> f64 {
+        self.set.overlap_area_m2(&shape.rects)
     }
 }
 
 /// p of Algorithm 1 against `explored` for `shape` projected by `dx` along x: the percentage of
 /// the projection inside the explored polygon or above the top border y = `height`.
-pub fn overlap_pct_on(
-    explored: &ExploredTiles,
-    height: f64,
-    shape: &MultiPolygon<f64>,
-    dx: f64,
-) -> f64 {
-    let proj = shape.translate(dx, 0.0);
-    let total = proj.unsigned_area();
+pub fn overlap_pct_on(explored: &Explored, height: f64, shape: &UnionShape, dx: f64) -> f64 {
+    let proj = shape.translated(dx);
+    let total = proj.area_m2();
     if total <= 0.0 {
         return 0.0;
     }
-    let Some(b) = bbox(&proj) else { return 0.0 };
+    let Some(b) = proj.bbox() else { return 0.0 };
     let above = if b[3] > height {
-        proj.intersection(&rect_poly(b[0] - 1.0, height, b[2] + 1.0, b[3] + 1.0))
-            .unsigned_area()
+        proj.area_within([b[0] - 1.0, height, b[2] + 1.0, b[3] + 1.0])
     } else {
         0.0
     };
@@ -236,16 +182,15 @@ pub struct Lawnmower {
     passes_ended: u64,
     turn_left: u64,
     step: u64,
-    recent: VecDeque<(u64, [f64; 4], MultiPolygon<f64>)>,
-    /// Shapes released from `recent`, merged and committed [`COMMIT_BATCH`] at a time.
-    pending: Vec<MultiPolygon<f64>>,
-    explored: ExploredTiles,
+    recent: VecDeque<(u64, [f64; 4], UnionShape)>,
+    /// Shapes released from `recent`, committed [`COMMIT_BATCH`] at a time.
+    pending: Vec<UnionShape>,
+    explored: Explored,
     last: PlannerOutput,
 }
 
 impl Lawnmower {
-    /// Algorithm 1 over an area of `width_m` × `height_m` (the explored polygon's extent; the
-    /// tile count is checked by the caller, [`super::check_plan_size`]).
+    /// Algorithm 1 over an area of `width_m` × `height_m` (the explored polygon's extent).
     pub fn new(cfg: &PlannerConfig, width_m: f64, height_m: f64) -> Self {
         Lawnmower {
             cfg: cfg.clone(),
@@ -255,7 +200,7 @@ impl Lawnmower {
             step: 0,
             recent: VecDeque::new(),
             pending: vec![],
-            explored: ExploredTiles::new(width_m, height_m),
+            explored: Explored::new(width_m, height_m),
             last: PlannerOutput {
                 dx: 0.0,
                 dy: 0.0,
@@ -281,17 +226,16 @@ impl Lawnmower {
             flip: 0,
         };
     }
-    /// Merges the released shapes (one `unary_union`) and commits them to the tiles.
+    /// Commits the released shapes to the explored polygon (one slab merge).
     fn flush_pending(&mut self) {
         if self.pending.is_empty() {
             return;
         }
-        let merged = geo::unary_union(self.pending.iter().flat_map(|m| m.0.iter()));
-        self.explored.commit(&merged);
+        self.explored.commit(&self.pending);
         self.pending.clear();
     }
 
-    pub fn explored(&self) -> &ExploredTiles {
+    pub fn explored(&self) -> &Explored {
         &self.explored
     }
     pub fn last(&self) -> PlannerOutput {
@@ -319,7 +263,7 @@ impl Lawnmower {
     pub fn observe(&mut self, footprints: &[FRect]) {
         self.step += 1;
         let shape = union_shape(footprints);
-        if let Some(b) = bbox(&shape) {
+        if let Some(b) = shape.bbox() {
             self.release_recent(&b);
             self.recent.push_back((self.step, b, shape));
         }
@@ -329,15 +273,15 @@ impl Lawnmower {
     /// bounding box `b`.
     fn release_recent(&mut self, b: &[f64; 4]) {
         let min_age = self.cfg.recent_steps as u64;
-        let mut keep = VecDeque::with_capacity(self.recent.len());
-        while let Some((s, rb, poly)) = self.recent.pop_front() {
-            if self.step - s >= min_age && !boxes_meet(&rb, b) {
+        // `recent` is in step order: only its front is old enough.
+        let mut i = 0;
+        while i < self.recent.len() && self.step - self.recent[i].0 >= min_age {
+            if boxes_meet(&self.recent[i].1, b) {
+                i += 1;
+            } else if let Some((_, _, poly)) = self.recent.remove(i) {
                 self.pending.push(poly);
-            } else {
-                keep.push_back((s, rb, poly));
             }
         }
-        self.recent = keep;
         if self.pending.len() >= COMMIT_BATCH {
             self.flush_pending();
         }
@@ -345,7 +289,7 @@ impl Lawnmower {
 
     /// p of Algorithm 1 for the current union shape projected by `dx`: the percentage of it in
     /// the explored polygon or beyond the top border `y_top`.
-    pub fn overlap_pct(&self, shape: &MultiPolygon<f64>, dx: f64, y_top: f64) -> f64 {
+    pub fn overlap_pct(&self, shape: &UnionShape, dx: f64, y_top: f64) -> f64 {
         overlap_pct_on(&self.explored, y_top, shape, dx)
     }
 
@@ -355,7 +299,7 @@ impl Lawnmower {
     pub fn step(&mut self, footprints: &[FRect], advance: bool, frame: &Frame) -> PlannerOutput {
         self.step += 1;
         let shape = union_shape(footprints);
-        let Some(b) = bbox(&shape) else {
+        let Some(b) = shape.bbox() else {
             self.last = PlannerOutput {
                 dx: 0.0,
                 dy: 0.0,
@@ -379,19 +323,15 @@ impl Lawnmower {
             }
         } else if self.turn_left > 0 {
             // Turning phase: down at d_ymax, d_x pushes the part beyond the lateral border back.
-            let area = shape.unsigned_area().max(1e-12);
+            let area = shape.area_m2().max(1e-12);
             let beyond = if dir > 0.0 {
                 if b[2] > frame.x_hi {
-                    shape
-                        .intersection(&rect_poly(frame.x_hi, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0))
-                        .unsigned_area()
+                    shape.area_within([frame.x_hi, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0])
                 } else {
                     0.0
                 }
             } else if b[0] < frame.x_lo {
-                shape
-                    .intersection(&rect_poly(b[0] - 1.0, b[1] - 1.0, frame.x_lo, b[3] + 1.0))
-                    .unsigned_area()
+                shape.area_within([b[0] - 1.0, b[1] - 1.0, frame.x_lo, b[3] + 1.0])
             } else {
                 0.0
             };
@@ -465,20 +405,20 @@ mod tests {
             FRect::square(40.0, 40.0, 4.0),
         ];
         let u = union_shape(&r);
-        assert!((u.unsigned_area() - (150.0 + 16.0)).abs() < 1e-9);
+        assert_eq!(u.area_m2(), 150.0 + 16.0);
         assert_eq!(swarmcover::union_area::union_area_m2(&r), 166.0);
     }
 
     #[test]
-    fn tiles_sum_to_the_union_and_stay_small() {
-        let mut t = ExploredTiles::new(100.0, 100.0);
+    fn explored_area_and_overlap_are_exact() {
+        let mut t = Explored::new(100.0, 100.0);
         let mut all = vec![];
         for k in 0..400 {
             let x = 5.0 + 0.2 * k as f64;
             let z = 8.0 + 3.0 * ((k as f64) * 0.05).sin();
             let r = FRect::square(x, 80.0, z);
             all.push(r);
-            t.commit(&union_shape(&[r]));
+            t.commit(&[union_shape(&[r])]);
         }
         let exact = swarmcover::union_area::union_area_m2(&all);
         assert!(

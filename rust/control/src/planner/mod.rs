@@ -4,6 +4,7 @@
 //! | file | what |
 //! |---|---|
 //! | [`lawnmower`] | Algorithm 1: union shape, explored polygon, p, d_x/d_y, turning, flip, in a [`Frame`] |
+//! | [`slabs`] | exact unions of axis-aligned rectangles as vertical slabs (the union shape's and explored polygon's areas) |
 //! | [`decompose`] | free space E eroded by β on rows, boustrophedon cells and their adjacency |
 //! | [`transit`] | shortest paths through E (Dijkstra on δ nodes, string pulling) |
 //! | [`cells`] | the tour over the cells, transits, Algorithm 1 per cell |
@@ -16,10 +17,11 @@ pub mod altitude;
 pub mod cells;
 pub mod decompose;
 pub mod lawnmower;
+pub mod slabs;
 pub mod transit;
 
 pub use cells::{CellPlanner, TourCounts};
-pub use lawnmower::{overlap_pct_on, union_shape, ExploredTiles, Frame, Lawnmower, PlannerOutput, COMMIT_BATCH, TILE_M};
+pub use lawnmower::{overlap_pct_on, union_shape, Explored, Frame, Lawnmower, PlannerOutput, UnionShape, COMMIT_BATCH};
 
 use swarmcover::geometry::Rect as FRect;
 use swarmcover::map::Map;
@@ -28,23 +30,10 @@ use swarmcover::ScenarioConfig;
 use crate::error::ControlError;
 use decompose::{Decomposition, Obstacles};
 
-/// Largest number of explored-polygon tiles (`TILE_M` squares over the area's extent).
-pub const MAX_PLANNER_TILES: f64 = 4.0e6;
 /// Most rows × columns of the decomposition and transit grid; δ grows to stay below.
 pub const MAX_PLAN_NODES: f64 = 2.0e6;
 /// Finest row height δ of the decomposition, metres.
 pub const MIN_ROW_M: f64 = 0.5;
-
-/// Checks the explored-polygon tile grid of a `width_m` × `height_m` extent against its limit.
-pub fn check_plan_size(width_m: f64, height_m: f64) -> Result<(), ControlError> {
-    let tiles = (width_m / TILE_M).ceil().max(1.0) * (height_m / TILE_M).ceil().max(1.0);
-    if tiles > MAX_PLANNER_TILES {
-        return Err(ControlError::Plan(format!(
-            "the area's extent {width_m} m x {height_m} m needs {tiles:.0} planner tiles of {TILE_M} m, above the limit of {MAX_PLANNER_TILES:.0}"
-        )));
-    }
-    Ok(())
-}
 
 /// The erosion β of the leader's free space: half a footprint at z_min (one footprint fits
 /// across the free space) and at least R_safe, metres.
@@ -73,7 +62,6 @@ impl Planner {
     /// [`ControlError::Plan`].
     pub fn new(cfg: &ScenarioConfig, map: &Map) -> Result<Planner, ControlError> {
         let bounds = map.bounds();
-        check_plan_size(bounds.x1, bounds.y1)?;
         let lawn = Lawnmower::new(&cfg.planner, bounds.x1, bounds.y1);
         if map.plain {
             return Ok(Planner::Rect { lawn, bounds });
@@ -121,7 +109,7 @@ impl Planner {
             Planner::Cells { plan, .. } => plan.lawnmower(),
         }
     }
-    pub fn explored(&self) -> &ExploredTiles {
+    pub fn explored(&self) -> &Explored {
         self.lawnmower().explored()
     }
     /// The map planner's tour counts (zero on the rectangle).
