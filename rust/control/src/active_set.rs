@@ -18,9 +18,10 @@
 //! Every step raises the dual objective, so no working set repeats (finite termination in exact
 //! arithmetic); an iteration cap guards against rounding.
 //!
-//! The QR is recomputed from scratch at every iteration instead of updated with Givens rotations
-//! (as GI and quadprog do): with n ≤ 12 and |W| ≤ n it is a few hundred flops, and it keeps the
-//! code short and free of accumulated update error.
+//! The QR is kept for the working set in order: adding a row appends one Householder reflector,
+//! dropping the k-th row keeps the first k reflectors and appends the rest again (no Givens
+//! downdates, as GI and quadprog use): the factors are those of a factorisation from scratch,
+//! free of accumulated update error, and L⁻¹a_j is computed once per row.
 //!
 //! **Warm start.** The previous control step's active set (`warm`, row indices) is taken as W₀:
 //! its rows are added while linearly independent, the equality-constrained minimiser is solved,
@@ -171,40 +172,49 @@ struct Qr {
 }
 
 impl Qr {
-    /// QR of the columns `cols` (each of length n); None when a column depends on the previous
-    /// ones (|R_jj| ≤ 1e-10·‖column‖).
-    fn new(n: usize, cols: &[Vn]) -> Option<Qr> {
-        let m = cols.len();
-        if m > n {
-            return None;
+    /// The QR of no columns.
+    fn empty(n: usize) -> Qr {
+        Qr { n, m: 0, v: [[0.0; MAX_N]; MAX_N], beta: [0.0; MAX_N], r: [[0.0; MAX_N]; MAX_N] }
+    }
+
+    /// Appends column `col` (length n): one more Householder reflector. False, and nothing
+    /// changes, when there are already n columns or `col` depends on the previous ones
+    /// (|R_jj| ≤ 1e-10·‖col‖). The reflectors of the first k columns depend on those columns
+    /// only, so appending one at a time gives the same factors as factoring all at once, and
+    /// keeping the first k reflectors ([`Self::truncate`]) is the QR of the first k columns.
+    fn push(&mut self, col: &Vn) -> bool {
+        let (n, j) = (self.n, self.m);
+        if j >= n {
+            return false;
         }
-        let mut a = [[0.0; MAX_N]; MAX_N]; // a[j] = column j
-        a[..m].copy_from_slice(cols);
-        let mut qr = Qr { n, m, v: [[0.0; MAX_N]; MAX_N], beta: [0.0; MAX_N], r: [[0.0; MAX_N]; MAX_N] };
-        for j in 0..m {
-            let norm_col: f64 = cols[j][..n].iter().map(|x| x * x).sum::<f64>().sqrt();
-            // Apply the previous reflectors to column j.
-            let mut c = a[j];
-            for i in 0..j {
-                qr.reflect(i, &mut c);
-            }
-            let sigma: f64 = c[j..n].iter().map(|x| x * x).sum::<f64>().sqrt();
-            if !(sigma > 1e-10 * norm_col) {
-                return None;
-            }
-            let alpha = if c[j] > 0.0 { -sigma } else { sigma };
-            let mut v = [0.0; MAX_N];
-            v[j] = c[j] - alpha;
-            v[j + 1..n].copy_from_slice(&c[j + 1..n]);
-            let vv: f64 = v[j..n].iter().map(|x| x * x).sum();
-            qr.v[j] = v;
-            qr.beta[j] = if vv > 0.0 { 2.0 / vv } else { 0.0 };
-            for i in 0..j {
-                qr.r[i][j] = c[i];
-            }
-            qr.r[j][j] = alpha;
+        let norm_col: f64 = col[..n].iter().map(|x| x * x).sum::<f64>().sqrt();
+        // Apply the previous reflectors to the column.
+        let mut c = *col;
+        for i in 0..j {
+            self.reflect(i, &mut c);
         }
-        Some(qr)
+        let sigma: f64 = c[j..n].iter().map(|x| x * x).sum::<f64>().sqrt();
+        if !(sigma > 1e-10 * norm_col) {
+            return false;
+        }
+        let alpha = if c[j] > 0.0 { -sigma } else { sigma };
+        let mut v = [0.0; MAX_N];
+        v[j] = c[j] - alpha;
+        v[j + 1..n].copy_from_slice(&c[j + 1..n]);
+        let vv: f64 = v[j..n].iter().map(|x| x * x).sum();
+        self.v[j] = v;
+        self.beta[j] = if vv > 0.0 { 2.0 / vv } else { 0.0 };
+        for i in 0..j {
+            self.r[i][j] = c[i];
+        }
+        self.r[j][j] = alpha;
+        self.m += 1;
+        true
+    }
+
+    /// Keeps the first `k` columns.
+    fn truncate(&mut self, k: usize) {
+        self.m = self.m.min(k);
     }
 
     /// c ← H_i c with H_i = I − β_i v_i v_iᵀ.
@@ -263,9 +273,14 @@ struct State<'a> {
     n: usize,
     chol: Chol,
     rows: &'a [Row],
+    /// L⁻¹a_j of every row (the columns of B).
+    la: Vec<Vn>,
     x: Vn,
     active: Vec<usize>,
     u: Vec<f64>,
+    /// QR of B for the first `qr_valid` rows of `active` ([`State::factor`] brings it up to date).
+    qr: Qr,
+    qr_valid: usize,
 }
 
 fn dot(n: usize, a: &Vn, b: &Vn) -> f64 {
@@ -273,19 +288,34 @@ fn dot(n: usize, a: &Vn, b: &Vn) -> f64 {
 }
 
 impl State<'_> {
-    /// B = L⁻¹A_Wᵀ for the working set (plus `extra`, when given) and its QR.
-    fn factor(&self, extra: Option<usize>) -> Option<Qr> {
-        let mut cols = [[0.0; MAX_N]; MAX_N];
-        let mut m = 0;
-        for &j in self.active.iter().chain(extra.iter()) {
-            if m == MAX_N {
-                return None;
+    /// The QR of B = L⁻¹A_Wᵀ for the working set: the valid prefix kept, the rest appended.
+    /// Not certified when a column depends on the previous ones.
+    fn factor(&mut self) -> Result<(), Failure> {
+        self.qr.truncate(self.qr_valid);
+        for k in self.qr_valid..self.active.len() {
+            if !self.qr.push(&self.la[self.active[k]]) {
+                return Err(Failure::NotCertified);
             }
-            cols[m] = self.rows[j].a;
-            self.chol.solve_l(&mut cols[m]);
-            m += 1;
+            self.qr_valid = k + 1;
         }
-        Qr::new(self.n, &cols[..m])
+        Ok(())
+    }
+
+    /// Adds row `j` to the working set when its column is independent of the working set's
+    /// (its QR is extended on the way).
+    fn try_add(&mut self, j: usize) -> bool {
+        if self.factor().is_err() || !self.qr.push(&self.la[j]) {
+            return false;
+        }
+        self.active.push(j);
+        self.qr_valid = self.active.len();
+        true
+    }
+
+    /// Removes the `k`-th row of the working set.
+    fn remove(&mut self, k: usize) {
+        self.active.remove(k);
+        self.qr_valid = self.qr_valid.min(k);
     }
 
     /// The minimiser on the working set's equality manifold and its multipliers:
@@ -312,8 +342,7 @@ impl State<'_> {
     /// GI's directions for adding row p: (z, r, whether z = 0 because a_p depends on W).
     fn directions(&self, qr: &Qr, p: usize) -> (Vn, Vn, bool) {
         let n = self.n;
-        let mut d = self.rows[p].a;
-        self.chol.solve_l(&mut d);
+        let mut d = self.la[p];
         let dn: f64 = d[..n].iter().map(|x| x * x).sum::<f64>().sqrt();
         qr.qt(&mut d);
         let r = qr.solve_r(&d);
@@ -349,10 +378,19 @@ impl State<'_> {
 
 /// min ½xᵀPx + qᵀx s.t. rows (module docs), warm-started from the row indices `warm`.
 pub fn solve(p: &DMatrix<f64>, q: &DVector<f64>, rows: &[Row], warm: &[usize], s: &Settings) -> Result<Solution, Failure> {
-    let chol = Chol::new(p).ok_or(Failure::NotPositiveDefinite)?;
+    solve_with_ray(p, q, rows, warm, s).map_err(|(f, _)| f)
+}
+
+/// [`solve`], with a Farkas certificate when the rows are infeasible: weights y ≥ 0 on rows
+/// (row index, weight) with Σ y_j a_j = 0 and Σ y_j b_j > 0 (no x meets them all). From GI's
+/// dual step: the row p to add depends on the working set, a_p = Σ r_k a_k with every r_k ≤ 0,
+/// so y_p = 1, y_k = −r_k.
+pub fn solve_with_ray(p: &DMatrix<f64>, q: &DVector<f64>, rows: &[Row], warm: &[usize], s: &Settings) -> Result<Solution, (Failure, Vec<(usize, f64)>)> {
+    let fail = |f: Failure| (f, vec![]);
+    let chol = Chol::new(p).ok_or(fail(Failure::NotPositiveDefinite))?;
     let n = chol.n;
     if q.len() != n {
-        return Err(Failure::NotPositiveDefinite);
+        return Err(fail(Failure::NotPositiveDefinite));
     }
     let mut x0 = [0.0; MAX_N];
     for i in 0..n {
@@ -360,19 +398,27 @@ pub fn solve(p: &DMatrix<f64>, q: &DVector<f64>, rows: &[Row], warm: &[usize], s
     }
     chol.solve_l(&mut x0);
     chol.solve_lt(&mut x0);
-    let mut st = State { n, chol, rows, x: x0, active: Vec::with_capacity(n), u: Vec::with_capacity(n) };
+    let la = rows
+        .iter()
+        .map(|r| {
+            let mut c = r.a;
+            chol.solve_l(&mut c);
+            c
+        })
+        .collect();
+    let mut st = State { n, chol, rows, la, x: x0, active: Vec::with_capacity(n), u: Vec::with_capacity(n), qr: Qr::empty(n), qr_valid: 0 };
     let mut iterations = 0;
-    warm_start(&mut st, &x0, warm, s, &mut iterations)?;
+    warm_start(&mut st, &x0, warm, s, &mut iterations).map_err(fail)?;
     // Dual iteration (module docs).
     while let Some(p) = st.most_violated(1e-3 * s.feas_tol) {
         let mut u_p = 0.0;
         loop {
             iterations += 1;
             if iterations > s.max_iter {
-                return Err(Failure::IterationCap);
+                return Err(fail(Failure::IterationCap));
             }
-            let qr = st.factor(None).ok_or(Failure::NotCertified)?;
-            let (z, r, dependent) = st.directions(&qr, p);
+            st.factor().map_err(fail)?;
+            let (z, r, dependent) = st.directions(&st.qr, p);
             // Partial step: the first multiplier of W to reach zero.
             let mut t1 = f64::INFINITY;
             let mut drop = None;
@@ -389,7 +435,9 @@ pub fn solve(p: &DMatrix<f64>, q: &DVector<f64>, rows: &[Row], warm: &[usize], s
             let t2 = if dependent { f64::INFINITY } else { -s_p / dot(n, &z, &rows[p].a) };
             let t = t1.min(t2);
             if !t.is_finite() {
-                return Err(Failure::Infeasible);
+                let mut ray = vec![(p, 1.0)];
+                ray.extend(st.active.iter().zip(&r).map(|(&j, &rk)| (j, (-rk).max(0.0))));
+                return Err((Failure::Infeasible, ray));
             }
             for k in 0..st.active.len() {
                 st.u[k] = (st.u[k] - t * r[k]).max(0.0);
@@ -406,7 +454,7 @@ pub fn solve(p: &DMatrix<f64>, q: &DVector<f64>, rows: &[Row], warm: &[usize], s
                 break;
             }
             let k = drop.expect("a partial step drops a row");
-            st.active.remove(k);
+            st.remove(k);
             st.u.remove(k);
         }
     }
@@ -414,15 +462,15 @@ pub fn solve(p: &DMatrix<f64>, q: &DVector<f64>, rows: &[Row], warm: &[usize], s
     if certify(p, q, rows, &sol, s) {
         Ok(sol)
     } else {
-        Err(Failure::NotCertified)
+        Err(fail(Failure::NotCertified))
     }
 }
 
 /// Sets the working set from the guess `warm` (module docs, "Warm start").
 fn warm_start(st: &mut State<'_>, x0: &Vn, warm: &[usize], s: &Settings, iterations: &mut usize) -> Result<(), Failure> {
     for &j in warm {
-        if j < st.rows.len() && !st.active.contains(&j) && st.active.len() < st.n && st.factor(Some(j)).is_some() {
-            st.active.push(j);
+        if j < st.rows.len() && !st.active.contains(&j) && st.active.len() < st.n {
+            st.try_add(j);
         }
     }
     while !st.active.is_empty() {
@@ -430,12 +478,12 @@ fn warm_start(st: &mut State<'_>, x0: &Vn, warm: &[usize], s: &Settings, iterati
         if *iterations > s.max_iter {
             return Err(Failure::IterationCap);
         }
-        let qr = st.factor(None).ok_or(Failure::NotCertified)?;
-        let (x, u) = st.equality_point(&qr, x0);
+        st.factor()?;
+        let (x, u) = st.equality_point(&st.qr, x0);
         let worst = (0..u.len()).filter(|&k| u[k] < 0.0).min_by(|&a, &b| u[a].total_cmp(&u[b]));
         match worst {
             Some(k) => {
-                st.active.remove(k);
+                st.remove(k);
             }
             None => {
                 st.x = x;

@@ -131,6 +131,18 @@ pub struct NmpcProblem {
     pub u_lin: Vec<f64>,
 }
 
+/// First trial slack of [`NmpcProblem::active_set_qp_elastic`], metres.
+pub const ELASTIC_FIRST_SLACK_M: f64 = 1e-3;
+/// Secant steps of [`NmpcProblem::active_set_qp_elastic`] at most.
+pub const ELASTIC_MAX_STEPS: usize = 60;
+/// Relative duality gap at which [`NmpcProblem::active_set_qp_elastic`] accepts the upper end
+/// of a bracket on σ.
+pub const ELASTIC_OBJECTIVE_TOL: f64 = 1e-9;
+/// Width of the bracket on σ at which [`NmpcProblem::active_set_qp_elastic`] checks the gap, m.
+pub const ELASTIC_BRACKET_M: f64 = 1e-12;
+/// Slacks tried by [`NmpcProblem::active_set_qp_elastic`] at most.
+pub const ELASTIC_MAX_TRIES: usize = 3;
+
 /// Clarabel settings derived from the config.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SolverSettings {
@@ -546,6 +558,231 @@ impl NmpcProblem {
         }
     }
 
+    /// [`Self::active_set_qp`] where one slack may pay. When the rows of exactly one slack s
+    /// hold multipliers above its price c = c_σ·w_s at σ = 0 (or the rows have no point with
+    /// σ = 0 and s is the one cheapest slack), the optimum has σ_s > 0 with the multipliers of
+    /// s's rows summing to c (the optimality condition of σ_s). That sum is a non-increasing,
+    /// piecewise-linear function of σ_s in the QP with s's rows relaxed by σ_s (unbounded where
+    /// that QP becomes infeasible), so safeguarded secant steps on it (inside a bracket, else
+    /// bisection or growth), each QP solved by the active-set solver warm-started from the
+    /// last, find σ_s. The answer is accepted when the solver certified the relaxed QP, every
+    /// other slack's rows stay within their price, and either the sum is c to 1e-9 relative
+    /// (then these are the KKT conditions of the full QP in (U, σ)) or, where the sum jumps
+    /// across c (degenerate rows) or σ* is where the relaxed QP starts to have a point, hi of a
+    /// bracket (lo, hi] of width [`ELASTIC_BRACKET_M`] has a relative duality gap ≤
+    /// [`ELASTIC_OBJECTIVE_TOL`] against multipliers built from both ends
+    /// ([`Self::elastic_multipliers`], [`Self::duality_gap`]). Anything else (two slacks
+    /// needed, no certificate) goes to Clarabel. Returns the solution and the slacks.
+    pub fn active_set_qp_elastic(&self, p: &DMatrix<f64>, q: &DVector<f64>, rows: &[QpRow], warm: &[u64]) -> Result<(active_set::Solution, Vec<f64>), active_set::Failure> {
+        use active_set::Failure;
+        let settings = active_set::Settings::default();
+        let solve_at = |sigma: f64, slack: usize, warm_ix: &[usize]| {
+            let relaxed: Vec<Row> = rows
+                .iter()
+                .map(|r| Row { b: if r.slack == Some(slack) { r.row.b - sigma } else { r.row.b }, ..r.row })
+                .collect();
+            active_set::solve_with_ray(p, q, &relaxed, warm_ix, &settings)
+        };
+        let prices = |sol: &active_set::Solution| {
+            let mut price = vec![0.0; self.n_slack];
+            for (&j, &u) in sol.active.iter().zip(&sol.multipliers) {
+                if let Some(s) = rows[j].slack {
+                    price[s] += u;
+                }
+            }
+            price
+        };
+        let cap = |s: usize| self.slack_penalty * self.slack_weight[s];
+        let warm_ix: Vec<usize> = warm.iter().filter_map(|k| rows.iter().position(|r| r.key == *k)).collect();
+        // The slacks to try freeing, each with what is known at σ = 0: its multipliers (the
+        // slack's price is exceeded) or the Farkas ray (no point). A certified answer is the
+        // optimum whichever slack found it.
+        type Start = Result<active_set::Solution, Vec<(usize, f64)>>;
+        let (tries, start): (Vec<usize>, Start) = match solve_at(0.0, usize::MAX, &warm_ix) {
+            Ok(sol0) => {
+                let price0 = prices(&sol0);
+                let over: Vec<usize> = (0..self.n_slack).filter(|&s| price0[s] > cap(s)).collect();
+                if over.is_empty() {
+                    return Ok((sol0, vec![0.0; self.n_slack]));
+                }
+                (over, Ok(sol0))
+            }
+            // Only a slack whose rows carry the ray's weight can make a point appear; the
+            // cheapest first.
+            Err((Failure::Infeasible, ray)) => {
+                let mut on_ray: Vec<usize> = (0..self.n_slack).filter(|&s| ray.iter().any(|&(j, y)| y > 0.0 && rows[j].slack == Some(s))).collect();
+                on_ray.sort_by(|&a, &b| self.slack_weight[a].total_cmp(&self.slack_weight[b]));
+                (on_ray, Err(ray))
+            }
+            Err((e, _)) => return Err(e),
+        };
+        let mut failure = Failure::NotCertified;
+        for &slack in tries.iter().take(ELASTIC_MAX_TRIES) {
+            match self.elastic_search((p, q, rows), slack, &start, &solve_at, &prices) {
+                Ok(found) => return Ok(found),
+                Err(e) => failure = e,
+            }
+        }
+        Err(failure)
+    }
+
+    /// The search of [`Self::active_set_qp_elastic`] for the slack `slack` with f(0) = `f0`.
+    #[allow(clippy::too_many_arguments)]
+    fn elastic_search(
+        &self,
+        (p, q, rows): (&DMatrix<f64>, &DVector<f64>, &[QpRow]),
+        slack: usize,
+        start: &Result<active_set::Solution, Vec<(usize, f64)>>,
+        solve_at: &dyn Fn(f64, usize, &[usize]) -> Result<active_set::Solution, (active_set::Failure, Vec<(usize, f64)>)>,
+        prices: &dyn Fn(&active_set::Solution) -> Vec<f64>,
+    ) -> Result<(active_set::Solution, Vec<f64>), active_set::Failure> {
+        use active_set::Failure;
+        let cap = |s: usize| self.slack_penalty * self.slack_weight[s];
+        let c = cap(slack);
+        // f is non-increasing in σ: a bracket lo < σ* ≤ hi with f(lo) > 0 (or no point at lo)
+        // and f(hi) < 0, the solutions at both ends, and the last feasible point for secant steps.
+        // lo's certificate: its multipliers (f(lo) > 0) or a Farkas ray (no point at lo).
+        let mut lo: (f64, Option<Result<active_set::Solution, Vec<(usize, f64)>>>) = (0.0, Some(start.clone()));
+        let mut hi: Option<(f64, active_set::Solution)> = None;
+        let (mut last, mut warm_b) = match start {
+            Ok(sol0) => (Some((0.0, prices(sol0)[slack] - c)), sol0.active.clone()),
+            Err(_) => (None, vec![]),
+        };
+        let mut sigma = ELASTIC_FIRST_SLACK_M;
+        if let Err(ray) = start {
+            if let Some((bound, _)) = self.ray_bound(rows, slack, ray, 0.0) {
+                lo = (bound, Some(Err(ray.clone())));
+                sigma = bound + 0.5 * ELASTIC_BRACKET_M;
+            }
+        }
+        for _ in 0..ELASTIC_MAX_STEPS {
+            let mut secant = None;
+            let mut after_ray = None;
+            match solve_at(sigma, slack, &warm_b) {
+                Err((Failure::Infeasible, ray)) => match self.ray_bound(rows, slack, &ray, sigma) {
+                    Some((bound, true)) => {
+                        lo = (bound, Some(Err(ray)));
+                        after_ray = Some(bound + 0.5 * ELASTIC_BRACKET_M);
+                    }
+                    _ => lo = (sigma, Some(Err(ray))),
+                },
+                Err((e, _)) => return Err(e),
+                Ok(sol) => {
+                    let f = prices(&sol)[slack] - c;
+                    if f.abs() <= 1e-9 * (1.0 + c) {
+                        // The KKT conditions of the full QP, when the other slacks' rows keep
+                        // within their price.
+                        if (0..self.n_slack).any(|t| t != slack && prices(&sol)[t] > cap(t)) {
+                            return Err(Failure::NotCertified);
+                        }
+                        let mut sigmas = vec![0.0; self.n_slack];
+                        sigmas[slack] = sigma;
+                        return Ok((sol, sigmas));
+                    }
+                    secant = last.and_then(|(sp, fp)| {
+                        let slope = (f - fp) / (sigma - sp);
+                        (slope < 0.0).then(|| sigma - f / slope)
+                    });
+                    last = Some((sigma, f));
+                    warm_b = sol.active.clone();
+                    if f > 0.0 {
+                        lo = (sigma, Some(Ok(sol)));
+                    } else {
+                        hi = Some((sigma, sol));
+                    }
+                }
+            }
+            // σ* where the sum jumps across c (degenerate rows) or where the relaxed QP starts
+            // to have a point: accept hi's point as soon as a duality gap certifies it.
+            if let (Some(lo_cert), Some((h, hi_sol))) = (&lo.1, &hi) {
+                let mut sigmas = vec![0.0; self.n_slack];
+                sigmas[slack] = *h;
+                let lam = self.elastic_multipliers(rows, slack, lo_cert, hi_sol);
+                let cost = self.qp_objective(p, q, &hi_sol.x, &sigmas);
+                if lam.and_then(|lam| self.duality_gap(p, q, rows, &lam, cost)).is_some_and(|gap| gap <= ELASTIC_OBJECTIVE_TOL * (1.0 + cost.abs())) {
+                    let (_, sol) = hi.expect("checked");
+                    return Ok((sol, sigmas));
+                }
+                if h - lo.0 <= ELASTIC_BRACKET_M {
+                    return Err(Failure::NotCertified);
+                }
+            }
+            let h = hi.as_ref().map(|(h, _)| *h);
+            sigma = match (secant, h) {
+                _ if after_ray.is_some_and(|x| h.is_none_or(|h| x < h)) => after_ray.expect("checked"),
+                (Some(x), _) if x > lo.0 && h.is_none_or(|h| x < h) => x,
+                (_, Some(h)) => 0.5 * (lo.0 + h),
+                _ => 4.0 * sigma,
+            };
+        }
+        Err(Failure::IterationCap)
+    }
+
+    /// The least σ of the freed slack that Farkas ray `ray` (found at σ = `at`) does not rule
+    /// out: it proves "no point" wherever Σ y_j (b_j − σ [j ∈ slack]) > 0, i.e. for
+    /// σ < bᵀy / Σ_slack y. Returns (that bound, whether it lies beyond `at`); None when the
+    /// slack's rows carry none of the ray.
+    fn ray_bound(&self, rows: &[QpRow], slack: usize, ray: &[(usize, f64)], at: f64) -> Option<(f64, bool)> {
+        let s_y: f64 = ray.iter().filter(|(j, _)| rows[*j].slack == Some(slack)).map(|(_, y)| y).sum();
+        let b_y: f64 = ray.iter().map(|&(j, y)| y * rows[j].row.b).sum();
+        (s_y > 0.0).then(|| (b_y / s_y, b_y / s_y > at))
+    }
+
+    /// Multipliers of the full QP from the two ends of a bracket on the freed slack's σ, such
+    /// that that slack's rows sum to its price c: hi's multipliers (sum below c) mixed with lo's
+    /// (sum above c), or moved along lo's Farkas ray (lo had no point). None when no mix reaches
+    /// c or another slack's rows would exceed their price.
+    fn elastic_multipliers(&self, rows: &[QpRow], slack: usize, lo: &Result<active_set::Solution, Vec<(usize, f64)>>, hi: &active_set::Solution) -> Option<Vec<f64>> {
+        let dense = |pairs: &mut dyn Iterator<Item = (usize, f64)>| {
+            let mut lam = vec![0.0; rows.len()];
+            for (j, m) in pairs {
+                lam[j] += m;
+            }
+            lam
+        };
+        let group_sum = |lam: &[f64], s: usize| -> f64 { rows.iter().zip(lam).filter(|(r, _)| r.slack == Some(s)).map(|(_, l)| l).sum() };
+        let cap = |s: usize| self.slack_penalty * self.slack_weight[s];
+        let l_hi = dense(&mut hi.active.iter().copied().zip(hi.multipliers.iter().copied()));
+        let s_hi = group_sum(&l_hi, slack);
+        let lam: Vec<f64> = match lo {
+            Ok(sol) => {
+                let l_lo = dense(&mut sol.active.iter().copied().zip(sol.multipliers.iter().copied()));
+                let s_lo = group_sum(&l_lo, slack);
+                if !(s_lo > cap(slack) && cap(slack) > s_hi) {
+                    return None;
+                }
+                let theta = (cap(slack) - s_hi) / (s_lo - s_hi);
+                l_lo.iter().zip(&l_hi).map(|(a, b)| theta * a + (1.0 - theta) * b).collect()
+            }
+            Err(ray) => {
+                let y = dense(&mut ray.iter().copied());
+                let s_y = group_sum(&y, slack);
+                if !(s_y > 0.0) {
+                    return None;
+                }
+                let t = (cap(slack) - s_hi) / s_y;
+                l_hi.iter().zip(&y).map(|(a, b)| a + t * b).collect()
+            }
+        };
+        let within = (0..self.n_slack).all(|s| group_sum(&lam, s) <= cap(s) * (1.0 + 1e-12)) && lam.iter().all(|&l| l >= 0.0);
+        within.then_some(lam)
+    }
+
+    /// cost − g(λ) for dual-feasible multipliers λ ≥ 0 of the full QP (every slack's rows within
+    /// their price), g(λ) = −½(q − Aᵀλ)ᵀP⁻¹(q − Aᵀλ) + bᵀλ ≤ the optimum: a bound on how far a
+    /// point of cost `cost` is from optimal.
+    fn duality_gap(&self, p: &DMatrix<f64>, q: &DVector<f64>, rows: &[QpRow], lam: &[f64], cost: f64) -> Option<f64> {
+        let mut r = q.clone();
+        for (row, l) in rows.iter().zip(lam) {
+            for i in 0..self.nu() {
+                r[i] -= l * row.row.a[i];
+            }
+        }
+        let pr = p.clone().cholesky()?.solve(&r);
+        let g = -0.5 * r.dot(&pr) + rows.iter().zip(lam).map(|(row, l)| l * row.row.b).sum::<f64>();
+        Some(cost - g)
+    }
+
     /// The QP at `p`, `q` by Clarabel alone with tolerance `tol` (tests): x = [U; σ] and the
     /// status.
     pub fn clarabel_reference(&self, p: &DMatrix<f64>, q: &DVector<f64>, tol: f64) -> Result<(Vec<f64>, SolverStatus), String> {
@@ -677,15 +914,8 @@ impl NmpcProblem {
         let rows = if settings.active_set { self.qp_rows() } else { vec![] };
         let mut warm: Vec<u64> = warm.to_vec();
         let nu = self.nu();
-        let cl = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .presolve_enable(false)
-            .max_iter(settings.max_iter)
-            .tol_gap_abs(settings.tol)
-            .tol_gap_rel(settings.tol)
-            .tol_feas(settings.tol)
-            .build()
-            .map_err(|e| ControlError::Problem(format!("clarabel settings: {e:?}")))?;
+        // Clarabel's settings are built at its first call (most solves never reach it).
+        let mut cl: Option<DefaultSettings<f64>> = None;
         let mut u = self.u_lin.clone();
         let mut slack = vec![0.0; self.n_slack];
         let mut sol = NmpcSolution {
@@ -715,11 +945,12 @@ impl NmpcProblem {
                 }
             }
             if candidate.is_none() && settings.active_set {
-                // Declined (slack needed, singular P, cap, no certificate): Clarabel below.
-                if let Ok(a) = self.active_set_qp(&p, &q, &rows, &warm) {
+                // Declined (slack of more than one group, infeasible with σ = 0, singular P, cap,
+                // no certificate): Clarabel below.
+                if let Ok((a, sigma)) = self.active_set_qp_elastic(&p, &q, &rows, &warm) {
                     sol.active_set_iterations += a.iterations;
                     warm = a.active.iter().map(|&j| rows[j].key).collect();
-                    candidate = Some((a.x, vec![0.0; self.n_slack]));
+                    candidate = Some((a.x, sigma));
                     sol.status = QpStatus::ActiveSet;
                 }
             }
@@ -736,7 +967,20 @@ impl NmpcProblem {
             }
             if candidate.is_none() {
                 sol.clarabel_calls += 1;
-                match self.clarabel_qp(&p, &q, &cl) {
+                if cl.is_none() {
+                    cl = Some(
+                        DefaultSettingsBuilder::default()
+                            .verbose(false)
+                            .presolve_enable(false)
+                            .max_iter(settings.max_iter)
+                            .tol_gap_abs(settings.tol)
+                            .tol_gap_rel(settings.tol)
+                            .tol_feas(settings.tol)
+                            .build()
+                            .map_err(|e| ControlError::Problem(format!("clarabel settings: {e:?}")))?,
+                    );
+                }
+                match self.clarabel_qp(&p, &q, cl.as_ref().expect("built above")) {
                     Ok((x, status, it)) => {
                         sol.ipm_iterations += it;
                         match status {
@@ -1038,13 +1282,15 @@ mod tests {
             source: 1,
         }];
         p.n_slack = 1;
+        // The elastic active-set path (one slack freed) and Clarabel alone agree.
         let s = p.solve(&SolverSettings::default()).unwrap();
-        assert!(matches!(
-            s.status,
-            QpStatus::Solved | QpStatus::AlmostSolved
-        ));
-        assert!((s.u[0] - 1.0).abs() < 1e-5);
-        assert!((s.slack[0] - (20.0 - 10.1)).abs() < 1e-4, "{:?}", s.slack);
+        assert_eq!(s.status, QpStatus::ActiveSet);
+        let alone = p.solve(&SolverSettings { active_set: false, ..SolverSettings::default() }).unwrap();
+        assert!(matches!(alone.status, QpStatus::Solved | QpStatus::AlmostSolved));
+        for sol in [&s, &alone] {
+            assert!((sol.u[0] - 1.0).abs() < 1e-5);
+            assert!((sol.slack[0] - (20.0 - 10.1)).abs() < 1e-4, "{:?}", sol.slack);
+        }
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! The dense active-set solver against Clarabel on QPs recorded from real missions (issue 9,
 //! item 4): wherever the fast path certifies an answer, it is Clarabel's optimum (solution and
-//! objective to 1e-6); where it declines, the QP needs what it does not do (slack), or its
-//! Hessian is singular.
+//! objective to 1e-6); where it declines with σ = 0, the QP needs slack (then the elastic path,
+//! which frees one slack, is checked against Clarabel's objective), or its Hessian is singular.
 //!
 //! `cargo test --release -p swarmcover-control --test active_set -- --nocapture`
 use swarmcover::{ScenarioConfig, World};
@@ -49,6 +49,8 @@ struct Tally {
     cold_iterations: usize,
     infeasible: usize,
     slack_pays: usize,
+    /// Of the two above, solved by the elastic path (one slack freed) and checked here.
+    elastic: usize,
     not_pd: usize,
     other: usize,
 }
@@ -102,14 +104,32 @@ fn check(p: &NmpcProblem, s: &NmpcSolution, t: &mut Tally) {
         Err(Failure::Infeasible) => {
             t.infeasible += 1;
             assert!(max_slack > 1e-7, "fast path: infeasible; Clarabel: slack {max_slack}");
+            check_elastic(p, &pm, &q, &rows, obj_ref, s_ref, t);
         }
-        Err(Failure::NotCertified) if max_slack > 1e-7 => t.slack_pays += 1,
+        Err(Failure::NotCertified) if max_slack > 1e-7 => {
+            t.slack_pays += 1;
+            check_elastic(p, &pm, &q, &rows, obj_ref, s_ref, t);
+        }
         Err(Failure::NotPositiveDefinite) => t.not_pd += 1,
         Err(e) => {
             t.other += 1;
             eprintln!("not certified ({e:?}): Clarabel slack {max_slack}, {} rows", rows.len());
         }
     }
+}
+
+/// Where the QP needs slack, the elastic path (when it answers) reaches Clarabel's objective to
+/// 1e-6 and never undercuts it by more than Clarabel's own accuracy (its point is feasible).
+fn check_elastic(p: &NmpcProblem, pm: &nalgebra::DMatrix<f64>, q: &nalgebra::DVector<f64>, rows: &[swarmcover_control::nmpc::QpRow], obj_ref: f64, s_ref: &[f64], t: &mut Tally) {
+    let Ok((a, sigma)) = p.active_set_qp_elastic(pm, q, rows, &[]) else { return };
+    t.elastic += 1;
+    let obj = p.qp_objective(pm, q, &a.x, &sigma);
+    assert!((obj - obj_ref).abs() <= 1e-6 * (1.0 + obj_ref.abs()), "elastic objective {obj} vs Clarabel {obj_ref}: σ {sigma:?} vs {s_ref:?}, weights {:?}", p.slack_weight);
+    for r in rows {
+        let lhs: f64 = (0..3 * p.n_c).map(|i| r.row.a[i] * a.x[i]).sum::<f64>() + r.slack.map_or(0.0, |s| sigma[s]);
+        assert!(lhs >= r.row.b - 1e-9, "elastic point violates a row by {}", r.row.b - lhs);
+    }
+    assert!(sigma.iter().all(|&v| v >= 0.0) && sigma.iter().filter(|&&v| v > 0.0).count() == 1, "{sigma:?}");
 }
 
 #[test]
@@ -136,7 +156,12 @@ fn fast_path_matches_clarabel_on_recorded_missions() {
         all.certified += t.certified;
         all.flat += t.flat;
         all.warm_iterations += t.warm_iterations;
+        all.infeasible += t.infeasible;
+        all.slack_pays += t.slack_pays;
+        all.elastic += t.elastic;
         all.cold_iterations += t.cold_iterations;
     }
     eprintln!("all: {all:?}");
+    // Most QPs that need slack are answered by the elastic path (checked above).
+    assert!(all.elastic as f64 >= 0.5 * (all.infeasible + all.slack_pays) as f64, "{all:?}");
 }
