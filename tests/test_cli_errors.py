@@ -4,6 +4,7 @@ refuses an unwritable --out before running anything, and exits cleanly on Ctrl-C
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -103,10 +104,11 @@ def test_ctrl_c_with_two_jobs_exits_cleanly(tmp_path):
     pool_started = threading.Event()
 
     def read_stderr() -> None:
-        # The progress bar names the pool once the workers exist; interrupt only after that.
+        # Interrupt only once a worker has reported steps: the pool exists then and the parent
+        # is collecting results (the bar names the pool before the workers have started).
         while chunk := proc.stderr.read1(4096):
             stderr.extend(chunk)
-            if b"processes" in stderr:
+            if b"processes" in stderr and re.search(rb"\| [1-9][0-9.]*[kM]?/", stderr):
                 pool_started.set()
         pool_started.set()
 

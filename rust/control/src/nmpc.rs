@@ -626,8 +626,8 @@ impl NmpcProblem {
         Err(failure)
     }
 
-    /// The search of [`Self::active_set_qp_elastic`] for the slack `slack` with f(0) = `f0`.
-    #[allow(clippy::too_many_arguments)]
+    /// The search of [`Self::active_set_qp_elastic`] for σ of `slack`, from what is known at
+    /// σ = 0 (`start`: the multipliers there, or the Farkas ray of "no point").
     fn elastic_search(
         &self,
         (p, q, rows): (&DMatrix<f64>, &DVector<f64>, &[QpRow]),
@@ -639,9 +639,9 @@ impl NmpcProblem {
         use active_set::Failure;
         let cap = |s: usize| self.slack_penalty * self.slack_weight[s];
         let c = cap(slack);
-        // f is non-increasing in σ: a bracket lo < σ* ≤ hi with f(lo) > 0 (or no point at lo)
-        // and f(hi) < 0, the solutions at both ends, and the last feasible point for secant steps.
-        // lo's certificate: its multipliers (f(lo) > 0) or a Farkas ray (no point at lo).
+        // f(σ) = Σ multipliers of the slack's rows − c is non-increasing: a bracket lo < σ* ≤ hi
+        // with f(hi) < 0 and lo's certificate (its multipliers, f(lo) > 0, or a Farkas ray: no
+        // point at lo), hi's solution, and the last feasible point for secant steps.
         let mut lo: (f64, Option<Result<active_set::Solution, Vec<(usize, f64)>>>) = (0.0, Some(start.clone()));
         let mut hi: Option<(f64, active_set::Solution)> = None;
         let (mut last, mut warm_b) = match start {
