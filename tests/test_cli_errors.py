@@ -99,13 +99,20 @@ def test_ctrl_c_with_two_jobs_exits_cleanly(tmp_path):
     cmd = [sys.executable, "-m", "swarmcover.cli", "bench", "--drones", "3,4", "--seeds", "50", "--policy", "random",
            "--jobs", "2", "--no-figures", "--config", str(config), "--out", str(tmp_path / "o")]
     # stderr has one reader (the thread below): a second one would split the output between them.
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    # A background job of a non-interactive shell (`cmd &`) inherits SIGINT ignored, and an
+    # ignored signal stays ignored across exec: give the child the default disposition (a
+    # handled signal is reset to the default at exec) so that it sees the Ctrl-C.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     stderr = bytearray()
     pool_started = threading.Event()
 
     def read_stderr() -> None:
-        # Interrupt only once a worker has reported steps: the pool exists then and the parent
-        # is collecting results (the bar names the pool before the workers have started).
+        # Interrupt once a worker has reported steps: the pool exists and the parent is
+        # collecting results (the bar names the pool before the workers have started).
         while chunk := proc.stderr.read1(4096):
             stderr.extend(chunk)
             if b"processes" in stderr and re.search(rb"\| [1-9][0-9.]*[kM]?/", stderr):
