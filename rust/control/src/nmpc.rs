@@ -541,12 +541,7 @@ impl NmpcProblem {
         let plain: Vec<Row> = rows.iter().map(|r| r.row).collect();
         let warm_ix: Vec<usize> = warm.iter().filter_map(|k| rows.iter().position(|r| r.key == *k)).collect();
         let sol = active_set::solve(p, q, &plain, &warm_ix, &active_set::Settings::default())?;
-        let mut price = vec![0.0; self.n_slack];
-        for (&j, &u) in sol.active.iter().zip(&sol.multipliers) {
-            if let Some(s) = rows[j].slack {
-                price[s] += u;
-            }
-        }
+        let price = self.slack_prices(rows, &sol);
         let cheap = price
             .iter()
             .zip(&self.slack_weight)
@@ -556,6 +551,18 @@ impl NmpcProblem {
         } else {
             Err(active_set::Failure::NotCertified)
         }
+    }
+
+    /// Per slack, the sum of the multipliers of its rows in `sol` (what σ_s = 0 costs at the
+    /// margin; σ_s = 0 is optimal while it is at most the slack's price).
+    fn slack_prices(&self, rows: &[QpRow], sol: &active_set::Solution) -> Vec<f64> {
+        let mut price = vec![0.0; self.n_slack];
+        for (&j, &u) in sol.active.iter().zip(&sol.multipliers) {
+            if let Some(s) = rows[j].slack {
+                price[s] += u;
+            }
+        }
+        price
     }
 
     /// [`Self::active_set_qp`] where one slack may pay. When the rows of exactly one slack s
@@ -583,15 +590,7 @@ impl NmpcProblem {
                 .collect();
             active_set::solve_with_ray(p, q, &relaxed, warm_ix, &settings)
         };
-        let prices = |sol: &active_set::Solution| {
-            let mut price = vec![0.0; self.n_slack];
-            for (&j, &u) in sol.active.iter().zip(&sol.multipliers) {
-                if let Some(s) = rows[j].slack {
-                    price[s] += u;
-                }
-            }
-            price
-        };
+        let prices = |sol: &active_set::Solution| self.slack_prices(rows, sol);
         let cap = |s: usize| self.slack_penalty * self.slack_weight[s];
         let warm_ix: Vec<usize> = warm.iter().filter_map(|k| rows.iter().position(|r| r.key == *k)).collect();
         // The slacks to try freeing, each with what is known at σ = 0: its multipliers (the
@@ -668,11 +667,12 @@ impl NmpcProblem {
                 },
                 Err((e, _)) => return Err(e),
                 Ok(sol) => {
-                    let f = prices(&sol)[slack] - c;
+                    let price = prices(&sol);
+                    let f = price[slack] - c;
                     if f.abs() <= 1e-9 * (1.0 + c) {
                         // The KKT conditions of the full QP, when the other slacks' rows keep
                         // within their price.
-                        if (0..self.n_slack).any(|t| t != slack && prices(&sol)[t] > cap(t)) {
+                        if (0..self.n_slack).any(|t| t != slack && price[t] > cap(t)) {
                             return Err(Failure::NotCertified);
                         }
                         let mut sigmas = vec![0.0; self.n_slack];
