@@ -273,8 +273,8 @@ struct State<'a> {
     n: usize,
     chol: Chol,
     rows: &'a [Row],
-    /// L⁻¹a_j of every row (the columns of B).
-    la: Vec<Vn>,
+    /// L⁻¹a_j of the rows used so far (the columns of B; computed at a row's first use).
+    la: Vec<Option<Vn>>,
     x: Vn,
     active: Vec<usize>,
     u: Vec<f64>,
@@ -293,7 +293,8 @@ impl State<'_> {
     fn factor(&mut self) -> Result<(), Failure> {
         self.qr.truncate(self.qr_valid);
         for k in self.qr_valid..self.active.len() {
-            if !self.qr.push(&self.la[self.active[k]]) {
+            let c = self.la(self.active[k]);
+            if !self.qr.push(&c) {
                 return Err(Failure::NotCertified);
             }
             self.qr_valid = k + 1;
@@ -304,12 +305,27 @@ impl State<'_> {
     /// Adds row `j` to the working set when its column is independent of the working set's
     /// (its QR is extended on the way).
     fn try_add(&mut self, j: usize) -> bool {
-        if self.factor().is_err() || !self.qr.push(&self.la[j]) {
+        if self.factor().is_err() {
+            return false;
+        }
+        let c = self.la(j);
+        if !self.qr.push(&c) {
             return false;
         }
         self.active.push(j);
         self.qr_valid = self.active.len();
         true
+    }
+
+    /// L⁻¹a_j, computed at its first use.
+    fn la(&mut self, j: usize) -> Vn {
+        if let Some(c) = self.la[j] {
+            return c;
+        }
+        let mut c = self.rows[j].a;
+        self.chol.solve_l(&mut c);
+        self.la[j] = Some(c);
+        c
     }
 
     /// Removes the `k`-th row of the working set.
@@ -339,10 +355,11 @@ impl State<'_> {
         (x, u[..qr.m].to_vec())
     }
 
-    /// GI's directions for adding row p: (z, r, whether z = 0 because a_p depends on W).
-    fn directions(&self, qr: &Qr, p: usize) -> (Vn, Vn, bool) {
+    /// GI's directions for adding row p, `la_p` = L⁻¹a_p: (z, r, whether z = 0 because a_p
+    /// depends on W).
+    fn directions(&self, qr: &Qr, la_p: Vn) -> (Vn, Vn, bool) {
         let n = self.n;
-        let mut d = self.la[p];
+        let mut d = la_p;
         let dn: f64 = d[..n].iter().map(|x| x * x).sum::<f64>().sqrt();
         qr.qt(&mut d);
         let r = qr.solve_r(&d);
@@ -398,14 +415,7 @@ pub fn solve_with_ray(p: &DMatrix<f64>, q: &DVector<f64>, rows: &[Row], warm: &[
     }
     chol.solve_l(&mut x0);
     chol.solve_lt(&mut x0);
-    let la = rows
-        .iter()
-        .map(|r| {
-            let mut c = r.a;
-            chol.solve_l(&mut c);
-            c
-        })
-        .collect();
+    let la = vec![None; rows.len()];
     let mut st = State { n, chol, rows, la, x: x0, active: Vec::with_capacity(n), u: Vec::with_capacity(n), qr: Qr::empty(n), qr_valid: 0 };
     let mut iterations = 0;
     warm_start(&mut st, &x0, warm, s, &mut iterations).map_err(fail)?;
@@ -418,7 +428,8 @@ pub fn solve_with_ray(p: &DMatrix<f64>, q: &DVector<f64>, rows: &[Row], warm: &[
                 return Err(fail(Failure::IterationCap));
             }
             st.factor().map_err(fail)?;
-            let (z, r, dependent) = st.directions(&st.qr, p);
+            let la_p = st.la(p);
+            let (z, r, dependent) = st.directions(&st.qr, la_p);
             // Partial step: the first multiplier of W to reach zero.
             let mut t1 = f64::INFINITY;
             let mut drop = None;

@@ -346,7 +346,7 @@ impl NmpcProblem {
     /// The cost of the module docs, evaluated exactly (nonlinear terms included) at (u, σ).
     pub fn cost(&self, u: &[f64], slack: &[f64]) -> f64 {
         let mut j = 0.0;
-        self.for_each_residual(u, |w, r0, _| j += w * r0 * r0);
+        self.for_each_residual::<false>(u, |w, r0, _| j += w * r0 * r0);
         j + self.slack_penalty
             * slack
                 .iter()
@@ -355,13 +355,17 @@ impl NmpcProblem {
                 .sum::<f64>()
     }
 
-    /// Visits every residual of the cost at `u` with its weight, value and gradient ∂r/∂U.
-    fn for_each_residual(&self, u: &[f64], mut f: impl FnMut(f64, f64, &[f64; 12])) {
+    /// Visits every residual of the cost at `u` with its weight, value and gradient ∂r/∂U
+    /// (`GRAD = false`: the gradient is not filled in).
+    fn for_each_residual<const GRAD: bool>(&self, u: &[f64], mut f: impl FnMut(f64, f64, &[f64; 12])) {
         let (n_c, dt) = (self.n_c, self.dt);
         let w = &self.weights;
         let mut g = [0.0f64; 12];
         // Gradient of one state axis at step k.
         let axis_grad = |k: usize, a: usize, g: &mut [f64; 12]| {
+            if !GRAD {
+                return;
+            }
             g.fill(0.0);
             for m in 0..n_c {
                 g[3 * m + a] = dt * coef(k, m, n_c);
@@ -394,6 +398,9 @@ impl NmpcProblem {
                     0.0
                 };
                 let (ex, ey) = (dx / nu, dy / nu);
+                if !GRAD {
+                    return f(wt, nu - rr, g);
+                }
                 g.fill(0.0);
                 for m in 0..n_c {
                     let c = dt * coef(k, m, n_c);
@@ -416,17 +423,21 @@ impl NmpcProblem {
             for a in 0..3 {
                 let i = 3 * m + a;
                 if w.w_u > 0.0 {
-                    g.fill(0.0);
-                    g[i] = 1.0;
+                    if GRAD {
+                        g.fill(0.0);
+                        g[i] = 1.0;
+                    }
                     f(w.w_u, u[i], &g);
                 }
                 if w.w_du > 0.0 {
-                    g.fill(0.0);
-                    g[i] = 1.0;
-                    let prev = if m == 0 { self.u_prev[a] } else { u[i - 3] };
-                    if m > 0 {
-                        g[i - 3] = -1.0;
+                    if GRAD {
+                        g.fill(0.0);
+                        g[i] = 1.0;
+                        if m > 0 {
+                            g[i - 3] = -1.0;
+                        }
                     }
+                    let prev = if m == 0 { self.u_prev[a] } else { u[i - 3] };
                     f(w.w_du, u[i] - prev, &g);
                 }
             }
@@ -439,17 +450,26 @@ impl NmpcProblem {
         let nu = self.nu();
         let mut p = DMatrix::<f64>::zeros(nu, nu);
         let mut q = DVector::<f64>::zeros(nu);
-        self.for_each_residual(u_lin, |w, r0, g| {
+        let pm = p.as_mut_slice();
+        self.for_each_residual::<true>(u_lin, |w, r0, g| {
             // r(U) ≈ r0 + gᵀ(U − U_lin) = (r0 − gᵀU_lin) + gᵀU
             let gu: f64 = (0..nu).map(|i| g[i] * u_lin[i]).sum();
             let c = r0 - gu;
-            for i in 0..nu {
-                if g[i] == 0.0 {
-                    continue;
+            // Only the gradient's nonzero entries change P and q (most residuals touch N_c or
+            // fewer of the 3·N_c inputs).
+            let mut nz = [0usize; 12];
+            let mut n_nz = 0;
+            for (i, &gi) in g[..nu].iter().enumerate() {
+                if gi != 0.0 {
+                    nz[n_nz] = i;
+                    n_nz += 1;
                 }
+            }
+            let nz = &nz[..n_nz];
+            for &i in nz {
                 q[i] += 2.0 * w * g[i] * c;
-                for jx in 0..nu {
-                    p[(i, jx)] += 2.0 * w * g[i] * g[jx];
+                for &jx in nz {
+                    pm[jx * nu + i] += 2.0 * w * g[i] * g[jx];
                 }
             }
         });
