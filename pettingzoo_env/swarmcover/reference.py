@@ -140,6 +140,8 @@ class ReferencePolicy:
         ``qp_active_set`` (the dense active-set solver), ``qp_solved``, ``qp_almost_solved``,
         ``qp_failed``), ``fallbacks``, ``clarabel_calls``, ``active_set_iterations``,
         collision ``slack_active``/``max_slack_m``, ``yields``, ``reorders``,
+        ``leader_holds`` (steps the leader held because a follower's hard rows took slack in
+        the last second),
         ``homing_yields`` (steps in which a drone flying home under ``[battery]`` gave way to
         the formation's next positions), the planner's ``reference_xy`` (X̄),
         ``last_p_pct``, ``turning``, ``flip``, ``explored_area_m2``, and timing."""

@@ -4,13 +4,13 @@
 //! wall to the passage (the swarm then stays in Recovery for good: a corridor's 8 m passage held
 //! six drones at 49 % coverage). When the segment from the follower to a target comes within
 //! [`follower_erosion_m`] of a zone that blocks (exactly, on the zones' polygons) or crosses the
-//! outline, the target is replaced, for this step, by a point on the first leg of the shortest
-//! path through the followers' free space F (the map's free space eroded by
-//! [`follower_erosion_m`], on a grid), the formation's ring distance past the leg's end (the
-//! path's first corner): the formation term, which holds the follower at the ring distance from
-//! its target, then pulls it along that leg until it has reached the corner, and the next
-//! steps' paths take it on round the zone. On the plain rectangle there is no F and nothing
-//! changes (the paper's behaviour).
+//! outline, the target is replaced, for this step, by a point on the shortest path through the
+//! followers' free space F (the map's free space eroded by [`follower_erosion_m`], on a grid):
+//! the formation's ring distance along the path past its first corner (the farthest node in
+//! sight). The formation term, which holds the follower at the ring distance from its target,
+//! then pulls it along the path's first leg and round the corner, and the next steps' paths
+//! take it on round the zone. On the plain rectangle there is no F and nothing changes (the
+//! paper's behaviour).
 
 use crate::planner::decompose::{Decomposition, Obstacles};
 use std::sync::{Arc, Mutex};
@@ -28,6 +28,12 @@ pub fn follower_erosion_m(r_safe_m: f64) -> f64 {
     0.5 * r_safe_m
 }
 
+/// How far a detour's corner is kept from the zones: R_safe, the keep-out rows' buffer, and
+/// a quarter more, metres.
+pub fn corner_clear_m(r_safe_m: f64) -> f64 {
+    1.25 * r_safe_m
+}
+
 /// Distance fields kept, most recent first (a few targets per step, each moving a node every
 /// few steps).
 const CACHED_FIELDS: usize = 16;
@@ -41,6 +47,7 @@ pub struct FollowerSpace {
     zones: Vec<Ring>,
     outline: Ring,
     clearance_m: f64,
+    r_safe_m: f64,
     /// Shortest-path trees towards recent targets, by the target's grid node. A pure cache: a
     /// field depends on the node alone, so what it holds never changes a result.
     fields: Mutex<Vec<(usize, Arc<DistanceField>)>>,
@@ -57,7 +64,7 @@ impl FollowerSpace {
         let obs = Obstacles::of_map(map, beta, overflown);
         let b = map.bounds();
         let grid = Decomposition::new(&obs, b.y1, FOLLOWER_ROW_M.max(crate::planner::row_height_m(b.x1, b.y1)));
-        Some(FollowerSpace { grid, zones: obs.zones, outline: map.outline.clone(), clearance_m: beta, fields: Mutex::new(vec![]) })
+        Some(FollowerSpace { grid, zones: obs.zones, outline: map.outline.clone(), clearance_m: beta, r_safe_m, fields: Mutex::new(vec![]) })
     }
 
     /// The shortest-path tree from the free node nearest `goal` (cached).
@@ -74,6 +81,34 @@ impl FollowerSpace {
         cache.insert(0, (node, field.clone()));
         cache.truncate(CACHED_FIELDS);
         Some(field)
+    }
+
+    /// The length of the shortest path through F from `goal` to `p`, metres (∞ when there is
+    /// none).
+    pub fn path_length_m(&self, goal: [f64; 2], p: [f64; 2]) -> f64 {
+        match self.field_towards(goal) {
+            Some(f) => f.distance_to(&self.grid, p),
+            None => f64::INFINITY,
+        }
+    }
+
+    /// `p` moved straight away from the nearest zone to [`corner_clear_m`] from it (unchanged
+    /// when it is that far already).
+    fn clear_of_zones(&self, p: [f64; 2]) -> [f64; 2] {
+        let nearest = self
+            .zones
+            .iter()
+            .flat_map(|z| z.edges())
+            .map(|(a, b)| closest_on_segment(p, a, b))
+            .min_by(|a, b| dist(p, *a).total_cmp(&dist(p, *b)));
+        let Some(q) = nearest else { return p };
+        let d = dist(p, q);
+        let want = corner_clear_m(self.r_safe_m);
+        if d >= want || d <= 1e-9 {
+            return p;
+        }
+        let t = want / d;
+        [q[0] + t * (p[0] - q[0]), q[1] + t * (p[1] - q[1])]
     }
 
     /// Whether the segment `a`–`b` keeps the clearance from every zone (and does not cross
@@ -99,10 +134,12 @@ pub fn around_zones(space: &FollowerSpace, from: [f64; 2], target: &[[f64; 3]], 
         return None;
     }
     // The shortest path's nodes from the follower on towards the target; its first corner is
-    // the farthest of them in sight (the first node if none is).
+    // the farthest of them in sight (the first node if none is), moved out to `corner_clear_m`
+    // from the zones: a corner nearer a zone than the follower's keep-out rows allow pulled a
+    // follower held on them straight into the zone, and it stayed there.
     let path = space.field_towards(goal)?.nodes_back_from(&space.grid, from)?;
     let corner = path.iter().take_while(|&&q| space.visible(from, q)).last().copied().unwrap_or(path[0]);
-    let p = beyond(from, corner, ring_m);
+    let p = beyond(from, space.clear_of_zones(corner), ring_m);
     Some(target.iter().map(|t| [p[0], p[1], t[2]]).collect())
 }
 

@@ -62,6 +62,11 @@ use machine::{detachment_excess, DetachmentPairs, StateMachine, SwarmState};
 use nmpc::{NmpcProblem, NmpcSolution, SolverSettings};
 use planner::Planner;
 
+/// Steps the leader holds after a follower's hard rows took slack (1 s at the paper's T_s): a
+/// hold of one step let the leader creep on at every other step into a queue of followers
+/// that had no room to clear.
+pub const HOLD_STEPS: u32 = 10;
+
 /// Which reference altitude the drones track.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Variant {
@@ -117,6 +122,10 @@ pub struct ControllerStats {
     /// could not meet (5) at k = 1; it then solves ahead of the earliest of them (`swarm`
     /// module).
     pub reorders: u64,
+    /// Steps in which the leader held its position because a follower's hard rows took slack
+    /// within the last [`HOLD_STEPS`] steps (it was squeezed between the leader and a drone, a
+    /// zone or the outline).
+    pub leader_holds: u64,
     /// Steps of a drone flying home (`[battery]`) whose action was changed after the
     /// formation's step so as to keep d_safe from every drone's next position
     /// ([`homing::yield_to_next_positions`]).
@@ -220,6 +229,9 @@ pub struct ReferenceController {
     /// Each drone's active rows at its last solve (keys, [`NmpcSolution::active_set`]): the warm
     /// start of its next active-set solve.
     active_sets: Vec<Vec<u64>>,
+    /// Steps the leader still holds: [`HOLD_STEPS`] from the last step at which a follower's
+    /// hard rows took slack.
+    hold_left: u32,
     last_world_step: Option<u64>,
     stats: ControllerStats,
     record: bool,
@@ -256,6 +268,7 @@ impl ReferenceController {
             plans: vec![vec![0.0; 3 * m.n_c]; n],
             applied: vec![[0.0; 3]; n],
             active_sets: vec![vec![]; n],
+            hold_left: 0,
             last_world_step: None,
             stats: ControllerStats::default(),
             record: false,
@@ -294,6 +307,7 @@ impl ReferenceController {
         self.plans.iter_mut().for_each(|p| p.fill(0.0));
         self.applied.iter_mut().for_each(|a| *a = [0.0; 3]);
         self.active_sets.iter_mut().for_each(|a| a.clear());
+        self.hold_left = 0;
         self.last_world_step = None;
         self.stats = ControllerStats::default();
         self.recorded.clear();
@@ -449,11 +463,15 @@ impl ReferenceController {
         };
         let tracking = st == SwarmState::Tracking;
 
-        // Planner (the leader's step; frozen in Recovery).
+        // Planner (the leader's step; frozen in Recovery, and while a follower is squeezed:
+        // the leader, which ignores (5), holds until the follower has got out of its way).
         let t_plan = std::time::Instant::now();
         let s1 = states[0];
+        let hold = tracking && self.hold_left > 0;
+        self.hold_left = self.hold_left.saturating_sub(1);
+        self.stats.leader_holds += hold as u64;
         let goal = if self.planner.wants_goal() { world.frontier_targets()[ids[0]] } else { None };
-        let po = self.planner.step([s1[0], s1[1]], &fps, tracking, goal);
+        let po = self.planner.step([s1[0], s1[1]], &fps, tracking && !hold, goal);
         let x_ref = self.planner.reference([s1[0], s1[1]], &po, m.n_p);
         self.stats.planner_time_s += t_plan.elapsed().as_secs_f64();
         let b = world.area().bounds();

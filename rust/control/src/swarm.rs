@@ -104,6 +104,9 @@ impl ReferenceController {
         for (_, sol, hard) in &solved {
             self.count_slack(sol, hard);
         }
+        if solved.iter().skip(1).any(|(_, sol, hard)| hard_slack_m(sol, hard) > SLACK_TOL_M) {
+            self.hold_left = crate::HOLD_STEPS;
+        }
         self.recorded.clear();
         let mut actions = Vec::with_capacity(self.n);
         for (i, (prob, sol, _)) in solved.into_iter().enumerate() {
@@ -205,12 +208,22 @@ impl ReferenceController {
         if !leader && !inp.leader_heard[i] {
             w.w_l = 0.0;
         }
-        let neighbours = if !leader && w.w_f > 0.0 {
+        let neighbours: Vec<Vec<[f64; 3]>> = if !leader && w.w_f > 0.0 {
             let range = cfg.comm_range_m;
-            graph::chain_neighbours(i, self.n).into_iter().filter(|&j| inp.hears(range, i, j)).map(|j| self.formation_target(i, j, inp)).collect()
+            graph::chain_neighbours(i, self.n)
+                .into_iter()
+                .filter(|&j| inp.hears(range, i, j) && pulled_towards(i, j, inp))
+                .map(|j| self.formation_target(i, j, inp))
+                .collect()
         } else {
             vec![]
         };
+        // In Recovery on a map a follower with a neighbour ahead queues behind it; only the
+        // heads of the queues pull towards the leader (see [`pulled_towards`]).
+        if !leader && !neighbours.is_empty() && inp.follower_space.is_some() && !inp.tracking {
+            w.w_l = 0.0;
+        }
+
         let s = inp.states[i];
         let s0 = [s[0].clamp(b.x0, b.x1), s[1].clamp(b.y0, b.y1), s[2].clamp(z_floor_m, d.z_max_m)];
         let decoupled = !leader && self.formation_altitude == FormationAltitude::Decoupled;
@@ -246,7 +259,7 @@ impl ReferenceController {
 
     /// Drone j's predicted trajectory as follower i's formation target; in Recovery on a map,
     /// around the zones when one stands between them ([`crate::detour`]), at ring distance
-    /// r·tan(θ/2)·(z_i + z_j) past the detour's first corner. Tracking keeps the straight pull:
+    /// r·tan(θ/2)·(z_i + z_j) along the path past its first corner. Tracking keeps the straight pull:
     /// there the leader moves on, and a follower routed round a zone into a narrow gap was
     /// caught there by the leader, which ignores (5) (`docs/decisions.md`).
     fn formation_target(&self, i: usize, j: usize, inp: &StepInputs<'_>) -> Vec<[f64; 3]> {
@@ -292,14 +305,33 @@ impl ReferenceController {
     /// Adds the slacks of one applied solution to the stats; `hard[s]` marks the hard slacks.
     fn count_slack(&mut self, sol: &NmpcSolution, hard: &[bool]) {
         let s = &mut self.stats;
-        let max_of = |want: bool| {
-            sol.slack.iter().zip(hard).filter(|(_, &h)| h == want).map(|(v, _)| *v).fold(0.0, f64::max)
-        };
-        let (hard_max, soft_max) = (max_of(true), max_of(false));
+        let (hard_max, soft_max) = (hard_slack_m(sol, hard), soft_slack_m(sol, hard));
         s.slack_active += (hard_max > SLACK_TOL_M) as u64;
         s.max_slack_m = s.max_slack_m.max(hard_max);
         s.yields += (soft_max > SLACK_TOL_M) as u64;
     }
+}
+
+/// Whether follower i's J_f pulls it towards its chain neighbour j: always, except in
+/// Recovery on a map, where only neighbours nearer the leader along the followers' free space
+/// than i pull it. The pulls then all point forwards along the paths to the leader, and a
+/// follower nearer a passage does not hold back for the neighbours behind it (mutual pulls
+/// held a corridor's swarm around a passage, in Recovery for good); they come after it.
+fn pulled_towards(i: usize, j: usize, inp: &StepInputs<'_>) -> bool {
+    let Some(space) = inp.follower_space.filter(|_| !inp.tracking) else { return true };
+    let xy = |k: usize| [inp.states[k][0], inp.states[k][1]];
+    space.path_length_m(xy(0), xy(j)) < space.path_length_m(xy(0), xy(i))
+}
+
+/// The largest slack of `sol` among the slacks `hard` marks (true) or does not (false), metres.
+fn max_slack_m(sol: &NmpcSolution, hard: &[bool], want: bool) -> f64 {
+    sol.slack.iter().zip(hard).filter(|(_, &h)| h == want).map(|(v, _)| *v).fold(0.0, f64::max)
+}
+fn hard_slack_m(sol: &NmpcSolution, hard: &[bool]) -> f64 {
+    max_slack_m(sol, hard, true)
+}
+fn soft_slack_m(sol: &NmpcSolution, hard: &[bool]) -> f64 {
+    max_slack_m(sol, hard, false)
 }
 
 /// Passes of [`ReferenceController::solve_swarm`] at most (1 + promotions).

@@ -53,6 +53,8 @@ struct Tally {
     elastic: usize,
     not_pd: usize,
     other: usize,
+    /// Constrained, with P (nearly) singular: not checked (Clarabel's path).
+    singular: usize,
 }
 
 /// Checks one recorded problem's first QP (the one the controller solved: one Gauss–Newton
@@ -71,6 +73,16 @@ fn check(p: &NmpcProblem, s: &NmpcSolution, t: &mut Tally) {
         return;
     }
     t.constrained += 1;
+    // A P without curvature in some direction (λ_min ≤ 1e-9·λ_max) is Clarabel's by design:
+    // the fast path's Cholesky fails or its KKT check declines. On maps, in Recovery, a
+    // follower queued behind one neighbour keeps a single formation pull (`swarm`), and every
+    // residual's gradient then lies along it.
+    let eig = pm.clone().symmetric_eigenvalues();
+    let (lo, hi) = (eig.min(), eig.max());
+    if !(lo > 1e-9 * hi) {
+        t.singular += 1;
+        return;
+    }
     let cold = p.active_set_qp(&pm, &q, &rows, &[]);
     match cold {
         Ok(a) => {
@@ -88,8 +100,11 @@ fn check(p: &NmpcProblem, s: &NmpcSolution, t: &mut Tally) {
             if du > 1e-6 {
                 t.flat += 1;
                 let excess = (obj_ref - obj).max(0.0);
-                // Clarabel's objective is itself accurate to ~1e-10 relative (at tol 1e-12).
-                assert!((dp <= 1e-6 || dp * dp <= 2.0 * excess + 1e-12) && obj <= obj_ref + 1e-9 * (1.0 + obj_ref.abs()), "U differs by {du:e} (P-norm {dp:e}): {:?} vs Clarabel {:?}; objective {obj} vs {obj_ref}", a.x, u_ref);
+                // Clarabel's objective is itself accurate to ~1e-10 relative (at tol 1e-12), so
+                // its excess is known to that much: one QP on `campus` whose P has an eigenvalue
+                // near 3e-10 had ½‖·‖²_P 2e-12 above the excess (6e-11).
+                let obj_tol = 1e-10 * (1.0 + obj_ref.abs());
+                assert!((dp <= 1e-6 || dp * dp <= 2.0 * (excess + obj_tol)) && obj <= obj_ref + 1e-9 * (1.0 + obj_ref.abs()), "U differs by {du:e} (P-norm {dp:e}): {:?} vs Clarabel {:?}; objective {obj} vs {obj_ref}", a.x, u_ref);
             }
             assert!((obj - obj_ref).abs() <= 1e-6 * (1.0 + obj_ref.abs()), "objective {obj} vs Clarabel {obj_ref}");
             assert!(max_slack <= 1e-6, "Clarabel used slack {max_slack} where the fast path certified σ = 0");
@@ -148,9 +163,13 @@ fn fast_path_matches_clarabel_on_recorded_missions() {
         eprintln!("{name}: {t:?}");
         assert!(t.constrained > 50, "{name}: too few constrained QPs recorded ({t:?})");
         // The fast path takes the bulk of what reached Clarabel before, and rarely gives up for
-        // numerical reasons.
-        assert!(t.certified as f64 >= 0.8 * t.constrained as f64, "{name}: {t:?}");
-        assert!(t.other as f64 <= 0.01 * t.constrained as f64, "{name}: {t:?}");
+        // numerical reasons. Singular QPs: none on the rectangle; on `campus` 59 of 298 (the
+        // recording forces Recovery on a third of its steps, where queued followers have one
+        // pull; `docs/decisions.md`).
+        let strict = t.constrained - t.singular;
+        assert!(t.singular as f64 <= 0.25 * t.constrained as f64, "{name}: {t:?}");
+        assert!(t.certified as f64 >= 0.8 * strict as f64, "{name}: {t:?}");
+        assert!(t.other as f64 <= 0.01 * strict as f64, "{name}: {t:?}");
         all.problems += t.problems;
         all.constrained += t.constrained;
         all.certified += t.certified;

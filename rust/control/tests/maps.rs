@@ -71,26 +71,25 @@ fn the_paper_rectangle_keeps_the_original_planner() {
     assert!(matches!(p, Planner::Rect { .. }));
 }
 
-/// `corridor` with six drones, seed 0: in Recovery the followers reach formation targets behind
-/// the first wall through its 8 m passage (`detour`), so the whole swarm crosses into the second
-/// room. Before, they pressed against the wall in Recovery for good and the mission stopped at
-/// 48.9 % with no follower past the wall. On this trajectory (f64 actions) the leader's tour later
-/// takes it back through the first passage ahead of the swarm and the swarm stalls in Recovery
-/// at the passage, the failure mode of N = 10 (README, maps); the bench's float32 trajectory is
-/// in the README's map table.
+/// `corridor` with six drones, seed 0, the whole mission: in Recovery the followers reach
+/// formation targets behind a wall through its 8 m passage (`detour`), and they queue through
+/// it, each pulled only towards the neighbours nearer the leader (`swarm::pulled_towards`), so
+/// the swarm crosses both walls, back and forth, and covers the map. Before the detours they
+/// pressed against the first wall for good (48.9 %); before the queue, front and back of the
+/// swarm held each other at the passage (70.8 % on the bench's float32 trajectory).
 #[test]
-fn six_drones_cross_the_first_corridor_passage() {
+fn six_drones_cover_the_corridor() {
     let path = format!("{}/../../pettingzoo_env/swarmcover/scenarios/corridor.toml", env!("CARGO_MANIFEST_DIR"));
     let c = ScenarioConfig {
         n_drones: 6,
-        max_cycles: 14_000,
+        max_cycles: 40_000,
         ..ScenarioConfig::from_toml_str(&std::fs::read_to_string(path).unwrap()).unwrap()
     };
     let mut world = World::new(c.clone()).unwrap();
     world.reset(Some(0));
     let mut ctl = ReferenceController::new(&c, Variant::BandwidthAware).unwrap();
     let mut unsafe_steps = 0;
-    // The wall's east face is at x = 58 m; every drone gets past it.
+    // The second wall's east face is at x = 108 m; every drone gets past it.
     let mut crossed = [false; 6];
     loop {
         let a = ctl.act(&world).unwrap();
@@ -98,14 +97,14 @@ fn six_drones_cross_the_first_corridor_passage() {
         unsafe_steps += (info.unsafe_pairs > 0) as u32;
         let done = info.terminated || info.truncated;
         for (k, s) in world.states().iter().enumerate() {
-            crossed[k] |= s[0] > 60.0;
+            crossed[k] |= s[0] > 110.0;
         }
         if done {
             break;
         }
     }
     let m = world.metrics();
-    assert!(crossed.iter().all(|&c| c), "drones past the first wall: {crossed:?}");
-    assert!(m.coverage >= 0.4, "coverage {} after {} steps", m.coverage, m.steps);
+    assert!(crossed.iter().all(|&c| c), "drones past the second wall: {crossed:?}");
+    assert!(m.coverage >= 0.99, "coverage {} after {} steps", m.coverage, m.steps);
     assert_eq!((unsafe_steps, m.geofence_hits), (0, 0));
 }
