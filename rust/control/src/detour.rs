@@ -4,12 +4,13 @@
 //! wall to the passage (the swarm then stays in Recovery for good: a corridor's 8 m passage held
 //! six drones at 49 % coverage). When the segment from the follower to a target comes within
 //! [`follower_erosion_m`] of a zone that blocks (exactly, on the zones' polygons) or crosses the
-//! outline, the target is replaced, for this step, by a point on the shortest path through the
-//! followers' free space F (the map's free space eroded by [`follower_erosion_m`], on a grid):
-//! the formation's ring distance along the path past its first corner (the farthest node in
-//! sight). The formation term, which holds the follower at the ring distance from its target,
-//! then pulls it along the path's first leg and round the corner, and the next steps' paths
-//! take it on round the zone. On the plain rectangle there is no F and nothing changes (the
+//! outline, the target is replaced, for this step, by the point the formation's ring distance
+//! past the first corner of the shortest path through the followers' free space F (the map's
+//! free space eroded by [`follower_erosion_m`], on a grid), on the ray from the follower through
+//! that corner; the corner is the path's farthest node in sight, moved out to
+//! [`corner_clear_m`] from the zones. The formation term, which holds the follower at the ring
+//! distance from its target, then pulls it along the path's first leg to the corner, and the
+//! next steps' paths take it on round the zone. On the plain rectangle there is no F and nothing changes (the
 //! paper's behaviour).
 
 use crate::planner::decompose::{Decomposition, Obstacles};

@@ -101,11 +101,11 @@ impl ReferenceController {
             order = next;
         }
         let solved = best.expect("one pass at least").1;
-        for (_, sol, hard) in &solved {
-            self.count_slack(sol, hard);
-        }
-        if solved.iter().skip(1).any(|(_, sol, hard)| hard_slack_m(sol, hard) > SLACK_TOL_M) {
-            self.hold_left = crate::HOLD_STEPS;
+        for (i, (_, sol, hard)) in solved.iter().enumerate() {
+            // A follower's hard rows took slack: the leader holds (`ReferenceController::act`).
+            if self.count_slack(sol, hard) && i > 0 {
+                self.hold_left = crate::HOLD_STEPS;
+            }
         }
         self.recorded.clear();
         let mut actions = Vec::with_capacity(self.n);
@@ -210,16 +210,17 @@ impl ReferenceController {
         }
         let neighbours: Vec<Vec<[f64; 3]>> = if !leader && w.w_f > 0.0 {
             let range = cfg.comm_range_m;
+            let ahead = Ahead::of(i, inp);
             graph::chain_neighbours(i, self.n)
                 .into_iter()
-                .filter(|&j| inp.hears(range, i, j) && pulled_towards(i, j, inp))
+                .filter(|&j| inp.hears(range, i, j) && ahead.pulls(j, inp))
                 .map(|j| self.formation_target(i, j, inp))
                 .collect()
         } else {
             vec![]
         };
         // In Recovery on a map a follower with a neighbour ahead queues behind it; only the
-        // heads of the queues pull towards the leader (see [`pulled_towards`]).
+        // heads of the queues pull towards the leader (see [`Ahead`]).
         if !leader && !neighbours.is_empty() && inp.follower_space.is_some() && !inp.tracking {
             w.w_l = 0.0;
         }
@@ -259,7 +260,7 @@ impl ReferenceController {
 
     /// Drone j's predicted trajectory as follower i's formation target; in Recovery on a map,
     /// around the zones when one stands between them ([`crate::detour`]), at ring distance
-    /// r·tan(θ/2)·(z_i + z_j) along the path past its first corner. Tracking keeps the straight pull:
+    /// r·tan(θ/2)·(z_i + z_j) past the path's first corner (kept clear of the zones). Tracking keeps the straight pull:
     /// there the leader moves on, and a follower routed round a zone into a narrow gap was
     /// caught there by the leader, which ignores (5) (`docs/decisions.md`).
     fn formation_target(&self, i: usize, j: usize, inp: &StepInputs<'_>) -> Vec<[f64; 3]> {
@@ -303,35 +304,48 @@ impl ReferenceController {
     }
 
     /// Adds the slacks of one applied solution to the stats; `hard[s]` marks the hard slacks.
-    fn count_slack(&mut self, sol: &NmpcSolution, hard: &[bool]) {
+    /// Returns whether the hard slacks were active.
+    fn count_slack(&mut self, sol: &NmpcSolution, hard: &[bool]) -> bool {
         let s = &mut self.stats;
-        let (hard_max, soft_max) = (hard_slack_m(sol, hard), soft_slack_m(sol, hard));
-        s.slack_active += (hard_max > SLACK_TOL_M) as u64;
+        let (hard_max, soft_max) = (max_slack_m(sol, hard, true), max_slack_m(sol, hard, false));
+        let active = hard_max > SLACK_TOL_M;
+        s.slack_active += active as u64;
         s.max_slack_m = s.max_slack_m.max(hard_max);
         s.yields += (soft_max > SLACK_TOL_M) as u64;
+        active
     }
 }
 
-/// Whether follower i's J_f pulls it towards its chain neighbour j: always, except in
-/// Recovery on a map, where only neighbours nearer the leader along the followers' free space
-/// than i pull it. The pulls then all point forwards along the paths to the leader, and a
-/// follower nearer a passage does not hold back for the neighbours behind it (mutual pulls
-/// held a corridor's swarm around a passage, in Recovery for good); they come after it.
-fn pulled_towards(i: usize, j: usize, inp: &StepInputs<'_>) -> bool {
-    let Some(space) = inp.follower_space.filter(|_| !inp.tracking) else { return true };
-    let xy = |k: usize| [inp.states[k][0], inp.states[k][1]];
-    space.path_length_m(xy(0), xy(j)) < space.path_length_m(xy(0), xy(i))
+/// Which chain neighbours pull follower i through J_f: all, except in Recovery on a map, where
+/// only neighbours nearer the leader along the followers' free space than i pull it. The pulls
+/// then all point forwards along the paths to the leader, and a follower nearer a passage does
+/// not hold back for the neighbours behind it (mutual pulls held a corridor's swarm around a
+/// passage, in Recovery for good); they come after it.
+struct Ahead<'a> {
+    /// The followers' space and i's path length to the leader (None: every neighbour pulls).
+    space: Option<(&'a crate::detour::FollowerSpace, f64)>,
+}
+
+impl<'a> Ahead<'a> {
+    fn of(i: usize, inp: &StepInputs<'a>) -> Ahead<'a> {
+        let space = inp.follower_space.filter(|_| !inp.tracking).map(|sp| (sp, sp.path_length_m(xy(inp, 0), xy(inp, i))));
+        Ahead { space }
+    }
+    fn pulls(&self, j: usize, inp: &StepInputs<'_>) -> bool {
+        match self.space {
+            None => true,
+            Some((sp, own)) => sp.path_length_m(xy(inp, 0), xy(inp, j)) < own,
+        }
+    }
+}
+
+fn xy(inp: &StepInputs<'_>, k: usize) -> [f64; 2] {
+    [inp.states[k][0], inp.states[k][1]]
 }
 
 /// The largest slack of `sol` among the slacks `hard` marks (true) or does not (false), metres.
 fn max_slack_m(sol: &NmpcSolution, hard: &[bool], want: bool) -> f64 {
     sol.slack.iter().zip(hard).filter(|(_, &h)| h == want).map(|(v, _)| *v).fold(0.0, f64::max)
-}
-fn hard_slack_m(sol: &NmpcSolution, hard: &[bool]) -> f64 {
-    max_slack_m(sol, hard, true)
-}
-fn soft_slack_m(sol: &NmpcSolution, hard: &[bool]) -> f64 {
-    max_slack_m(sol, hard, false)
 }
 
 /// Passes of [`ReferenceController::solve_swarm`] at most (1 + promotions).

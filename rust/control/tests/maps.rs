@@ -73,7 +73,7 @@ fn the_paper_rectangle_keeps_the_original_planner() {
 
 /// `corridor` with six drones, seed 0, the whole mission: in Recovery the followers reach
 /// formation targets behind a wall through its 8 m passage (`detour`), and they queue through
-/// it, each pulled only towards the neighbours nearer the leader (`swarm::pulled_towards`), so
+/// it, each pulled only towards the neighbours nearer the leader (`swarm::Ahead`), so
 /// the swarm crosses both walls, back and forth, and covers the map. Before the detours they
 /// pressed against the first wall for good (48.9 %); before the queue, front and back of the
 /// swarm held each other at the passage (70.8 % on the bench's float32 trajectory).
