@@ -351,7 +351,13 @@ struct StepSettings {
 
 /// Steps a contiguous range of environments; the slices start at the range's first env.
 fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: StepBuffers<'_>, n: usize, d: usize, settings: StepSettings) -> Result<()> {
-    for (e, (w, slot)) in worlds.iter_mut().zip(slots.iter_mut()).enumerate() {
+    for e in 0..worlds.len() {
+        // The next environment's cells are cold (each is visited once per step): ask for them
+        // now, so their misses overlap this environment's work.
+        if let Some(next) = worlds.get(e + 1) {
+            next.prefetch_step();
+        }
+        let (w, slot) = (&mut worlds[e], &mut slots[e]);
         let a = &actions[e * n * 3..(e + 1) * n * 3];
         let mut rew = 0.0;
         let (mut term, mut trunc, mut cov) = (false, false, 0.0);

@@ -24,7 +24,7 @@
 
 use crate::geometry::{Area, Rect};
 use crate::map::mask::CellBits;
-use std::mem::take;
+use crate::tiles::{Plane, TileGrid, SIDE};
 
 /// Best quality [`CoverageRaster::best_quality`] reports for a cell that is not coverable (a
 /// hole, a no-fly zone, outside the outline). Such a cell is marked covered from the start, so
@@ -140,11 +140,11 @@ pub struct CoverageRaster {
     cell_m: f64,
     nx: usize,
     ny: usize,
-    /// One bit per raster cell: covered (blocked cells are set: nothing left to cover there).
-    covered: Vec<u64>,
-    /// One bit per raster cell: first covered during step `fresh_step`.
-    fresh: Vec<u64>,
-    /// The strips `fresh` bits may be set in (cleared at the next step).
+    /// Per raster cell, in 8 × 8 tiles ([`crate::tiles`]): covered (blocked cells are set:
+    /// nothing left to cover there), fresh (first covered during step `fresh_step`) and seen
+    /// again (see [`CoverageRaster::seen_again_cells`]; blocked cells are set, never counted).
+    tiles: TileGrid,
+    /// The strips `fresh` bits may be set in (cleared when the step ends).
     fresh_ranges: Vec<CellRange>,
     fresh_step: u32,
     /// Raster cells per quality-cell side, and the quality grid's size.
@@ -177,9 +177,6 @@ pub struct CoverageRaster {
     blocked: Option<CellBits>,
     /// Cells that count toward coverage.
     coverable_cells: u64,
-    /// One bit per cell: the cell was *seen again*, i.e. it entered some drone's footprint at a
-    /// step after the step it was first covered at. Blocked cells are set (never counted).
-    seen_again: Vec<u64>,
     /// Coverable cells seen again.
     seen_again_cells: u64,
 }
@@ -283,24 +280,6 @@ impl BlockGrid {
 /// `first_step` of a cell that was never covered.
 pub const NEVER: u32 = u32::MAX;
 
-/// Bits `lo..hi` (0 ≤ lo < hi ≤ 64) of a word.
-#[inline]
-fn bit_span(lo: usize, hi: usize) -> u64 {
-    let n = hi - lo;
-    (if n == 64 { !0u64 } else { (1u64 << n) - 1 }) << lo
-}
-
-/// Calls `f(word, mask)` for the words of the bit range `[a, b)` of a row-major bitset.
-#[inline]
-fn for_words(a: usize, b: usize, mut f: impl FnMut(usize, u64)) {
-    let mut w = a >> 6;
-    while w << 6 < b {
-        let base = w << 6;
-        f(w, bit_span(a.max(base) - base, b.min(base + 64) - base));
-        w += 1;
-    }
-}
-
 impl CoverageRaster {
     /// A raster over `area` with cell side `cell_m`, a coarse map of `map_cell_m` and state for
     /// `n_drones` incremental updates.
@@ -312,13 +291,11 @@ impl CoverageRaster {
         let (map_nx, map_ny) = (nx.div_ceil(map_k), ny.div_ceil(map_k));
         let q_k = quality_cell_k(cell_m);
         let (q_nx, q_ny) = (nx.div_ceil(q_k), ny.div_ceil(q_k));
-        let words = (nx * ny).div_ceil(64);
         CoverageRaster {
             cell_m,
             nx,
             ny,
-            covered: vec![0; words],
-            fresh: vec![0; words],
+            tiles: TileGrid::new(nx, ny),
             fresh_ranges: Vec::with_capacity(4 * n_drones),
             fresh_step: NEVER,
             q_k,
@@ -340,14 +317,13 @@ impl CoverageRaster {
             floor: vec![None; n_drones],
             blocked: None,
             coverable_cells: (nx * ny) as u64,
-            seen_again: vec![0; words],
             seen_again_cells: 0,
         }
     }
 
     /// Bytes this raster holds (its vectors' lengths), for the memory figures.
     pub fn heap_bytes(&self) -> usize {
-        let w = 8 * (self.covered.len() + self.fresh.len() + self.seen_again.len());
+        let w = self.tiles.heap_bytes();
         let q = 2 * self.best_q.len() + self.q_covered.len() + 4 * (self.q_col.len() + self.map_col.len());
         let m = 4 * (self.map_counts.len() + self.map_first_step.len());
         let b = 4 * (self.blocks.counts.len() * 5 + self.blocks.col.len());
@@ -377,8 +353,8 @@ impl CoverageRaster {
         let (nx, bk, bnx) = (self.nx, self.blocks.k, self.blocks.nx);
         for idx in bits.ones() {
             let (i, j) = (idx % nx, idx / nx);
-            self.covered[idx >> 6] |= 1 << (idx & 63);
-            self.seen_again[idx >> 6] |= 1 << (idx & 63);
+            self.tiles.set(Plane::Covered, i, j);
+            self.tiles.set(Plane::Seen, i, j);
             self.map_counts[(j / self.map_k) * self.map_nx + self.map_col[i] as usize] += 1;
             self.blocks.add((j / bk) * bnx + i / bk);
         }
@@ -386,7 +362,7 @@ impl CoverageRaster {
 
     #[inline]
     fn is_covered_idx(&self, idx: usize) -> bool {
-        self.covered[idx >> 6] >> (idx & 63) & 1 == 1
+        self.tiles.get(Plane::Covered, idx % self.nx, idx / self.nx)
     }
 
     /// Keeps block counts over blocks of side `block_cell_m` (rounded to whole raster cells, at
@@ -398,18 +374,8 @@ impl CoverageRaster {
         self.blocks.set_blocked(self.nx, self.blocked.as_ref());
         // Only the set bits: a fresh raster (every construction) has none, and walking 1e6 cells
         // bit by bit made building a large batch take seconds.
-        let nx = self.nx;
-        for (w, &word) in self.covered.iter().enumerate() {
-            let mut bits = word;
-            while bits != 0 {
-                let idx = w * 64 + bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                if idx < nx * self.ny {
-                    let b = (idx / nx / k) * self.blocks.nx + self.blocks.col[idx % nx] as usize;
-                    self.blocks.add(b);
-                }
-            }
-        }
+        let (tiles, blocks) = (&self.tiles, &mut self.blocks);
+        tiles.for_ones(Plane::Covered, |i, j| blocks.add((j / k) * blocks.nx + blocks.col[i] as usize));
         self
     }
 
@@ -420,8 +386,7 @@ impl CoverageRaster {
 
     /// Clears everything (new episode).
     pub fn reset(&mut self) {
-        self.covered.fill(0);
-        self.fresh.fill(0);
+        self.tiles.clear();
         self.fresh_ranges.clear();
         self.fresh_step = NEVER;
         self.best_q.fill(0);
@@ -431,7 +396,6 @@ impl CoverageRaster {
         self.blocks.clear();
         self.covered_cells = 0;
         self.quality_sum = 0;
-        self.seen_again.fill(0);
         self.seen_again_cells = 0;
         self.prev.iter_mut().for_each(|p| *p = None);
         self.floor.iter_mut().for_each(|p| *p = None);
@@ -600,77 +564,73 @@ impl CoverageRaster {
         }
     }
 
+    /// Ends the step: clears the fresh bits over the strips this step visited, while their
+    /// tiles are still in the cache (an update at a new step would otherwise do it then).
+    pub fn finish_step(&mut self) {
+        self.clear_fresh();
+        self.fresh_step = NEVER;
+    }
+
     /// Clears the fresh bits of the last step (only the strips it visited).
     fn clear_fresh(&mut self) {
-        let (ranges, fresh, nx) = (&self.fresh_ranges, &mut self.fresh, self.nx);
-        for r in ranges {
-            for j in r.j0..r.j1 {
-                for_words(j * nx + r.i0, j * nx + r.i1, |w, m| fresh[w] &= !m);
-            }
+        for r in self.fresh_ranges.drain(..) {
+            self.tiles.clear_fresh(r);
         }
-        self.fresh_ranges.clear();
     }
 
     /// The raster cells of `r` a footprint just entered: the uncovered ones become covered
     /// (credited with their quality cell's current value; [`CoverageRaster::raise`] follows),
-    /// the ones covered before this step are seen again. Word by word over the bitsets.
+    /// the ones covered before this step are seen again. Tile by tile over the bit planes.
     fn visit_with_new(&mut self, r: CellRange, step: u32, d: &mut CoverageDelta) {
         if r.is_empty() {
             return;
         }
         self.fresh_ranges.push(r);
-        // The three bitsets leave `self` for the pass (a pointer swap), so each row borrows its
-        // words once while `count_new` updates the counts.
-        let (mut covered, mut fresh, mut seen) = (take(&mut self.covered), take(&mut self.fresh), take(&mut self.seen_again));
+        // The tiles leave `self` for the pass (a pointer swap), so `count_new` can update the
+        // counts while the tile pass borrows them.
+        self.tiles.prefetch_range(r);
+        let mut tiles = std::mem::take(&mut self.tiles);
         let mut again = 0u64;
-        for j in r.j0..r.j1 {
-            let row = j * self.nx;
-            let (a, b) = (row + r.i0, row + r.i1);
-            let (w0, w1) = (a >> 6, (b - 1) >> 6);
-            let words = covered[w0..=w1].iter_mut().zip(&mut fresh[w0..=w1]).zip(&mut seen[w0..=w1]);
-            for (k, ((cov, fr), sa)) in words.enumerate() {
-                let w = w0 + k;
-                let mut m = !0u64;
-                if w == w0 {
-                    m &= !0u64 << (a & 63);
-                }
-                if w == w1 {
-                    m &= !0u64 >> (63 - ((b - 1) & 63));
-                }
-                let c = *cov;
-                let old = m & c & !*fr;
-                again += (old & !*sa).count_ones() as u64;
-                *sa |= old;
-                let new = m & !c;
-                if new != 0 {
-                    *cov = c | new;
-                    *fr |= new;
-                    self.count_new(j, (w << 6).wrapping_sub(row), new, step, d);
-                }
+        tiles.for_range(r, |tiles, t, m, ti, tj| {
+            let tile = &mut tiles[t];
+            let c = tile.covered;
+            let old = m & c & !tile.fresh;
+            again += (old & !tile.seen).count_ones() as u64;
+            tile.seen |= old;
+            let new = m & !c;
+            if new != 0 {
+                tile.covered = c | new;
+                tile.fresh |= new;
+                self.count_new(ti, tj, new, step, d);
             }
-        }
+        });
         self.seen_again_cells += again;
-        (self.covered, self.fresh, self.seen_again) = (covered, fresh, seen);
+        self.tiles = tiles;
     }
 
-    /// Bookkeeping of the newly covered cells `bits` of row `j`: bit b is column `col0 + b`
-    /// (wrapping: a word may start on the row before, its bits there are never set).
+    /// Bookkeeping of the newly covered cells `bits` of tile `(ti, tj)`, row by row of the tile.
     #[inline]
-    fn count_new(&mut self, j: usize, col0: usize, mut bits: u64, step: u32, d: &mut CoverageDelta) {
-        let (mrow, brow, qrow) = ((j / self.map_k) * self.map_nx, (j / self.blocks.k) * self.blocks.nx, (j / self.q_k) * self.q_nx);
+    fn count_new(&mut self, ti: usize, tj: usize, mut bits: u64, step: u32, d: &mut CoverageDelta) {
         while bits != 0 {
-            let i = col0.wrapping_add(bits.trailing_zeros() as usize);
-            bits &= bits - 1;
-            let mc = mrow + self.map_col[i] as usize;
-            if self.map_first_step[mc] == NEVER {
-                self.map_first_step[mc] = step;
+            let r = bits.trailing_zeros() as usize / SIDE;
+            let mut row = (bits >> (r * SIDE)) & 0xFF;
+            bits &= !(0xFF << (r * SIDE));
+            let j = tj * SIDE + r;
+            let (mrow, brow, qrow) = ((j / self.map_k) * self.map_nx, (j / self.blocks.k) * self.blocks.nx, (j / self.q_k) * self.q_nx);
+            while row != 0 {
+                let i = ti * SIDE + row.trailing_zeros() as usize;
+                row &= row - 1;
+                let mc = mrow + self.map_col[i] as usize;
+                if self.map_first_step[mc] == NEVER {
+                    self.map_first_step[mc] = step;
+                }
+                self.map_counts[mc] += 1;
+                self.blocks.add(brow + self.blocks.col[i] as usize);
+                let qc = qrow + self.q_col[i] as usize;
+                self.q_covered[qc] += 1;
+                d.quality_gain += self.best_q[qc] as u64;
+                d.new_cells += 1;
             }
-            self.map_counts[mc] += 1;
-            self.blocks.add(brow + self.blocks.col[i] as usize);
-            let qc = qrow + self.q_col[i] as usize;
-            self.q_covered[qc] += 1;
-            d.quality_gain += self.best_q[qc] as u64;
-            d.new_cells += 1;
         }
     }
 
@@ -709,6 +669,43 @@ impl CoverageRaster {
             }
         }
         Some(s as f64 / ((self.map_k * self.map_k) as f64 * ((i1 - i0) * (j1 - j0)) as f64))
+    }
+
+    /// Asks the cache for what the next step of a drone with footprint `r` will read: the tiles
+    /// and quality cells of the footprint's border rows and columns (its new strip lies there,
+    /// whichever way it moves) and the map rows of a `p × p` patch of `cell_m` cells around its
+    /// centre. Called for the next environment of a batch while this one steps; a hint only
+    /// (prefetching only the borders the actions move toward measured no faster).
+    pub fn prefetch_footprint(&self, r: &Rect, p: usize, cell_m: f64) {
+        let c = self.cell_range(r);
+        if c.is_empty() {
+            return;
+        }
+        let edge = |i0: usize, i1: usize, j0: usize, j1: usize| CellRange { i0: i0.min(self.nx), i1: i1.min(self.nx), j0: j0.min(self.ny), j1: j1.min(self.ny) };
+        let strips = [
+            edge(c.i0.saturating_sub(1), c.i0 + 1, c.j0, c.j1),
+            edge(c.i1 - 1, c.i1 + 1, c.j0, c.j1),
+            edge(c.i0, c.i1, c.j0.saturating_sub(1), c.j0 + 1),
+            edge(c.i0, c.i1, c.j1 - 1, c.j1 + 1),
+        ];
+        for s in strips.into_iter().filter(|s| !s.is_empty()) {
+            self.tiles.prefetch_range(s);
+            let q = self.q_range(s);
+            for j in q.j0..q.j1 {
+                crate::prefetch::slice(&self.best_q[j * self.q_nx + q.i0..j * self.q_nx + q.i1]);
+                crate::prefetch::slice(&self.q_covered[j * self.q_nx + q.i0..j * self.q_nx + q.i1]);
+            }
+        }
+        let half = 0.5 * p as f64 * cell_m;
+        let (cx, cy) = (0.5 * (r.x0 + r.x1), 0.5 * (r.y0 + r.y1));
+        let inv = 1.0 / self.map_cell_m();
+        let cell = |v: f64, n: usize| ((v * inv).max(0.0) as usize).min(n);
+        let (i0, i1) = (cell(cx - half, self.map_nx), cell(cx + half, self.map_nx - 1) + 1);
+        for j in cell(cy - half, self.map_ny)..cell(cy + half, self.map_ny - 1) + 1 {
+            if i0 < i1 {
+                crate::prefetch::slice(&self.map_counts[j * self.map_nx + i0..j * self.map_nx + i1]);
+            }
+        }
     }
 
     /// Fills a `p × p` egocentric patch centred on `(cx, cy)` with cells of side `cell_m`
@@ -884,7 +881,7 @@ pub(crate) struct RasterState {
 impl CoverageRaster {
     /// Appends the episode state (cell arrays in their smallest encoding).
     pub(crate) fn save_state(&self, w: &mut crate::snapshot::Writer) {
-        w.cells(&self.covered);
+        w.cells(&self.tiles.plane_words(Plane::Covered));
         w.cells(&self.best_q);
         w.cells(&self.q_covered);
         w.u64(self.covered_cells);
@@ -893,7 +890,7 @@ impl CoverageRaster {
         w.cells(&self.map_first_step);
         w.cells(&self.blocks.counts);
         w.u32s(&self.blocks.open);
-        w.cells(&self.seen_again);
+        w.cells(&self.tiles.plane_words(Plane::Seen));
         w.u64(self.seen_again_cells);
         for r in self.prev.iter().chain(&self.floor) {
             save_range(w, r);
@@ -904,7 +901,7 @@ impl CoverageRaster {
     /// dimensions. Every length is this raster's; every count is checked against the bits it
     /// counts, so a hostile state is an error, never a panic or a wrong metric later.
     pub(crate) fn load_state(&self, r: &mut crate::snapshot::Reader<'_>) -> crate::Result<RasterState> {
-        let covered: Vec<u64> = r.cells(self.covered.len(), "raster.covered")?;
+        let covered: Vec<u64> = r.cells(self.tiles.row_major_words(), "raster.covered")?;
         let best_q: Vec<u16> = r.cells(self.best_q.len(), "raster.best_quality")?;
         let q_covered: Vec<u8> = r.cells(self.q_covered.len(), "raster.quality_covered")?;
         let covered_cells = r.u64()?;
@@ -932,7 +929,7 @@ impl CoverageRaster {
         }
         let open = r.u32s(self.blocks.counts.len(), "raster.open_blocks")?;
         self.check_open(&block_counts, &open).map_err(|m| r.bad("raster.open_blocks", m))?;
-        let seen_again: Vec<u64> = r.cells(self.seen_again.len(), "raster.seen_again")?;
+        let seen_again: Vec<u64> = r.cells(self.tiles.row_major_words(), "raster.seen_again")?;
         let seen_again_cells = r.u64()?;
         let outside_covered = seen_again.iter().zip(&covered).any(|(s, c)| s & !c != 0);
         if self.bits_off_grid(&seen_again) || outside_covered || blocked.map(|b| b + seen_again_cells) != Some(ones(&seen_again)) {
@@ -974,7 +971,9 @@ impl CoverageRaster {
 
     /// Installs a state from [`CoverageRaster::load_state`] (infallible: it was checked).
     pub(crate) fn apply_state(&mut self, s: RasterState) {
-        self.covered = s.covered;
+        self.tiles.clear();
+        self.tiles.set_plane(Plane::Covered, &s.covered);
+        self.tiles.set_plane(Plane::Seen, &s.seen_again);
         self.best_q = s.best_q;
         self.q_covered = s.q_covered;
         self.covered_cells = s.covered_cells;
@@ -987,11 +986,9 @@ impl CoverageRaster {
             self.blocks.pos[b as usize] = p as u32;
         }
         self.blocks.open = s.open;
-        self.seen_again = s.seen_again;
         self.seen_again_cells = s.seen_again_cells;
         self.prev = s.prev;
         self.floor = s.floor;
-        self.fresh.fill(0);
         self.fresh_ranges.clear();
         self.fresh_step = NEVER;
     }

@@ -47,6 +47,7 @@ pub mod geometry;
 pub mod map;
 pub mod metrics;
 pub mod overlap;
+pub mod prefetch;
 pub mod quality;
 pub mod rng;
 pub mod rules;
@@ -54,6 +55,7 @@ pub mod scenario;
 pub mod sim;
 pub mod snapshot;
 pub mod spatial;
+pub mod tiles;
 pub mod union_area;
 pub mod world;
 

@@ -201,6 +201,7 @@ impl Sim {
                 delta.add(d);
             }
         }
+        self.raster.finish_step();
         self.refresh_geometry();
         delta
     }

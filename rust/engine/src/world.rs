@@ -107,6 +107,10 @@ pub struct World {
     air: Vec<[f64; 3]>,
 }
 
+/// Up to this many frontier blocks (the default 100 m area has 400) a prefetch asks for the
+/// whole block grid.
+const PREFETCH_BLOCKS_MAX: usize = 1024;
+
 impl World {
     /// Builds a world from a config (validated here once). The world needs [`World::reset`]
     /// before the first step.
@@ -332,6 +336,22 @@ impl World {
     fn observe_with(&self, frame: &ObsFrame<'_>, k: usize, out: &mut [f32]) {
         for (rule, &(start, end)) in self.rules.iter().zip(&self.rule_spans) {
             rule.write_obs(frame, k, &mut out[start..end]);
+        }
+    }
+
+    /// Asks the cache for the raster cells the next step and observation will read (see
+    /// [`CoverageRaster::prefetch_footprint`](crate::coverage::CoverageRaster::prefetch_footprint));
+    /// changes nothing.
+    pub fn prefetch_step(&self) {
+        let (sim, o) = (&self.sim, &self.sim.cfg.observation);
+        for k in (0..sim.cfg.n_drones).filter(|&k| sim.active[k]) {
+            sim.raster.prefetch_footprint(&sim.footprints[k], o.patch_cells, o.patch_cell_m);
+        }
+        // The frontier search reads the block grid around each drone; whole when it is small.
+        let b = sim.raster.blocks();
+        if b.counts.len() <= PREFETCH_BLOCKS_MAX {
+            crate::prefetch::slice(&b.counts);
+            crate::prefetch::slice(&b.close_at);
         }
     }
 
