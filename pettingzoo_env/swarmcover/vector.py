@@ -1,6 +1,6 @@
 """Batched vector environments over the Rust engine (``swarmcover._engine.BatchWorld``).
 
-M environments with N drones each are stepped in one Rust call (on ``threads`` cores when M ≥ 128; by default every core the process may use); every
+M environments with N drones each are stepped in one Rust call (on ``threads`` cores when M ≥ 64; by default every core the process may use); every
 drone of every environment is one *sub-env*, with index ``e·N + k`` (environment ``e``, drone
 ``k``), the layout of SuperSuit's ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``: one
 policy is shared by all drones (parameter sharing), and sub-env ``e·N + k`` gets drone ``k``'s
@@ -75,7 +75,7 @@ class BatchCoverageEnv:
     as for :class:`swarmcover.CoverageEnv` (e.g. ``raster_cell_m=0.5``), ``threads`` (engine
     threads; results do not depend on it). The default ``None`` takes the cores this process may
     run on (:func:`default_threads`); the engine uses more than one only from
-    ``PARALLEL_MIN_ENVS`` = 128 environments on, where a step is long enough to pay for waking a
+    ``PARALLEL_MIN_ENVS`` = 64 environments on, where a step is long enough to pay for waking a
     second thread (``benches/batch_step.rs``, ``docs/decisions.md``). Pass ``threads=1`` where
     other processes hold the other cores (e.g. a learner on the same machine): every step joins
     the workers, so a worker waiting for the scheduler holds the step up. ``keep_metrics`` (keep the SPEC §4 metrics

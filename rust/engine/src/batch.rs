@@ -45,7 +45,7 @@ use crate::world::{Phase, World};
 /// Below this many environments the batch is stepped on the calling thread only: a step of a
 /// smaller batch is too short for a second thread to pay for its wake-up and join (measured
 /// with `benches/batch_step.rs`: `docs/decisions.md`).
-pub const PARALLEL_MIN_ENVS: usize = 128;
+pub const PARALLEL_MIN_ENVS: usize = 64;
 
 /// The batch is cut into about this many work items per thread (dynamic load balancing).
 const WORK_ITEMS_PER_THREAD: usize = 4;
