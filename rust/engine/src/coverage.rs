@@ -681,20 +681,23 @@ impl CoverageRaster {
         if c.is_empty() {
             return;
         }
-        let edge = |i0: usize, i1: usize, j0: usize, j1: usize| CellRange { i0: i0.min(self.nx), i1: i1.min(self.nx), j0: j0.min(self.ny), j1: j1.min(self.ny) };
-        let strips = [
-            edge(c.i0.saturating_sub(1), c.i0 + 1, c.j0, c.j1),
-            edge(c.i1 - 1, c.i1 + 1, c.j0, c.j1),
-            edge(c.i0, c.i1, c.j0.saturating_sub(1), c.j0 + 1),
-            edge(c.i0, c.i1, c.j1 - 1, c.j1 + 1),
-        ];
-        for s in strips.into_iter().filter(|s| !s.is_empty()) {
-            self.tiles.prefetch_range(s);
-            let q = self.q_range(s);
-            for j in q.j0..q.j1 {
-                crate::prefetch::slice(&self.best_q[j * self.q_nx + q.i0..j * self.q_nx + q.i1]);
-                crate::prefetch::slice(&self.q_covered[j * self.q_nx + q.i0..j * self.q_nx + q.i1]);
+        // The column left of it, the one right of it, the row below and the row above (a step
+        // moves a footprint by at most a cell at the default u_max·T_s).
+        let (nx, ny, qk, qnx) = (self.nx, self.ny, self.q_k, self.q_nx);
+        let columns = [(c.i0 > 0).then(|| c.i0 - 1), (c.i1 < nx).then_some(c.i1)];
+        for i in columns.into_iter().flatten() {
+            self.tiles.prefetch_range(CellRange { i0: i, i1: i + 1, j0: c.j0, j1: c.j1 });
+            for qj in c.j0 / qk..=(c.j1 - 1) / qk {
+                crate::prefetch::at(&self.best_q[qj * qnx + i / qk]);
+                crate::prefetch::at(&self.q_covered[qj * qnx + i / qk]);
             }
+        }
+        let rows = [(c.j0 > 0).then(|| c.j0 - 1), (c.j1 < ny).then_some(c.j1)];
+        for j in rows.into_iter().flatten() {
+            self.tiles.prefetch_range(CellRange { i0: c.i0, i1: c.i1, j0: j, j1: j + 1 });
+            let q = (j / qk) * qnx;
+            crate::prefetch::slice(&self.best_q[q + c.i0 / qk..=q + (c.i1 - 1) / qk]);
+            crate::prefetch::slice(&self.q_covered[q + c.i0 / qk..=q + (c.i1 - 1) / qk]);
         }
         let half = 0.5 * p as f64 * cell_m;
         let (cx, cy) = (0.5 * (r.x0 + r.x1), 0.5 * (r.y0 + r.y1));
@@ -1149,6 +1152,22 @@ mod tests {
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
+        /// A prefetch reads no index out of range, wherever the footprint lies (off the raster
+        /// included), and changes nothing.
+        #[test]
+        fn prefetch_stays_in_bounds_and_changes_nothing(
+            w in 3.0f64..40.0, h in 3.0f64..40.0, cell in prop::sample::select(vec![0.1, 0.3, 0.5, 1.0]),
+            x in -20.0f64..60.0, y in -20.0f64..60.0, side in 0.05f64..30.0, p in 1usize..20,
+        ) {
+            let area = Area::from_config(&crate::config::AreaConfig { width_m: w, height_m: h, ..Default::default() });
+            let mut r = CoverageRaster::new(&area, cell, 1.0, 1);
+            r.update(0, &Rect::square(w / 2.0, h / 2.0, 5.0), 0.5, 0);
+            let (before, fb) = (r.best_quality(), r.first_step());
+            r.prefetch_footprint(&Rect::square(x, y, side), p, 2.0);
+            prop_assert_eq!(r.best_quality(), before);
+            prop_assert_eq!(r.first_step(), fb);
+        }
+
         /// Bit for bit, on both of the patch's paths (pairs of map columns, and the prefix scan
         /// for other widths: cell sides other than 2 m, edges on a map cell's centre).
         #[test]

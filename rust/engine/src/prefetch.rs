@@ -7,15 +7,22 @@
 /// Every cache line of `s`.
 #[inline]
 pub fn slice<T>(s: &[T]) {
-    let (start, bytes) = (s.as_ptr() as *const u8, std::mem::size_of_val(s));
-    let mut off = 0;
-    while off < bytes {
-        line(start.wrapping_add(off));
-        off += 64;
+    let (start, bytes) = (s.as_ptr() as usize, std::mem::size_of_val(s));
+    if bytes == 0 {
+        return;
     }
-    if bytes > 0 {
-        line(start.wrapping_add(bytes - 1));
+    let base = s.as_ptr() as *const u8;
+    let mut line_start = start & !63;
+    while line_start < start + bytes {
+        line(base.wrapping_add(line_start.wrapping_sub(start)));
+        line_start += 64;
     }
+}
+
+/// The cache line holding the start of `v`.
+#[inline]
+pub fn at<T>(v: &T) {
+    line(v as *const T as *const u8);
 }
 
 #[inline(always)]

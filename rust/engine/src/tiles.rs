@@ -179,7 +179,7 @@ impl TileGrid {
         let (ti0, ti1) = (r.i0 / SIDE, (i1 - 1) / SIDE);
         for tj in r.j0 / SIDE..=(j1 - 1) / SIDE {
             for ti in ti0..=ti1 {
-                crate::prefetch::slice(std::slice::from_ref(&self.tiles[self.index(ti, tj)]));
+                crate::prefetch::at(&self.tiles[self.index(ti, tj)]);
             }
         }
     }
