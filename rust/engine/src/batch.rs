@@ -357,6 +357,12 @@ fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: St
         if let Some(next) = worlds.get(e + 1) {
             next.prefetch_step();
         }
+        // The one after it: its own fields (positions, footprints, the raster's header), which
+        // the next env's prefetch reads.
+        if let Some(after) = worlds.get(e + 2) {
+            crate::prefetch::slice(std::slice::from_ref(after));
+            after.prefetch_fields();
+        }
         let (w, slot) = (&mut worlds[e], &mut slots[e]);
         let a = &actions[e * n * 3..(e + 1) * n * 3];
         let mut rew = 0.0;

@@ -355,6 +355,14 @@ impl World {
         }
     }
 
+    /// Asks the cache for the per-drone vectors [`World::prefetch_step`] and the step read first.
+    pub fn prefetch_fields(&self) {
+        let sim = &self.sim;
+        crate::prefetch::slice(&sim.footprints);
+        crate::prefetch::slice(&sim.active);
+        crate::prefetch::slice(&sim.states);
+    }
+
     /// Observations of all agents, agent-major, into `out` (length N·obs_dim).
     pub fn observe_all(&self, out: &mut [f32]) {
         let d = self.obs_dim;
