@@ -783,12 +783,18 @@ impl CoverageRaster {
             }
             let inv_r = 1.0 / (r_hi[r] - r_lo[r]) as f64;
             let (sums, rest) = prefix.split_at_mut(span);
-            let first = r_lo[r] * self.map_nx + m0;
-            sums.copy_from_slice(&self.map_counts[first..first + span]);
-            for j in r_lo[r] + 1..r_hi[r] {
-                let base = j * self.map_nx + m0;
-                for (s, &v) in sums.iter_mut().zip(&self.map_counts[base..base + span]) {
-                    *s += v;
+            let row = |j: usize| &self.map_counts[j * self.map_nx + m0..j * self.map_nx + m0 + span];
+            if r_hi[r] - r_lo[r] == 2 {
+                // The usual two map rows in one pass (no copy, no second pass over `sums`).
+                for ((s, &a), &b) in sums.iter_mut().zip(row(r_lo[r])).zip(row(r_lo[r] + 1)) {
+                    *s = a + b;
+                }
+            } else {
+                sums.copy_from_slice(row(r_lo[r]));
+                for j in r_lo[r] + 1..r_hi[r] {
+                    for (s, &v) in sums.iter_mut().zip(row(j)) {
+                        *s += v;
+                    }
                 }
             }
             row_out[..c0].fill(-1.0);
