@@ -208,22 +208,23 @@ impl ReferenceController {
         if !leader && !inp.leader_heard[i] {
             w.w_l = 0.0;
         }
-        let neighbours: Vec<Vec<[f64; 3]>> = if !leader && w.w_f > 0.0 {
+        let neighbours = if !leader && w.w_f > 0.0 {
             let range = cfg.comm_range_m;
             let ahead = Ahead::of(i, inp);
-            graph::chain_neighbours(i, self.n)
+            let targets: Vec<Vec<[f64; 3]>> = graph::chain_neighbours(i, self.n)
                 .into_iter()
                 .filter(|&j| inp.hears(range, i, j) && ahead.pulls(j, inp))
                 .map(|j| self.formation_target(i, j, inp))
-                .collect()
+                .collect();
+            // A follower with a neighbour ahead queues behind it; only the heads of the queues
+            // pull towards the leader (see [`Ahead`]).
+            if ahead.queues() && !targets.is_empty() {
+                w.w_l = 0.0;
+            }
+            targets
         } else {
             vec![]
         };
-        // In Recovery on a map a follower with a neighbour ahead queues behind it; only the
-        // heads of the queues pull towards the leader (see [`Ahead`]).
-        if !leader && !neighbours.is_empty() && inp.follower_space.is_some() && !inp.tracking {
-            w.w_l = 0.0;
-        }
 
         let s = inp.states[i];
         let s0 = [s[0].clamp(b.x0, b.x1), s[1].clamp(b.y0, b.y1), s[2].clamp(z_floor_m, d.z_max_m)];
@@ -330,6 +331,11 @@ impl<'a> Ahead<'a> {
     fn of(i: usize, inp: &StepInputs<'a>) -> Ahead<'a> {
         let space = inp.follower_space.filter(|_| !inp.tracking).map(|sp| (sp, sp.path_length_m(xy(inp, 0), xy(inp, i))));
         Ahead { space }
+    }
+    /// Whether followers queue (Recovery on a map): only then does a neighbour ahead replace
+    /// the pull towards the leader.
+    fn queues(&self) -> bool {
+        self.space.is_some()
     }
     fn pulls(&self, j: usize, inp: &StepInputs<'_>) -> bool {
         match self.space {

@@ -360,7 +360,6 @@ fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: St
         // The one after it: its own fields (positions, footprints, the raster's header), which
         // the next env's prefetch reads.
         if let Some(after) = worlds.get(e + 2) {
-            crate::prefetch::slice(std::slice::from_ref(after));
             after.prefetch_fields();
         }
         let (w, slot) = (&mut worlds[e], &mut slots[e]);

@@ -588,7 +588,6 @@ impl CoverageRaster {
         self.fresh_ranges.push(r);
         // The tiles leave `self` for the pass (a pointer swap), so `count_new` can update the
         // counts while the tile pass borrows them.
-        self.tiles.prefetch_range(r);
         let mut tiles = std::mem::take(&mut self.tiles);
         let mut again = 0u64;
         tiles.for_range(r, |tiles, t, m, ti, tj| {

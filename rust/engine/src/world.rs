@@ -355,8 +355,10 @@ impl World {
         }
     }
 
-    /// Asks the cache for the per-drone vectors [`World::prefetch_step`] and the step read first.
+    /// Asks the cache for this world's own bytes and the per-drone vectors
+    /// [`World::prefetch_step`] and the step read first.
     pub fn prefetch_fields(&self) {
+        crate::prefetch::slice(std::slice::from_ref(self));
         let sim = &self.sim;
         crate::prefetch::slice(&sim.footprints);
         crate::prefetch::slice(&sim.active);
