@@ -126,11 +126,14 @@ fn bench(c: &mut Criterion) {
     compare_map_to_paper();
 }
 
-/// Seconds for 2000 steps (10 episodes' first 200) of `w`, with or without the observations.
+/// Seconds for 2000 steps (the first 200 of the episodes of seeds 1–10) of `w`, with or without
+/// the observations. Ten seeds, not one ten times: a feature that draws from the episode seed
+/// (gusts) moves the drones differently in each, and one draw of them can cover 10 % more or
+/// less ground in 200 steps than another, which is not the feature's cost.
 fn time_early(w: &mut World, obs: &mut [f32], observe: bool) -> f64 {
     let mut total = 0.0;
-    for _ in 0..10 {
-        w.reset(Some(1));
+    for seed in 1..=10 {
+        w.reset(Some(seed));
         let t = std::time::Instant::now();
         for k in 0..EARLY_STEPS as usize {
             if observe {
