@@ -24,7 +24,11 @@
 //! TR 36.777 Table B-1 (UMa-AV, 22.5 m < h_UT ≤ 100 m): d₁ = max(460·log10 h_UT − 700, 18),
 //! p₁ = 4300·log10 h_UT − 3800, P = 1 for d₂D ≤ d₁, else d₁/d₂D + exp(−d₂D/p₁)·(1 − d₁/d₂D);
 //! 1 above 100 m. A drone is in LOS of a BS where a spatially correlated uniform u(x, y) < P_LOS
-//! (spatially consistent LOS in the manner of TR 38.901 §7.6.3.3).
+//! (spatially consistent LOS in the manner of TR 38.901 §7.6.3.3), u = Φ(g) of a unit Gaussian
+//! field g (below). Most links are far from the decision's boundary: per station, bounds of
+//! P_LOS over the area give thresholds of g that decide without Φ, and bounds of P_LOS at the
+//! distance decide without its exponentials ([`LosShortcut`], [`model::los_at`]); the decision
+//! is always the one of the formulas.
 //!
 //! **Shadowing**: log-normal, σ_SF·g(x, y) dB with g a unit Gaussian field of exponential
 //! correlation exp(−Δ/d_corr) (TR 38.901 Table 7.5-6: 37–50 m for UMa, 10–13 m for UMi),
@@ -43,6 +47,8 @@ use crate::rng::SimRng;
 /// Farthest a base station may be from the area's bounding box, metres (TR 38.901's
 /// path-loss tables hold to 5 km).
 pub const MAX_STATION_DISTANCE_M: f64 = 5_000.0;
+/// Most base stations a field may have.
+pub const MAX_STATIONS: usize = 64;
 
 /// Checks `bandwidth.cellular` (always: a config keeps its sections valid whichever field is on).
 pub fn validate(cfg: &ScenarioConfig) -> Result<()> {
@@ -57,10 +63,10 @@ pub fn validate(cfg: &ScenarioConfig) -> Result<()> {
     within("bandwidth.cellular.grid_m", c.grid_m, 0.1, 1e4)?;
     within("bandwidth.cellular.bs_height_m", c.bs_height_m, 1.0, 300.0)?;
     within("bandwidth.cellular.placement_radius_m", c.placement_radius_m, 0.0, MAX_STATION_DISTANCE_M)?;
-    if c.n_base_stations < 1 || c.n_base_stations > 64 {
+    if c.n_base_stations < 1 || c.n_base_stations > MAX_STATIONS {
         return Err(Error::config("bandwidth.cellular.n_base_stations", "must lie in [1, 64]"));
     }
-    if c.base_stations.len() > 64 {
+    if c.base_stations.len() > MAX_STATIONS {
         return Err(Error::config("bandwidth.cellular.base_stations", "at most 64 stations"));
     }
     let [w, h] = crate::map::validate::bounds(&cfg.area);
@@ -90,6 +96,8 @@ pub const AERIAL_ABOVE_M: f64 = 22.5;
 pub const SHANNON_ALPHA: f64 = 0.4;
 pub const SE_MAX_BPS_PER_HZ: f64 = 2.0;
 pub const SNR_MIN_DB: f64 = -10.0;
+/// An SNR at which the truncated Shannon bound is certainly at its cap (it reaches it at 14.9 dB).
+const SNR_CAPPED_DB: f64 = 15.0;
 /// Random Fourier features per tabulated field.
 const FEATURES: usize = 48;
 
@@ -110,15 +118,40 @@ pub mod model {
         aerial: Option<(f64, f64, f64)>,
         /// Ground UMa: C'(h_UT) = ((h_UT − 13) / 10)^1.5 above 13 m, else 0.
         uma_c: f64,
+        /// An upper bound of the ground UMa factor 1 + C'·5/4·(d/100)³·exp(−d/150) over all d.
+        uma_factor_max: f64,
+        /// The altitude class of [`super::LosShortcut`] (ground models only).
+        pub(super) class: Option<usize>,
+    }
+
+    /// The terms that depend only on the carrier: computed once per field.
+    #[derive(Clone, Copy, Debug)]
+    pub struct CarrierTerms {
+        fc_ghz: f64,
+        /// log10(f_c / GHz).
+        lf: f64,
+        /// 20·log10(40π f_c / 3), the aerial NLOS carrier term.
+        aerial_nlos_fc_db: f64,
+    }
+
+    impl CarrierTerms {
+        pub fn new(fc_ghz: f64) -> CarrierTerms {
+            CarrierTerms { fc_ghz, lf: fc_ghz.log10(), aerial_nlos_fc_db: 20.0 * (40.0 * std::f64::consts::PI * fc_ghz / 3.0).log10() }
+        }
     }
 
     impl UtTerms {
         pub fn new(scn: CellScenario, h_ut_m: f64, fc_ghz: f64) -> UtTerms {
-            let aerial = (scn == CellScenario::Uma && h_ut_m > AERIAL_ABOVE_M).then(|| {
-                (h_ut_m.log10(), 4.64 * (-0.0066 * h_ut_m).exp(), 20.0 * (40.0 * std::f64::consts::PI * fc_ghz / 3.0).log10())
-            });
+            UtTerms::at_carrier(scn, h_ut_m, &CarrierTerms::new(fc_ghz))
+        }
+
+        /// [`UtTerms::new`] with the carrier's terms computed once.
+        pub fn at_carrier(scn: CellScenario, h_ut_m: f64, c: &CarrierTerms) -> UtTerms {
+            let aerial = (scn == CellScenario::Uma && h_ut_m > AERIAL_ABOVE_M).then(|| (h_ut_m.log10(), 4.64 * (-0.0066 * h_ut_m).exp(), c.aerial_nlos_fc_db));
             let uma_c = if h_ut_m <= 13.0 { 0.0 } else { ((h_ut_m - 13.0) / 10.0).powf(1.5) };
-            UtTerms { scn, h_ut_m, fc_ghz, lf: fc_ghz.log10(), aerial, uma_c }
+            let uma_factor_max = uma_factor_bound(scn, h_ut_m);
+            let class = if aerial.is_some() { None } else { CLASS_TOP_M.iter().position(|&top| h_ut_m <= top) };
+            UtTerms { scn, h_ut_m, fc_ghz: c.fc_ghz, lf: c.lf, aerial, uma_c, uma_factor_max, class }
         }
     }
 
@@ -188,10 +221,53 @@ pub mod model {
         }
     }
 
+    /// The upper bound of the ground UMa factor at altitude `h_ut_m` (1 for UMi and up to 13 m):
+    /// (d/100)³·exp(−d/150) ≤ (d/100)³·(3·150/(e·d))³ = (4.5/e)³, as x³·e^−x ≤ (3/e)³.
+    pub fn uma_factor_bound(scn: CellScenario, h_ut_m: f64) -> f64 {
+        if scn == CellScenario::Umi || h_ut_m <= 13.0 {
+            return 1.0;
+        }
+        1.0 + ((h_ut_m - 13.0) / 10.0).powf(1.5) * 1.25 * (4.5 / std::f64::consts::E).powi(3)
+    }
+
+    /// An upper bound of the ground models' P_LOS at d₂D = d > 18 m: 18/d + exp(−d/L)·(1 − 18/d)
+    /// with exp(−x) ≤ (2/(e·x))² (x²·e^−x ≤ (2/e)²), times the factor's bound, widened by 1e-9
+    /// relative against rounding. Decreasing in d from 27 m on.
+    pub fn los_probability_bound(scn: CellScenario, d: f64, factor: f64) -> f64 {
+        let inv_d = 1.0 / d;
+        let a = 18.0 * inv_d;
+        let l = if scn == CellScenario::Umi { 36.0 } else { 63.0 };
+        let e_max = (2.0 * l / std::f64::consts::E * inv_d).powi(2);
+        ((a + e_max * (1.0 - a)) * factor * (1.0 + 1e-9)).min(1.0)
+    }
+
+    /// Whether a link is in LOS: `u < P_LOS(d₂D)`, the same decision as with
+    /// [`los_probability_at`], whose exponentials are evaluated only when u lies between the
+    /// bounds 18/d ≤ P_LOS ≤ [`los_probability_bound`] of the ground models (the exponential
+    /// term and the UMa factor only add to 18/d).
+    pub fn los_at(u: f64, d2d_m: f64, t: &UtTerms) -> bool {
+        let d = d2d_m;
+        if t.aerial.is_some() || d <= 18.0 {
+            return u < los_probability_at(d, t);
+        }
+        // The bounds need not be rounded as P_LOS is: 18/d is taken as 18·(1/d), shrunk by 1e-12.
+        if u < 18.0 * (1.0 / d) * (1.0 - 1e-12) {
+            return true;
+        }
+        if u >= los_probability_bound(t.scn, d, t.uma_factor_max) {
+            return false;
+        }
+        u < los_probability_at(d, t)
+    }
+
     /// TR 36.942 Annex A.2, uplink: throughput in kbit/s over `bandwidth_hz` at `snr_db`.
     pub fn throughput_kbps(snr_db: f64, bandwidth_hz: f64) -> f64 {
         if snr_db < SNR_MIN_DB {
             return 0.0;
+        }
+        // From 15 dB on 0.4·log2(1 + 10^1.5) = 2.011 > SE_MAX: the cap, without pow and log2.
+        if snr_db >= SNR_CAPPED_DB {
+            return SE_MAX_BPS_PER_HZ * bandwidth_hz / 1000.0;
         }
         let se = (SHANNON_ALPHA * (1.0 + 10f64.powf(snr_db / 10.0)).log2()).min(SE_MAX_BPS_PER_HZ);
         se * bandwidth_hz / 1000.0
@@ -254,41 +330,111 @@ impl Grid {
         let fy = (y / self.cell_m).clamp(0.0, (self.ny - 1) as f64);
         let (i, j) = ((fx as usize).min(self.nx.saturating_sub(2)), (fy as usize).min(self.ny.saturating_sub(2)));
         let (i1, j1) = ((i + 1).min(self.nx - 1), (j + 1).min(self.ny - 1));
-        GridPoint { i, j, i1, j1, tx: fx - i as f64, ty: fy - j as f64 }
+        let (tx, ty) = (fx - i as f64, fy - j as f64);
+        let (row, row1) = (j * self.nx, j1 * self.nx);
+        GridPoint { corners: [row + i, row + i1, row1 + i, row1 + i1], tx, ty, sx: 1.0 - tx, sy: 1.0 - ty }
     }
 
     /// Bilinear value at a located point.
     fn at(&self, p: &GridPoint) -> f64 {
-        let v = |a: usize, b: usize| f64::from(self.values[b * self.nx + a]);
-        let (tx, ty) = (p.tx, p.ty);
-        (v(p.i, p.j) * (1.0 - tx) + v(p.i1, p.j) * tx) * (1.0 - ty) + (v(p.i, p.j1) * (1.0 - tx) + v(p.i1, p.j1) * tx) * ty
+        let [v00, v10, v01, v11] = p.corners.map(|k| f64::from(self.values[k]));
+        (v00 * p.sx + v10 * p.tx) * p.sy + (v01 * p.sx + v11 * p.tx) * p.ty
     }
 }
 
-/// A point located in a [`Grid`]: its cell's corners and the fractions across it.
+/// A point located in a [`Grid`]: the indices of its cell's corners (i, j), (i + 1, j),
+/// (i, j + 1), (i + 1, j + 1) and the fractions t across the cell and s = 1 − t.
 #[derive(Clone, Copy, Debug)]
 struct GridPoint {
-    i: usize,
-    j: usize,
-    i1: usize,
-    j1: usize,
+    corners: [usize; 4],
     tx: f64,
     ty: f64,
+    sx: f64,
+    sy: f64,
 }
 
-/// One base station with its shadowing and LOS fields.
+/// Tops of the altitude classes of [`LosShortcut`], metres (the UMa factor grows with altitude
+/// from 13 m on; above 22.5 m the aerial models hold and no shortcut is taken).
+const CLASS_TOP_M: [f64; 7] = [13.0, 14.0, 15.0, 16.5, 18.0, 20.0, AERIAL_ABOVE_M];
+
+/// Thresholds of one station's LOS field g that decide u = Φ(g) < P_LOS without Φ. Over the
+/// distances [d_near, d_far] a drone in the area can have to the station, P_LOS ≥ 18/d_far, so
+/// g < g_lo (where Φ < 18/d_far) is LOS; from d_near ≥ 27 m on, P_LOS at altitudes up to a
+/// class's top is at most [`model::los_probability_bound`] at d_near, so g ≥ g_hi[class] is NLOS.
+#[derive(Clone, Debug)]
+struct LosShortcut {
+    d_near: f64,
+    d_far: f64,
+    g_lo: f64,
+    g_hi: [f64; CLASS_TOP_M.len()],
+}
+
+/// Margin in u between a threshold's Φ and its bound, far above Φ's rounding.
+const U_MARGIN: f64 = 1e-9;
+
+impl LosShortcut {
+    fn new(scn: CellScenario, pos: [f64; 3], area: &crate::geometry::Rect) -> LosShortcut {
+        let dx = (area.x0 - pos[0]).max(pos[0] - area.x1).max(0.0);
+        let dy = (area.y0 - pos[1]).max(pos[1] - area.y1).max(0.0);
+        let d_near = dx.hypot(dy);
+        let d_far = (pos[0] - area.x0).abs().max((pos[0] - area.x1).abs()).hypot((pos[1] - area.y0).abs().max((pos[1] - area.y1).abs()));
+        let g_lo = if d_far > 18.0 { g_where_phi_below(18.0 / d_far * (1.0 - 1e-12) - U_MARGIN) } else { f64::NEG_INFINITY };
+        let g_hi = CLASS_TOP_M.map(|top| {
+            let hi = model::los_probability_bound(scn, d_near, model::uma_factor_bound(scn, top));
+            if d_near >= 27.0 && hi + U_MARGIN < 1.0 { g_where_phi_above(hi + U_MARGIN) } else { f64::INFINITY }
+        });
+        LosShortcut { d_near, d_far, g_lo, g_hi }
+    }
+
+    /// u = Φ(g) < P_LOS(d) for a link at d₂D = d with the altitude's terms `t`.
+    fn is_los(&self, g: f64, d: f64, t: &model::UtTerms) -> bool {
+        if g < self.g_lo && d <= self.d_far {
+            return true;
+        }
+        if let Some(c) = t.class {
+            if g >= self.g_hi[c] && d >= self.d_near {
+                return false;
+            }
+        }
+        model::los_at(crate::bandwidth::normal_cdf(g), d, t)
+    }
+}
+
+/// A g with Φ(g') < `u` for every g' ≤ g (bisection on the engine's Φ, which is increasing).
+fn g_where_phi_below(u: f64) -> f64 {
+    let (mut lo, mut hi) = (-40.0, 40.0);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if crate::bandwidth::normal_cdf(mid) < u { lo = mid } else { hi = mid }
+    }
+    lo
+}
+
+/// A g with Φ(g') ≥ `u` for every g' ≥ g.
+fn g_where_phi_above(u: f64) -> f64 {
+    let (mut lo, mut hi) = (-40.0, 40.0);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if crate::bandwidth::normal_cdf(mid) >= u { hi = mid } else { lo = mid }
+    }
+    hi
+}
+
+/// One base station with its shadowing field, its LOS field g (u = Φ(g)) and the LOS
+/// decision's thresholds.
 #[derive(Clone, Debug)]
 struct Station {
     pos: [f64; 3],
     shadow: Grid,
-    los_u: Grid,
+    los_g: Grid,
+    los: LosShortcut,
 }
 
 /// The cellular field of one episode.
 #[derive(Clone, Debug)]
 pub struct CellularField {
     scn: CellScenario,
-    fc_ghz: f64,
+    carrier: model::CarrierTerms,
     bandwidth_hz: f64,
     tx_power_dbm: f64,
     noise_dbm: f64,
@@ -328,14 +474,15 @@ impl CellularField {
             .into_iter()
             .map(|pos| Station {
                 pos,
+                los: LosShortcut::new(c.scenario, pos, &b),
                 shadow: Grid::draw(nx, ny, c.grid_m, c.shadowing_corr_m, rng),
-                los_u: Grid::draw(nx, ny, c.grid_m, c.los_corr_m, rng),
+                los_g: Grid::draw(nx, ny, c.grid_m, c.los_corr_m, rng),
             })
             .collect();
         let bandwidth_hz = c.bandwidth_mhz * 1e6;
         CellularField {
             scn: c.scenario,
-            fc_ghz: c.carrier_ghz,
+            carrier: model::CarrierTerms::new(c.carrier_ghz),
             bandwidth_hz,
             tx_power_dbm: c.tx_power_dbm,
             noise_dbm: model::noise_dbm(bandwidth_hz, c.noise_figure_db, c.interference_margin_db),
@@ -353,11 +500,10 @@ impl CellularField {
         let mut best = f64::NEG_INFINITY;
         let Some(first) = self.stations.first() else { return best };
         let p = first.shadow.locate(x_m, y_m);
-        let terms = model::UtTerms::new(self.scn, z_m, self.fc_ghz);
+        let terms = model::UtTerms::at_carrier(self.scn, z_m, &self.carrier);
         for s in &self.stations {
             let d2d = (s.pos[0] - x_m).hypot(s.pos[1] - y_m);
-            let u = crate::bandwidth::normal_cdf(s.los_u.at(&p));
-            let los = u < model::los_probability_at(d2d, &terms);
+            let los = s.los.is_los(s.los_g.at(&p), d2d, &terms);
             let (pl, sigma) = model::path_loss_db_at(los, d2d, s.pos[2], &terms);
             let snr = self.tx_power_dbm - pl - sigma * s.shadow.at(&p) - self.noise_dbm;
             best = best.max(snr);
@@ -417,6 +563,99 @@ mod tests {
         assert_eq!(los_probability(CellScenario::Uma, 10.0, 8.0), 1.0);
     }
 
+    /// The bounded decision is the exact one, for every model, altitude and distance, with u
+    /// on and around the boundary.
+    #[test]
+    fn los_decision_with_bounds_is_the_exact_one() {
+        let mut checked = 0;
+        for scn in [CellScenario::Uma, CellScenario::Umi] {
+            for h in [1.5, 6.0, 12.9, 13.0, 13.5, 15.0, 18.0, 22.5, 23.0, 50.0, 120.0] {
+                let t = UtTerms::new(scn, h, 2.0);
+                for k in 0..4000 {
+                    let d = 1.0 + k as f64 * 1.25;
+                    let p = los_probability_at(d, &t);
+                    for u in [0.0, 0.5 * p, p * (1.0 - 1e-12), p, p * (1.0 + 1e-12), (p + 1.0) * 0.5, 0.999999, 18.0 / d, 18.0 / d * (1.0 + 1e-15)] {
+                        assert_eq!(los_at(u, d, &t), u < p, "{scn:?} h {h} d {d} u {u} p {p}");
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 700_000);
+    }
+
+    /// The engine's Φ is non-decreasing (the thresholds of `LosShortcut` rely on it).
+    #[test]
+    fn normal_cdf_is_increasing() {
+        let mut prev = 0.0;
+        for k in 0..=1_600_000 {
+            let g = -8.0 + k as f64 * 1e-5;
+            let u = crate::bandwidth::normal_cdf(g);
+            assert!(u >= prev, "{g}: {u} < {prev}");
+            prev = u;
+        }
+    }
+
+    /// Bilinear interpolation of a grid at (x, y), written out.
+    fn bilinear(g: &Grid, x: f64, y: f64) -> f64 {
+        let fx = (x / g.cell_m).clamp(0.0, (g.nx - 1) as f64);
+        let fy = (y / g.cell_m).clamp(0.0, (g.ny - 1) as f64);
+        let (i, j) = ((fx as usize).min(g.nx - 2), (fy as usize).min(g.ny - 2));
+        let v = |a: usize, b: usize| f64::from(g.values[b * g.nx + a]);
+        let (tx, ty) = (fx - i as f64, fy - j as f64);
+        (v(i, j) * (1.0 - tx) + v(i + 1, j) * tx) * (1.0 - ty) + (v(i, j + 1) * (1.0 - tx) + v(i + 1, j + 1) * tx) * ty
+    }
+
+    /// The straightforward evaluation: Φ, P_LOS and the path loss of every station.
+    fn snr_by_the_formulas(f: &CellularField, fc_ghz: f64, x: f64, y: f64, z: f64) -> f64 {
+        let mut best = f64::NEG_INFINITY;
+        for s in &f.stations {
+            let d2d = (s.pos[0] - x).hypot(s.pos[1] - y);
+            let u = crate::bandwidth::normal_cdf(bilinear(&s.los_g, x, y));
+            let los = u < los_probability(f.scn, d2d, z);
+            let (pl, sigma) = path_loss_db(f.scn, los, d2d, s.pos[2], z, fc_ghz);
+            best = best.max(f.tx_power_dbm - pl - sigma * bilinear(&s.shadow, x, y) - f.noise_dbm);
+        }
+        best
+    }
+
+    /// The shortcuts change no value: the field's SNR equals the formulas' bit for bit, over
+    /// both scenarios, near and far stations (one inside the area), every altitude class and
+    /// the aerial models, positions inside the area and outside it.
+    #[test]
+    fn field_with_shortcuts_equals_the_formulas() {
+        use crate::config::BandwidthConfig;
+        let area = Area::Rectangle { width_m: 100.0, height_m: 80.0 };
+        let mut checked = 0;
+        for (k, (scn, stations, radius)) in [
+            (CellScenario::Uma, vec![], 500.0),
+            (CellScenario::Uma, vec![], 60.0),
+            (CellScenario::Umi, vec![], 150.0),
+            (CellScenario::Uma, vec![[50.0, 40.0, 25.0], [130.0, -20.0, 30.0], [-400.0, 300.0, 25.0]], 0.0),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let mut cfg = BandwidthConfig::default();
+            cfg.cellular.scenario = scn;
+            cfg.cellular.base_stations = stations;
+            cfg.cellular.placement_radius_m = radius;
+            cfg.cellular.los_corr_m = 10.0;
+            let mut rng = SimRng::seed_from_u64(k as u64);
+            let f = CellularField::new(&cfg, &area, &mut rng);
+            let zs: &[f64] = if scn == CellScenario::Umi { &[1.5, 6.0, 13.0, 14.5, 20.0, 22.5] } else { &[1.5, 6.0, 12.99, 13.01, 14.0, 15.0, 16.0, 19.0, 22.5, 22.6, 40.0, 150.0] };
+            for _ in 0..20_000 {
+                let (x, y) = (rng.uniform_in(-20.0, 120.0), rng.uniform_in(-20.0, 100.0));
+                for &z in zs {
+                    let (a, b) = (f.snr_db(x, y, z), snr_by_the_formulas(&f, cfg.cellular.carrier_ghz, x, y, z));
+                    assert_eq!(a.to_bits(), b.to_bits(), "{scn:?} station set {k}: ({x}, {y}, {z}): {a} vs {b}");
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 800_000);
+    }
+
     #[test]
     fn truncated_shannon_matches_36_942() {
         // SNR 0 dB: 0.4·log2 2 = 0.4 b/s/Hz over 2.5 MHz = 1000 kbit/s.
@@ -424,6 +663,12 @@ mod tests {
         // SNR 20 dB: 0.4·log2 101 = 2.6633 → capped at 2.0: 5000 kbit/s.
         assert_eq!(throughput_kbps(20.0, 2.5e6), 5000.0);
         assert_eq!(throughput_kbps(-10.5, 2.5e6), 0.0);
+        // The cap without pow and log2 from 15 dB is the formula's value there and above.
+        for k in 0..200 {
+            let snr = 14.0 + 0.01 * k as f64;
+            let se = (SHANNON_ALPHA * (1.0 + 10f64.powf(snr / 10.0)).log2()).min(SE_MAX_BPS_PER_HZ);
+            assert_eq!(throughput_kbps(snr, 2.5e6), se * 2.5e6 / 1000.0, "{snr}");
+        }
         // Noise over 2.5 MHz, NF 5 dB: −174 + 63.979 + 5 = −105.021 dBm.
         assert!((noise_dbm(2.5e6, 5.0, 0.0) + 105.0206).abs() < 1e-3);
     }
