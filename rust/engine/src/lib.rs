@@ -58,6 +58,7 @@ pub mod spatial;
 pub mod tiles;
 pub mod union_area;
 pub mod world;
+pub mod ziggurat;
 
 pub use config::ScenarioConfig;
 pub use error::{Error, Result};

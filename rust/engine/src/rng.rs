@@ -35,13 +35,6 @@ impl SimRng {
     pub fn uniform_in(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * self.uniform()
     }
-    /// Two independent standard normals (Box–Muller, both outputs: two uniforms per pair).
-    pub fn normal_pair(&mut self) -> (f64, f64) {
-        let u1 = 1.0 - self.uniform(); // (0, 1]
-        let (s, c) = (std::f64::consts::TAU * self.uniform()).sin_cos();
-        let r = (-2.0 * u1.ln()).sqrt();
-        (r * c, r * s)
-    }
     /// Standard normal (Box–Muller; one draw per call, deterministic).
     pub fn normal(&mut self) -> f64 {
         let u1 = 1.0 - self.uniform(); // (0, 1]

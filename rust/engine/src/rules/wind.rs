@@ -19,16 +19,17 @@
 //! and every metric use the true positions.
 //!
 //! **Randomness.** At reset the rule draws a 32-byte key from the episode's RNG and runs its own
-//! ChaCha8 stream of that key (the initial values from another stream): every step draws the
-//! same number of values, so the whole process is fixed by the episode seed and a snapshot
-//! needs only the current gusts and errors and the stream's position
-//! ([`Rules::episode_state_len`]).
+//! ChaCha8 stream of that key (the initial values from another stream), turned into normals by
+//! the ziggurat method ([`crate::ziggurat`]: one word per draw but for 1.2 % of them), so the
+//! whole process is fixed by the episode seed and a snapshot needs only the current gusts and
+//! errors and the stream's word position ([`Rules::episode_state_len`]).
 
 use crate::config::{finite, non_negative, ScenarioConfig, WindConfig};
 use crate::error::{Error, Result};
 use crate::rng::SimRng;
 use crate::scenario::Rules;
 use crate::sim::Sim;
+use crate::ziggurat;
 
 /// Largest mean wind and gust standard deviation, m/s (a hurricane is 33 m/s).
 pub const MAX_WIND_MPS: f64 = 50.0;
@@ -96,22 +97,16 @@ impl Ou {
     fn start(&mut self, rng: &mut SimRng) {
         for v in &mut self.value {
             for (x, s) in v.iter_mut().zip(self.sigma) {
-                *x = s * rng.normal();
+                *x = s * ziggurat::normal(rng);
             }
         }
     }
 
-    /// One step of the exact recursion (normals drawn in pairs: a fixed count per step).
+    /// One step of the exact recursion (ziggurat normals, drone by drone and axis by axis).
     fn advance(&mut self, rng: &mut SimRng) {
-        let mut pending: Option<f64> = None;
         for v in &mut self.value {
             for (x, b) in v.iter_mut().zip(self.b) {
-                let xi = pending.take().unwrap_or_else(|| {
-                    let (p, q) = rng.normal_pair();
-                    pending = Some(q);
-                    p
-                });
-                *x = self.a * *x + b * xi;
+                *x = self.a * *x + b * ziggurat::normal(rng);
             }
         }
     }
