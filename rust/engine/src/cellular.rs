@@ -38,11 +38,16 @@
 //! **Throughput**: SNR = P_tx − PL − SF − (−174 dBm/Hz + 10·log10 B + NF + interference margin);
 //! TR 36.942 V17 Annex A.2 uplink: SE = 0 for SNR < −10 dB, else min(α·log2(1 + SNR), 2.0 b/s/Hz)
 //! with α = 0.4; b = B·SE.
+//!
+//! Per query, log10 is taken as ln·log10(e), 10^x as exp(x·ln 10) and d₂D as √(dx² + dy²)
+//! ([`model::log10`], [`model::exp10`], [`model::distance_m`]): within a few ulp of libm's
+//! log10, pow and hypot, and faster.
 
 use crate::config::{within, BandwidthConfig, CellScenario, CellularConfig, FieldKind, ScenarioConfig};
 use crate::error::{Error, Result};
 use crate::geometry::Area;
 use crate::rng::SimRng;
+use model::distance_m;
 
 /// Farthest a base station may be from the area's bounding box, metres (TR 38.901's
 /// path-loss tables hold to 5 km).
@@ -165,7 +170,7 @@ pub mod model {
         let (scn, h_ut_m, fc_ghz, lf) = (t.scn, t.h_ut_m, t.fc_ghz, t.lf);
         let d2 = d2d_m.max(10.0);
         let d3 = (d2 * d2 + (h_bs_m - h_ut_m).powi(2)).sqrt();
-        let lg = d3.log10();
+        let lg = log10(d3);
         if let Some((lh, sigma_los, nlos_fc_db)) = t.aerial {
             let pl_los = 28.0 + 22.0 * lg + 20.0 * lf;
             if los {
@@ -269,8 +274,27 @@ pub mod model {
         if snr_db >= SNR_CAPPED_DB {
             return SE_MAX_BPS_PER_HZ * bandwidth_hz / 1000.0;
         }
-        let se = (SHANNON_ALPHA * (1.0 + 10f64.powf(snr_db / 10.0)).log2()).min(SE_MAX_BPS_PER_HZ);
+        let se = (SHANNON_ALPHA * (1.0 + exp10(snr_db / 10.0)).log2()).min(SE_MAX_BPS_PER_HZ);
         se * bandwidth_hz / 1000.0
+    }
+
+    /// log10 x as ln(x)·log10(e): libm's ln is faster than its log10 (within 2 ulp of it).
+    #[inline]
+    pub fn log10(x: f64) -> f64 {
+        x.ln() * std::f64::consts::LOG10_E
+    }
+
+    /// 10^x as exp(x·ln 10) (faster than pow; within a few ulp of it).
+    #[inline]
+    pub fn exp10(x: f64) -> f64 {
+        (x * std::f64::consts::LN_10).exp()
+    }
+
+    /// The planar distance √(dx² + dy²), metres (sqrt is correctly rounded everywhere and
+    /// faster than hypot; the offsets here are far from overflow).
+    #[inline]
+    pub fn distance_m(dx: f64, dy: f64) -> f64 {
+        (dx * dx + dy * dy).sqrt()
     }
 
     /// Thermal noise plus receiver noise figure and interference margin over `bandwidth_hz`, dBm.
@@ -502,7 +526,7 @@ impl CellularField {
         let p = first.shadow.locate(x_m, y_m);
         let terms = model::UtTerms::at_carrier(self.scn, z_m, &self.carrier);
         for s in &self.stations {
-            let d2d = (s.pos[0] - x_m).hypot(s.pos[1] - y_m);
+            let d2d = distance_m(s.pos[0] - x_m, s.pos[1] - y_m);
             let los = s.los.is_los(s.los_g.at(&p), d2d, &terms);
             let (pl, sigma) = model::path_loss_db_at(los, d2d, s.pos[2], &terms);
             let snr = self.tx_power_dbm - pl - sigma * s.shadow.at(&p) - self.noise_dbm;
@@ -610,7 +634,7 @@ mod tests {
     fn snr_by_the_formulas(f: &CellularField, fc_ghz: f64, x: f64, y: f64, z: f64) -> f64 {
         let mut best = f64::NEG_INFINITY;
         for s in &f.stations {
-            let d2d = (s.pos[0] - x).hypot(s.pos[1] - y);
+            let d2d = distance_m(s.pos[0] - x, s.pos[1] - y);
             let u = crate::bandwidth::normal_cdf(bilinear(&s.los_g, x, y));
             let los = u < los_probability(f.scn, d2d, z);
             let (pl, sigma) = path_loss_db(f.scn, los, d2d, s.pos[2], z, fc_ghz);
@@ -666,7 +690,7 @@ mod tests {
         // The cap without pow and log2 from 15 dB is the formula's value there and above.
         for k in 0..200 {
             let snr = 14.0 + 0.01 * k as f64;
-            let se = (SHANNON_ALPHA * (1.0 + 10f64.powf(snr / 10.0)).log2()).min(SE_MAX_BPS_PER_HZ);
+            let se = (SHANNON_ALPHA * (1.0 + exp10(snr / 10.0)).log2()).min(SE_MAX_BPS_PER_HZ);
             assert_eq!(throughput_kbps(snr, 2.5e6), se * 2.5e6 / 1000.0, "{snr}");
         }
         // Noise over 2.5 MHz, NF 5 dB: −174 + 63.979 + 5 = −105.021 dBm.
