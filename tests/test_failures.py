@@ -74,6 +74,25 @@ def test_parallel_api_with_failures(n):
     parallel_api_test(coverage_v0.parallel_env(n_drones=n, config={"failures": cfg}, **FAST), num_cycles=400)
 
 
+def test_parallel_api_with_every_feature_at_once():
+    """Failures with the communication range, batteries, wind and the cellular field together: a
+    failed drone leaves the range terms too (its neighbour slots used to index past the swarm)."""
+    cfg = {
+        "failures": {"schedule": [{"agent": 0, "time_s": 3.0}, {"agent": 2, "time_s": 6.0}]},
+        "comm_range_m": 20.0,
+        "battery": {"capacity_wh": 30.0, "spares": 1},
+        "wind": {"mean_mps": [0.3, 0.0], "gust_sigma_mps": 0.1, "gust_tau_s": 3.0, "gps_sigma_m": 0.2, "gps_tau_s": 10.0},
+        "bandwidth": {"field": "cellular"},
+    }
+    parallel_api_test(coverage_v0.parallel_env(n_drones=4, config=cfg, **FAST), num_cycles=400)
+    env = coverage_v0.parallel_env(n_drones=4, config=cfg, **FAST)
+    env.reset(seed=0)
+    for _ in range(100):
+        env.step({a: env.action_space(a).sample() for a in env.agents})
+    m = env.metrics()
+    assert m["drones_failed"] == 2 and 0.0 <= m["frames_lost_fraction"] <= 1.0
+
+
 def test_aec_api_and_seed_with_failures():
     api_test(coverage_v0.env(n_drones=4, config={"failures": HAZARD}, **FAST), num_cycles=400)
     parallel_seed_test(lambda: coverage_v0.parallel_env(n_drones=3, config={"failures": HAZARD}, **FAST), num_cycles=300)

@@ -14,7 +14,8 @@
 //!   positions) is connected; `frames_lost` and `frames_lost_fraction`: drone-steps (one video
 //!   frame per drone and step) in which the drone's uplink has 0 kbit/s, which in the
 //!   `cellular` field is a drone out of range of every base station (SNR below the −10 dB floor
-//!   of TR 36.942).
+//!   of TR 36.942). All of them count the drones in the mission only: a failed or landed drone
+//!   neither hears, relays nor streams.
 
 use std::collections::BTreeMap;
 
@@ -74,11 +75,13 @@ pub struct CommRangeRules {
     connected_steps: u64,
     frames_lost: u64,
     steps: u64,
+    /// Drone-steps of drones in the mission (frames sent or lost).
+    frames: u64,
 }
 
 impl CommRangeRules {
     pub fn new(cfg: &ScenarioConfig) -> CommRangeRules {
-        CommRangeRules { range_m: cfg.comm_range_m.unwrap_or(f64::INFINITY), k: cfg.observation.n_neighbours, connected_steps: 0, frames_lost: 0, steps: 0 }
+        CommRangeRules { range_m: cfg.comm_range_m.unwrap_or(f64::INFINITY), k: cfg.observation.n_neighbours, connected_steps: 0, frames: 0, frames_lost: 0, steps: 0 }
     }
 }
 
@@ -88,7 +91,7 @@ impl Rules for CommRangeRules {
     }
 
     fn on_reset(&mut self, _sim: &mut Sim) {
-        (self.connected_steps, self.frames_lost, self.steps) = (0, 0, 0);
+        (self.connected_steps, self.frames_lost, self.steps, self.frames) = (0, 0, 0, 0);
     }
 
     fn obs_blocks(&self) -> Vec<ObsBlock> {
@@ -106,39 +109,46 @@ impl Rules for CommRangeRules {
         crate::with_scratch(kk, (f64::INFINITY, usize::MAX), |order| {
             crate::rules::paper::nearest_others(sim, k, order);
             for slot in 0..self.k {
+                // A slot stays unfilled (index usize::MAX) when fewer drones fly than slots.
                 out[slot] = match order.get(slot) {
-                    Some(&(_, j)) if in_range(xy[k], xy[j], self.range_m) => 1.0,
+                    Some(&(_, j)) if j != usize::MAX && in_range(xy[k], xy[j], self.range_m) => 1.0,
                     _ => 0.0,
                 };
             }
         });
-        let heard = (0..n).filter(|&j| j != k && in_range(xy[k], xy[j], self.range_m)).count();
-        out[self.k] = if n > 1 { heard as f32 / (n - 1) as f32 } else { 0.0 };
+        // The other drones in the mission (failed and landed ones have left it).
+        let others = (0..n).filter(|&j| j != k && sim.active[j]);
+        let (heard, of) = others.fold((0usize, 0usize), |(h, o), j| (h + in_range(xy[k], xy[j], self.range_m) as usize, o + 1));
+        out[self.k] = if of > 0 { heard as f32 / of as f32 } else { 0.0 };
     }
 
+    /// Connectivity and lost frames of the drones in the mission (a failed or landed drone
+    /// neither relays nor streams).
     fn on_step(&mut self, sim: &Sim, _step: &Advance) {
         self.steps += 1;
-        self.connected_steps += reachable(&sim.xy, self.range_m, 0).iter().all(|&r| r) as u64;
-        self.frames_lost += sim.bandwidth_kbps.iter().filter(|&&b| b <= 0.0).count() as u64;
+        let flying: Vec<[f64; 2]> = sim.xy.iter().zip(&sim.active).filter(|(_, &a)| a).map(|(p, _)| *p).collect();
+        self.connected_steps += (flying.is_empty() || reachable(&flying, self.range_m, 0).iter().all(|&r| r)) as u64;
+        self.frames_lost += sim.bandwidth_kbps.iter().zip(&sim.active).filter(|(&b, &a)| a && b <= 0.0).count() as u64;
+        self.frames += flying.len() as u64;
     }
 
-    fn metrics(&self, sim: &Sim, out: &mut BTreeMap<String, f64>) {
-        let frames = (self.steps * sim.cfg.n_drones as u64).max(1) as f64;
+    fn metrics(&self, _sim: &Sim, out: &mut BTreeMap<String, f64>) {
+        let frames = self.frames.max(1) as f64;
         out.insert("range_connected_fraction".into(), if self.steps > 0 { self.connected_steps as f64 / self.steps as f64 } else { 1.0 });
         out.insert("frames_lost".into(), self.frames_lost as f64);
         out.insert("frames_lost_fraction".into(), self.frames_lost as f64 / frames);
     }
 
     fn episode_state_len(&self) -> usize {
-        3
+        4
     }
 
     fn save_episode_state(&self, out: &mut Vec<f64>) {
-        out.extend([self.connected_steps as f64, self.frames_lost as f64, self.steps as f64]);
+        out.extend([self.connected_steps as f64, self.frames_lost as f64, self.steps as f64, self.frames as f64]);
     }
 
     fn load_episode_state(&mut self, v: &[f64]) {
-        (self.connected_steps, self.frames_lost, self.steps) = (v[0] as u64, v[1] as u64, v[2] as u64);
+        (self.connected_steps, self.frames_lost, self.steps, self.frames) = (v[0] as u64, v[1] as u64, v[2] as u64, v[3] as u64);
     }
 }
 
@@ -204,6 +214,29 @@ mod tests {
             copy.step(&a).unwrap();
         }
         assert_eq!(copy.metrics().extra, w.metrics().extra);
+    }
+
+    /// A failed drone leaves the range terms: unfilled neighbour slots are zeros, the share in
+    /// range counts the drones still flying, and so do the metrics.
+    #[test]
+    fn failed_drones_leave_the_range_terms() {
+        let mut c = ranged(Some(30.0));
+        c.failures.schedule = vec![crate::config::FailureEvent { agent: 2, time_s: 0.5 }];
+        let mut w = World::new(c).unwrap();
+        w.reset(Some(1));
+        let mut obs = vec![0f32; 3 * w.obs_dim()];
+        for _ in 0..10 {
+            w.step(&[[0.0, 0.0, 0.0]; 3]).unwrap();
+            w.observe_all(&mut obs);
+        }
+        let (d, mask, frac) = (w.obs_dim(), w.layout_block("neighbour_mask").unwrap().clone(), w.layout_block("in_range").unwrap().start);
+        // Drone 0 hears drone 1 only, the one other drone flying.
+        assert_eq!(&obs[mask.start..mask.start + 4], &[1.0, 0.0, 0.0, 0.0]);
+        assert_eq!(obs[frac], 1.0);
+        assert_eq!(obs[d + frac], 1.0);
+        let m = w.metrics().extra;
+        assert_eq!(m["range_connected_fraction"], 1.0);
+        assert_eq!(m["frames_lost"], 0.0);
     }
 
     #[test]
