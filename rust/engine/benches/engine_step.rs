@@ -10,8 +10,8 @@
 //! criterion groups, an interleaved comparison in this process prints the map's cost as a
 //! ratio of the paper scenario's (goal: ≤ 1.3×), and the same for the paper's area under
 //! `[wind]` with gusts and GPS error, and with the `cellular` field too (issue 10's goal: ≤ 1.5×),
-//! and for `bandwidth.time_varying` (drift and 3 spots), a bilinear `raster` map, `comm_range_m`
-//! and those three together (goal: ≤ 1.5×).
+//! and for `bandwidth.time_varying` (drift and 3 spots), a bilinear `raster` map, `comm_range_m`,
+//! those three together, and every feature at once (goal: ≤ 1.5×).
 //!
 //! Run: `cargo bench -p swarmcover --bench engine_step`
 
@@ -156,6 +156,7 @@ fn compare_map_to_paper() {
     windy.wind = WindConfig { mean_mps: [0.3, 0.1], gust_sigma_mps: 0.2, gust_sigma_z_mps: 0.02, gust_tau_s: 3.0, gps_sigma_m: 0.3, gps_sigma_z_m: 0.1, gps_tau_s: 10.0 };
     compare_to_paper("wind+gps", windy.clone(), 1.5);
     windy.bandwidth.field = FieldKind::Cellular;
+    let windy_cellular = windy.clone();
     compare_to_paper("wind+gps+cellular", windy, 1.5);
     // `[failures]` with a drone out from the first step: the pair geometry of the active drones
     // (a compacted copy) and the fleet block (the N = 3 swarm flies on with two).
@@ -177,6 +178,14 @@ fn compare_map_to_paper() {
     raster.bandwidth.time_varying = drift.bandwidth.time_varying.clone();
     raster.comm_range_m = Some(30.0);
     compare_to_paper("time_varying+raster+comm_range", raster, 1.5);
+    // Every feature at once: wind and GPS error, the cellular field drifting in time, a drone
+    // failing 10 s in, batteries and the communication range.
+    let mut all = windy_cellular;
+    all.bandwidth.time_varying = drift.bandwidth.time_varying.clone();
+    all.failures.schedule = vec![swarmcover::config::FailureEvent { agent: 2, time_s: 10.0 }];
+    all.battery.capacity_wh = 50.0;
+    all.comm_range_m = Some(30.0);
+    compare_to_paper("all features", all, 1.5);
 }
 
 fn compare_to_paper(name: &str, cfg: ScenarioConfig, goal: f64) {

@@ -67,6 +67,33 @@ pub fn reachable(xy: &[[f64; 2]], range_m: f64, from: usize) -> Vec<bool> {
     seen
 }
 
+/// Whether the range graph of the drones with `active` set is connected (true for none). Up to
+/// 64 drones a search over bit masks (no allocation), else [`reachable`] over the active ones.
+pub fn connected(xy: &[[f64; 2]], active: &[bool], range_m: f64) -> bool {
+    let n = xy.len();
+    let Some(first) = active.iter().position(|&a| a) else { return true };
+    if n > 64 {
+        let flying: Vec<[f64; 2]> = xy.iter().zip(active).filter(|(_, &a)| a).map(|(p, _)| *p).collect();
+        return reachable(&flying, range_m, 0).iter().all(|&r| r);
+    }
+    let all: u64 = active.iter().enumerate().filter(|(_, &a)| a).fold(0, |m, (i, _)| m | 1 << i);
+    let (mut seen, mut frontier) = (1u64 << first, 1u64 << first);
+    while frontier != 0 {
+        let i = frontier.trailing_zeros() as usize;
+        frontier &= frontier - 1;
+        let mut rest = all & !seen;
+        while rest != 0 {
+            let j = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            if in_range(xy[i], xy[j], range_m) {
+                seen |= 1 << j;
+                frontier |= 1 << j;
+            }
+        }
+    }
+    seen == all
+}
+
 /// The communication-range rule: observation blocks and metrics.
 #[derive(Debug)]
 pub struct CommRangeRules {
@@ -126,10 +153,9 @@ impl Rules for CommRangeRules {
     /// neither relays nor streams).
     fn on_step(&mut self, sim: &Sim, _step: &Advance) {
         self.steps += 1;
-        let flying: Vec<[f64; 2]> = sim.xy.iter().zip(&sim.active).filter(|(_, &a)| a).map(|(p, _)| *p).collect();
-        self.connected_steps += (flying.is_empty() || reachable(&flying, self.range_m, 0).iter().all(|&r| r)) as u64;
+        self.connected_steps += connected(&sim.xy, &sim.active, self.range_m) as u64;
         self.frames_lost += sim.bandwidth_kbps.iter().zip(&sim.active).filter(|(&b, &a)| a && b <= 0.0).count() as u64;
-        self.frames += flying.len() as u64;
+        self.frames += sim.active.iter().filter(|&&a| a).count() as u64;
     }
 
     fn metrics(&self, _sim: &Sim, out: &mut BTreeMap<String, f64>) {
@@ -244,6 +270,25 @@ mod tests {
         let xy = [[0.0, 0.0], [5.0, 0.0], [10.0, 0.0], [30.0, 0.0]];
         assert_eq!(reachable(&xy, 6.0, 0), vec![true, true, true, false]);
         assert_eq!(reachable(&xy, 20.0, 0), vec![true; 4]);
+        assert!(!connected(&xy, &[true; 4], 6.0));
+        assert!(connected(&xy, &[true, true, true, false], 6.0), "the far drone is out of the mission");
+        assert!(!connected(&xy, &[true, false, true, false], 6.0), "without the relay");
+        assert!(connected(&xy, &[false; 4], 6.0));
+    }
+
+    /// The bit-mask search agrees with the search over lists, for random swarms and masks on
+    /// both sides of 64 drones.
+    #[test]
+    fn connected_matches_reachable() {
+        let mut rng = crate::rng::SimRng::seed_from_u64(4);
+        for case in 0..400 {
+            let n = [1, 2, 5, 20, 64, 65, 90][case % 7];
+            let xy: Vec<[f64; 2]> = (0..n).map(|_| [rng.uniform_in(0.0, 60.0), rng.uniform_in(0.0, 60.0)]).collect();
+            let active: Vec<bool> = (0..n).map(|_| rng.uniform() < 0.8).collect();
+            let flying: Vec<[f64; 2]> = xy.iter().zip(&active).filter(|(_, &a)| a).map(|(p, _)| *p).collect();
+            let want = flying.is_empty() || reachable(&flying, 12.0, 0).iter().all(|&r| r);
+            assert_eq!(connected(&xy, &active, 12.0), want, "case {case}");
+        }
     }
 
     #[test]
