@@ -135,3 +135,46 @@ def accepted_configs(draw):
 def test_accepted_ranges_keep_rewards_and_observations_finite(cfg, sign):
     env = coverage_v0.parallel_env(**cfg)  # every drawn config is inside the documented bounds
     _check_env(env, [[sign, -sign, sign], [sign, sign, -sign]])
+
+
+# Every optional feature of issue 10 in every combination of two or more (57): a failed drone,
+# a spare launching, the range mask, gusts and GPS error, the cellular field and its drift
+# must work together (a failure under a communication range once indexed an unfilled neighbour
+# slot). Random actions and the reference controller, observations, state, rewards and metrics.
+FEATURES = {
+    "failures": {"failures": {"schedule": [{"agent": 0, "time_s": 0.8}], "hazard_per_hour": 400.0}},
+    "battery": {"battery": {"capacity_wh": 0.4, "spares": 1}},
+    "comm": {"comm_range_m": 9.0},
+    "wind": {"wind": {"mean_mps": [0.5, 0.2], "gust_sigma_mps": 0.3, "gust_tau_s": 2.0, "gps_sigma_m": 0.4, "gps_tau_s": 0.0}},
+    "cellular": {"bandwidth": {"field": "cellular"}},
+    "drift": {"bandwidth": {"time_varying": {"amplitude_kbps": 500.0, "tau_s": 10.0, "period_s": 1.0, "n_spots": 2}}},
+}
+
+
+def _combined(names) -> dict:
+    out: dict = {}
+    for name in names:
+        for key, value in FEATURES[name].items():
+            out[key] = {**out[key], **value} if isinstance(value, dict) and key in out else value
+    return out
+
+
+COMBOS = [c for r in range(2, len(FEATURES) + 1) for c in __import__("itertools").combinations(FEATURES, r)]
+
+
+@pytest.mark.parametrize("combo", COMBOS, ids=["+".join(c) for c in COMBOS])
+def test_feature_combinations_run(combo):
+    from swarmcover.reference import ReferencePolicy
+
+    for k, policy in enumerate(("random", "reference")):
+        env = coverage_v0.parallel_env(n_drones=4, max_cycles=80, raster_cell_m=0.5, config=_combined(combo))
+        obs, _ = env.reset(seed=k)
+        ref = ReferencePolicy(env) if policy == "reference" else None
+        while env.agents:
+            acts = ref.act(obs) if ref else {a: env.action_space(a).sample() for a in env.agents}
+            obs, rewards, _, _, _ = env.step(acts)
+            assert all(np.isfinite(o).all() and env.observation_space(a).contains(o) for a, o in obs.items())
+            assert all(math.isfinite(r) for r in rewards.values())
+            assert np.isfinite(env.state()).all()
+        m = env.metrics()
+        assert all(math.isfinite(v) for v in m.values() if isinstance(v, float)), m
