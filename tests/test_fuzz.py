@@ -3,6 +3,7 @@ one of our errors or give a working env with finite rewards and observations in 
 over the documented accepted ranges (README "Reliability") rewards and observations stay finite.
 A few seconds in total; no timing assertions."""
 
+import itertools
 import math
 
 import numpy as np
@@ -159,7 +160,7 @@ def _combined(names) -> dict:
     return out
 
 
-COMBOS = [c for r in range(2, len(FEATURES) + 1) for c in __import__("itertools").combinations(FEATURES, r)]
+COMBOS = [c for r in range(2, len(FEATURES) + 1) for c in itertools.combinations(FEATURES, r)]
 
 
 @pytest.mark.parametrize("combo", COMBOS, ids=["+".join(c) for c in COMBOS])

@@ -153,8 +153,8 @@ pub mod model {
         /// [`UtTerms::new`] with the carrier's terms computed once.
         pub fn at_carrier(scn: CellScenario, h_ut_m: f64, c: &CarrierTerms) -> UtTerms {
             let aerial = (scn == CellScenario::Uma && h_ut_m > AERIAL_ABOVE_M).then(|| (h_ut_m.log10(), 4.64 * (-0.0066 * h_ut_m).exp(), c.aerial_nlos_fc_db));
-            let uma_c = if h_ut_m <= 13.0 { 0.0 } else { ((h_ut_m - 13.0) / 10.0).powf(1.5) };
-            let uma_factor_max = uma_factor_bound(scn, h_ut_m);
+            let uma_c = uma_c_prime(h_ut_m);
+            let uma_factor_max = uma_factor_bound_of(scn, uma_c);
             let class = if aerial.is_some() { None } else { CLASS_TOP_M.iter().position(|&top| h_ut_m <= top) };
             UtTerms { scn, h_ut_m, fc_ghz: c.fc_ghz, lf: c.lf, aerial, uma_c, uma_factor_max, class }
         }
@@ -226,13 +226,23 @@ pub mod model {
         }
     }
 
-    /// The upper bound of the ground UMa factor at altitude `h_ut_m` (1 for UMi and up to 13 m):
-    /// (d/100)³·exp(−d/150) ≤ (d/100)³·(3·150/(e·d))³ = (4.5/e)³, as x³·e^−x ≤ (3/e)³.
+    /// C'(h_UT) of the ground UMa LOS probability: ((h_UT − 13) / 10)^1.5 above 13 m, else 0.
+    pub fn uma_c_prime(h_ut_m: f64) -> f64 {
+        if h_ut_m <= 13.0 { 0.0 } else { ((h_ut_m - 13.0) / 10.0).powf(1.5) }
+    }
+
+    /// The upper bound of the ground UMa factor at altitude `h_ut_m` (1 for UMi and up to 13 m).
     pub fn uma_factor_bound(scn: CellScenario, h_ut_m: f64) -> f64 {
-        if scn == CellScenario::Umi || h_ut_m <= 13.0 {
+        uma_factor_bound_of(scn, uma_c_prime(h_ut_m))
+    }
+
+    /// [`uma_factor_bound`] from C': (d/100)³·exp(−d/150) ≤ (d/100)³·(3·150/(e·d))³ = (4.5/e)³,
+    /// as x³·e^−x ≤ (3/e)³.
+    fn uma_factor_bound_of(scn: CellScenario, uma_c: f64) -> f64 {
+        if scn == CellScenario::Umi {
             return 1.0;
         }
-        1.0 + ((h_ut_m - 13.0) / 10.0).powf(1.5) * 1.25 * (4.5 / std::f64::consts::E).powi(3)
+        1.0 + uma_c * 1.25 * (4.5 / std::f64::consts::E).powi(3)
     }
 
     /// An upper bound of the ground models' P_LOS at d₂D = d > 18 m: 18/d + exp(−d/L)·(1 − 18/d)
@@ -402,10 +412,10 @@ impl LosShortcut {
         let dy = (area.y0 - pos[1]).max(pos[1] - area.y1).max(0.0);
         let d_near = dx.hypot(dy);
         let d_far = (pos[0] - area.x0).abs().max((pos[0] - area.x1).abs()).hypot((pos[1] - area.y0).abs().max((pos[1] - area.y1).abs()));
-        let g_lo = if d_far > 18.0 { g_where_phi_below(18.0 / d_far * (1.0 - 1e-12) - U_MARGIN) } else { f64::NEG_INFINITY };
+        let g_lo = if d_far > 18.0 { phi_crossing(18.0 / d_far * (1.0 - 1e-12) - U_MARGIN).0 } else { f64::NEG_INFINITY };
         let g_hi = CLASS_TOP_M.map(|top| {
             let hi = model::los_probability_bound(scn, d_near, model::uma_factor_bound(scn, top));
-            if d_near >= 27.0 && hi + U_MARGIN < 1.0 { g_where_phi_above(hi + U_MARGIN) } else { f64::INFINITY }
+            if d_near >= 27.0 && hi + U_MARGIN < 1.0 { phi_crossing(hi + U_MARGIN).1 } else { f64::INFINITY }
         });
         LosShortcut { d_near, d_far, g_lo, g_hi }
     }
@@ -424,24 +434,15 @@ impl LosShortcut {
     }
 }
 
-/// A g with Φ(g') < `u` for every g' ≤ g (bisection on the engine's Φ, which is increasing).
-fn g_where_phi_below(u: f64) -> f64 {
+/// (lo, hi), hi − lo at bisection precision, with Φ(g) < `u` for every g ≤ lo and Φ(g) ≥ `u`
+/// for every g ≥ hi (bisection on the engine's Φ, which is non-decreasing).
+fn phi_crossing(u: f64) -> (f64, f64) {
     let (mut lo, mut hi) = (-40.0, 40.0);
     for _ in 0..100 {
         let mid = 0.5 * (lo + hi);
         if crate::bandwidth::normal_cdf(mid) < u { lo = mid } else { hi = mid }
     }
-    lo
-}
-
-/// A g with Φ(g') ≥ `u` for every g' ≥ g.
-fn g_where_phi_above(u: f64) -> f64 {
-    let (mut lo, mut hi) = (-40.0, 40.0);
-    for _ in 0..100 {
-        let mid = 0.5 * (lo + hi);
-        if crate::bandwidth::normal_cdf(mid) >= u { hi = mid } else { lo = mid }
-    }
-    hi
+    (lo, hi)
 }
 
 /// One base station with its shadowing field, its LOS field g (u = Φ(g)) and the LOS

@@ -134,11 +134,11 @@ impl Rules for CommRangeRules {
         let xy = &sim.measured_xy;
         let kk = self.k.min(n.saturating_sub(1));
         crate::with_scratch(kk, (f64::INFINITY, usize::MAX), |order| {
-            crate::rules::paper::nearest_others(sim, k, order);
+            let found = crate::rules::paper::nearest_others(sim, k, order);
+            let order = &order[..found];
             for slot in 0..self.k {
-                // A slot stays unfilled (index usize::MAX) when fewer drones fly than slots.
                 out[slot] = match order.get(slot) {
-                    Some(&(_, j)) if j != usize::MAX && in_range(xy[k], xy[j], self.range_m) => 1.0,
+                    Some(&(_, j)) if in_range(xy[k], xy[j], self.range_m) => 1.0,
                     _ => 0.0,
                 };
             }

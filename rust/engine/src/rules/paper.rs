@@ -212,12 +212,13 @@ fn write_neighbours(sim: &Sim, k: usize, out: &mut [f32]) {
     let s = sim.measured[k];
     let kk = o.n_neighbours.min(n.saturating_sub(1));
     crate::with_scratch(kk, (f64::INFINITY, usize::MAX), |order| {
-        nearest_others(sim, k, order);
+        let found = nearest_others(sim, k, order);
+        let order = &order[..found];
         for slot in 0..o.n_neighbours {
             let f = &mut out[slot * NEIGHBOUR_FEATURES..(slot + 1) * NEIGHBOUR_FEATURES];
             match order.get(slot) {
                 // Under `comm_range_m` a drone out of range is not seen (`rules::comm_range`).
-                Some(&(_, j)) if j != usize::MAX && sim.cfg.comm_range_m.is_none_or(|r| crate::rules::comm_range::in_range(sim.measured_xy[k], sim.measured_xy[j], r)) => {
+                Some(&(_, j)) if sim.cfg.comm_range_m.is_none_or(|r| crate::rules::comm_range::in_range(sim.measured_xy[k], sim.measured_xy[j], r)) => {
                     let sj = sim.measured[j];
                     f[0] = 1.0;
                     f[1] = c((sj[0] - s[0]) / o.neighbour_range_m);
@@ -236,7 +237,14 @@ fn write_neighbours(sim: &Sim, k: usize, out: &mut [f32]) {
 /// increasing order (ties by index): a sort of all others for small swarms, the drone grid's
 /// rings for large ones (the same result).
 /// Neighbours are chosen by measured positions (GPS error under `[wind]`).
-pub(crate) fn nearest_others(sim: &Sim, k: usize, order: &mut [(f64, usize)]) {
+pub(crate) fn nearest_others(sim: &Sim, k: usize, order: &mut [(f64, usize)]) -> usize {
+    fill_nearest_others(sim, k, order);
+    // Slots stay at the scratch's (∞, usize::MAX) when fewer drones fly than slots; found ones
+    // come first (the list is sorted by distance).
+    order.partition_point(|e| e.1 != usize::MAX)
+}
+
+fn fill_nearest_others(sim: &Sim, k: usize, order: &mut [(f64, usize)]) {
     let n = sim.cfg.n_drones;
     let xy = &sim.measured_xy;
     let p = xy[k];
