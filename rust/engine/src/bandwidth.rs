@@ -272,6 +272,9 @@ impl BandwidthField for RasterField {
 /// m, whichever cells were read when. Cells are advanced lazily, only when read (a cache holds
 /// each cell's last period and value), so a step costs a few normals per drone at most and
 /// nothing for the cells nobody flies over; a snapshot needs no state (the cache refills).
+/// The period and the spots' centres are worked out once per distinct query time, and the
+/// streams of recently advanced cells are kept positioned after their last normal, so the
+/// next period's normal comes from the generator's buffer instead of a new ChaCha block.
 #[derive(Debug)]
 pub struct TimeVarying {
     base: Box<dyn BandwidthField>,
@@ -284,8 +287,8 @@ pub struct TimeVarying {
     nx: usize,
     ny: usize,
     key: [u8; 32],
-    /// Per drift cell: (period, g) of the last read, or (u64::MAX, _) before the first.
-    cache: Mutex<Vec<(u64, f64)>>,
+    /// What the queries learn and reuse (behind a lock: queries take `&self`).
+    state: Mutex<DriftState>,
     /// Per spot: start (x, y) and velocity (m/s).
     spots: Vec<([f64; 2], [f64; 2])>,
     spot_depth: f64,
@@ -295,6 +298,25 @@ pub struct TimeVarying {
 
 /// Words of the ChaCha8 stream one [`SimRng::normal`] reads (two u64).
 const WORDS_PER_NORMAL: u128 = 4;
+
+/// Slots of [`DriftState::streams`] (direct-mapped by cell index).
+const STREAM_SLOTS: usize = 16;
+
+/// The caches of a [`TimeVarying`] field. Every entry is a function of the seed and of what it
+/// is keyed by, so the values never depend on which queries came before.
+#[derive(Debug)]
+struct DriftState {
+    /// The bits of the last query's time (a NaN's before the first), its drift period and the
+    /// spots' centres then.
+    t_bits: u64,
+    period: u64,
+    centres: Vec<[f64; 2]>,
+    /// Per drift cell: (period, g) of the last read, or (u64::MAX, _) before the first.
+    cells: Vec<(u64, f64)>,
+    /// A recently advanced cell and its stream, positioned just after the normal of the
+    /// cell's cached period.
+    streams: Vec<Option<(usize, SimRng)>>,
+}
 
 impl TimeVarying {
     pub fn new(base: Box<dyn BandwidthField>, cfg: &ScenarioConfig, area: &Area, rng: &mut SimRng) -> TimeVarying {
@@ -315,6 +337,13 @@ impl TimeVarying {
         let a = if t.tau_s > 0.0 { (-(period_steps as f64) * cfg.dt_s / t.tau_s).exp() } else { 0.0 };
         let (fx, fy) = if t.amplitude_kbps > 0.0 { uniform_grid_dims(b.width(), b.height(), cfg.bandwidth.cell_m) } else { (0.0, 0.0) };
         let (nx, ny) = (fx as usize, fy as usize);
+        let state = DriftState {
+            t_bits: f64::NAN.to_bits(),
+            period: 0,
+            centres: vec![[0.0; 2]; t.n_spots],
+            cells: vec![(u64::MAX, 0.0); nx * ny],
+            streams: vec![None; if nx * ny > 0 { STREAM_SLOTS } else { 0 }],
+        };
         TimeVarying {
             base,
             amplitude_kbps: t.amplitude_kbps,
@@ -326,12 +355,16 @@ impl TimeVarying {
             nx,
             ny,
             key,
-            cache: Mutex::new(vec![(u64::MAX, 0.0); nx * ny]),
+            state: Mutex::new(state),
             spots,
             spot_depth: t.spot_depth,
             inv_two_sigma2: 1.0 / (2.0 * t.spot_radius_m * t.spot_radius_m),
             bounds: b,
         }
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, DriftState> {
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
     }
 
     /// The drift period of time `t_s`.
@@ -341,19 +374,28 @@ impl TimeVarying {
 
     /// g_c(m) of drift cell `cell`, advancing the cache from its last read (or from g_c(0)).
     pub fn drift(&self, cell: usize, m: u64) -> f64 {
-        let mut cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
-        let (mut k, mut g) = cache[cell];
+        self.drift_in(&mut self.lock(), cell, m)
+    }
+
+    fn drift_in(&self, st: &mut DriftState, cell: usize, m: u64) -> f64 {
+        let (mut k, mut g) = st.cells[cell];
         if k == u64::MAX || k > m {
             g = SimRng::from_parts(self.key, cell as u64, 0).normal();
             k = 0;
         }
         if k < m {
-            let mut r = SimRng::from_parts(self.key, cell as u64, WORDS_PER_NORMAL * u128::from(k + 1));
+            let slot = cell % STREAM_SLOTS;
+            let at = WORDS_PER_NORMAL * u128::from(k + 1);
+            let mut r = match st.streams[slot].take() {
+                Some((c, r)) if c == cell && r.parts().2 == at => r,
+                _ => SimRng::from_parts(self.key, cell as u64, at),
+            };
             for _ in k..m {
                 g = self.a * g + self.c * r.normal();
             }
+            st.streams[slot] = Some((cell, r));
         }
-        cache[cell] = (m, g);
+        st.cells[cell] = (m, g);
         g
     }
 
@@ -362,6 +404,18 @@ impl TimeVarying {
         let (p, v) = self.spots[s];
         let b = self.bounds;
         [fold(p[0] + v[0] * t_s, b.x0, b.x1), fold(p[1] + v[1] * t_s, b.y0, b.y1)]
+    }
+
+    /// Brings the per-time entries of `st` to time `t_s`.
+    fn set_time(&self, st: &mut DriftState, t_s: f64) {
+        if st.t_bits == t_s.to_bits() {
+            return;
+        }
+        st.t_bits = t_s.to_bits();
+        st.period = self.period(t_s);
+        for s in 0..self.spots.len() {
+            st.centres[s] = self.spot_centre(s, t_s);
+        }
     }
 }
 
@@ -375,13 +429,15 @@ fn fold(x: f64, lo: f64, hi: f64) -> f64 {
 impl BandwidthField for TimeVarying {
     fn bandwidth_kbps(&self, x_m: f64, y_m: f64, z_m: f64, t_s: f64) -> f64 {
         let mut b = self.base.bandwidth_kbps(x_m, y_m, z_m, t_s);
+        let mut st = self.lock();
+        self.set_time(&mut st, t_s);
         if self.amplitude_kbps > 0.0 {
             let i = ((x_m / self.cell_m).floor().max(0.0) as usize).min(self.nx - 1);
             let j = ((y_m / self.cell_m).floor().max(0.0) as usize).min(self.ny - 1);
-            b = (b + self.amplitude_kbps * self.drift(j * self.nx + i, self.period(t_s))).max(0.0);
+            let m = st.period;
+            b = (b + self.amplitude_kbps * self.drift_in(&mut st, j * self.nx + i, m)).max(0.0);
         }
-        for s in 0..self.spots.len() {
-            let c = self.spot_centre(s, t_s);
+        for c in &st.centres {
             let d2 = (x_m - c[0]).powi(2) + (y_m - c[1]).powi(2);
             b *= 1.0 - self.spot_depth * (-d2 * self.inv_two_sigma2).exp();
         }
@@ -547,6 +603,31 @@ mod tests {
         // Unit variance and lag-one correlation exp(−1 s / 20 s).
         assert!((s2 / 200_000.0 - 1.0).abs() < 0.03, "{}", s2 / 200_000.0);
         assert!((lag / s2 - (-1.0f64 / 20.0).exp()).abs() < 0.01, "{}", lag / s2);
+    }
+
+    /// Reads through the kept streams (cells sharing a slot, periods going back, long jumps)
+    /// equal reads of a fresh field, which computes each value from g_c(0).
+    #[test]
+    fn kept_streams_give_the_values_of_a_fresh_field() {
+        let c = drifting(1.0, 0);
+        let area = Area::from_config(&c.area);
+        let field = |seed| {
+            let mut rng = SimRng::seed_from_u64(seed);
+            TimeVarying::new(make_field(&c.bandwidth, &area, &mut rng), &c, &area, &mut rng)
+        };
+        let tv = field(4);
+        let mut r = SimRng::seed_from_u64(1);
+        let cells = [3, 3 + STREAM_SLOTS, 3 + 2 * STREAM_SLOTS, 40, 99];
+        let mut m = [0u64; 5];
+        for _ in 0..3000 {
+            let k = (r.next_u64() % 5) as usize;
+            m[k] = match r.next_u64() % 8 {
+                0 => m[k].saturating_sub(3),
+                1 => m[k] + 40,
+                _ => m[k] + 1,
+            };
+            assert_eq!(tv.drift(cells[k], m[k]).to_bits(), field(4).drift(cells[k], m[k]).to_bits(), "cell {} period {}", cells[k], m[k]);
+        }
     }
 
     #[test]

@@ -84,9 +84,20 @@ pub struct Sim {
     pub(crate) grid: DroneGrid,
     /// The drone grid of the measured positions, kept only under GPS error (else `grid`).
     measured_grid: DroneGrid,
+    /// Reused buffers of the active drones' geometry (`refresh_geometry_of_active`).
+    active_scratch: ActiveScratch,
     pub(crate) step_count: u64,
     /// Exact coverable area of this episode's map, m².
     pub(crate) coverable_area_m2: f64,
+}
+
+/// The active drones' indices, positions and footprints, and their geometry.
+#[derive(Clone, Debug, Default)]
+struct ActiveScratch {
+    idx: Vec<usize>,
+    xy: Vec<[f64; 2]>,
+    fp: Vec<Rect>,
+    geometry: SwarmGeometry,
 }
 
 impl Sim {
@@ -135,6 +146,7 @@ impl Sim {
             geofence_hit: vec![false; n],
             grid: DroneGrid::default(),
             measured_grid: DroneGrid::default(),
+            active_scratch: ActiveScratch::default(),
             step_count: 0,
             cfg,
         };
@@ -220,20 +232,24 @@ impl Sim {
 
     fn refresh_geometry_of_active(&mut self) {
         let n = self.cfg.n_drones;
-        let idx: Vec<usize> = (0..n).filter(|&k| self.active[k]).collect();
-        let xy: Vec<[f64; 2]> = idx.iter().map(|&k| self.xy[k]).collect();
-        let fp: Vec<Rect> = idx.iter().map(|&k| self.footprints[k]).collect();
-        let mut g = SwarmGeometry::default();
-        analyze_with(&xy, &fp, self.cfg.drones.r_safe_m, None, &mut g);
-        let m = idx.len();
+        let sc = &mut self.active_scratch;
+        sc.idx.clear();
+        sc.idx.extend((0..n).filter(|&k| self.active[k]));
+        sc.xy.clear();
+        sc.xy.extend(sc.idx.iter().map(|&k| self.xy[k]));
+        sc.fp.clear();
+        sc.fp.extend(sc.idx.iter().map(|&k| self.footprints[k]));
+        let g = &mut sc.geometry;
+        analyze_with(&sc.xy, &sc.fp, self.cfg.drones.r_safe_m, None, g);
+        let m = sc.idx.len();
         let out = &mut self.geometry;
         out.overlap.clear();
         out.overlap.resize(n * n, 0.0);
         out.max_overlap.clear();
         out.max_overlap.resize(n, 0.0);
-        for (a, &i) in idx.iter().enumerate() {
+        for (a, &i) in sc.idx.iter().enumerate() {
             out.max_overlap[i] = g.max_overlap[a];
-            for (b, &j) in idx.iter().enumerate() {
+            for (b, &j) in sc.idx.iter().enumerate() {
                 out.overlap[i * n + j] = g.overlap[a * m + b];
             }
         }

@@ -255,11 +255,14 @@ impl Rules for BatteryRules {
                 self.leave(sim, k, Phase::Out);
                 continue;
             }
-            let home = self.distance_home_m(sim, k) <= self.cfg.home_radius_m;
             let charge = self.charge_wh[k];
+            if charge > 0.0 && charge >= reserve {
+                continue;
+            }
+            let home = self.distance_home_m(sim, k) <= self.cfg.home_radius_m;
             if charge <= 0.0 {
                 self.leave(sim, k, if home { Phase::Home } else { Phase::Lost });
-            } else if charge < reserve && home {
+            } else if home {
                 self.leave(sim, k, Phase::Home);
             }
         }
