@@ -41,6 +41,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--minibatch-iters", type=int, default=20, help="on-policy minibatch passes per iteration")
     ap.add_argument("--raster-cell", type=float, default=0.5, help="training raster cell, m")
     ap.add_argument("--action-repeat", type=int, default=10, help="engine steps per decision")
+    ap.add_argument("--reward-scale", type=float, default=None,
+                    help="reward.scale for training only (default: the task's; the SB3 baselines train with 1000)")
     ap.add_argument("--out", help="output directory (default baselines/models/ALGO_TASK_seedS)")
     return ap
 
@@ -85,7 +87,8 @@ def train(args: argparse.Namespace) -> dict:
     os.makedirs(run_dir, exist_ok=True)
     torch.manual_seed(args.seed)
     bm_task = SwarmcoverTask[member_name(task.name)].get_task(
-        config={"action_repeat": args.action_repeat, "raster_cell_m": args.raster_cell, "threads": 1})
+        config={"action_repeat": args.action_repeat, "raster_cell_m": args.raster_cell, "threads": 1,
+                "reward_scale": args.reward_scale})
     cfg = _experiment_config(args, run_dir)
     exp = Experiment(task=bm_task, algorithm_config=_algorithm(args.algorithm), model_config=MlpConfig.get_from_yaml(),
                      critic_model_config=MlpConfig.get_from_yaml(), seed=args.seed, config=cfg)
@@ -96,7 +99,7 @@ def train(args: argparse.Namespace) -> dict:
     info = {
         "algorithm": args.algorithm, "task": task.name, "task_id": task.id, "seed": args.seed, "frames": exp.total_frames,
         "n_drones": task.n_drones, "obs_dim": int(env.batch.obs_dim), "action_repeat": args.action_repeat,
-        "raster_cell_m": args.raster_cell, "share_policy_params": bool(cfg.share_policy_params), "wall_time_s": round(wall, 1),
+        "raster_cell_m": args.raster_cell, "reward_scale": args.reward_scale, "share_policy_params": bool(cfg.share_policy_params), "wall_time_s": round(wall, 1),
         "agent_steps_per_s": round(exp.total_frames * args.action_repeat * task.n_drones / wall, 1),
         "command": " ".join([os.path.basename(sys.executable), *sys.argv]),
     }

@@ -135,6 +135,19 @@ def test_every_task_has_an_enum_member():
     assert list(t.state_spec(env).keys()) == ["state"]
 
 
+def test_reward_scale_shapes_training_only():
+    from swarmcover.benchmarl import SwarmcoverTask
+
+    t = SwarmcoverTask.PAPER_N3.get_task()
+    assert "reward_scale" not in t.env_kwargs()
+    shaped = SwarmcoverTask.PAPER_N3.get_task(config={"reward_scale": 1000.0})
+    env = shaped.get_env_fun(2, True, 0, "cpu")()
+    assert shaped.env_kwargs()["reward_scale"] == 1000.0
+    assert env.batch.config["reward"]["scale"] == 1000.0
+    # The task (and so `swarmcover evaluate`) keeps its own scale.
+    assert shaped.task.config()["reward"]["scale"] == 100.0
+
+
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
     """One MAPPO iteration through BenchMARL on paper-n3, exported."""

@@ -16,7 +16,9 @@ One enum member per task of :mod:`swarmcover.tasks` (``paper-n3`` → ``PAPER_N3
 → ``CAMPUS_N6``). The task config (``get_task(config=...)``; ``get_task()`` gives
 :data:`DEFAULT_CONFIG`): ``action_repeat`` (engine steps per decision, as the SB3 baselines:
 10, one decision per second), ``raster_cell_m`` (the training raster; the task's own is used by
-``swarmcover evaluate``) and ``threads``. The env's seed is BenchMARL's experiment seed (env
+``swarmcover evaluate``), ``threads`` and ``reward_scale`` (``None``: the task's reward scale;
+a number replaces ``reward.scale`` for training only, as the SB3 baselines' 1000: the score
+does not read the reward). The env's seed is BenchMARL's experiment seed (env
 ``e`` of the batch starts with ``seed + e``, then each env's own stream): training never uses
 the task's test seeds (≥ 10⁹) except by a 64-bit hash collision. MAPPO's critic reads
 ``"state"`` (:meth:`swarmcover.CoverageEnv.state`), the policies each drone's observation.
@@ -38,8 +40,9 @@ from .torchrl_env import SwarmcoverTorchEnv
 
 __all__ = ["DEFAULT_CONFIG", "SwarmcoverClass", "SwarmcoverTask", "member_name"]
 
-#: ``get_task()``'s config: one decision per second on a 0.5 m raster, one engine thread.
-DEFAULT_CONFIG: dict[str, Any] = {"action_repeat": 10, "raster_cell_m": 0.5, "threads": 1}
+#: ``get_task()``'s config: one decision per second on a 0.5 m raster, one engine thread, the
+#: task's own reward scale.
+DEFAULT_CONFIG: dict[str, Any] = {"action_repeat": 10, "raster_cell_m": 0.5, "threads": 1, "reward_scale": None}
 _KEYS = frozenset(DEFAULT_CONFIG)
 
 
@@ -62,7 +65,8 @@ class SwarmcoverClass(TaskClass):
     def env_kwargs(self) -> dict[str, Any]:
         """``SwarmcoverTorchEnv`` keywords (without ``num_envs``, ``seed``, ``device``)."""
         c = copy.deepcopy(self.config)
-        return {**self.task.env_kwargs(raster_cell_m=c["raster_cell_m"]), "action_repeat": c["action_repeat"],
+        shaping = {} if c["reward_scale"] is None else {"reward_scale": c["reward_scale"]}
+        return {**self.task.env_kwargs(raster_cell_m=c["raster_cell_m"], **shaping), "action_repeat": c["action_repeat"],
                 "threads": c["threads"]}
 
     def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None, device: Any) -> Callable[[], EnvBase]:
