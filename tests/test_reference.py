@@ -67,6 +67,19 @@ def test_mission_time_falls_with_n(missions):
     assert t[6] < t[3] and t[8] < t[3], t
 
 
+def test_committing_the_pass_after_its_turn_shortens_the_mission(missions):
+    """`planner.commit_pass_after_turn`: the next pass counts the pass above from its first
+    step instead of climbing back to it (measured on seed 0: N = 10 1153 → 895 s, 8 → 6 passes),
+    with every pair safe and every step stitchable."""
+    env = coverage_v0.parallel_env(n_drones=10, planner_commit_pass_after_turn=True)
+    env.reset(seed=SEED)
+    r = run_episode(env, ReferencePolicy(env), SEED)
+    default = missions[(10, "reference")]
+    assert r["coverage"] >= 0.99 and r["time_to_99_s"] < 0.85 * default["time_to_99_s"], (r["time_to_99_s"], default["time_to_99_s"])
+    assert r["unsafe_steps"] == 0 and r["stitchable_fraction"] == 1.0
+    assert r["controller"]["flip"] < missions[(10, "reference")]["controller"]["flip"]
+
+
 def test_every_pair_keeps_the_safety_distance(missions):
     """(5) for every pair, the leader's included (issue 9): no step of a whole mission with a
     pair under 2·R_safe, and no hard row that needed slack at the next step."""

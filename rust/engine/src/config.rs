@@ -612,6 +612,12 @@ pub struct PlannerConfig {
     /// Union shapes of the last `recent_steps` steps are candidates for the lateral-overlap
     /// discard of §III before they join the overall polygon.
     pub recent_steps: usize,
+    /// When a turning phase ends, commit every shape recorded before it began (the pass just
+    /// flown) to the overall polygon, so the next pass's p counts the pass above it from its
+    /// first step. Off: those shapes wait until they no longer meet the current union shape,
+    /// and the new pass starts with p ≈ 0 and climbs back towards the pass above
+    /// (`docs/decisions.md`, "Scaling with N").
+    pub commit_pass_after_turn: bool,
 }
 
 impl Default for PlannerConfig {
@@ -623,6 +629,7 @@ impl Default for PlannerConfig {
             dy_max_m: 0.1,
             gamma: 15.0,
             recent_steps: 200,
+            commit_pass_after_turn: false,
         }
     }
 }

@@ -15,7 +15,12 @@
 //! laterally (the step forward is small) and would inflate p. They are kept in a buffer and join
 //! the overall polygon only once they are older than `recent_steps` *and* their bounding box no
 //! longer meets the current union shape's. Shapes of the previous passes (above) therefore
-//! count, shapes of the current pass (beside) do not.
+//! count, shapes of the current pass (beside) do not. That test also holds back the end of the
+//! pass just flown while the next one starts below it (their boxes meet), so a new pass starts
+//! with p ≈ 0 and climbs towards the pass above. With `planner.commit_pass_after_turn` the
+//! shapes recorded before a turning phase began are committed when it ends: the pass above
+//! counts from the next pass's first step, and only the turn's own shapes (beside the new
+//! pass's start) wait.
 //!
 //! **Decisions where the paper is silent.** "The border of the map" counted in p is the border
 //! on the explored side (y > H): counting the bottom border as overlap on the last pass would
@@ -181,6 +186,8 @@ pub struct Lawnmower {
     /// Passes that reached their lateral border (each starts a turning phase).
     passes_ended: u64,
     turn_left: u64,
+    /// The step at which the current (or last) turning phase began.
+    turn_began: u64,
     step: u64,
     recent: VecDeque<(u64, [f64; 4], UnionShape)>,
     /// Shapes released from `recent`, committed [`COMMIT_BATCH`] at a time.
@@ -197,6 +204,7 @@ impl Lawnmower {
             flip: 0,
             passes_ended: 0,
             turn_left: 0,
+            turn_began: 0,
             step: 0,
             recent: VecDeque::new(),
             pending: vec![],
@@ -214,6 +222,7 @@ impl Lawnmower {
         self.flip = 0;
         self.passes_ended = 0;
         self.turn_left = 0;
+        self.turn_began = 0;
         self.step = 0;
         self.recent.clear();
         self.pending.clear();
@@ -287,6 +296,15 @@ impl Lawnmower {
         }
     }
 
+    /// Commits every buffered shape recorded before step `step`.
+    fn commit_before(&mut self, step: u64) {
+        while self.recent.front().is_some_and(|r| r.0 < step) {
+            let (_, _, poly) = self.recent.pop_front().unwrap();
+            self.pending.push(poly);
+        }
+        self.flush_pending();
+    }
+
     /// p of Algorithm 1 for the current union shape projected by `dx`: the percentage of it in
     /// the explored polygon or beyond the top border `y_top`.
     pub fn overlap_pct(&self, shape: &UnionShape, dx: f64, y_top: f64) -> f64 {
@@ -338,10 +356,13 @@ impl Lawnmower {
             self.turn_left -= 1;
             if self.turn_left == 0 {
                 self.flip += 1;
+                if self.cfg.commit_pass_after_turn {
+                    self.commit_before(self.turn_began);
+                }
             }
             PlannerOutput {
-                dx: -dir * c.dx_max_m * (beyond / area),
-                dy: -c.dy_max_m,
+                dx: -dir * self.cfg.dx_max_m * (beyond / area),
+                dy: -self.cfg.dy_max_m,
                 p: f64::NAN,
                 turning: true,
                 flip: self.flip,
@@ -365,6 +386,7 @@ impl Lawnmower {
                 self.passes_ended += 1;
                 let v = b[3] - b[1];
                 self.turn_left = (c.gamma * v).floor().max(0.0) as u64;
+                self.turn_began = self.step;
                 if self.turn_left == 0 {
                     self.flip += 1;
                 }
@@ -476,5 +498,32 @@ mod tests {
             n += 1;
         }
         assert_eq!(n, 20); // ⌊2·10⌋
+    }
+
+    /// A pass along y = 80 to the right border, a turn down to y = 74, then the first step of
+    /// the pass back: with `commit_pass_after_turn` its p counts the pass above (the square's
+    /// top 4 m over the 9.2 m of its width that the pass's committed squares reach, up to
+    /// x = 99.5: 36.8 %, inside the band), without it p is 0 (every shape there is still
+    /// recent) and the planner climbs.
+    #[test]
+    fn the_pass_above_counts_from_the_first_step_after_a_turn() {
+        let first_p = |commit: bool| {
+            let c = PlannerConfig { gamma: 1.0, commit_pass_after_turn: commit, ..cfg() };
+            let mut p = Lawnmower::new(&c, 100.0, 100.0);
+            let mut x = 10.0;
+            while !p.step(&[FRect::square(x, 80.0, 10.0)], true, &RECT).turning {
+                x += 0.5;
+                assert!(x < 100.0, "the pass never ended");
+            }
+            let mut y = 80.0;
+            while p.step(&[FRect::square(x, y, 10.0)], true, &RECT).turning {
+                y = (y - 1.0).max(74.0);
+            }
+            p.step(&[FRect::square(x - 0.1, 74.0, 10.0)], true, &RECT)
+        };
+        let (on, off) = (first_p(true), first_p(false));
+        assert!((on.p - 36.8).abs() < 1e-9 && on.dy == 0.0, "{on:?}");
+        assert_eq!(off.p, 0.0);
+        assert!(off.dy > 0.0, "{off:?}");
     }
 }
