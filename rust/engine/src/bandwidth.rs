@@ -384,16 +384,15 @@ impl TimeVarying {
             k = 0;
         }
         if k < m {
-            let slot = cell % STREAM_SLOTS;
             let at = WORDS_PER_NORMAL * u128::from(k + 1);
-            let mut r = match st.streams[slot].take() {
-                Some((c, r)) if c == cell && r.parts().2 == at => r,
-                _ => SimRng::from_parts(self.key, cell as u64, at),
-            };
+            let slot = &mut st.streams[cell % STREAM_SLOTS];
+            if !matches!(slot, Some((c, r)) if *c == cell && r.word_pos() == at) {
+                *slot = Some((cell, SimRng::from_parts(self.key, cell as u64, at)));
+            }
+            let (_, r) = slot.as_mut().expect("the slot was just filled");
             for _ in k..m {
                 g = self.a * g + self.c * r.normal();
             }
-            st.streams[slot] = Some((cell, r));
         }
         st.cells[cell] = (m, g);
         g

@@ -17,6 +17,10 @@ impl SimRng {
     pub(crate) fn parts(&self) -> ([u8; 32], u64, u128) {
         (self.0.get_seed(), self.0.get_stream(), self.0.get_word_pos())
     }
+    /// How many 32-bit words of its stream the generator has read.
+    pub(crate) fn word_pos(&self) -> u128 {
+        self.0.get_word_pos()
+    }
     /// The generator at a state from [`SimRng::parts`]: it continues the same stream.
     pub(crate) fn from_parts(seed: [u8; 32], stream: u64, word_pos: u128) -> SimRng {
         let mut r = ChaCha8Rng::from_seed(seed);

@@ -298,10 +298,8 @@ impl Lawnmower {
 
     /// Commits every buffered shape recorded before step `step`.
     fn commit_before(&mut self, step: u64) {
-        while self.recent.front().is_some_and(|r| r.0 < step) {
-            let (_, _, poly) = self.recent.pop_front().unwrap();
-            self.pending.push(poly);
-        }
+        let n = self.recent.partition_point(|r| r.0 < step);
+        self.pending.extend(self.recent.drain(..n).map(|(_, _, poly)| poly));
         self.flush_pending();
     }
 
