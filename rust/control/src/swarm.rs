@@ -72,6 +72,21 @@ pub fn solve_order(states: &[[f64; 3]]) -> Vec<usize> {
     order
 }
 
+/// [`solve_order`], except in Recovery on a map: there the followers solve by path length to
+/// the leader through the followers' free space (the measure of [`Ahead`]), so the head of a
+/// queue at a passage plans first and the followers behind it make room, instead of the ones
+/// pressed against the wall beside the passage (planar nearest, path farthest) committing to
+/// stay put and jamming the mouth.
+fn solve_order_of(inp: &StepInputs<'_>) -> Vec<usize> {
+    let Some(space) = inp.follower_space.filter(|_| !inp.tracking) else { return solve_order(inp.states) };
+    let l = xy(inp, 0);
+    let key: Vec<f64> = (0..inp.states.len()).map(|k| space.path_length_m(l, xy(inp, k))).collect();
+    let mut order = solve_order(inp.states);
+    // Stable: ties (equal path lengths, or none) keep the planar order.
+    order[1..].sort_by(|&a, &b| key[a].total_cmp(&key[b]));
+    order
+}
+
 impl ReferenceController {
     /// Solves every drone's NMPC (priority order) and returns the normalised actions; updates
     /// the plans, the solver counts and the recording. A follower that cannot meet a hard row at
@@ -80,7 +95,7 @@ impl ReferenceController {
     /// ([`reorder`]), up to [`MAX_PASSES`] passes or until an order repeats; the pass with the
     /// least k = 1 slack is flown.
     pub(crate) fn solve_swarm(&mut self, inp: &StepInputs<'_>) -> Result<Vec<[f64; 3]>, ControlError> {
-        let mut order = solve_order(inp.states);
+        let mut order = solve_order_of(inp);
         let mut tried = vec![order.clone()];
         let mut best: Option<(f64, Vec<Solved>)> = None;
         for pass in 0..MAX_PASSES {
@@ -211,13 +226,14 @@ impl ReferenceController {
         let neighbours = if !leader && w.w_f > 0.0 {
             let range = cfg.comm_range_m;
             let ahead = Ahead::of(i, inp);
-            let targets: Vec<Vec<[f64; 3]>> = graph::chain_neighbours(i, self.n)
-                .into_iter()
-                .filter(|&j| inp.hears(range, i, j) && ahead.pulls(j, inp))
-                .map(|j| self.formation_target(i, j, inp))
-                .collect();
-            // A follower with a neighbour ahead queues behind it; only the heads of the queues
-            // pull towards the leader (see [`Ahead`]).
+            let pulling: Vec<usize> = if ahead.queues() {
+                ahead.nearest_ahead(i, inp, range).into_iter().collect()
+            } else {
+                graph::chain_neighbours(i, self.n).into_iter().filter(|&j| inp.hears(range, i, j)).collect()
+            };
+            let targets: Vec<Vec<[f64; 3]>> = pulling.into_iter().map(|j| self.formation_target(i, j, inp)).collect();
+            // A follower with a follower ahead queues behind it; only the head of the queue
+            // pulls towards the leader (see [`Ahead`]).
             if ahead.queues() && !targets.is_empty() {
                 w.w_l = 0.0;
             }
@@ -317,11 +333,16 @@ impl ReferenceController {
     }
 }
 
-/// Which chain neighbours pull follower i through J_f: all, except in Recovery on a map, where
-/// only neighbours nearer the leader along the followers' free space than i pull it. The pulls
-/// then all point forwards along the paths to the leader, and a follower nearer a passage does
-/// not hold back for the neighbours behind it (mutual pulls held a corridor's swarm around a
-/// passage, in Recovery for good); they come after it.
+/// Who pulls follower i through J_f: its chain neighbours, except in Recovery on a map, where
+/// the followers queue: i is pulled only by the follower nearest to it among those nearer the
+/// leader along the followers' free space than i (any follower, not only a chain neighbour),
+/// and a follower with none ahead (the head of the queue) pulls towards the leader. Every pull
+/// then points forwards along the paths to the leader, and J_f's ring r·(R_i + R_j) keeps
+/// each follower a ring behind the one ahead: in a jam at a passage the followers behind back
+/// off and the one at the mouth gets room to enter. Two earlier rules jammed: mutual pulls
+/// between chain neighbours held a corridor's swarm around a passage, in Recovery for good;
+/// pulls only towards chain neighbours ahead left several heads pressing into the mouth at
+/// once, ten followers packed 2·R_safe apart against the wall (`docs/decisions.md`).
 struct Ahead<'a> {
     /// The followers' space and i's path length to the leader (None: every neighbour pulls).
     space: Option<(&'a crate::detour::FollowerSpace, f64)>,
@@ -332,16 +353,22 @@ impl<'a> Ahead<'a> {
         let space = inp.follower_space.filter(|_| !inp.tracking).map(|sp| (sp, sp.path_length_m(xy(inp, 0), xy(inp, i))));
         Ahead { space }
     }
-    /// Whether followers queue (Recovery on a map): only then does a neighbour ahead replace
+    /// Whether followers queue (Recovery on a map): only then does the follower ahead replace
     /// the pull towards the leader.
     fn queues(&self) -> bool {
         self.space.is_some()
     }
-    fn pulls(&self, j: usize, inp: &StepInputs<'_>) -> bool {
-        match self.space {
-            None => true,
-            Some((sp, own)) => sp.path_length_m(xy(inp, 0), xy(inp, j)) < own,
-        }
+    /// In a queue: the follower nearest to i (planar; ties to the lower index) among those it
+    /// hears that are nearer the leader along the free space than i; None for the head of a
+    /// queue (it pulls towards the leader) and outside queues.
+    fn nearest_ahead(&self, i: usize, inp: &StepInputs<'_>, range_m: Option<f64>) -> Option<usize> {
+        let (sp, own) = self.space?;
+        let (l, p) = (xy(inp, 0), xy(inp, i));
+        (1..inp.states.len())
+            .filter(|&j| j != i && inp.hears(range_m, i, j) && sp.path_length_m(l, xy(inp, j)) < own)
+            .map(|j| ((inp.states[j][0] - p[0]).hypot(inp.states[j][1] - p[1]), j))
+            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+            .map(|(_, j)| j)
     }
 }
 

@@ -71,26 +71,21 @@ fn the_paper_rectangle_keeps_the_original_planner() {
     assert!(matches!(p, Planner::Rect { .. }));
 }
 
-/// `corridor` with six drones, seed 0, the whole mission: in Recovery the followers reach
-/// formation targets behind a wall through its 8 m passage (`detour`), and they queue through
-/// it, each pulled only towards the neighbours nearer the leader (`swarm::Ahead`), so
-/// the swarm crosses both walls, back and forth, and covers the map. Before the detours they
-/// pressed against the first wall for good (48.9 %); before the queue, front and back of the
-/// swarm held each other at the passage (70.8 % on the bench's float32 trajectory).
-#[test]
-fn six_drones_cover_the_corridor() {
+/// One whole `corridor` mission of `n` drones from `seed` (the f64 path, as
+/// `controller.step(engine)` flies it): (whether every drone got past the second wall, whose
+/// east face is at x = 108 m, coverage, steps with an unsafe pair, geofence hits).
+fn corridor_mission(n: usize, seed: u64) -> (bool, f64, u32, u64) {
     let path = format!("{}/../../pettingzoo_env/swarmcover/scenarios/corridor.toml", env!("CARGO_MANIFEST_DIR"));
     let c = ScenarioConfig {
-        n_drones: 6,
+        n_drones: n,
         max_cycles: 40_000,
         ..ScenarioConfig::from_toml_str(&std::fs::read_to_string(path).unwrap()).unwrap()
     };
     let mut world = World::new(c.clone()).unwrap();
-    world.reset(Some(0));
+    world.reset(Some(seed));
     let mut ctl = ReferenceController::new(&c, Variant::BandwidthAware).unwrap();
     let mut unsafe_steps = 0;
-    // The second wall's east face is at x = 108 m; every drone gets past it.
-    let mut crossed = [false; 6];
+    let mut crossed = vec![false; n];
     loop {
         let a = ctl.act(&world).unwrap();
         let info = world.step(&a).unwrap();
@@ -104,7 +99,34 @@ fn six_drones_cover_the_corridor() {
         }
     }
     let m = world.metrics();
-    assert!(crossed.iter().all(|&c| c), "drones past the second wall: {crossed:?}");
-    assert!(m.coverage >= 0.99, "coverage {} after {} steps", m.coverage, m.steps);
-    assert_eq!((unsafe_steps, m.geofence_hits), (0, 0));
+    (crossed.iter().all(|&c| c), m.coverage, unsafe_steps, m.geofence_hits)
+}
+
+/// `corridor` with six and with ten drones, seed 0, the whole mission: in Recovery the
+/// followers reach formation targets behind a wall through its 8 m passage (`detour`) and
+/// queue through it, each pulled only by the follower nearest to it among those ahead of it
+/// along the free space (`swarm::Ahead`), so the swarm crosses both walls, back and forth, and
+/// covers the map. Before the detours six drones pressed against the first wall for good
+/// (48.9 %); before the queue, front and back of the swarm held each other at the passage
+/// (70.8 % on the bench's float32 trajectory); with pulls only towards chain neighbours ahead,
+/// ten drones jammed at the first passage's mouth (49.98 %).
+#[test]
+fn six_and_ten_drones_cover_the_corridor() {
+    for n in [6, 10] {
+        let (crossed, coverage, unsafe_steps, hits) = corridor_mission(n, 0);
+        assert!(crossed, "N = {n}: not every drone got past the second wall");
+        assert!(coverage >= 0.99, "N = {n}: coverage {coverage}");
+        assert_eq!((unsafe_steps, hits), (0, 0), "N = {n}");
+    }
+}
+
+/// The seeds on which six drones jammed at a passage before the queue followed the nearest
+/// follower ahead (98.9 %, 67.6 % and 98.5 % at the 4000 s cap on seeds 1, 3 and 4).
+#[test]
+fn six_drones_cover_the_corridor_from_other_seeds() {
+    for seed in 1..=4 {
+        let (crossed, coverage, unsafe_steps, hits) = corridor_mission(6, seed);
+        assert!(crossed && coverage >= 0.99, "seed {seed}: coverage {coverage}");
+        assert_eq!((unsafe_steps, hits), (0, 0), "seed {seed}");
+    }
 }
