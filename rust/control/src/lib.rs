@@ -497,6 +497,7 @@ impl ReferenceController {
             .collect();
         let leader_heard = swarm::leader_heard(states, self.cfg.comm_range_m);
         let follow = self.planner.follower_space();
+        let queue = swarm::queue_lengths_m(follow.as_deref(), states, tracking);
         let inputs = swarm::StepInputs {
             ids: &ids,
             states,
@@ -510,6 +511,7 @@ impl ReferenceController {
             leader_heard: &leader_heard,
             homing: &homing,
             follower_space: follow.as_deref(),
+            queue_m: queue.as_deref(),
         };
         let mut actions = self.solve_compacted(&inputs)?;
         self.stats.homing_yields += homing::yield_to_next_positions(&mut homing, &actions, world);

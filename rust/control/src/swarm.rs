@@ -36,6 +36,9 @@ pub(crate) struct StepInputs<'a> {
     pub homing: &'a [crate::homing::HomingPlan],
     /// The followers' free space on a map ([`crate::detour`]; None on the rectangle).
     pub follower_space: Option<&'a crate::detour::FollowerSpace>,
+    /// In Recovery on a map, each drone's path length to the leader through the followers'
+    /// free space, metres ([`queue_lengths_m`]: the queue's order); None otherwise.
+    pub queue_m: Option<&'a [f64]>,
 }
 
 impl StepInputs<'_> {
@@ -72,18 +75,26 @@ pub fn solve_order(states: &[[f64; 3]]) -> Vec<usize> {
     order
 }
 
-/// [`solve_order`], except in Recovery on a map: there the followers solve by path length to
-/// the leader through the followers' free space (the measure of [`Ahead`]), so the head of a
-/// queue at a passage plans first and the followers behind it make room, instead of the ones
-/// pressed against the wall beside the passage (planar nearest, path farthest) committing to
-/// stay put and jamming the mouth.
+/// In Recovery on a map (`tracking` false, a follower space), each drone's path length to the
+/// leader (`states[0]`) through the followers' free space, metres: the order of the queue the
+/// followers form ([`nearest_ahead`], [`solve_order_of`]). None otherwise.
+pub(crate) fn queue_lengths_m(space: Option<&crate::detour::FollowerSpace>, states: &[[f64; 3]], tracking: bool) -> Option<Vec<f64>> {
+    let space = space.filter(|_| !tracking)?;
+    let l = [states[0][0], states[0][1]];
+    Some(states.iter().map(|s| space.path_length_m(l, [s[0], s[1]])).collect())
+}
+
+/// [`solve_order`], except in a queue (Recovery on a map): there the followers solve by path
+/// length to the leader ([`StepInputs::queue_m`]), so the head of a queue at a passage plans
+/// first and the followers behind it make room, instead of the ones pressed against the wall
+/// beside the passage (planar nearest, path farthest) committing to stay put and jamming the
+/// mouth.
 fn solve_order_of(inp: &StepInputs<'_>) -> Vec<usize> {
-    let Some(space) = inp.follower_space.filter(|_| !inp.tracking) else { return solve_order(inp.states) };
-    let l = xy(inp, 0);
-    let key: Vec<f64> = (0..inp.states.len()).map(|k| space.path_length_m(l, xy(inp, k))).collect();
     let mut order = solve_order(inp.states);
-    // Stable: ties (equal path lengths, or none) keep the planar order.
-    order[1..].sort_by(|&a, &b| key[a].total_cmp(&key[b]));
+    if let Some(key) = inp.queue_m {
+        // Stable: ties (equal path lengths, or none) keep the planar order.
+        order[1..].sort_by(|&a, &b| key[a].total_cmp(&key[b]));
+    }
     order
 }
 
@@ -225,19 +236,16 @@ impl ReferenceController {
         }
         let neighbours = if !leader && w.w_f > 0.0 {
             let range = cfg.comm_range_m;
-            let ahead = Ahead::of(i, inp);
-            let pulling: Vec<usize> = if ahead.queues() {
-                ahead.nearest_ahead(i, inp, range).into_iter().collect()
-            } else {
-                graph::chain_neighbours(i, self.n).into_iter().filter(|&j| inp.hears(range, i, j)).collect()
+            let pulling: Vec<usize> = match inp.queue_m {
+                Some(queue) => nearest_ahead(i, inp, queue, range).into_iter().collect(),
+                None => graph::chain_neighbours(i, self.n).into_iter().filter(|&j| inp.hears(range, i, j)).collect(),
             };
-            let targets: Vec<Vec<[f64; 3]>> = pulling.into_iter().map(|j| self.formation_target(i, j, inp)).collect();
             // A follower with a follower ahead queues behind it; only the head of the queue
-            // pulls towards the leader (see [`Ahead`]).
-            if ahead.queues() && !targets.is_empty() {
+            // pulls towards the leader (see [`nearest_ahead`]).
+            if inp.queue_m.is_some() && !pulling.is_empty() {
                 w.w_l = 0.0;
             }
-            targets
+            pulling.into_iter().map(|j| self.formation_target(i, j, inp)).collect()
         } else {
             vec![]
         };
@@ -333,43 +341,24 @@ impl ReferenceController {
     }
 }
 
-/// Who pulls follower i through J_f: its chain neighbours, except in Recovery on a map, where
-/// the followers queue: i is pulled only by the follower nearest to it among those nearer the
-/// leader along the followers' free space than i (any follower, not only a chain neighbour),
-/// and a follower with none ahead (the head of the queue) pulls towards the leader. Every pull
-/// then points forwards along the paths to the leader, and J_f's ring r·(R_i + R_j) keeps
-/// each follower a ring behind the one ahead: in a jam at a passage the followers behind back
-/// off and the one at the mouth gets room to enter. Two earlier rules jammed: mutual pulls
-/// between chain neighbours held a corridor's swarm around a passage, in Recovery for good;
-/// pulls only towards chain neighbours ahead left several heads pressing into the mouth at
-/// once, ten followers packed 2·R_safe apart against the wall (`docs/decisions.md`).
-struct Ahead<'a> {
-    /// The followers' space and i's path length to the leader (None: every neighbour pulls).
-    space: Option<(&'a crate::detour::FollowerSpace, f64)>,
-}
-
-impl<'a> Ahead<'a> {
-    fn of(i: usize, inp: &StepInputs<'a>) -> Ahead<'a> {
-        let space = inp.follower_space.filter(|_| !inp.tracking).map(|sp| (sp, sp.path_length_m(xy(inp, 0), xy(inp, i))));
-        Ahead { space }
-    }
-    /// Whether followers queue (Recovery on a map): only then does the follower ahead replace
-    /// the pull towards the leader.
-    fn queues(&self) -> bool {
-        self.space.is_some()
-    }
-    /// In a queue: the follower nearest to i (planar; ties to the lower index) among those it
-    /// hears that are nearer the leader along the free space than i; None for the head of a
-    /// queue (it pulls towards the leader) and outside queues.
-    fn nearest_ahead(&self, i: usize, inp: &StepInputs<'_>, range_m: Option<f64>) -> Option<usize> {
-        let (sp, own) = self.space?;
-        let (l, p) = (xy(inp, 0), xy(inp, i));
-        (1..inp.states.len())
-            .filter(|&j| j != i && inp.hears(range_m, i, j) && sp.path_length_m(l, xy(inp, j)) < own)
-            .map(|j| ((inp.states[j][0] - p[0]).hypot(inp.states[j][1] - p[1]), j))
-            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
-            .map(|(_, j)| j)
-    }
+/// Who pulls follower i through J_f in a queue (Recovery on a map; its chain neighbours
+/// otherwise): only the follower nearest to it (planar; ties to the lower index) among those
+/// it hears that are nearer the leader along the followers' free space than i (`queue`,
+/// [`StepInputs::queue_m`]), any follower, not only a chain neighbour; a follower with none
+/// ahead (the head of the queue, None) pulls towards the leader. Every pull then points
+/// forwards along the paths to the leader, and J_f's ring r·(R_i + R_j) keeps each follower a
+/// ring behind the one ahead: in a jam at a passage the followers behind back off and the one
+/// at the mouth gets room to enter. Two earlier rules jammed: mutual pulls between chain
+/// neighbours held a corridor's swarm around a passage, in Recovery for good; pulls only
+/// towards chain neighbours ahead left several heads pressing into the mouth at once, ten
+/// followers packed 2·R_safe apart against the wall (`docs/decisions.md`).
+fn nearest_ahead(i: usize, inp: &StepInputs<'_>, queue: &[f64], range_m: Option<f64>) -> Option<usize> {
+    let p = xy(inp, i);
+    (1..inp.states.len())
+        .filter(|&j| j != i && inp.hears(range_m, i, j) && queue[j] < queue[i])
+        .map(|j| ((inp.states[j][0] - p[0]).hypot(inp.states[j][1] - p[1]), j))
+        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+        .map(|(_, j)| j)
 }
 
 fn xy(inp: &StepInputs<'_>, k: usize) -> [f64; 2] {

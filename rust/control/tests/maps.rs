@@ -105,7 +105,7 @@ fn corridor_mission(n: usize, seed: u64) -> (bool, f64, u32, u64) {
 /// `corridor` with six and with ten drones, seed 0, the whole mission: in Recovery the
 /// followers reach formation targets behind a wall through its 8 m passage (`detour`) and
 /// queue through it, each pulled only by the follower nearest to it among those ahead of it
-/// along the free space (`swarm::Ahead`), so the swarm crosses both walls, back and forth, and
+/// along the free space (`swarm::nearest_ahead`), so the swarm crosses both walls, back and forth, and
 /// covers the map. Before the detours six drones pressed against the first wall for good
 /// (48.9 %); before the queue, front and back of the swarm held each other at the passage
 /// (70.8 % on the bench's float32 trajectory); with pulls only towards chain neighbours ahead,
