@@ -12,6 +12,7 @@ rates on a shared machine move by ±30 % between runs; instruction counts do not
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import shutil
 import subprocess
@@ -31,9 +32,13 @@ for k in range(steps):
 
 
 def instructions(m: int, steps: int) -> int:
+    # numpy's OpenBLAS starts worker threads that spin while idle; valgrind counts their
+    # instructions too, which moved the figure by ±5 % between identical runs. One BLAS thread
+    # (and a fixed hash seed) makes the count repeatable.
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", PYTHONHASHSEED="0")
     out = subprocess.run(
         ["valgrind", "--tool=cachegrind", "--cache-sim=no", "--cachegrind-out-file=/dev/null", sys.executable, "-c", CHILD, str(m), str(steps)],
-        capture_output=True, text=True, check=True,
+        capture_output=True, text=True, check=True, env=env,
     ).stderr
     found = re.search(r"I\s+refs:\s+([\d,]+)", out)
     if not found:

@@ -1106,7 +1106,7 @@ impl ScenarioConfig {
     }
 
     /// Estimated peak bytes one `World` of this config allocates, all sized from the config: the
-    /// raster (three bits per cell, three bytes per quality cell), the coarse map (u32 counts and
+    /// raster (three bits per cell, four bytes per quality cell), the coarse map (u32 counts and
     /// first steps per map cell),
     /// two block grids (≤ 24 B per map cell each: one is replaced while the other exists) and
     /// the `uniform_grid` bandwidth values twice (8 B per cell: a reset draws the new field

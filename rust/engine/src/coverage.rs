@@ -40,6 +40,16 @@ pub fn quantize_quality(q: f64) -> u16 {
     ((q.clamp(0.0, 1.0) * Q_FULL).round() as u32).clamp(1, 65535) as u16
 }
 
+/// One quality cell: the best quantised quality a footprint gave it (0 = none reached it) and
+/// its covered coverable raster cells. Side by side (4 bytes) because every footprint update
+/// reads both, so a border strip of quality cells is one cache line per row instead of two.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(C, align(4))]
+struct QCell {
+    best: u16,
+    covered: u8,
+}
+
 /// A half-open range of raster cells `[i0, i1) × [j0, j1)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct CellRange {
@@ -117,10 +127,10 @@ pub fn quality_cell_k(cell_m: f64) -> usize {
 }
 
 /// Estimated bytes of a raster of `cells` cells of side `cell_m`, without its map grids: three
-/// bits per cell and three bytes per quality cell.
+/// bits per cell and four bytes per quality cell.
 pub fn estimated_raster_bytes(cells: f64, cell_m: f64) -> f64 {
     let k = quality_cell_k(cell_m) as f64;
-    cells * (3.0 / 8.0 + 3.0 / (k * k))
+    cells * (3.0 / 8.0 + 4.0 / (k * k))
 }
 
 /// The coverage raster of one environment.
@@ -151,10 +161,8 @@ pub struct CoverageRaster {
     q_k: usize,
     q_nx: usize,
     q_ny: usize,
-    /// Best quantised quality per quality cell (0 = no footprint reached it).
-    best_q: Vec<u16>,
-    /// Covered coverable raster cells per quality cell.
-    q_covered: Vec<u8>,
+    /// Per quality cell, row-major: its best quality and covered cells, side by side.
+    quality: Vec<QCell>,
     /// Quality column of each raster column.
     q_col: Vec<u32>,
     covered_cells: u64,
@@ -301,8 +309,7 @@ impl CoverageRaster {
             q_k,
             q_nx,
             q_ny,
-            best_q: vec![0; q_nx * q_ny],
-            q_covered: vec![0; q_nx * q_ny],
+            quality: vec![QCell::default(); q_nx * q_ny],
             q_col: (0..nx).map(|i| (i / q_k) as u32).collect(),
             covered_cells: 0,
             quality_sum: 0,
@@ -324,7 +331,7 @@ impl CoverageRaster {
     /// Bytes this raster holds (its vectors' lengths), for the memory figures.
     pub fn heap_bytes(&self) -> usize {
         let w = self.tiles.heap_bytes();
-        let q = 2 * self.best_q.len() + self.q_covered.len() + 4 * (self.q_col.len() + self.map_col.len());
+        let q = std::mem::size_of::<QCell>() * self.quality.len() + 4 * (self.q_col.len() + self.map_col.len());
         let m = 4 * (self.map_counts.len() + self.map_first_step.len());
         let b = 4 * (self.blocks.counts.len() * 5 + self.blocks.col.len());
         w + q + m + b + self.blocked.as_ref().map_or(0, |_| (self.nx * self.ny).div_ceil(8))
@@ -389,8 +396,7 @@ impl CoverageRaster {
         self.tiles.clear();
         self.fresh_ranges.clear();
         self.fresh_step = NEVER;
-        self.best_q.fill(0);
-        self.q_covered.fill(0);
+        self.quality.fill(QCell::default());
         self.map_counts.fill(0);
         self.map_first_step.fill(NEVER);
         self.blocks.clear();
@@ -455,7 +461,7 @@ impl CoverageRaster {
         (0..self.nx * self.ny)
             .map(|idx| match (self.is_covered_idx(idx), self.is_coverable(idx)) {
                 (_, false) => Q_BLOCKED,
-                (true, true) => self.best_q[self.q_index(idx)],
+                (true, true) => self.quality[self.q_index(idx)].best,
                 (false, true) => 0,
             })
             .collect()
@@ -626,8 +632,9 @@ impl CoverageRaster {
                 self.map_counts[mc] += 1;
                 self.blocks.add(brow + self.blocks.col[i] as usize);
                 let qc = qrow + self.q_col[i] as usize;
-                self.q_covered[qc] += 1;
-                d.quality_gain += self.best_q[qc] as u64;
+                let q = &mut self.quality[qc];
+                q.covered += 1;
+                d.quality_gain += q.best as u64;
                 d.new_cells += 1;
             }
         }
@@ -638,12 +645,11 @@ impl CoverageRaster {
     fn raise(&mut self, r: CellRange, q: u16, d: &mut CoverageDelta) {
         for j in r.j0..r.j1 {
             let row = j * self.q_nx;
-            let (best, cov) = (&mut self.best_q[row + r.i0..row + r.i1], &self.q_covered[row + r.i0..row + r.i1]);
             let mut gain = 0u64;
-            for (b, &c) in best.iter_mut().zip(cov) {
-                let n = (*b).max(q);
-                gain += (n - *b) as u64 * c as u64;
-                *b = n;
+            for c in &mut self.quality[row + r.i0..row + r.i1] {
+                let n = c.best.max(q);
+                gain += (n - c.best) as u64 * c.covered as u64;
+                c.best = n;
             }
             d.quality_gain += gain;
         }
@@ -687,16 +693,14 @@ impl CoverageRaster {
         for i in columns.into_iter().flatten() {
             self.tiles.prefetch_range(CellRange { i0: i, i1: i + 1, j0: c.j0, j1: c.j1 });
             for qj in c.j0 / qk..=(c.j1 - 1) / qk {
-                crate::prefetch::at(&self.best_q[qj * qnx + i / qk]);
-                crate::prefetch::at(&self.q_covered[qj * qnx + i / qk]);
+                crate::prefetch::at(&self.quality[qj * qnx + i / qk]);
             }
         }
         let rows = [(c.j0 > 0).then(|| c.j0 - 1), (c.j1 < ny).then_some(c.j1)];
         for j in rows.into_iter().flatten() {
             self.tiles.prefetch_range(CellRange { i0: c.i0, i1: c.i1, j0: j, j1: j + 1 });
             let q = (j / qk) * qnx;
-            crate::prefetch::slice(&self.best_q[q + c.i0 / qk..=q + (c.i1 - 1) / qk]);
-            crate::prefetch::slice(&self.q_covered[q + c.i0 / qk..=q + (c.i1 - 1) / qk]);
+            crate::prefetch::slice(&self.quality[q + c.i0 / qk..=q + (c.i1 - 1) / qk]);
         }
         let half = 0.5 * p as f64 * cell_m;
         let (cx, cy) = (0.5 * (r.x0 + r.x1), 0.5 * (r.y0 + r.y1));
@@ -834,7 +838,7 @@ impl CoverageRaster {
             return None;
         }
         let idx = j * self.nx + i;
-        (self.is_covered_idx(idx) && self.is_coverable(idx)).then(|| self.best_q[self.q_index(idx)] as f64 / Q_FULL)
+        (self.is_covered_idx(idx) && self.is_coverable(idx)).then(|| self.quality[self.q_index(idx)].best as f64 / Q_FULL)
     }
 
     /// A `height_px × width_px` image of the best quality (mean over the cells of each pixel,
@@ -852,7 +856,7 @@ impl CoverageRaster {
                     for i in i0..i1.min(self.nx) {
                         let idx = j * self.nx + i;
                         if self.is_covered_idx(idx) && self.is_coverable(idx) {
-                            s += self.best_q[self.q_index(idx)] as u64;
+                            s += self.quality[self.q_index(idx)].best as u64;
                         }
                     }
                 }
@@ -890,8 +894,9 @@ impl CoverageRaster {
     /// Appends the episode state (cell arrays in their smallest encoding).
     pub(crate) fn save_state(&self, w: &mut crate::snapshot::Writer) {
         w.cells(&self.tiles.plane_words(Plane::Covered));
-        w.cells(&self.best_q);
-        w.cells(&self.q_covered);
+        // The quality cells as two arrays, the snapshot format's order.
+        w.cells(&self.quality.iter().map(|c| c.best).collect::<Vec<u16>>());
+        w.cells(&self.quality.iter().map(|c| c.covered).collect::<Vec<u8>>());
         w.u64(self.covered_cells);
         w.u64(self.quality_sum);
         w.cells(&self.map_counts);
@@ -910,8 +915,8 @@ impl CoverageRaster {
     /// counts, so a hostile state is an error, never a panic or a wrong metric later.
     pub(crate) fn load_state(&self, r: &mut crate::snapshot::Reader<'_>) -> crate::Result<RasterState> {
         let covered: Vec<u64> = r.cells(self.tiles.row_major_words(), "raster.covered")?;
-        let best_q: Vec<u16> = r.cells(self.best_q.len(), "raster.best_quality")?;
-        let q_covered: Vec<u8> = r.cells(self.q_covered.len(), "raster.quality_covered")?;
+        let best_q: Vec<u16> = r.cells(self.quality.len(), "raster.best_quality")?;
+        let q_covered: Vec<u8> = r.cells(self.quality.len(), "raster.quality_covered")?;
         let covered_cells = r.u64()?;
         let quality_sum = r.u64()?;
         // Blocked cells are set in both bitsets and counted in neither (the episode's map, hence
@@ -982,8 +987,7 @@ impl CoverageRaster {
         self.tiles.clear();
         self.tiles.set_plane(Plane::Covered, &s.covered);
         self.tiles.set_plane(Plane::Seen, &s.seen_again);
-        self.best_q = s.best_q;
-        self.q_covered = s.q_covered;
+        self.quality = s.best_q.iter().zip(&s.q_covered).map(|(&best, &covered)| QCell { best, covered }).collect();
         self.covered_cells = s.covered_cells;
         self.quality_sum = s.quality_sum;
         self.map_counts = s.map_counts;
