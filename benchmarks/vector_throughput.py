@@ -25,7 +25,7 @@ raster never touches are not resident). A batch the engine refuses (its estimate
 printed as refused, with the engine's message. SuperSuit is run only for M ≤ ``--supersuit-max-m``
 (default 256: it holds M Python envs).
 
-The raster cell matters for memory (three bits per cell plus 3 B per 0.5 m quality cell, see
+The raster cell matters for memory (three bits per cell plus 4 B per 0.5 m quality cell, see
 ``CoverageRaster``): the default 0.1 m is 1e6 cells = 0.5 MB of raster per env; 0.5 m is 4e4
 cells = 0.14 MB per env.
 
