@@ -24,6 +24,7 @@
 
 use crate::geometry::{Area, Rect};
 use crate::map::mask::CellBits;
+use crate::patch_cache::{PatchCache, PatchGeom, CACHED_PATCH_MAX, DIRTY_SCAN_MAX, OUTSIDE};
 use crate::tiles::{Plane, TileGrid, SIDE};
 
 /// Best quality [`CoverageRaster::best_quality`] reports for a cell that is not coverable (a
@@ -187,6 +188,14 @@ pub struct CoverageRaster {
     coverable_cells: u64,
     /// Coverable cells seen again.
     seen_again_cells: u64,
+    /// How many times the map counts changed (a strip with new cells, a reset, a loaded state).
+    map_change: u64,
+    /// The map cells of changes `map_dirty_base + 1 ..= map_change`, in order (from the
+    /// current step's first update on; a reset or a loaded state empties it).
+    map_dirty: Vec<CellRange>,
+    map_dirty_base: u64,
+    /// Per drone, its last observation patch ([`crate::patch_cache`]).
+    patch_cache: PatchCache,
 }
 
 /// Covered-cell counts over square blocks of `k` × `k` raster cells (the last row and column
@@ -325,6 +334,10 @@ impl CoverageRaster {
             blocked: None,
             coverable_cells: (nx * ny) as u64,
             seen_again_cells: 0,
+            map_change: 0,
+            map_dirty: Vec::with_capacity(4 * n_drones),
+            map_dirty_base: 0,
+            patch_cache: PatchCache::default(),
         }
     }
 
@@ -334,7 +347,8 @@ impl CoverageRaster {
         let q = std::mem::size_of::<QCell>() * self.quality.len() + 4 * (self.q_col.len() + self.map_col.len());
         let m = 4 * (self.map_counts.len() + self.map_first_step.len());
         let b = 4 * (self.blocks.counts.len() * 5 + self.blocks.col.len());
-        w + q + m + b + self.blocked.as_ref().map_or(0, |_| (self.nx * self.ny).div_ceil(8))
+        let p = self.patch_cache.heap_bytes() + std::mem::size_of::<CellRange>() * self.map_dirty.capacity();
+        w + q + m + b + p + self.blocked.as_ref().map_or(0, |_| (self.nx * self.ny).div_ceil(8))
     }
 
     /// Marks the cells of `blocked` (same grid) as not coverable, from now on and after every
@@ -356,6 +370,7 @@ impl CoverageRaster {
     /// and count as done in the map and block grids, so the patch, `state()` maps and frontier
     /// treat them as nothing left to cover.
     fn apply_blocked(&mut self) {
+        self.map_changed_wholesale();
         let Some(bits) = self.blocked.as_ref() else { return };
         let (nx, bk, bnx) = (self.nx, self.blocks.k, self.blocks.nx);
         for idx in bits.ones() {
@@ -517,6 +532,8 @@ impl CoverageRaster {
         if step != self.fresh_step {
             self.clear_fresh();
             self.fresh_step = step;
+            self.map_dirty.clear();
+            self.map_dirty_base = self.map_change;
         }
         let qq = quantize_quality(q);
         let cur = self.cell_range(r);
@@ -592,6 +609,7 @@ impl CoverageRaster {
             return;
         }
         self.fresh_ranges.push(r);
+        let new_before = d.new_cells;
         // The tiles leave `self` for the pass (a pointer swap), so `count_new` can update the
         // counts while the tile pass borrows them.
         let mut tiles = std::mem::take(&mut self.tiles);
@@ -611,6 +629,25 @@ impl CoverageRaster {
         });
         self.seen_again_cells += again;
         self.tiles = tiles;
+        if d.new_cells > new_before {
+            let k = self.map_k;
+            let (i0, i1) = (self.map_col[r.i0] as usize, self.map_col[r.i1 - 1] as usize + 1);
+            self.map_dirty.push(CellRange { i0, i1, j0: r.j0 / k, j1: (r.j1 - 1) / k + 1 });
+            self.map_change += 1;
+        }
+    }
+
+    /// Asks the cache for drone `drone`'s cached observation patch (see
+    /// [`CoverageRaster::patch_into_cached`]); changes nothing.
+    pub fn prefetch_patch(&self, drone: usize) {
+        self.patch_cache.prefetch(drone);
+    }
+
+    /// The map counts changed everywhere (a reset, a loaded state): no cached patch is current.
+    fn map_changed_wholesale(&mut self) {
+        self.map_change += 1;
+        self.map_dirty.clear();
+        self.map_dirty_base = self.map_change;
     }
 
     /// Bookkeeping of the newly covered cells `bits` of tile `(ti, tj)`, row by row of the tile.
@@ -678,9 +715,10 @@ impl CoverageRaster {
 
     /// Asks the cache for what the next step of a drone with footprint `r` will read: the tiles
     /// and quality cells of the footprint's border rows and columns (its new strip lies there,
-    /// whichever way it moves) and the map rows of a `p × p` patch of `cell_m` cells around its
-    /// centre. Called for the next environment of a batch while this one steps; a hint only
-    /// (prefetching only the borders the actions move toward measured no faster).
+    /// whichever way it moves). Called for the next environment of a batch while this one
+    /// steps; a hint only (prefetching only the borders the actions move toward measured no
+    /// faster). The patch's map rows are not asked for: the cached patch reads few of them
+    /// ([`CoverageRaster::prefetch_patch`] asks for the cache entry).
     pub fn prefetch_footprint(&self, r: &Rect, p: usize, cell_m: f64) {
         let c = self.cell_range(r);
         if c.is_empty() {
@@ -725,34 +763,109 @@ impl CoverageRaster {
         // Scratch arrays sized for the patch: zeroing 64-entry ones costs more than the default
         // 11 × 11 patch itself.
         if p <= 16 {
-            self.patch_impl::<16>(cx, cy, p, cell_m, out)
+            self.patch_fill(&self.patch_geom::<16>(cx, cy, p, cell_m), out)
         } else {
-            self.patch_impl::<64>(cx, cy, p, cell_m, out)
+            self.patch_fill(&self.patch_geom::<64>(cx, cy, p, cell_m), out)
         }
     }
 
-    fn patch_impl<const MAXP: usize>(&self, cx: f64, cy: f64, p: usize, cell_m: f64, out: &mut [f32]) {
-        assert!(p <= MAXP && out.len() >= p * p, "patch of {p} cells");
+    /// [`CoverageRaster::patch_into`] for drone `drone`, through its cached patch
+    /// ([`crate::patch_cache`]): the same values bit for bit; when the patch reads the same map
+    /// cells as at the drone's last observation, only the patch cells over map cells changed
+    /// since are recomputed.
+    pub fn patch_into_cached(&self, drone: usize, cx: f64, cy: f64, p: usize, cell_m: f64, out: &mut [f32]) {
+        if p > CACHED_PATCH_MAX || drone >= self.prev.len() {
+            return self.patch_into(cx, cy, p, cell_m, out);
+        }
+        let g = self.patch_geom::<CACHED_PATCH_MAX>(cx, cy, p, cell_m);
+        let Ok(mut cache) = self.patch_cache.0.try_lock() else {
+            return self.patch_fill(&g, out);
+        };
+        if cache.len() < self.prev.len() {
+            cache.resize_with(self.prev.len(), Default::default);
+        }
+        let e = &mut cache[drone];
+        let stale = e.change < self.map_dirty_base || e.change > self.map_change;
+        // Past DIRTY_SCAN_MAX changed ranges (large swarms) a full patch is cheaper than the
+        // scan, and keeps a drone's cost independent of N.
+        if e.geom != g || stale || self.map_dirty.len() - (e.change - self.map_dirty_base) as usize > DIRTY_SCAN_MAX {
+            e.values.resize(p * p, 0.0);
+            self.patch_fill(&g, &mut e.values);
+            e.geom = g;
+        } else if e.change < self.map_change {
+            let since = (e.change - self.map_dirty_base) as usize;
+            self.patch_refresh(&g, &self.map_dirty[since..], &mut e.values);
+        }
+        e.change = self.map_change;
+        out[..p * p].copy_from_slice(&e.values);
+    }
+
+    /// The map ranges a `p × p` patch centred on `(cx, cy)` with cells of side `cell_m` reads.
+    fn patch_geom<const MAXP: usize>(&self, cx: f64, cy: f64, p: usize, cell_m: f64) -> PatchGeom<MAXP> {
+        assert!(p <= MAXP, "patch of {p} cells");
         let inv_mh = 1.0 / self.map_cell_m();
         let half = (p / 2) as f64;
         let (w, h) = (self.nx as f64 * self.cell_m, self.ny as f64 * self.cell_m);
-        // Per column / row: the map index range [lo, hi), or lo == hi == usize::MAX outside.
-        let ranges = |centre0: f64, step: f64, extent: f64, n: usize, lo_out: &mut [usize; MAXP], hi_out: &mut [usize; MAXP]| {
+        // Per column / row: the map index range [lo, hi), or lo == hi == OUTSIDE.
+        let ranges = |centre0: f64, step: f64, extent: f64, n: usize, lo_out: &mut [u32; MAXP], hi_out: &mut [u32; MAXP]| {
             for k in 0..p {
                 let c = centre0 + step * (k as f64 - half);
-                (lo_out[k], hi_out[k]) =
-                    if c >= 0.0 && c < extent { map_span(c - 0.5 * cell_m, c + 0.5 * cell_m, c, inv_mh, n) } else { (usize::MAX, usize::MAX) };
+                (lo_out[k], hi_out[k]) = if c >= 0.0 && c < extent {
+                    let (lo, hi) = map_span(c - 0.5 * cell_m, c + 0.5 * cell_m, c, inv_mh, n);
+                    (lo as u32, hi as u32)
+                } else {
+                    (OUTSIDE, OUTSIDE)
+                };
             }
         };
-        let (mut c_lo, mut c_hi, mut r_lo, mut r_hi) = ([0usize; MAXP], [0usize; MAXP], [0usize; MAXP], [0usize; MAXP]);
-        ranges(cx, cell_m, w, self.map_nx, &mut c_lo, &mut c_hi);
+        let mut g = PatchGeom { p, ..PatchGeom::NONE };
+        ranges(cx, cell_m, w, self.map_nx, &mut g.c_lo, &mut g.c_hi);
         // Row 0 is north: its centre is at cy + half·cell_m, i.e. step −cell_m.
-        ranges(cy, -cell_m, h, self.map_ny, &mut r_lo, &mut r_hi);
+        ranges(cy, -cell_m, h, self.map_ny, &mut g.r_lo, &mut g.r_hi);
+        g
+    }
+
+    /// One patch cell inside the raster: its map cells' count sum times the reciprocals of the
+    /// full patch (`inv_c` = 1 / (full · width), `inv_r` = 1 / height), so it equals the full
+    /// patch's value bit for bit.
+    #[inline]
+    fn patch_cell(&self, i: (usize, usize), j: (usize, usize)) -> f32 {
+        let full = (self.map_k * self.map_k) as f64;
+        let inv_c = 1.0 / (full * (i.1 - i.0) as f64);
+        let inv_r = 1.0 / (j.1 - j.0) as f64;
+        let s: u32 = (j.0..j.1).map(|jj| self.map_counts[jj * self.map_nx + i.0..jj * self.map_nx + i.1].iter().sum::<u32>()).sum();
+        (s as f64 * inv_c * inv_r) as f32
+    }
+
+    /// Recomputes the cells of patch `values` (geometry `g`) that read a map cell of `dirty`.
+    fn patch_refresh<const MAXP: usize>(&self, g: &PatchGeom<MAXP>, dirty: &[CellRange], values: &mut [f32]) {
+        let (p, (c0, c1)) = (g.p, g.inside_columns());
+        if c0 == c1 {
+            return;
+        }
+        let meets = |lo: u32, hi: u32, a: usize, b: usize| (lo as usize) < b && a < hi as usize;
+        for d in dirty {
+            if !meets(g.c_lo[c0], g.c_hi[c1 - 1], d.i0, d.i1) {
+                continue;
+            }
+            for r in (0..p).filter(|&r| g.r_lo[r] != OUTSIDE && meets(g.r_lo[r], g.r_hi[r], d.j0, d.j1)) {
+                for c in (c0..c1).filter(|&c| meets(g.c_lo[c], g.c_hi[c], d.i0, d.i1)) {
+                    let span = |lo: u32, hi: u32| (lo as usize, hi as usize);
+                    values[r * p + c] = self.patch_cell(span(g.c_lo[c], g.c_hi[c]), span(g.r_lo[r], g.r_hi[r]));
+                }
+            }
+        }
+    }
+
+    fn patch_fill<const MAXP: usize>(&self, g: &PatchGeom<MAXP>, out: &mut [f32]) {
+        let p = g.p;
+        assert!(out.len() >= p * p, "patch of {p} cells");
+        let wide = |a: &[u32; MAXP]| a.map(|v| if v == OUTSIDE { usize::MAX } else { v as usize });
+        let (c_lo, c_hi, r_lo, r_hi) = (&wide(&g.c_lo), &wide(&g.c_hi), &wide(&g.r_lo), &wide(&g.r_hi));
         let full = (self.map_k * self.map_k) as f64;
         // Inside columns form one run [c0, c1) (the area is a rectangle); the map columns they
         // read are [m0, m1), and per column 1 / (full · width).
-        let c0 = (0..p).find(|&c| c_lo[c] != usize::MAX).unwrap_or(p);
-        let c1 = (c0..p).find(|&c| c_lo[c] == usize::MAX).unwrap_or(p);
+        let (c0, c1) = g.inside_columns();
         let mut inv_c = [0f64; MAXP];
         let (mut m0, mut m1) = (usize::MAX, 0);
         for c in c0..c1 {
@@ -1003,6 +1116,7 @@ impl CoverageRaster {
         self.floor = s.floor;
         self.fresh_ranges.clear();
         self.fresh_step = NEVER;
+        self.map_changed_wholesale();
     }
 }
 
@@ -1197,6 +1311,63 @@ mod tests {
             let want = patch_by_definition(&r, cx, cy, 11, cell);
             for (k, (g, w)) in out.iter().zip(&want).enumerate() {
                 prop_assert_eq!(g.to_bits(), w.to_bits(), "cell {} at ({}, {}), side {}", k, cx, cy, cell);
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+        /// The cached patch equals the full one bit for bit along random flights: drones that
+        /// move a little every step (so their patch geometry mostly stays), observations skipped
+        /// or repeated, resets, a saved state loaded back, blocked cells and clones in between.
+        #[test]
+        fn cached_patch_equals_the_full_one(
+            starts in prop::collection::vec((0.0f64..100.0, 0.0f64..100.0, 4.0f64..20.0), 1..4),
+            moves in prop::collection::vec((-0.12f64..0.12, -0.12f64..0.12, 0u8..24), 1..90),
+            cell in prop::sample::select(vec![2.0, 1.0, 3.0]),
+            p in prop::sample::select(vec![11usize, 5, 15, 17]),
+        ) {
+            let n = starts.len();
+            let (mut r, _) = raster(0.1, n);
+            let mut xy: Vec<(f64, f64, f64)> = starts.clone();
+            let mut saved: Option<Vec<u8>> = None;
+            let (mut got, mut want) = (vec![0f32; p * p], vec![0f32; p * p]);
+            for (t, &(dx, dy, event)) in moves.iter().enumerate() {
+                match event {
+                    0 => r.reset(),
+                    1 => {
+                        let mut w = crate::snapshot::Writer::default();
+                        r.save_state(&mut w);
+                        saved = Some(w.into_bytes());
+                    }
+                    2 => if let Some(b) = &saved {
+                        let mut rd = crate::snapshot::Reader::new(b);
+                        let st = r.load_state(&mut rd).unwrap();
+                        r.apply_state(st);
+                    },
+                    3 => r = r.clone(),
+                    4 => {
+                        // A state saved before would not load over other blocked cells.
+                        saved = None;
+                        r.set_blocked(Some(crate::map::mask::CellBits::first_rows(r.nx, r.ny, 30)));
+                    }
+                    _ => {}
+                }
+                for (k, d) in xy.iter_mut().enumerate() {
+                    (d.0, d.1) = (d.0 + dx * (k as f64 + 1.0), d.1 + dy);
+                    r.update(k, &Rect::square(d.0, d.1, d.2), 0.5, t as u32);
+                }
+                r.finish_step();
+                // Observe on most steps, twice on some.
+                for _ in 0..[1, 1, 0, 2][(event % 4) as usize] {
+                    for (k, d) in xy.iter().enumerate() {
+                        r.patch_into_cached(k, d.0, d.1, p, cell, &mut got);
+                        r.patch_into(d.0, d.1, p, cell, &mut want);
+                        for (c, (g, w)) in got.iter().zip(&want).enumerate() {
+                            prop_assert_eq!(g.to_bits(), w.to_bits(), "step {} drone {} cell {}", t, k, c);
+                        }
+                    }
+                }
             }
         }
     }

@@ -47,6 +47,7 @@ pub mod geometry;
 pub mod map;
 pub mod metrics;
 pub mod overlap;
+pub mod patch_cache;
 pub mod prefetch;
 pub mod quality;
 pub mod rng;

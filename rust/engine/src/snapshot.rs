@@ -156,6 +156,11 @@ pub fn reseal(blob: &mut [u8]) {
 pub(crate) struct Writer(Vec<u8>);
 
 impl Writer {
+    /// The payload written so far (for tests).
+    #[cfg(test)]
+    pub(crate) fn into_bytes(self) -> Vec<u8> {
+        self.0
+    }
     pub(crate) fn u8(&mut self, v: u8) {
         self.0.push(v);
     }
@@ -225,8 +230,9 @@ fn encode_deltas<T: Copy + Into<u64>>(v: &[T]) -> Vec<u8> {
     let mut out = Vec::with_capacity(v.len());
     let mut prev = 0i64;
     for &x in v {
+        // Wrapping: u64 cells (bit-plane words) use the whole range, read back as i64.
         let x = x.into() as i64;
-        let d = x - prev;
+        let d = x.wrapping_sub(prev);
         prev = x;
         let mut z = ((d << 1) ^ (d >> 63)) as u64;
         while z >= 0x80 {
@@ -245,7 +251,7 @@ pub(crate) struct Reader<'a> {
 }
 
 impl<'a> Reader<'a> {
-    fn new(buf: &'a [u8]) -> Reader<'a> {
+    pub(crate) fn new(buf: &'a [u8]) -> Reader<'a> {
         Reader { buf, at: 0 }
     }
     /// An error about section `what` at the current offset.
@@ -380,10 +386,9 @@ impl<'a> Reader<'a> {
                 }
             }
             let d = ((z >> 1) as i64) ^ -((z & 1) as i64);
+            // The encoder's wrapping arithmetic: a u64 value at or above 2⁶³ is a negative i64
+            // here; for narrower cells `fit` rejects whatever leaves their range.
             let v = prev.wrapping_add(d);
-            if v < 0 {
-                return Err(self.bad(what, "a delta leaves the value range"));
-            }
             out.push(self.fit(v as u64, what)?);
             prev = v;
         }
@@ -857,5 +862,24 @@ mod tests {
             assert_eq!(&r.cells::<u32>(v.len(), "t").unwrap(), v);
             assert_eq!(r.left(), 0);
         }
+    }
+
+    /// Bit-plane words use the whole u64 range: words with the top bit set, as a covered
+    /// strip's often are, round-trip through the delta encoding too (they were once refused as
+    /// "a delta leaves the value range"). Narrower cells still refuse values outside theirs.
+    #[test]
+    fn u64_words_round_trip_through_deltas() {
+        let v: Vec<u64> = (0..200u64).map(|i| (i * 0x9E37_79B9_7F4A_7C15) | (1 << 63) >> (i % 2)).collect();
+        let deltas = encode_deltas(&v);
+        let mut buf = vec![2u8];
+        buf.extend_from_slice(&deltas);
+        assert_eq!(Reader::new(&buf).cells::<u64>(v.len(), "t").unwrap(), v);
+        let mut w = Writer::default();
+        w.cells(&v);
+        assert_eq!(Reader::new(&w.0).cells::<u64>(v.len(), "t").unwrap(), v);
+        let big: Vec<u64> = vec![u64::from(u32::MAX) + 1, 0];
+        let mut buf = vec![2u8];
+        buf.extend_from_slice(&encode_deltas(&big));
+        assert!(Reader::new(&buf).cells::<u32>(2, "t").is_err());
     }
 }

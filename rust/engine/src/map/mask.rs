@@ -66,6 +66,13 @@ impl CellBits {
     pub fn count(&self) -> usize {
         self.ones().count()
     }
+    /// The first `rows` rows set, the rest clear (for tests).
+    #[cfg(test)]
+    pub(crate) fn first_rows(nx: usize, ny: usize, rows: usize) -> CellBits {
+        let mut bits = CellBits::filled(nx, ny, false);
+        (0..rows.min(ny)).for_each(|j| bits.apply(j, 0, nx, |w, m| w | m));
+        bits
+    }
 }
 
 /// The raster cells (side `h`, `nx × ny` from the origin) whose centres are *not* coverable.

@@ -179,7 +179,7 @@ impl Rules for PaperRules {
         out[p0 + 1] = c(sim.step_count as f64 / f.max_cycles as f64);
         write_frontier(sim, k, f.frontier[k], &mut out[p0 + 2..p0 + 6]);
         let pc = o.patch_cells;
-        sim.raster.patch_into(s[0], s[1], pc, o.patch_cell_m, &mut out[p0 + 6..p0 + 6 + pc * pc]);
+        sim.raster.patch_into_cached(k, s[0], s[1], pc, o.patch_cell_m, &mut out[p0 + 6..p0 + 6 + pc * pc]);
     }
 }
 

@@ -1,0 +1,100 @@
+//! The observation patch kept per drone between steps, so a step recomputes only the patch
+//! cells whose map cells changed.
+//!
+//! A drone's egocentric patch ([`CoverageRaster::patch_into`](crate::coverage::CoverageRaster::patch_into))
+//! reads the map cells its patch geometry names: per patch row and column a range of map cells,
+//! which moves only when the drone crosses a map cell's centre (1 m at the defaults; a drone
+//! moves ≤ 0.1 m per step). Between two observations the map changes only under the strips of
+//! new cells the footprints added. So each drone keeps its last patch, the geometry it was
+//! computed for and the map's change count then; the raster keeps the ranges of map cells each
+//! change touched since the step began. An observation with the same geometry recomputes just
+//! the patch cells over those ranges, from the same sums and the same reciprocals as a full
+//! patch, so its values are the full patch's bit for bit.
+//!
+//! The cache sits behind a `Mutex` because observations take the raster by shared reference;
+//! it is only ever taken with `try_lock` (uncontended: one thread steps one world), and a
+//! failed lock computes the patch in full. A cloned raster starts with an empty cache.
+
+use std::sync::Mutex;
+
+/// Largest patch side kept in the cache; larger patches are computed in full every time.
+pub const CACHED_PATCH_MAX: usize = 16;
+
+/// Most changed map ranges a cached patch is brought up to date over; with more (a large
+/// swarm's strips) it is computed in full, so no drone scans the whole swarm's changes.
+pub const DIRTY_SCAN_MAX: usize = 48;
+
+/// Where a `p × p` patch reads the map: per patch column and row the half-open range of map
+/// columns / rows, [`OUTSIDE`] for both where the cell's centre lies outside the raster.
+/// Entries past `p` are zero, so two geometries compare equal exactly when they read the same
+/// map cells (`p = 0`: none computed yet). u32 keeps an entry to 4 cache lines at 16 cells.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PatchGeom<const MAXP: usize> {
+    pub p: usize,
+    pub c_lo: [u32; MAXP],
+    pub c_hi: [u32; MAXP],
+    pub r_lo: [u32; MAXP],
+    pub r_hi: [u32; MAXP],
+}
+
+/// A range bound of a patch cell whose centre lies outside the raster.
+pub const OUTSIDE: u32 = u32::MAX;
+
+impl<const MAXP: usize> PatchGeom<MAXP> {
+    pub const NONE: Self = PatchGeom { p: 0, c_lo: [0; MAXP], c_hi: [0; MAXP], r_lo: [0; MAXP], r_hi: [0; MAXP] };
+
+    /// The run `[c0, c1)` of columns inside the raster (the area is a rectangle, so they are
+    /// contiguous).
+    pub fn inside_columns(&self) -> (usize, usize) {
+        let p = self.p;
+        let c0 = (0..p).find(|&c| self.c_lo[c] != OUTSIDE).unwrap_or(p);
+        let c1 = (c0..p).find(|&c| self.c_lo[c] == OUTSIDE).unwrap_or(p);
+        (c0, c1)
+    }
+}
+
+/// One drone's last patch.
+#[derive(Clone, Debug)]
+pub struct PatchEntry {
+    /// The geometry `values` were computed for ([`PatchGeom::NONE`]: never computed).
+    pub geom: PatchGeom<CACHED_PATCH_MAX>,
+    /// The raster's map change count when `values` were last brought up to date.
+    pub change: u64,
+    /// Row-major patch values (length p²).
+    pub values: Vec<f32>,
+}
+
+impl Default for PatchEntry {
+    fn default() -> Self {
+        PatchEntry { geom: PatchGeom::NONE, change: u64::MAX, values: Vec::new() }
+    }
+}
+
+/// Per-drone patches of one raster.
+#[derive(Debug, Default)]
+pub struct PatchCache(pub Mutex<Vec<PatchEntry>>);
+
+impl Clone for PatchCache {
+    /// An empty cache: a clone's first patches are computed in full.
+    fn clone(&self) -> Self {
+        PatchCache::default()
+    }
+}
+
+impl PatchCache {
+    /// Asks the cache for drone `drone`'s entry (its geometry and values), which its next
+    /// observation reads first; changes nothing.
+    pub fn prefetch(&self, drone: usize) {
+        if let Ok(c) = self.0.try_lock() {
+            if let Some(e) = c.get(drone) {
+                crate::prefetch::slice(std::slice::from_ref(e));
+                crate::prefetch::slice(&e.values);
+            }
+        }
+    }
+
+    /// Bytes the cached patches hold.
+    pub fn heap_bytes(&self) -> usize {
+        self.0.try_lock().map_or(0, |c| c.iter().map(|e| std::mem::size_of::<PatchEntry>() + 4 * e.values.capacity()).sum())
+    }
+}
