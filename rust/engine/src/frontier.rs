@@ -32,7 +32,7 @@
 //! ```
 
 use crate::coverage::CoverageRaster;
-use crate::spatial::{dist2, insert_nearest, DroneGrid};
+use crate::spatial::DroneGrid;
 
 /// Below this many (open block, drone) pairs the open-block list is scanned directly.
 const LIST_SCAN_MAX_PAIRS: usize = 512;
@@ -202,23 +202,41 @@ fn search_with(
 /// rounding. −1 when the cell is empty (an active drone of lower index sits on x_k, so it wins
 /// every tie).
 ///
-/// With a `grid` (many drones) the cell is clipped by the [`VORONOI_MAX_DRONES`] active drones
-/// nearest to x_k in the buckets around it only: fewer half-planes give a larger polygon, so the
-/// bound stays valid, and the nearest drones give most of the clipping.
+/// With a `grid` (many drones) the cell is clipped only by the nearest active drone in each of
+/// the eight 45° sectors around x_k, among the buckets around it: fewer half-planes give a
+/// larger polygon, so the bound stays valid, and the nearest drone of each direction gives most
+/// of the clipping. (Any valid bound gives the same targets; a looser one only lets the ring
+/// search look further.)
 fn voronoi_reach2(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[bool], grid: Option<&DroneGrid>, k: usize) -> f64 {
     match grid {
         None => voronoi_reach2_of(g, xy, active, k, (0..xy.len()).filter(|&j| j != k && active[j])),
         Some(dg) => {
-            let mut near = [(f64::INFINITY, usize::MAX); VORONOI_MAX_DRONES];
+            let mut sector = [(f64::INFINITY, usize::MAX); 8];
+            let mut on_k = false;
             let (bi, bj) = dg.coords(xy[k]);
+            let p = xy[k];
             for r in 0..=2 {
                 dg.ring(bi, bj, r, |j| {
-                    if j != k && active[j] {
-                        insert_nearest(&mut near, (dist2(xy[j], xy[k]), j));
+                    if j == k || !active[j] {
+                        return;
+                    }
+                    let (dx, dy) = (xy[j][0] - p[0], xy[j][1] - p[1]);
+                    if dx == 0.0 && dy == 0.0 {
+                        // A lower index on x_k takes every tie: k owns nothing.
+                        on_k |= j < k;
+                        return;
+                    }
+                    let s = ((dx < 0.0) as usize) << 2 | ((dy < 0.0) as usize) << 1 | (dx.abs() < dy.abs()) as usize;
+                    let d = dx * dx + dy * dy;
+                    if d < sector[s].0 || (d == sector[s].0 && j < sector[s].1) {
+                        sector[s] = (d, j);
                     }
                 });
             }
-            voronoi_reach2_of(g, xy, active, k, near.iter().filter(|c| c.1 != usize::MAX).map(|c| c.1))
+            if on_k {
+                return -1.0;
+            }
+            voronoi_reach2_of(g, xy, active, k, sector.iter().filter(|c| c.1 != usize::MAX).map(|c| c.1))
         }
     }
 }
