@@ -190,10 +190,9 @@ pub struct CoverageRaster {
     seen_again_cells: u64,
     /// How many times the map counts changed (a strip with new cells, a reset, a loaded state).
     map_change: u64,
-    /// The map cells of changes `map_dirty_base + 1 ..= map_change`, in order (from the
-    /// current step's first update on; a reset or a loaded state empties it).
+    /// The map cells of the last `map_dirty.len()` changes, in order (from the current step's
+    /// first update on; a reset or a loaded state empties it).
     map_dirty: Vec<CellRange>,
-    map_dirty_base: u64,
     /// Per drone, its last observation patch ([`crate::patch_cache`]).
     patch_cache: PatchCache,
 }
@@ -336,7 +335,6 @@ impl CoverageRaster {
             seen_again_cells: 0,
             map_change: 0,
             map_dirty: Vec::with_capacity(4 * n_drones),
-            map_dirty_base: 0,
             patch_cache: PatchCache::default(),
         }
     }
@@ -533,7 +531,6 @@ impl CoverageRaster {
             self.clear_fresh();
             self.fresh_step = step;
             self.map_dirty.clear();
-            self.map_dirty_base = self.map_change;
         }
         let qq = quantize_quality(q);
         let cur = self.cell_range(r);
@@ -637,17 +634,16 @@ impl CoverageRaster {
         }
     }
 
-    /// Asks the cache for drone `drone`'s cached observation patch (see
+    /// Asks the cache for every drone's cached observation patch (see
     /// [`CoverageRaster::patch_into_cached`]); changes nothing.
-    pub fn prefetch_patch(&self, drone: usize) {
-        self.patch_cache.prefetch(drone);
+    pub fn prefetch_patches(&self) {
+        self.patch_cache.prefetch();
     }
 
     /// The map counts changed everywhere (a reset, a loaded state): no cached patch is current.
     fn map_changed_wholesale(&mut self) {
         self.map_change += 1;
         self.map_dirty.clear();
-        self.map_dirty_base = self.map_change;
     }
 
     /// Bookkeeping of the newly covered cells `bits` of tile `(ti, tj)`, row by row of the tile.
@@ -715,10 +711,10 @@ impl CoverageRaster {
 
     /// Asks the cache for what the next step of a drone with footprint `r` will read: the tiles
     /// and quality cells of the footprint's border rows and columns (its new strip lies there,
-    /// whichever way it moves). Called for the next environment of a batch while this one
-    /// steps; a hint only (prefetching only the borders the actions move toward measured no
-    /// faster). The patch's map rows are not asked for: the cached patch reads few of them
-    /// ([`CoverageRaster::prefetch_patch`] asks for the cache entry).
+    /// whichever way it moves) and the map rows of a `p × p` patch of `cell_m` cells around its
+    /// centre (a cached patch reads few of them, but a full recompute reads all, and dropping
+    /// them measured slower). Called for the next environment of a batch while this one steps;
+    /// a hint only (prefetching only the borders the actions move toward measured no faster).
     pub fn prefetch_footprint(&self, r: &Rect, p: usize, cell_m: f64) {
         let c = self.cell_range(r);
         if c.is_empty() {
@@ -785,16 +781,19 @@ impl CoverageRaster {
             cache.resize_with(self.prev.len(), Default::default);
         }
         let e = &mut cache[drone];
-        let stale = e.change < self.map_dirty_base || e.change > self.map_change;
-        // Past DIRTY_SCAN_MAX changed ranges (large swarms) a full patch is cheaper than the
-        // scan, and keeps a drone's cost independent of N.
-        if e.geom != g || stale || self.map_dirty.len() - (e.change - self.map_dirty_base) as usize > DIRTY_SCAN_MAX {
-            e.values.resize(p * p, 0.0);
-            self.patch_fill(&g, &mut e.values);
-            e.geom = g;
-        } else if e.change < self.map_change {
-            let since = (e.change - self.map_dirty_base) as usize;
-            self.patch_refresh(&g, &self.map_dirty[since..], &mut e.values);
+        // The changes since the entry was brought up to date, when `map_dirty` still holds
+        // them all (`None`: it does not, or the entry was never computed).
+        let first_recorded = self.map_change - self.map_dirty.len() as u64;
+        let pending = e.change.checked_sub(first_recorded).and_then(|since| self.map_dirty.get(since as usize..));
+        match pending {
+            // Past DIRTY_SCAN_MAX changed ranges (large swarms) a full patch is cheaper than
+            // the scan, and keeps a drone's cost independent of N.
+            Some(dirty) if e.geom == g && dirty.len() <= DIRTY_SCAN_MAX => self.patch_refresh(&g, dirty, &mut e.values),
+            _ => {
+                e.values.resize(p * p, 0.0);
+                self.patch_fill(&g, &mut e.values);
+                e.geom = g;
+            }
         }
         e.change = self.map_change;
         out[..p * p].copy_from_slice(&e.values);
@@ -839,6 +838,9 @@ impl CoverageRaster {
 
     /// Recomputes the cells of patch `values` (geometry `g`) that read a map cell of `dirty`.
     fn patch_refresh<const MAXP: usize>(&self, g: &PatchGeom<MAXP>, dirty: &[CellRange], values: &mut [f32]) {
+        if dirty.is_empty() {
+            return;
+        }
         let (p, (c0, c1)) = (g.p, g.inside_columns());
         if c0 == c1 {
             return;

@@ -82,12 +82,12 @@ impl Clone for PatchCache {
 }
 
 impl PatchCache {
-    /// Asks the cache for drone `drone`'s entry (its geometry and values), which its next
-    /// observation reads first; changes nothing.
-    pub fn prefetch(&self, drone: usize) {
+    /// Asks the cache for every drone's entry (its geometry and values), which the next
+    /// observations read first; changes nothing.
+    pub fn prefetch(&self) {
         if let Ok(c) = self.0.try_lock() {
-            if let Some(e) = c.get(drone) {
-                crate::prefetch::slice(std::slice::from_ref(e));
+            crate::prefetch::slice(&c);
+            for e in c.iter() {
                 crate::prefetch::slice(&e.values);
             }
         }

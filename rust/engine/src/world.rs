@@ -344,12 +344,10 @@ impl World {
     /// changes nothing.
     pub fn prefetch_step(&self) {
         let (sim, o) = (&self.sim, &self.sim.cfg.observation);
-        for k in 0..sim.cfg.n_drones {
-            if sim.active[k] {
-                sim.raster.prefetch_footprint(&sim.footprints[k], o.patch_cells, o.patch_cell_m);
-            }
-            sim.raster.prefetch_patch(k);
+        for k in (0..sim.cfg.n_drones).filter(|&k| sim.active[k]) {
+            sim.raster.prefetch_footprint(&sim.footprints[k], o.patch_cells, o.patch_cell_m);
         }
+        sim.raster.prefetch_patches();
         // The frontier search reads the block grid around each drone; whole when it is small.
         let b = sim.raster.blocks();
         if b.counts.len() <= PREFETCH_BLOCKS_MAX {
