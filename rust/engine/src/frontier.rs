@@ -197,10 +197,12 @@ fn search_with(
 }
 
 /// An upper bound of the squared distance from drone `k` to any block centre it can own: its
-/// Voronoi cell among the active drones (half-planes |c − x_k| ≤ |c − x_j|), clipped to the
-/// box of block centres, by Sutherland–Hodgman; the farthest vertex, with a margin for
-/// rounding. −1 when the cell is empty (an active drone of lower index sits on x_k, so it wins
-/// every tie).
+/// Voronoi cell among the active drones (half-planes |c − x_k| ≤ |c − x_j|, each widened by a
+/// rounding margin), clipped to the box of block centres, by Sutherland–Hodgman; the farthest
+/// vertex, with a margin for rounding. −1 when k can own no block centre: an active drone of
+/// lower index sits on x_k (so it wins every tie), or the widened cell misses the box (drones
+/// crowded into a corner beyond the outermost centres, where an unbounded search would scan
+/// every block).
 ///
 /// With a `grid` (many drones) the cell is clipped only by the nearest active drone in each of
 /// the eight 45° sectors around x_k, among the buckets around it: fewer half-planes give a
@@ -249,6 +251,7 @@ fn voronoi_reach2_of(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[
     poly[..4].copy_from_slice(&[[lo, lo], [hi[0], lo], [hi[0], hi[1]], [lo, hi[1]]]);
     let mut m = 4;
     let p = xy[k];
+    let size2 = (hi[0] + hi[1]) * (hi[0] + hi[1]);
     for j in others {
         debug_assert!(j != k && active[j]);
         let q = xy[j];
@@ -259,9 +262,12 @@ fn voronoi_reach2_of(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[
             }
             continue;
         }
-        // Keep c with a·c ≤ t, the points at least as near to p as to q.
+        // Keep c with a·c ≤ t, the points at least as near to p as to q, widened by far more
+        // than the rounding of these sums and of the distance comparisons that decide
+        // ownership (~1e-15 of the squared sizes), so the clip keeps every centre k can own.
         let t = 0.5 * (q[0] * q[0] + q[1] * q[1] - p[0] * p[0] - p[1] * p[1]);
-        let side = |v: [f64; 2]| ax * v[0] + ay * v[1] - t;
+        let margin = 1e-9 * (q[0] * q[0] + q[1] * q[1] + p[0] * p[0] + p[1] * p[1] + size2) + 1e-12;
+        let side = |v: [f64; 2]| ax * v[0] + ay * v[1] - t - margin;
         let mut out = 0;
         for i in 0..m {
             let (u, v) = (poly[i], poly[(i + 1) % m]);
@@ -278,9 +284,13 @@ fn voronoi_reach2_of(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[
                 }
             }
         }
-        if out == 0 || out >= CAP {
-            // Empty up to rounding (or, impossibly for a convex clip, too many vertices): no
-            // bound rather than a wrong one.
+        if out == 0 {
+            // Even the widened cell misses every centre.
+            return -1.0;
+        }
+        if out >= CAP {
+            // Impossible for a convex clip (each half-plane adds at most one vertex): no bound
+            // rather than a wrong one.
             return f64::INFINITY;
         }
         poly[..out].copy_from_slice(&next[..out]);
@@ -450,6 +460,25 @@ mod tests {
         r.update(1, &Rect { x0: 20.0, y0: 0.0, x1: 40.0, y1: 20.0 }, 0.9, 0);
         targets_into(&r, &[[1.0, 1.0], [2.0, 2.0]], &[true, true], &grid_of(&[[1.0, 1.0], [2.0, 2.0]]), &mut out);
         assert_eq!(out, [None, None]);
+    }
+
+    #[test]
+    fn drones_crowded_into_a_corner_get_a_bound() {
+        // Drones pushed into the north-west corner, beyond the outermost block centres (2.5 m
+        // in): the cornermost one can own no centre, so its search stops at the nearest open
+        // block instead of scanning the grid, with the full scan's targets.
+        let r = raster();
+        let xy = [[0.0, 20.0], [0.4, 19.9], [0.3, 19.9], [0.1, 19.3], [10.0, 10.0]];
+        let active = [true; 5];
+        let g = r.blocks();
+        assert_eq!(voronoi_reach2(g, &xy, &active, None, 0), -1.0);
+        assert_eq!(voronoi_reach2(g, &xy, &active, Some(&grid_of(&xy)), 0), -1.0);
+        // A drone with a cell over the centres keeps a finite bound.
+        let reach = voronoi_reach2(g, &xy, &active, None, 4);
+        assert!(reach > 0.0 && reach.is_finite());
+        let mut out = [None; 5];
+        search_into(&r, &xy, &active, &grid_of(&xy), &mut out, Search::Rings);
+        assert_eq!(out.to_vec(), full_scan(&r, &xy, &active));
     }
 
     #[test]
