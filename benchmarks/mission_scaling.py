@@ -5,11 +5,12 @@ quality ≥ 0.93).
     python benchmarks/mission_scaling.py [--seeds K] [--drones 3,4,6,8,10]
 
 For every N and seed 0..K-1 flies the paper scenario to 99 % coverage inside Rust
-(``run_episode``), once with the default planner and once with
+(``run_episode``), once with the default controller, once with
 ``planner.commit_pass_after_turn = true`` (the pass just flown joins the overall polygon when
-the turn after it ends, so the next pass's p counts it from its first step). Prints per N the
-mean T99, stitchable fraction, mean quality, unsafe steps and hard-slack solves of each, then
-T99(N_max) / T99(N_min) of the means.
+the turn after it ends, so the next pass's p counts it from its first step) and once with
+``nmpc.line_abreast_rho = 0.6`` (followers in Tracking fly a line below the leader instead of
+the paper's ring round it). Prints per N the mean T99, stitchable fraction, mean quality,
+unsafe steps and hard-slack solves of each, then T99(N_max) / T99(N_min) of the means.
 """
 
 from __future__ import annotations
@@ -22,8 +23,16 @@ from swarmcover import coverage_v0
 from swarmcover.reference import ReferencePolicy, run_episode
 
 
-def mission(n: int, seed: int, commit: bool) -> dict:
-    env = coverage_v0.parallel_env(n_drones=n, planner_commit_pass_after_turn=commit)
+#: The controllers compared: label -> config keywords.
+VARIANTS = {
+    "default": {},
+    "commit_pass_after_turn": {"planner_commit_pass_after_turn": True},
+    "line_abreast_rho=0.6": {"nmpc_line_abreast_rho": 0.6},
+}
+
+
+def mission(n: int, seed: int, keywords: dict) -> dict:
+    env = coverage_v0.parallel_env(n_drones=n, **keywords)
     env.reset(seed=seed)
     return run_episode(env, ReferencePolicy(env), seed)
 
@@ -34,25 +43,22 @@ def main() -> None:
     ap.add_argument("--drones", default="3,4,6,8,10")
     args = ap.parse_args()
     ns = [int(v) for v in args.drones.split(",")]
-    t99: dict[bool, dict[int, float]] = {False: {}, True: {}}
+    t99: dict[str, dict[int, float]] = {label: {} for label in VARIANTS}
     print(f"paper scenario, seeds 0..{args.seeds - 1}, means over seeds")
     print("planner                   N   T99 s  stitch %  quality  unsafe  slack solves")
-    for commit in (False, True):
-        label = "commit_pass_after_turn" if commit else "default"
+    for label, keywords in VARIANTS.items():
         for n in ns:
-            runs = [mission(n, s, commit) for s in range(args.seeds)]
+            runs = [mission(n, s, keywords) for s in range(args.seeds)]
             if any(r["time_to_99_s"] is None for r in runs):
                 print(f"{label:24s} {n:2d}   99 % not reached on some seed")
                 continue
-            t99[commit][n] = float(np.mean([r["time_to_99_s"] for r in runs]))
-            print(f"{label:24s} {n:2d} {t99[commit][n]:7.0f} {100 * np.mean([r['stitchable_fraction'] for r in runs]):9.1f}"
+            t99[label][n] = float(np.mean([r["time_to_99_s"] for r in runs]))
+            print(f"{label:24s} {n:2d} {t99[label][n]:7.0f} {100 * np.mean([r['stitchable_fraction'] for r in runs]):9.1f}"
                   f" {np.mean([r['mean_quality'] for r in runs]):8.3f} {sum(r['unsafe_steps'] for r in runs):7d}"
                   f" {sum(r['controller']['slack_active'] for r in runs):13d}")
     lo, hi = min(ns), max(ns)
-    for commit in (False, True):
-        t = t99[commit]
+    for label, t in t99.items():
         if lo in t and hi in t:
-            label = "commit_pass_after_turn" if commit else "default"
             print(f"{label}: T99({hi}) / T99({lo}) = {t[hi] / t[lo]:.3f} (goal <= 0.7)")
 
 

@@ -80,6 +80,33 @@ def test_committing_the_pass_after_its_turn_shortens_the_mission(missions):
     assert r["controller"]["flip"] < missions[(10, "reference")]["controller"]["flip"]
 
 
+def test_a_line_abreast_makes_mission_time_fall_with_n(missions):
+    """`nmpc.line_abreast_rho` (issue 9, item 5): followers in Tracking fly a line below the
+    leader instead of the paper's ring round it, so the union shape's height, which sets the
+    pass spacing, grows with N. Goal T99(10) <= 0.7 T99(3) (measured on seed 0: 778 / 366 s =
+    0.47; the paper's ring 0.80) with every pair safe, no slack and every step stitchable. Mean
+    quality: the goal (>= 0.93) is on the mean over seeds (`benchmarks/mission_scaling.py`:
+    0.934 for N = 3 over seeds 0-4); seed 0 alone gives 0.927 for N = 3."""
+    runs = {}
+    for n in (3, 10):
+        env = coverage_v0.parallel_env(n_drones=n, nmpc_line_abreast_rho=0.6)
+        env.reset(seed=SEED)
+        runs[n] = run_episode(env, ReferencePolicy(env), SEED)
+    for n, r in runs.items():
+        assert r["coverage"] >= 0.99, (n, r["coverage"])
+        assert r["unsafe_steps"] == 0 and r["controller"]["slack_active"] == 0, (n, r["unsafe_steps"])
+        assert r["stitchable_fraction"] == 1.0 and r["mean_quality"] >= 0.92, (n, r["stitchable_fraction"], r["mean_quality"])
+        assert r["time_to_99_s"] < missions[(n, "reference")]["time_to_99_s"], n
+    assert runs[10]["time_to_99_s"] <= 0.7 * runs[3]["time_to_99_s"], (runs[10]["time_to_99_s"], runs[3]["time_to_99_s"])
+
+
+@pytest.mark.parametrize("rho", [0.0, -0.1, 0.8, 1.5, float("nan")])
+def test_line_abreast_rho_outside_its_range_is_rejected(rho):
+    with pytest.raises(swarmcover.ConfigError) as e:
+        coverage_v0.parallel_env(n_drones=3, nmpc_line_abreast_rho=rho)
+    assert "line_abreast_rho" in str(e.value)
+
+
 def test_every_pair_keeps_the_safety_distance(missions):
     """(5) for every pair, the leader's included (issue 9): no step of a whole mission with a
     pair under 2·R_safe, and no hard row that needed slack at the next step."""

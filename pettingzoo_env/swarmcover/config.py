@@ -62,7 +62,7 @@ _SECTIONS = {k for k, v in _DEFAULT.items() if isinstance(v, dict)}
 
 #: Fields the engine leaves out of its defaults while unset (``Option`` in Rust); keywords too.
 _OPTIONAL: dict[str, tuple[str, ...]] = {
-    "observation": ("keep_out",), "drones": ("start_xy_m",), "nmpc": ("wind_observer_tau_s",),
+    "observation": ("keep_out",), "drones": ("start_xy_m",), "nmpc": ("wind_observer_tau_s", "line_abreast_rho"),
 }
 
 

@@ -472,9 +472,18 @@ impl ReferenceController {
         self.stats.leader_holds += hold as u64;
         let goal = if self.planner.wants_goal() { world.frontier_targets()[ids[0]] } else { None };
         let po = self.planner.step([s1[0], s1[1]], &fps, tracking && !hold, goal);
-        let x_ref = self.planner.reference([s1[0], s1[1]], &po, m.n_p);
+        let mut x_ref = self.planner.reference([s1[0], s1[1]], &po, m.n_p);
         self.stats.planner_time_s += t_plan.elapsed().as_secs_f64();
         let b = world.area().bounds();
+        let leader_heard = swarm::leader_heard(states, self.cfg.comm_range_m);
+        // A line abreast hangs below the leader: its reference keeps the whole line inside the
+        // area (the leader ignores (5), and would otherwise descend onto followers held at
+        // the bottom border).
+        let line = m.line_abreast_rho.filter(|_| tracking).map(|rho| self.line_offsets_m(states, &leader_heard, rho));
+        if let Some(line) = &line {
+            let y_low = b.y0 + line.iter().copied().fold(0.0, f64::max);
+            x_ref.iter_mut().for_each(|p| p[1] = p[1].max(y_low.min(b.y1)));
+        }
 
         // Reference altitudes, raised over the buildings the planner overflies.
         let mut z_refs: Vec<f64> = match self.variant {
@@ -495,7 +504,6 @@ impl ReferenceController {
             .enumerate()
             .map(|(j, &k)| self.prediction(&states[j], &self.plans[k]))
             .collect();
-        let leader_heard = swarm::leader_heard(states, self.cfg.comm_range_m);
         let follow = self.planner.follower_space();
         let queue = swarm::queue_lengths_m(follow.as_deref(), states, tracking);
         let inputs = swarm::StepInputs {
@@ -512,6 +520,8 @@ impl ReferenceController {
             homing: &homing,
             follower_space: follow.as_deref(),
             queue_m: queue.as_deref(),
+            rightward: po.flip.is_multiple_of(2),
+            line_m: line.as_deref(),
         };
         let mut actions = self.solve_compacted(&inputs)?;
         self.stats.homing_yields += homing::yield_to_next_positions(&mut homing, &actions, world);

@@ -39,6 +39,12 @@ pub(crate) struct StepInputs<'a> {
     /// In Recovery on a map, each drone's path length to the leader through the followers'
     /// free space, metres ([`queue_lengths_m`]: the queue's order); None otherwise.
     pub queue_m: Option<&'a [f64]>,
+    /// Whether the leader's current pass runs towards +x (the planner's flip parity; while
+    /// turning, the pass just flown).
+    pub rightward: bool,
+    /// In Tracking with `nmpc.line_abreast_rho`, each drone's offset below the leader in the
+    /// line ([`ReferenceController::line_offsets_m`]); None otherwise.
+    pub line_m: Option<&'a [f64]>,
 }
 
 impl StepInputs<'_> {
@@ -250,6 +256,16 @@ impl ReferenceController {
             vec![]
         };
 
+        // A line abreast (`nmpc.line_abreast_rho`) replaces J_l in Tracking by tracking the
+        // follower's place in the line, with J_l's weight.
+        let slot = match inp.line_m {
+            Some(line) if !leader && w.w_l > 0.0 => {
+                w.w_p = w.w_l;
+                w.w_l = 0.0;
+                Some(self.line_slot(i, line[i], inp))
+            }
+            _ => None,
+        };
         let s = inp.states[i];
         let s0 = [s[0].clamp(b.x0, b.x1), s[1].clamp(b.y0, b.y1), s[2].clamp(z_floor_m, d.z_max_m)];
         let decoupled = !leader && self.formation_altitude == FormationAltitude::Decoupled;
@@ -267,7 +283,11 @@ impl ReferenceController {
             norm_eps: DEFAULT_NORM_EPS,
             slack_penalty: m.slack_penalty,
             weights: w,
-            x_ref: if w.w_p > 0.0 { inp.x_ref.to_vec() } else { vec![] },
+            x_ref: match slot {
+                Some(slot) => slot,
+                None if w.w_p > 0.0 => inp.x_ref.to_vec(),
+                None => vec![],
+            },
             z_ref: inp.z_refs[i],
             leader: if !leader && w.w_l > 0.0 { self.formation_target(i, 0, inp) } else { vec![] },
             neighbours,
@@ -281,6 +301,46 @@ impl ReferenceController {
             slack_weight: vec![],
             u_lin: self.shifted(&self.plans[i]),
         }
+    }
+
+    /// The line abreast's offsets (`nmpc.line_abreast_rho` = ρ): per drone of the swarm, how far
+    /// below the leader its place is, metres (0 for the leader and for a follower that does not
+    /// hear it): Σ ρ·(R_a + R_b) over the neighbours of the line from the leader to it (at
+    /// least the machine's band above (5), 2·R_safe + 0.1·(R_a + R_b)), the followers that hear
+    /// the leader ranked by their measured y (highest first, ties to the lower index), so the
+    /// line keeps its order and nobody has to pass anybody.
+    ///
+    /// **Departure.** The paper's J_l (13) pulls every follower to the same ring round the
+    /// leader, and (5) keeps them 2·R_safe apart, so the swarm flies as a compact blob whose
+    /// height V, which sets the pass spacing, grows as about √N (`docs/decisions.md`,
+    /// "Scaling with N"); the line makes V grow with N.
+    pub(crate) fn line_offsets_m(&self, states: &[[f64; 3]], leader_heard: &[bool], rho: f64) -> Vec<f64> {
+        let half = |j: usize| self.tan_half * states[j][2].max(0.0);
+        let mut line: Vec<usize> = (1..states.len()).filter(|&j| leader_heard[j]).collect();
+        line.sort_by(|&a, &b| states[b][1].total_cmp(&states[a][1]).then(a.cmp(&b)));
+        let floor_m = 2.0 * self.cfg.drones.r_safe_m;
+        let mut offsets = vec![0.0; states.len()];
+        let (mut offset_m, mut ahead) = (0.0, 0);
+        for &j in &line {
+            let r_sum = half(ahead) + half(j);
+            offset_m += (rho * r_sum).max(floor_m + crate::machine::SAFETY_BAND * r_sum);
+            offsets[j] = offset_m;
+            ahead = j;
+        }
+        offsets
+    }
+
+    /// Follower i's place in the line abreast: the leader's predicted positions moved towards
+    /// −y (the side still to cover: the sweep moves down) by its offset; along x, its
+    /// footprint's leading edge (in the pass's direction) level with the leader's, so that the
+    /// whole line reaches the lateral border together (a smaller footprint level with the
+    /// leader's centre would leave a strip along the border). Clipped to the area.
+    fn line_slot(&self, i: usize, offset_m: f64, inp: &StepInputs<'_>) -> Vec<[f64; 2]> {
+        let half = |j: usize| self.tan_half * inp.states[j][2].max(0.0);
+        let dir = if inp.rightward { 1.0 } else { -1.0 };
+        let lead_m = dir * (half(0) - half(i));
+        let b = inp.bounds;
+        inp.preds[0].iter().map(|p| [(p[0] + lead_m).clamp(b.x0, b.x1), (p[1] - offset_m).max(b.y0)]).collect()
     }
 
     /// Drone j's predicted trajectory as follower i's formation target; in Recovery on a map,

@@ -680,6 +680,13 @@ pub struct NmpcConfig {
     /// paper's controller; see `swarmcover_control::wind`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub wind_observer_tau_s: Option<f64>,
+    /// Followers in Tracking fly a line abreast below the leader (across the pass, on the side
+    /// still to cover) instead of the paper's ring of J_l round it: follower k (by y, highest
+    /// first) tracks the leader's predicted positions offset by −Σ ρ·(R_i + R_j) in y over the
+    /// line so far, with the weight of J_l (`None`: off, the paper's controller; a departure,
+    /// see `swarmcover_control::swarm`). The value is the spacing ρ of neighbours in the line.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub line_abreast_rho: Option<f64>,
 }
 
 impl Default for NmpcConfig {
@@ -700,6 +707,7 @@ impl Default for NmpcConfig {
             solver_max_iter: 50,
             blind_altitude_m: None,
             wind_observer_tau_s: None,
+            line_abreast_rho: None,
         }
     }
 }
@@ -1052,6 +1060,13 @@ impl ScenarioConfig {
         }
         if let Some(tau) = m.wind_observer_tau_s {
             within("nmpc.wind_observer_tau_s", tau, self.dt_s, crate::rules::wind::MAX_TAU_S)?;
+        }
+        if let Some(rho) = m.line_abreast_rho {
+            finite("nmpc.line_abreast_rho", rho)?;
+            // Spaced at ρ_enter or more, a line in Tracking is detached by definition.
+            if rho <= 0.0 || rho >= m.rho_enter {
+                return Err(Error::config("nmpc.line_abreast_rho", "must lie in (0, nmpc.rho_enter)"));
+            }
         }
         crate::map::validate::zones(self)?;
         crate::rules::wind::validate(&self.wind)?;
