@@ -100,6 +100,14 @@ def test_a_line_abreast_makes_mission_time_fall_with_n(missions):
     assert runs[10]["time_to_99_s"] <= 0.7 * runs[3]["time_to_99_s"], (runs[10]["time_to_99_s"], runs[3]["time_to_99_s"])
 
 
+def test_line_abreast_is_rejected_on_maps():
+    """Not ready on maps (`l_field`, N = 10 stalled at 73 %): a config error naming the field,
+    not a mission that hangs."""
+    with pytest.raises(swarmcover.ConfigError) as e:
+        coverage_v0.parallel_env(scenario="l_field", n_drones=10, nmpc_line_abreast_rho=0.6)
+    assert "line_abreast_rho" in str(e.value) and "rectangle" in str(e.value)
+
+
 @pytest.mark.parametrize("rho", [0.0, -0.1, 0.8, 1.5, float("nan")])
 def test_line_abreast_rho_outside_its_range_is_rejected(rho):
     with pytest.raises(swarmcover.ConfigError) as e:
