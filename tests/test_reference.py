@@ -100,12 +100,20 @@ def test_a_line_abreast_makes_mission_time_fall_with_n(missions):
     assert runs[10]["time_to_99_s"] <= 0.7 * runs[3]["time_to_99_s"], (runs[10]["time_to_99_s"], runs[3]["time_to_99_s"])
 
 
-def test_line_abreast_is_rejected_on_maps():
-    """Not ready on maps (`l_field`, N = 10 stalled at 73 %): a config error naming the field,
-    not a mission that hangs."""
-    with pytest.raises(swarmcover.ConfigError) as e:
-        coverage_v0.parallel_env(scenario="l_field", n_drones=10, nmpc_line_abreast_rho=0.6)
-    assert "line_abreast_rho" in str(e.value) and "rectangle" in str(e.value)
+def test_a_line_abreast_on_a_map_follows_the_cells():
+    """On a map the line hangs in the cell being swept (its rows' spans, above its bottom) and
+    the followers keep the paper's ring in transit, in clean-up and in cells lower than the
+    line. `l_field` N = 10 stalled at 73 % before the line knew the cells (the line hung out of
+    the L's upper arm into the keep-out rows); measured on seed 0: 623 s against 1026 s."""
+    runs = {}
+    for rho in (0.6, None):
+        kw = {"nmpc_line_abreast_rho": rho} if rho else {}
+        env = coverage_v0.parallel_env(scenario="l_field", n_drones=10, max_cycles=40000, **kw)
+        env.reset(seed=SEED)
+        runs[rho] = run_episode(env, ReferencePolicy(env), SEED)
+    line, ring = runs[0.6], runs[None]
+    assert line["coverage"] >= 0.99 and line["unsafe_steps"] == 0 and line["geofence_hits"] == 0, line
+    assert line["time_to_99_s"] < 0.8 * ring["time_to_99_s"], (line["time_to_99_s"], ring["time_to_99_s"])
 
 
 @pytest.mark.parametrize("rho", [0.0, -0.1, 0.8, 1.5, float("nan")])

@@ -479,10 +479,19 @@ impl ReferenceController {
         // A line abreast hangs below the leader: its reference keeps the whole line inside the
         // area (the leader ignores (5), and would otherwise descend onto followers held at
         // the bottom border).
-        let line = m.line_abreast_rho.filter(|_| tracking).map(|rho| self.line_offsets_m(states, &leader_heard, rho));
-        if let Some(line) = &line {
-            let y_low = b.y0 + line.iter().copied().fold(0.0, f64::max);
-            x_ref.iter_mut().for_each(|p| p[1] = p[1].max(y_low.min(b.y1)));
+        // A cell lower than the line keeps the ring: the line would fold onto the leader's row.
+        let mut room = m.line_abreast_rho.filter(|_| tracking).and_then(|_| self.planner.line_room());
+        let line = m.line_abreast_rho.filter(|_| room.is_some()).map(|rho| self.line_offsets_m(states, &leader_heard, rho));
+        let line = line.filter(|l| room.as_ref().is_some_and(|r| l.iter().copied().fold(0.0, f64::max) <= r.y_top - r.y_bot || self.planner.is_rect()));
+        if line.is_none() {
+            room = None;
+        }
+        if let (Some(line), Some(room)) = (&line, &room) {
+            let y_low = (room.y_bot + line.iter().copied().fold(0.0, f64::max)).min(room.y_top);
+            for p in x_ref.iter_mut().filter(|p| p[1] < y_low) {
+                p[1] = y_low;
+                p[0] = room.clamp_x(p[0], y_low);
+            }
         }
 
         // Reference altitudes, raised over the buildings the planner overflies.
@@ -522,6 +531,7 @@ impl ReferenceController {
             queue_m: queue.as_deref(),
             rightward: po.flip.is_multiple_of(2),
             line_m: line.as_deref(),
+            line_room: room.as_ref(),
         };
         let mut actions = self.solve_compacted(&inputs)?;
         self.stats.homing_yields += homing::yield_to_next_positions(&mut homing, &actions, world);

@@ -45,6 +45,8 @@ pub(crate) struct StepInputs<'a> {
     /// In Tracking with `nmpc.line_abreast_rho`, each drone's offset below the leader in the
     /// line ([`ReferenceController::line_offsets_m`]); None otherwise.
     pub line_m: Option<&'a [f64]>,
+    /// Where the line may hang ([`crate::planner::Planner::line_room`]); Some with `line_m`.
+    pub line_room: Option<&'a crate::planner::LineRoom>,
 }
 
 impl StepInputs<'_> {
@@ -258,11 +260,11 @@ impl ReferenceController {
 
         // A line abreast (`nmpc.line_abreast_rho`) replaces J_l in Tracking by tracking the
         // follower's place in the line, with J_l's weight.
-        let slot = match inp.line_m {
-            Some(line) if !leader && w.w_l > 0.0 => {
+        let slot = match (inp.line_m, inp.line_room) {
+            (Some(line), Some(room)) if !leader && w.w_l > 0.0 => {
                 w.w_p = w.w_l;
                 w.w_l = 0.0;
-                Some(self.line_slot(i, line[i], inp))
+                Some(self.line_slot(i, line[i], room, inp))
             }
             _ => None,
         };
@@ -334,13 +336,19 @@ impl ReferenceController {
     /// −y (the side still to cover: the sweep moves down) by its offset; along x, its
     /// footprint's leading edge (in the pass's direction) level with the leader's, so that the
     /// whole line reaches the lateral border together (a smaller footprint level with the
-    /// leader's centre would leave a strip along the border). Clipped to the area.
-    fn line_slot(&self, i: usize, offset_m: f64, inp: &StepInputs<'_>) -> Vec<[f64; 2]> {
+    /// leader's centre would leave a strip along the border). Clipped to the room (the area, or
+    /// on a map the rows of the cell being swept).
+    fn line_slot(&self, i: usize, offset_m: f64, room: &crate::planner::LineRoom, inp: &StepInputs<'_>) -> Vec<[f64; 2]> {
         let half = |j: usize| self.tan_half * inp.states[j][2].max(0.0);
         let dir = if inp.rightward { 1.0 } else { -1.0 };
         let lead_m = dir * (half(0) - half(i));
-        let b = inp.bounds;
-        inp.preds[0].iter().map(|p| [(p[0] + lead_m).clamp(b.x0, b.x1), (p[1] - offset_m).max(b.y0)]).collect()
+        inp.preds[0]
+            .iter()
+            .map(|p| {
+                let y = (p[1] - offset_m).max(room.y_bot);
+                [room.clamp_x(p[0] + lead_m, y), y]
+            })
+            .collect()
     }
 
     /// Drone j's predicted trajectory as follower i's formation target; in Recovery on a map,

@@ -685,7 +685,8 @@ pub struct NmpcConfig {
     /// first) tracks the leader's predicted positions offset by −Σ ρ·(R_i + R_j) in y over the
     /// line so far, with the weight of J_l (`None`: off, the paper's controller; a departure,
     /// see `swarmcover_control::swarm`). The value is the spacing ρ of neighbours in the line,
-    /// in (0, `rho_enter`); on the plain rectangle only (rejected on maps).
+    /// in (0, `rho_enter`). On a map the line hangs in the cell being swept; in transit,
+    /// clean-up and cells lower than the line the followers keep the ring.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub line_abreast_rho: Option<f64>,
 }
@@ -1070,11 +1071,6 @@ impl ScenarioConfig {
             }
         }
         crate::map::validate::zones(self)?;
-        if m.line_abreast_rho.is_some() && !crate::map::Map::from_config(self).plain {
-            // Tried on maps: the line hangs out of the decomposition's cells into the keep-out
-            // rows, and the leader holds for the squeezed followers (`docs/decisions.md`).
-            return Err(Error::config("nmpc.line_abreast_rho", "is for the plain rectangle: on a map (a polygon, holes or zones) the line does not follow the decomposition's cells yet"));
-        }
         crate::rules::wind::validate(&self.wind)?;
         crate::rules::failures::validate(self)?;
         crate::rules::battery::validate(self)?;

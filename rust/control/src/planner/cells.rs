@@ -311,6 +311,16 @@ impl CellPlanner {
         })
     }
 
+    /// The cell being swept as a line abreast's room (None outside a sweep).
+    pub fn line_room(&self) -> Option<super::LineRoom> {
+        let Phase::Sweep { cell } = self.phase else { return None };
+        let c = &self.dec.cells[cell];
+        let [y_bot, y_top] = self.cell_y(cell);
+        let delta = self.dec.delta_m;
+        let rows = c.spans.iter().enumerate().map(|(i, s)| (self.dec.row_top(c.k0 + i) - delta, *s)).collect();
+        Some(super::LineRoom { y_bot, y_top: y_top - 0.5 * delta, rows })
+    }
+
     /// The reference X̄(t + k), k = 1…n_p, for the leader at `at` after step output `po`: the
     /// step extrapolated and clamped to the cell while sweeping; along the path, not beyond the
     /// waypoint, in transit.

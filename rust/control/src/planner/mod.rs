@@ -137,6 +137,21 @@ impl Planner {
         }
     }
 
+    /// Whether this is the plain rectangle's planner.
+    pub fn is_rect(&self) -> bool {
+        matches!(self, Planner::Rect { .. })
+    }
+
+    /// Where a line abreast (`nmpc.line_abreast_rho`) may hang below the leader this step: the
+    /// area on the rectangle; on a map the cell being swept (None in transit and clean-up,
+    /// where the followers keep the paper's ring).
+    pub fn line_room(&self) -> Option<LineRoom> {
+        match self {
+            Planner::Rect { bounds: b, .. } => Some(LineRoom { y_bot: b.y0, y_top: b.y1, rows: vec![(b.y0, [b.x0, b.x1])] }),
+            Planner::Cells { plan, .. } => plan.line_room(),
+        }
+    }
+
     /// The reference X̄(t + k), k = 1…n_p: on the rectangle the step extrapolated and clamped
     /// to the area.
     pub fn reference(&self, at: [f64; 2], po: &PlannerOutput, n_p: usize) -> Vec<[f64; 2]> {
@@ -146,5 +161,39 @@ impl Planner {
                 .collect(),
             Planner::Cells { plan, .. } => plan.reference(at, po, n_p),
         }
+    }
+}
+
+/// The room of a line abreast: the rows of the area or cell being swept, metres.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LineRoom {
+    /// The lowest and highest y a drone's centre may take.
+    pub y_bot: f64,
+    pub y_top: f64,
+    /// (bottom y, [x_lo, x_hi]) of each row, from the top row down.
+    pub rows: Vec<(f64, [f64; 2])>,
+}
+
+impl LineRoom {
+    /// `x` clamped to the span of the row holding `y` (the lowest row below all rows).
+    pub fn clamp_x(&self, x: f64, y: f64) -> f64 {
+        let row = self.rows.iter().find(|r| y >= r.0).or(self.rows.last());
+        row.map_or(x, |r| x.clamp(r.1[0], r.1[1]))
+    }
+}
+
+#[cfg(test)]
+mod line_room_tests {
+    use super::LineRoom;
+
+    #[test]
+    fn clamp_x_takes_the_span_of_the_row_holding_y() {
+        // Two rows: y ∈ [50, 100] spans x ∈ [0, 40], below it x ∈ [10, 100].
+        let room = LineRoom { y_bot: 0.0, y_top: 100.0, rows: vec![(50.0, [0.0, 40.0]), (0.0, [10.0, 100.0])] };
+        assert_eq!(room.clamp_x(60.0, 70.0), 40.0);
+        assert_eq!(room.clamp_x(5.0, 20.0), 10.0);
+        assert_eq!(room.clamp_x(60.0, 20.0), 60.0);
+        // Below every row: the lowest row's span.
+        assert_eq!(room.clamp_x(5.0, -3.0), 10.0);
     }
 }
