@@ -8,7 +8,10 @@
 //!   top over the leader counts as overlap in p, as the map border does on the rectangle. Every cell is swept from its top
 //!   down. The leader's reference is clamped to the cell.
 //! - **Cell done.** At the end of a pass whose union shape reaches the cell's bottom (or whose
-//!   leader stands on the cell's last row).
+//!   leader stands on the cell's last row), or at the end of the cell's
+//!   [`max_passes`]-th pass: in a cell lower than the union shape the turn's descent and p's
+//!   climb back can alternate for good, the swarm flipping between the cell's lateral borders
+//!   without its bottom ever counting (ground it leaves is the clean-up's).
 //! - **Tour.** From where the swarm is, the next cell is the unvisited cell adjacent to the
 //!   current one with the nearest entry (its top-left or top-right corner) by path length; when
 //!   none is adjacent, the nearest unvisited cell. Cells E holds but the swarm cannot reach are
@@ -36,7 +39,8 @@ enum Phase {
     Start,
     /// To the entry of `cell` (None: to a clean-up goal).
     Transit { cell: Option<usize>, path: Vec<[f64; 2]>, next: usize, rightward: bool },
-    Sweep { cell: usize },
+    /// `passes0`: the lawnmower's ended passes when the sweep began.
+    Sweep { cell: usize, passes0: u64 },
     /// Every cell swept or skipped: waiting for a clean-up goal.
     Done,
 }
@@ -127,6 +131,15 @@ impl CellPlanner {
     }
     pub fn counts(&self) -> TourCounts {
         self.counts
+    }
+
+    /// The most passes a sweep of cell `c` flies: two plus its height over the narrowest pass
+    /// spacing Algorithm 1 allows, (1 − H_p)·2β (p ≤ H_p of a union shape at least one
+    /// footprint at z_min high). Far above what a sweep needs (a 100 m cell: 39 against ~8).
+    fn max_passes(&self, c: usize) -> u64 {
+        let [y_bot, y_top] = self.cell_y(c);
+        let spacing_m = ((1.0 - self.cfg.h_p_pct / 100.0) * 2.0 * self.dec.beta_m).max(1e-3);
+        2 + ((y_top - y_bot) / spacing_m).ceil().max(0.0) as u64
     }
 
     /// y-range `[bottom, top]` of cell `c`'s rows.
@@ -253,7 +266,7 @@ impl CellPlanner {
                 return out;
             }
         }
-        let Phase::Sweep { cell } = self.phase else {
+        let Phase::Sweep { cell, passes0 } = self.phase else {
             self.lawn.observe(footprints);
             return self.idle(f64::NAN);
         };
@@ -263,7 +276,8 @@ impl CellPlanner {
         let out = self.lawn.step(footprints, advance, &frame);
         let [y_bot, _] = self.cell_y(cell);
         let at_bottom = b[1] <= y_bot - self.dec.beta_m + 1e-9 || at[1] <= y_bot + 0.5 * self.dec.delta_m;
-        if self.lawn.passes_ended() > ended && at_bottom {
+        let passes = self.lawn.passes_ended();
+        if passes > ended && (at_bottom || passes - passes0 >= self.max_passes(cell)) {
             self.visited[cell] = true;
             self.counts.cells_done += 1;
             self.next_cell(at, Some(cell));
@@ -292,7 +306,7 @@ impl CellPlanner {
                 return Some(self.idle(f64::NAN));
             };
             self.lawn.start_pass(r);
-            self.phase = Phase::Sweep { cell: c };
+            self.phase = Phase::Sweep { cell: c, passes0: self.lawn.passes_ended() };
             return None;
         }
         self.lawn.observe(footprints);
@@ -313,7 +327,7 @@ impl CellPlanner {
 
     /// The cell being swept as a line abreast's room (None outside a sweep).
     pub fn line_room(&self) -> Option<super::LineRoom> {
-        let Phase::Sweep { cell } = self.phase else { return None };
+        let Phase::Sweep { cell, .. } = self.phase else { return None };
         let c = &self.dec.cells[cell];
         let [y_bot, y_top] = self.cell_y(cell);
         let delta = self.dec.delta_m;
@@ -326,7 +340,7 @@ impl CellPlanner {
     /// waypoint, in transit.
     pub fn reference(&self, at: [f64; 2], po: &PlannerOutput, n_p: usize) -> Vec<[f64; 2]> {
         match &self.phase {
-            Phase::Sweep { cell } => {
+            Phase::Sweep { cell, .. } => {
                 let y_bot = self.cell_y(*cell)[0];
                 let y_top = self.top_above(*cell, at) - 0.5 * self.dec.delta_m;
                 (1..=n_p)
@@ -368,6 +382,30 @@ mod tests {
     }
 
     #[test]
+    fn a_sweep_that_never_reaches_its_cell_bottom_ends_after_max_passes() {
+        // One 40 × 30 m cell; the swarm's shape is held at one height (as when the turn's
+        // descent and p's climb back cancel), so the bottom never counts.
+        let outline = Ring::new(vec![[0.0, 0.0], [40.0, 0.0], [40.0, 30.0], [0.0, 30.0]]);
+        let cfg = PlannerConfig::default();
+        let dec = Decomposition::new(&Obstacles { outline, zones: vec![], beta_m: 3.0 }, 30.0, 0.5);
+        let mut p = CellPlanner::new(&cfg, dec, Lawnmower::new(&cfg, 40.0, 30.0));
+        let cap = p.max_passes(0);
+        let [y_bot, y_top] = p.cell_y(0);
+        assert_eq!(cap, 2 + ((y_top - y_bot) / (0.4 * 6.0)).ceil() as u64, "{cap}");
+        let mut x = 5.0;
+        let (mut steps, y) = (0, 20.0);
+        p.phase = Phase::Sweep { cell: 0, passes0: 0 };
+        while matches!(p.phase, Phase::Sweep { .. }) && steps < 200_000 {
+            let po = p.step([x, y], &[FRect::square(x, y, 8.0)], true, None);
+            x = (x + po.dx).clamp(0.0, 40.0);
+            steps += 1;
+        }
+        assert!(!matches!(p.phase, Phase::Sweep { .. }), "still sweeping after {steps} steps");
+        assert_eq!(p.counts().cells_done, 1);
+        assert_eq!(p.lawnmower().passes_ended(), cap);
+    }
+
+    #[test]
     fn an_l_shaped_cell_is_swept_to_its_full_width_below_the_corner() {
         let p = l_field();
         assert_eq!(p.dec.cells.len(), 1);
@@ -386,7 +424,7 @@ mod tests {
         // The reference in the wide part is clamped to the wide span, not the narrow one.
         let po = PlannerOutput { dx: 0.1, dy: 0.1, p: 0.0, turning: false, flip: 0 };
         let mut q = p.clone();
-        q.phase = Phase::Sweep { cell: 0 };
+        q.phase = Phase::Sweep { cell: 0, passes0: 0 };
         let r = q.reference([116.9, 25.0], &po, 5);
         assert!(r.iter().all(|x| x[0] <= 117.0 && x[0] > 116.9), "{r:?}");
     }
