@@ -562,3 +562,29 @@ mod border_tests {
         }
     }
 }
+
+#[cfg(test)]
+mod line_tests {
+    use swarmcover::config::ScenarioConfig;
+
+    use crate::{ReferenceController, Variant};
+
+    #[test]
+    fn the_line_ranks_followers_by_y_and_keeps_the_safety_band() {
+        let cfg = ScenarioConfig { n_drones: 5, ..Default::default() };
+        let c = ReferenceController::new(&cfg, Variant::BandwidthAware).unwrap();
+        // Leader at y = 80; followers at y = 60, 75, 70 and one that does not hear the leader.
+        let states = [[50.0, 80.0, 10.0], [50.0, 60.0, 10.0], [50.0, 75.0, 6.0], [20.0, 70.0, 8.0], [90.0, 10.0, 10.0]];
+        let heard = [true, true, true, true, false];
+        let off = c.line_offsets_m(&states, &heard, 0.6);
+        assert_eq!((off[0], off[4]), (0.0, 0.0));
+        // Ranked by y from the top: 2, then 3, then 1.
+        assert!(0.0 < off[2] && off[2] < off[3] && off[3] < off[1], "{off:?}");
+        let half = |j: usize| (0.5 * cfg.drones.fov_deg.to_radians()).tan() * states[j][2];
+        for (a, b, step) in [(0, 2, off[2]), (2, 3, off[3] - off[2]), (3, 1, off[1] - off[3])] {
+            let r_sum = half(a) + half(b);
+            let want = (0.6 * r_sum).max(2.0 * cfg.drones.r_safe_m + 0.1 * r_sum);
+            assert!((step - want).abs() < 1e-12, "{a}-{b}: {step} vs {want}");
+        }
+    }
+}

@@ -146,3 +146,25 @@ fn extreme_valid_configs_give_finite_actions() {
         w.step(&a).unwrap();
     }
 }
+
+#[test]
+fn the_line_abreast_is_deterministic_and_changes_only_the_formation() {
+    let run = |rho: Option<f64>| {
+        let mut cfg = ScenarioConfig { n_drones: 5, ..Default::default() };
+        cfg.nmpc.line_abreast_rho = rho;
+        let mut w = World::new(cfg.clone()).unwrap();
+        w.reset(Some(4));
+        let mut c = ReferenceController::new(&cfg, Variant::BandwidthAware).unwrap();
+        (0..300).map(|_| {
+            let a = c.act(&w).unwrap();
+            w.step(&a).unwrap();
+            a
+        }).collect::<Vec<_>>()
+    };
+    let line = run(Some(0.6));
+    assert_eq!(line, run(Some(0.6)));
+    assert!(line.iter().flatten().flatten().all(|v| v.is_finite() && v.abs() <= 1.0 + 1e-12));
+    let ring = run(None);
+    assert_eq!(ring, actions(4, 300, Variant::BandwidthAware));
+    assert_ne!(line, ring);
+}
