@@ -22,8 +22,8 @@ from swarmcover.errors import ArgumentError, ControlError, StateError, Swarmcove
 
 NS = (3, 4, 6, 8, 10)
 SEED = 0
-def _mission(n: int, variant: str) -> dict:
-    env = coverage_v0.parallel_env(n_drones=n)
+def _mission(n: int, variant: str = "reference", **keywords) -> dict:
+    env = coverage_v0.parallel_env(n_drones=n, **keywords)
     env.reset(seed=SEED)
     policy = ReferencePolicy(env, variant)
     return run_episode(env, policy, SEED)
@@ -87,11 +87,7 @@ def test_a_line_abreast_makes_mission_time_fall_with_n(missions):
     0.47; the paper's ring 0.80) with every pair safe, no slack and every step stitchable. Mean
     quality: the goal (>= 0.93) is on the mean over seeds (`benchmarks/mission_scaling.py`:
     0.934 for N = 3 over seeds 0-4); seed 0 alone gives 0.927 for N = 3."""
-    runs = {}
-    for n in (3, 10):
-        env = coverage_v0.parallel_env(n_drones=n, nmpc_line_abreast_rho=0.6)
-        env.reset(seed=SEED)
-        runs[n] = run_episode(env, ReferencePolicy(env), SEED)
+    runs = {n: _mission(n, nmpc_line_abreast_rho=0.6) for n in (3, 10)}
     for n, r in runs.items():
         assert r["coverage"] >= 0.99, (n, r["coverage"])
         assert r["unsafe_steps"] == 0 and r["controller"]["slack_active"] == 0, (n, r["unsafe_steps"])
@@ -105,13 +101,7 @@ def test_a_line_abreast_on_a_map_follows_the_cells():
     the followers keep the paper's ring in transit, in clean-up and in cells lower than the
     line. `l_field` N = 10 stalled at 73 % before the line knew the cells (the line hung out of
     the L's upper arm into the keep-out rows); measured on seed 0: 623 s against 1026 s."""
-    runs = {}
-    for rho in (0.6, None):
-        kw = {"nmpc_line_abreast_rho": rho} if rho else {}
-        env = coverage_v0.parallel_env(scenario="l_field", n_drones=10, max_cycles=40000, **kw)
-        env.reset(seed=SEED)
-        runs[rho] = run_episode(env, ReferencePolicy(env), SEED)
-    line, ring = runs[0.6], runs[None]
+    line, ring = (_mission(10, scenario="l_field", max_cycles=40000, **kw) for kw in ({"nmpc_line_abreast_rho": 0.6}, {}))
     assert line["coverage"] >= 0.99 and line["unsafe_steps"] == 0 and line["geofence_hits"] == 0, line
     assert line["time_to_99_s"] < 0.8 * ring["time_to_99_s"], (line["time_to_99_s"], ring["time_to_99_s"])
 

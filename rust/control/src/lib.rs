@@ -476,22 +476,9 @@ impl ReferenceController {
         self.stats.planner_time_s += t_plan.elapsed().as_secs_f64();
         let b = world.area().bounds();
         let leader_heard = swarm::leader_heard(states, self.cfg.comm_range_m);
-        // A line abreast hangs below the leader: its reference keeps the whole line inside the
-        // area (the leader ignores (5), and would otherwise descend onto followers held at
-        // the bottom border).
-        // A cell lower than the line keeps the ring: the line would fold onto the leader's row.
-        let mut room = m.line_abreast_rho.filter(|_| tracking).and_then(|_| self.planner.line_room());
-        let line = m.line_abreast_rho.filter(|_| room.is_some()).map(|rho| self.line_offsets_m(states, &leader_heard, rho));
-        let line = line.filter(|l| room.as_ref().is_some_and(|r| l.iter().copied().fold(0.0, f64::max) <= r.y_top - r.y_bot || self.planner.is_rect()));
-        if line.is_none() {
-            room = None;
-        }
-        if let (Some(line), Some(room)) = (&line, &room) {
-            let y_low = (room.y_bot + line.iter().copied().fold(0.0, f64::max)).min(room.y_top);
-            for p in x_ref.iter_mut().filter(|p| p[1] < y_low) {
-                p[1] = y_low;
-                p[0] = room.clamp_x(p[0], y_low);
-            }
+        let line = self.line_plan(states, &leader_heard, tracking);
+        if let Some(line) = &line {
+            line.lift_leader_reference(&mut x_ref);
         }
 
         // Reference altitudes, raised over the buildings the planner overflies.
@@ -530,8 +517,7 @@ impl ReferenceController {
             follower_space: follow.as_deref(),
             queue_m: queue.as_deref(),
             rightward: po.flip.is_multiple_of(2),
-            line_m: line.as_deref(),
-            line_room: room.as_ref(),
+            line: line.as_ref(),
         };
         let mut actions = self.solve_compacted(&inputs)?;
         self.stats.homing_yields += homing::yield_to_next_positions(&mut homing, &actions, world);

@@ -42,11 +42,37 @@ pub(crate) struct StepInputs<'a> {
     /// Whether the leader's current pass runs towards +x (the planner's flip parity; while
     /// turning, the pass just flown).
     pub rightward: bool,
-    /// In Tracking with `nmpc.line_abreast_rho`, each drone's offset below the leader in the
-    /// line ([`ReferenceController::line_offsets_m`]); None otherwise.
-    pub line_m: Option<&'a [f64]>,
-    /// Where the line may hang ([`crate::planner::Planner::line_room`]); Some with `line_m`.
-    pub line_room: Option<&'a crate::planner::LineRoom>,
+    /// In Tracking with `nmpc.line_abreast_rho`, the line and its room
+    /// ([`ReferenceController::line_plan`]); None otherwise.
+    pub line: Option<&'a LinePlan>,
+}
+
+/// A line abreast of one step: each drone's offset below the leader and where the line hangs.
+pub(crate) struct LinePlan {
+    /// Per drone of the swarm, metres ([`ReferenceController::line_offsets_m`]).
+    pub offsets_m: Vec<f64>,
+    pub room: crate::planner::LineRoom,
+}
+
+impl LinePlan {
+    /// How far the line reaches below the leader, metres.
+    pub fn length_m(&self) -> f64 {
+        line_length_m(&self.offsets_m)
+    }
+
+    /// Lifts the leader's reference so that the whole line stays in the room: the leader
+    /// ignores (5), and would otherwise descend onto followers held at the room's bottom.
+    pub fn lift_leader_reference(&self, x_ref: &mut [[f64; 2]]) {
+        let y_low = (self.room.y_bot + self.length_m()).min(self.room.y_top);
+        for p in x_ref.iter_mut().filter(|p| p[1] < y_low) {
+            p[1] = y_low;
+            p[0] = self.room.clamp_x(p[0], y_low);
+        }
+    }
+}
+
+fn line_length_m(offsets_m: &[f64]) -> f64 {
+    offsets_m.iter().copied().fold(0.0, f64::max)
 }
 
 impl StepInputs<'_> {
@@ -260,11 +286,11 @@ impl ReferenceController {
 
         // A line abreast (`nmpc.line_abreast_rho`) replaces J_l in Tracking by tracking the
         // follower's place in the line, with J_l's weight.
-        let slot = match (inp.line_m, inp.line_room) {
-            (Some(line), Some(room)) if !leader && w.w_l > 0.0 => {
+        let slot = match inp.line {
+            Some(line) if !leader && w.w_l > 0.0 => {
                 w.w_p = w.w_l;
                 w.w_l = 0.0;
-                Some(self.line_slot(i, line[i], room, inp))
+                Some(self.line_slot(i, line, inp))
             }
             _ => None,
         };
@@ -317,7 +343,7 @@ impl ReferenceController {
     /// height V, which sets the pass spacing, grows as about √N (`docs/decisions.md`,
     /// "Scaling with N"); the line makes V grow with N.
     pub(crate) fn line_offsets_m(&self, states: &[[f64; 3]], leader_heard: &[bool], rho: f64) -> Vec<f64> {
-        let half = |j: usize| self.tan_half * states[j][2].max(0.0);
+        let half = |j: usize| self.half_side_m(states[j][2]);
         let mut line: Vec<usize> = (1..states.len()).filter(|&j| leader_heard[j]).collect();
         line.sort_by(|&a, &b| states[b][1].total_cmp(&states[a][1]).then(a.cmp(&b)));
         let floor_m = 2.0 * self.cfg.drones.r_safe_m;
@@ -338,10 +364,10 @@ impl ReferenceController {
     /// whole line reaches the lateral border together (a smaller footprint level with the
     /// leader's centre would leave a strip along the border). Clipped to the room (the area, or
     /// on a map the rows of the cell being swept).
-    fn line_slot(&self, i: usize, offset_m: f64, room: &crate::planner::LineRoom, inp: &StepInputs<'_>) -> Vec<[f64; 2]> {
-        let half = |j: usize| self.tan_half * inp.states[j][2].max(0.0);
+    fn line_slot(&self, i: usize, line: &LinePlan, inp: &StepInputs<'_>) -> Vec<[f64; 2]> {
         let dir = if inp.rightward { 1.0 } else { -1.0 };
-        let lead_m = dir * (half(0) - half(i));
+        let lead_m = dir * (self.half_side_m(inp.states[0][2]) - self.half_side_m(inp.states[i][2]));
+        let (offset_m, room) = (line.offsets_m[i], &line.room);
         inp.preds[0]
             .iter()
             .map(|p| {
@@ -349,6 +375,20 @@ impl ReferenceController {
                 [room.clamp_x(p[0] + lead_m, y), y]
             })
             .collect()
+    }
+
+    /// The line of this step (`nmpc.line_abreast_rho`, in Tracking, where the planner gives it
+    /// room); None otherwise, and the followers keep the paper's ring.
+    pub(crate) fn line_plan(&self, states: &[[f64; 3]], leader_heard: &[bool], tracking: bool) -> Option<LinePlan> {
+        let rho = self.cfg.nmpc.line_abreast_rho.filter(|_| tracking)?;
+        let offsets_m = self.line_offsets_m(states, leader_heard, rho);
+        let room = self.planner.line_room(line_length_m(&offsets_m))?;
+        Some(LinePlan { offsets_m, room })
+    }
+
+    /// A footprint's half side R = z·tan(φ/2) at altitude `z_m` (0 below the ground), metres.
+    fn half_side_m(&self, z_m: f64) -> f64 {
+        self.tan_half * z_m.max(0.0)
     }
 
     /// Drone j's predicted trajectory as follower i's formation target; in Recovery on a map,

@@ -325,14 +325,19 @@ impl CellPlanner {
         })
     }
 
-    /// The cell being swept as a line abreast's room (None outside a sweep).
-    pub fn line_room(&self) -> Option<super::LineRoom> {
+    /// The cell being swept as the room of a line abreast `length_m` long; None outside a sweep
+    /// and when the cell is lower than the line (it would fold onto the leader's row).
+    pub fn line_room(&self, length_m: f64) -> Option<super::LineRoom> {
         let Phase::Sweep { cell, .. } = self.phase else { return None };
         let c = &self.dec.cells[cell];
         let [y_bot, y_top] = self.cell_y(cell);
         let delta = self.dec.delta_m;
+        let y_top = y_top - 0.5 * delta;
+        if length_m > y_top - y_bot {
+            return None;
+        }
         let rows = c.spans.iter().enumerate().map(|(i, s)| (self.dec.row_top(c.k0 + i) - delta, *s)).collect();
-        Some(super::LineRoom { y_bot, y_top: y_top - 0.5 * delta, rows })
+        Some(super::LineRoom { y_bot, y_top, rows })
     }
 
     /// The reference X̄(t + k), k = 1…n_p, for the leader at `at` after step output `po`: the

@@ -137,18 +137,14 @@ impl Planner {
         }
     }
 
-    /// Whether this is the plain rectangle's planner.
-    pub fn is_rect(&self) -> bool {
-        matches!(self, Planner::Rect { .. })
-    }
-
-    /// Where a line abreast (`nmpc.line_abreast_rho`) may hang below the leader this step: the
-    /// area on the rectangle; on a map the cell being swept (None in transit and clean-up,
-    /// where the followers keep the paper's ring).
-    pub fn line_room(&self) -> Option<LineRoom> {
+    /// Where a line abreast (`nmpc.line_abreast_rho`) `length_m` long may hang below the leader
+    /// this step: the area on the rectangle (a longer line folds at its bottom); on a map the
+    /// cell being swept, if the line fits in it (None in transit, in clean-up and in a lower
+    /// cell, where the followers keep the paper's ring).
+    pub fn line_room(&self, length_m: f64) -> Option<LineRoom> {
         match self {
             Planner::Rect { bounds: b, .. } => Some(LineRoom { y_bot: b.y0, y_top: b.y1, rows: vec![(b.y0, [b.x0, b.x1])] }),
-            Planner::Cells { plan, .. } => plan.line_room(),
+            Planner::Cells { plan, .. } => plan.line_room(length_m),
         }
     }
 
