@@ -6,6 +6,10 @@ ahead").
     python benchmarks/map_missions.py                                  # corridor, campus; N = 6, 10; seeds 0-4
     python benchmarks/map_missions.py --maps procedural --drones 6 --seeds 10
     python benchmarks/map_missions.py --set planner_commit_pass_after_turn=true
+    python benchmarks/map_missions.py --maps l_field,lake --drones 3,6,10 --set nmpc_line_abreast_rho=0.6
+
+After each map and N it prints the mean T99 of the seeds that reach 99 % and the unsafe steps
+summed over the seeds.
 
 The bench (``swarmcover bench --scenario NAME``) flies the same controller through the
 PettingZoo env with float32 actions; its trajectories differ slightly from these.
@@ -40,17 +44,20 @@ def main() -> None:
     print("map          N  seed  coverage %   T99 s  unsafe  min d m  geofence  stitch %  holds  slack")
     for scenario in args.maps.split(","):
         for n in (int(v) for v in args.drones.split(",")):
-            short = 0
+            short, t99s, unsafe = 0, [], 0
             for seed in range(args.seeds):
                 r = mission(scenario, n, seed, overrides)
                 c = r["controller"]
                 t99 = r["time_to_99_s"]
                 short += t99 is None
+                t99s += [] if t99 is None else [t99]
+                unsafe += r["unsafe_steps"]
                 t99_txt = "–" if t99 is None else f"{t99:.0f}"
                 print(f"{scenario:11s} {n:2d} {seed:5d} {100 * r['coverage']:11.1f} {t99_txt:>7s} {r['unsafe_steps']:7d}"
                       f" {r['min_distance_m']:8.3f} {r['geofence_hits']:9d} {100 * r['stitchable_fraction']:9.1f}"
                       f" {c['leader_holds']:6d} {c['slack_active']:6d}", flush=True)
-            print(f"{scenario:11s} {n:2d}  {short} of {args.seeds} seeds short of 99 %")
+            mean = f"{sum(t99s) / len(t99s):.0f} s" if t99s else "–"
+            print(f"{scenario:11s} {n:2d}  {short} of {args.seeds} seeds short of 99 %; mean T99 of the others {mean}; unsafe steps {unsafe}")
 
 
 if __name__ == "__main__":
