@@ -113,6 +113,24 @@ def test_line_abreast_rho_outside_its_range_is_rejected(rho):
     assert "line_abreast_rho" in str(e.value)
 
 
+@pytest.mark.parametrize("buffer_m", [-0.1, 10.5, float("nan"), float("inf"), "0.1"])
+def test_separation_buffer_outside_its_range_is_rejected(buffer_m):
+    with pytest.raises(swarmcover.ConfigError) as e:
+        coverage_v0.parallel_env(n_drones=3, nmpc_separation_buffer_m=buffer_m)
+    assert "separation_buffer_m" in str(e.value)
+
+
+def test_followers_pressed_to_the_outline_keep_the_safety_distance():
+    """`nmpc.separation_buffer_m` (issue 9, item 1): `campus` N = 10, seed 0, the whole mission
+    with f64 actions. Two followers pinned at the outline under the leader's bottom pass, which
+    ignores (5), came to 3.95 m (7 unsafe steps) with rows at exactly 2·R_safe; the followers'
+    rows now keep 0.1 m more, and the squeeze lands in that buffer."""
+    r = _mission(10, scenario="campus", max_cycles=40000)
+    assert r["coverage"] >= 0.99 and r["geofence_hits"] == 0, r
+    assert r["unsafe_steps"] == 0 and r["min_distance_m"] >= 4.0, (r["unsafe_steps"], r["min_distance_m"])
+    assert r["controller"]["buffer_used"] > 0, r["controller"]
+
+
 def test_every_pair_keeps_the_safety_distance(missions):
     """(5) for every pair, the leader's included (issue 9): no step of a whole mission with a
     pair under 2·R_safe, and no hard row that needed slack at the next step."""

@@ -139,7 +139,8 @@ class ReferencePolicy:
         ``steps_in_recovery``, QP outcome counts (``qp_unconstrained``, ``qp_box_active_set``,
         ``qp_active_set`` (the dense active-set solver), ``qp_solved``, ``qp_almost_solved``,
         ``qp_failed``), ``fallbacks``, ``clarabel_calls``, ``active_set_iterations``,
-        collision ``slack_active``/``max_slack_m``, ``yields``, ``reorders``,
+        collision ``slack_active``/``max_slack_m``, ``yields``, ``buffer_used`` (solves in
+        which a follower used the ``nmpc.separation_buffer_m`` beyond 2·R_safe), ``reorders``,
         ``leader_holds`` (steps the leader held because a follower's hard rows took slack in
         the last second),
         ``homing_yields`` (steps in which a drone flying home under ``[battery]`` gave way to

@@ -121,7 +121,7 @@ mod tests {
         let ctx = RowContext { s0: own[0], own_pred: &own, dt: 0.1, u_max: [1.0, 1.0, 0.1], n_c: 2, id: 0 };
         let mut rows = Rows::default();
         keep_out_rows(&ctx, &map, 8.0, 2.0, &mut rows);
-        assert!(!rows.rows.is_empty() && rows.hard.iter().all(|&h| h));
+        assert!(!rows.rows.is_empty() && rows.kinds.hard.iter().all(|&h| h));
         // Every row is x ≤ 48 (the left edge buffered by R_safe).
         for h in &rows.rows {
             assert!((h.n[0] + 1.0).abs() < 1e-12 && (h.c + 48.0).abs() < 1e-9, "{h:?}");

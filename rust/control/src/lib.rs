@@ -118,6 +118,9 @@ pub struct ControllerStats {
     /// Solves in which a follower entered the cell of a drone solved after it (soft row with
     /// slack; that drone then gives way, `separation` module docs).
     pub yields: u64,
+    /// Solves in which a follower took slack on a buffer row (`nmpc.separation_buffer_m`): it
+    /// came nearer a committed drone than 2·R_safe plus the buffer, not nearer than 2·R_safe.
+    pub buffer_used: u64,
     /// Steps solved again because a follower was caught between drones solved before it and
     /// could not meet (5) at k = 1; it then solves ahead of the earliest of them (`swarm`
     /// module).

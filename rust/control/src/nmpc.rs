@@ -1268,8 +1268,8 @@ mod tests {
         let ctx = RowContext { s0: p.s0, own_pred: &own, dt: p.dt, u_max: p.u_max, n_c: 2, id: 1 };
         let obs = [Obstacle { id: 2, pos: other[0], traj: &other, kind: ObstacleKind::Committed }];
         let mut rows = Rows::default();
-        collision_rows(&ctx, &obs, 2.0, &mut rows);
-        assert!(!rows.rows.is_empty() && rows.hard.iter().all(|&h| h));
+        collision_rows(&ctx, &obs, 2.0, 0.0, &mut rows);
+        assert!(!rows.rows.is_empty() && rows.kinds.hard.iter().all(|&h| h));
         p.collision = rows.rows;
         p.n_slack = rows.slack_weight.len();
         p.slack_weight = rows.slack_weight;

@@ -14,7 +14,9 @@
 //! enters the other's cell only when the committed drones push it there, and the other then
 //! moves away. Every pair has one hard full-margin constraint (in the later drone's QP), so the
 //! swarm is safe whenever each follower can meet its hard rows at k = 1; a hard row that cannot
-//! be met gets slack, counted as `slack_active` by the controller.
+//! be met gets slack, counted as `slack_active` by the controller. With
+//! `nmpc.separation_buffer_m` > 0 the k = 1 row is doubled by a buffer row that much further
+//! out, priced below the zones' margin: a squeeze lands in the buffer, not under 2·R_safe.
 //!
 //! Without the priorities (static midpoint planes both ways, the previous design) a follower
 //! boxed in by its neighbours' planes could not give way to the leader and the leader flew into
@@ -72,21 +74,54 @@ pub struct Obstacle<'a> {
     pub kind: ObstacleKind,
 }
 
+/// Slack-penalty multiplier of the buffer rows (`nmpc.separation_buffer_m` beyond a hard row
+/// (5)): above [`YIELD_SLACK_WEIGHT`], so a follower gives way into a later drone's cell before
+/// it uses the buffer, and below the zones' weight ([`crate::keep_out::ZONE_SLACK_WEIGHT`]),
+/// so a follower squeezed between a committed drone and a zone (two drones side by side in a
+/// passage 2·R_safe wide after buffering) uses the buffer before the zone's margin.
+pub const BUFFER_SLACK_WEIGHT: f64 = 5.0;
+
 /// Rows of one QP with their slack variables: `slack_weight[s]` multiplies the slack penalty of
-/// slack s, `hard[s]` says whether slack s relaxes a hard row (one whose slack means (5) or a
-/// zone may be broken).
+/// slack s; `kinds` says which slacks relax hard rows and which buffer rows.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Rows {
     pub rows: Vec<HalfPlane>,
     pub slack_weight: Vec<f64>,
+    pub kinds: SlackKinds,
+}
+
+/// Per slack of one QP: `hard[s]`, whether slack s relaxes a hard row (one whose slack means
+/// (5) or a zone may be broken); `buffer[s]`, whether it relaxes a buffer row (one that keeps
+/// `nmpc.separation_buffer_m` beyond a hard row (5), so its slack breaks nothing). Slacks that
+/// are neither are the soft yield rows'.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SlackKinds {
     pub hard: Vec<bool>,
+    pub buffer: Vec<bool>,
+}
+
+impl SlackKinds {
+    /// The largest of `slack` among the slacks that `pick` selects (hard, buffer), metres.
+    pub fn max_m(&self, slack: &[f64], pick: impl Fn(bool, bool) -> bool) -> f64 {
+        (0..slack.len()).filter(|&s| pick(self.hard[s], self.buffer[s])).map(|s| slack[s]).fold(0.0, f64::max)
+    }
 }
 
 impl Rows {
-    /// A new slack with this weight; returns its index.
+    /// A new slack with this weight, hard or soft; returns its index.
     pub fn new_slack(&mut self, weight: f64, hard: bool) -> usize {
+        self.push_slack(weight, hard, false)
+    }
+
+    /// A new slack of buffer rows ([`BUFFER_SLACK_WEIGHT`]); returns its index.
+    pub fn new_buffer_slack(&mut self) -> usize {
+        self.push_slack(BUFFER_SLACK_WEIGHT, false, true)
+    }
+
+    fn push_slack(&mut self, weight: f64, hard: bool, buffer: bool) -> usize {
         self.slack_weight.push(weight);
-        self.hard.push(hard);
+        self.kinds.hard.push(hard);
+        self.kinds.buffer.push(buffer);
         self.slack_weight.len() - 1
     }
 }
@@ -131,20 +166,34 @@ impl RowContext<'_> {
 
 /// Adds the rows (5) of one follower against `obstacles` to `out` (module docs). Committed
 /// drones: one row and one hard slack per k (with one slack per obstacle a row at k = N_p that
-/// cannot be met would relax the k = 1 row for free). Later drones: the static midpoint plane,
-/// linear in X(k), which is piecewise linear in k with breaks at k = 1…N_c, so the rows at
-/// k = 1…N_c and N_p imply the others; they share one soft slack per obstacle.
-pub fn collision_rows(ctx: &RowContext<'_>, obstacles: &[Obstacle<'_>], r_safe: f64, out: &mut Rows) {
+/// cannot be met would relax the k = 1 row for free), and with `buffer_m` > 0 the k = 1 row
+/// once more, `buffer_m` further out, with a buffer slack ([`BUFFER_SLACK_WEIGHT`]; at every k
+/// it doubled the rows and cost 1.5–2× the NMPC time, `docs/decisions.md`). Later drones: the
+/// static midpoint plane, linear in X(k), which is piecewise linear in k with breaks at
+/// k = 1…N_c, so the rows at k = 1…N_c and N_p imply the others; they share one soft slack per
+/// obstacle, and keep half the buffer.
+pub fn collision_rows(ctx: &RowContext<'_>, obstacles: &[Obstacle<'_>], r_safe: f64, buffer_m: f64, out: &mut Rows) {
     let n_p = ctx.own_pred.len();
     let margin = 2.0 * r_safe + MARGIN_EPS_M;
     for ob in obstacles {
         let mut shared: Option<usize> = None;
+        let source = ob.id as u32 + 1;
         for k in 1..=n_p {
-            let (n, c) = match ob.kind {
+            match ob.kind {
                 ObstacleKind::Committed | ObstacleKind::Homing => {
                     let xj = ob.traj[k - 1];
                     let n = ctx.unit(ctx.own_pred[k - 1], xj, ob.pos, ob.id);
-                    (n, n[0] * xj[0] + n[1] * xj[1] + margin)
+                    let c = n[0] * xj[0] + n[1] * xj[1] + margin;
+                    if ctx.out_of_reach(n, c + buffer_m, k) {
+                        continue;
+                    }
+                    let weight = if ob.kind == ObstacleKind::Committed { HARD_SLACK_WEIGHT } else { HOMING_SLACK_WEIGHT };
+                    let slack = out.new_slack(weight, true);
+                    out.rows.push(HalfPlane { k, slack: Some(slack), n, c, source });
+                    if buffer_m > 0.0 && k == 1 {
+                        let slack = out.new_buffer_slack();
+                        out.rows.push(HalfPlane { k, slack: Some(slack), n, c: c + buffer_m, source });
+                    }
                 }
                 ObstacleKind::Yields => {
                     if k > ctx.n_c && k < n_p {
@@ -152,20 +201,14 @@ pub fn collision_rows(ctx: &RowContext<'_>, obstacles: &[Obstacle<'_>], r_safe: 
                     }
                     let n = ctx.unit(ctx.s0, ob.pos, ob.pos, ob.id);
                     let mid = [0.5 * (ctx.s0[0] + ob.pos[0]), 0.5 * (ctx.s0[1] + ob.pos[1])];
-                    (n, n[0] * mid[0] + n[1] * mid[1] + 0.5 * margin)
+                    let c = n[0] * mid[0] + n[1] * mid[1] + 0.5 * (margin + buffer_m);
+                    if ctx.out_of_reach(n, c, k) {
+                        continue;
+                    }
+                    let slack = *shared.get_or_insert_with(|| out.new_slack(YIELD_SLACK_WEIGHT, false));
+                    out.rows.push(HalfPlane { k, slack: Some(slack), n, c, source });
                 }
-            };
-            if ctx.out_of_reach(n, c, k) {
-                continue;
             }
-            let slack = match ob.kind {
-                ObstacleKind::Committed => out.new_slack(HARD_SLACK_WEIGHT, true),
-                ObstacleKind::Homing => out.new_slack(HOMING_SLACK_WEIGHT, true),
-                ObstacleKind::Yields => {
-                    *shared.get_or_insert_with(|| out.new_slack(YIELD_SLACK_WEIGHT, false))
-                }
-            };
-            out.rows.push(HalfPlane { k, slack: Some(slack), n, c, source: ob.id as u32 + 1 });
         }
     }
 }

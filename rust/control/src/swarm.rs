@@ -7,11 +7,11 @@ use swarmcover::map::Map;
 use crate::error::ControlError;
 use crate::keep_out::{altitude_floor_m, keep_out_rows, KEEP_OUT_SOURCE};
 use crate::nmpc::{NmpcProblem, NmpcSolution, QpStatus, Weights, DEFAULT_NORM_EPS};
-use crate::separation::{collision_rows, Obstacle, ObstacleKind, RowContext, Rows};
+use crate::separation::{collision_rows, Obstacle, ObstacleKind, RowContext, Rows, SlackKinds};
 use crate::{graph, FormationAltitude, ReferenceController};
 
 /// One drone's solve: its problem, the solution and which slacks are hard.
-type Solved = (NmpcProblem, NmpcSolution, Vec<bool>);
+type Solved = (NmpcProblem, NmpcSolution, SlackKinds);
 
 /// What every drone's problem of one step is built from.
 pub(crate) struct StepInputs<'a> {
@@ -161,9 +161,9 @@ impl ReferenceController {
             order = next;
         }
         let solved = best.expect("one pass at least").1;
-        for (i, (_, sol, hard)) in solved.iter().enumerate() {
+        for (i, (_, sol, kinds)) in solved.iter().enumerate() {
             // A follower's hard rows took slack: the leader holds (`ReferenceController::act`).
-            if self.count_slack(sol, hard) && i > 0 {
+            if self.count_slack(sol, kinds) && i > 0 {
                 self.hold_left = crate::HOLD_STEPS;
             }
         }
@@ -192,7 +192,7 @@ impl ReferenceController {
     fn solve_pass(&mut self, inp: &StepInputs<'_>, order: &[usize]) -> Result<(Vec<Solved>, Vec<Caught>), ControlError> {
         let n = self.n;
         let mut committed: Vec<Option<Vec<[f64; 3]>>> = vec![None; n];
-        let mut solved: Vec<Option<(NmpcProblem, NmpcSolution, Vec<bool>)>> = vec![None; n];
+        let mut solved: Vec<Option<Solved>> = vec![None; n];
         let mut caught = vec![];
         for &i in order {
             let (rows, z_floor_m) = self.rows(i, inp, &committed);
@@ -205,11 +205,11 @@ impl ReferenceController {
             self.stats.nmpc_time_s += t_nmpc.elapsed().as_secs_f64();
             self.count_solve(&sol);
             let traj = prob.trajectory(&sol.u);
-            if let Some(c) = Caught::of(i, n, &prob, &sol, &rows.hard, traj[0]) {
+            if let Some(c) = Caught::of(i, n, &prob, &sol, &rows.kinds.hard, traj[0]) {
                 caught.push(c);
             }
             committed[i] = Some(traj);
-            solved[i] = Some((prob, sol, rows.hard));
+            solved[i] = Some((prob, sol, rows.kinds));
         }
         Ok((solved.into_iter().map(|s| s.expect("every drone solved")).collect(), caught))
     }
@@ -249,7 +249,7 @@ impl ReferenceController {
             kind: ObstacleKind::Homing,
         });
         let obstacles: Vec<Obstacle<'_>> = swarm.chain(homing).collect();
-        collision_rows(&ctx, &obstacles, d.r_safe_m, &mut rows);
+        collision_rows(&ctx, &obstacles, d.r_safe_m, self.cfg.nmpc.separation_buffer_m, &mut rows);
         (rows, z_floor_m)
     }
 
@@ -438,9 +438,11 @@ impl ReferenceController {
 
     /// Adds the slacks of one applied solution to the stats; `hard[s]` marks the hard slacks.
     /// Returns whether the hard slacks were active.
-    fn count_slack(&mut self, sol: &NmpcSolution, hard: &[bool]) -> bool {
+    fn count_slack(&mut self, sol: &NmpcSolution, kinds: &SlackKinds) -> bool {
         let s = &mut self.stats;
-        let (hard_max, soft_max) = (max_slack_m(sol, hard, true), max_slack_m(sol, hard, false));
+        let hard_max = kinds.max_m(&sol.slack, |hard, _| hard);
+        let soft_max = kinds.max_m(&sol.slack, |hard, buffer| !hard && !buffer);
+        s.buffer_used += (kinds.max_m(&sol.slack, |_, buffer| buffer) > SLACK_TOL_M) as u64;
         let active = hard_max > SLACK_TOL_M;
         s.slack_active += active as u64;
         s.max_slack_m = s.max_slack_m.max(hard_max);
@@ -471,11 +473,6 @@ fn nearest_ahead(i: usize, inp: &StepInputs<'_>, queue: &[f64], range_m: Option<
 
 fn xy(inp: &StepInputs<'_>, k: usize) -> [f64; 2] {
     [inp.states[k][0], inp.states[k][1]]
-}
-
-/// The largest slack of `sol` among the slacks `hard` marks (true) or does not (false), metres.
-fn max_slack_m(sol: &NmpcSolution, hard: &[bool], want: bool) -> f64 {
-    sol.slack.iter().zip(hard).filter(|(_, &h)| h == want).map(|(v, _)| *v).fold(0.0, f64::max)
 }
 
 /// Passes of [`ReferenceController::solve_swarm`] at most (1 + promotions).

@@ -3,7 +3,8 @@ use proptest::prelude::*;
 use swarmcover::{ScenarioConfig, World};
 use swarmcover_control::machine::SwarmState;
 use swarmcover_control::nmpc::QpStatus;
-use swarmcover_control::separation::{collision_rows, Obstacle, ObstacleKind, RowContext, Rows};
+use swarmcover_control::keep_out::ZONE_SLACK_WEIGHT;
+use swarmcover_control::separation::{collision_rows, Obstacle, ObstacleKind, RowContext, Rows, BUFFER_SLACK_WEIGHT, YIELD_SLACK_WEIGHT};
 use swarmcover_control::{ControlError, ReferenceController, Variant};
 
 fn actions(seed: u64, steps: usize, variant: Variant) -> Vec<Vec<[f64; 3]>> {
@@ -96,8 +97,8 @@ proptest! {
         let (ti, pj) = (traj(si, ui), vec![sj; 5]);
         let ctx = RowContext { s0: sj, own_pred: &pj, dt: 0.1, u_max: [1.0, 1.0, 0.1], n_c: 2, id: 2 };
         let mut rows = Rows::default();
-        collision_rows(&ctx, &[Obstacle { id: 1, pos: si, traj: &ti, kind: ObstacleKind::Committed }], 2.0, &mut rows);
-        prop_assert!(rows.hard.iter().all(|&h| h));
+        collision_rows(&ctx, &[Obstacle { id: 1, pos: si, traj: &ti, kind: ObstacleKind::Committed }], 2.0, 0.0, &mut rows);
+        prop_assert!(rows.kinds.hard.iter().all(|&h| h));
         let xj = [sj[0] + 0.1 * uj[0], sj[1] + 0.1 * uj[1]];
         let ok = rows.rows.iter().filter(|h| h.k == 1).all(|h| h.n[0] * xj[0] + h.n[1] * xj[1] >= h.c);
         if ok {
@@ -106,9 +107,39 @@ proptest! {
         }
         let ctx_i = RowContext { s0: si, own_pred: &ti, ..ctx };
         let mut soft = Rows::default();
-        collision_rows(&ctx_i, &[Obstacle { id: 2, pos: sj, traj: &[], kind: ObstacleKind::Yields }], 2.0, &mut soft);
-        prop_assert!(soft.hard.iter().all(|&h| !h) && soft.slack_weight.iter().all(|&w| w < 1.0));
+        collision_rows(&ctx_i, &[Obstacle { id: 2, pos: sj, traj: &[], kind: ObstacleKind::Yields }], 2.0, 0.0, &mut soft);
+        prop_assert!(soft.kinds.hard.iter().all(|&h| !h) && soft.slack_weight.iter().all(|&w| w < 1.0));
     }
+}
+
+/// `nmpc.separation_buffer_m`: beside the hard row (5) at k = 1 against a committed drone, a
+/// buffer row the buffer further out with a slack that is neither hard nor a yield's and is
+/// priced between the yield rows and the zones; the hard rows do not move, and without a
+/// buffer there are no buffer rows.
+#[test]
+fn a_buffer_row_sits_the_buffer_beyond_the_next_steps_hard_row() {
+    let (si, sj) = ([10.0, 10.0, 8.0], [14.15, 10.0, 8.0]);
+    let ti: Vec<[f64; 3]> = (1..=5).map(|k| [10.0 + 0.1 * k as f64, 10.0, 8.0]).collect();
+    let pj = vec![sj; 5];
+    let ctx = RowContext { s0: sj, own_pred: &pj, dt: 0.1, u_max: [1.0, 1.0, 0.1], n_c: 2, id: 2 };
+    let obstacle = [Obstacle { id: 1, pos: si, traj: &ti, kind: ObstacleKind::Committed }];
+    let (mut plain, mut buffered) = (Rows::default(), Rows::default());
+    collision_rows(&ctx, &obstacle, 2.0, 0.0, &mut plain);
+    collision_rows(&ctx, &obstacle, 2.0, 0.25, &mut buffered);
+    assert!(plain.rows.len() == 5 && plain.kinds.buffer.iter().all(|&b| !b));
+    let of = |want_buffer: bool| -> Vec<_> {
+        buffered.rows.iter().filter(|h| buffered.kinds.buffer[h.slack.unwrap()] == want_buffer).cloned().collect()
+    };
+    let key = |h: &swarmcover_control::nmpc::HalfPlane| (h.k, h.n, h.c);
+    let (hard, buffer) = (of(false), of(true));
+    assert_eq!(hard.iter().map(key).collect::<Vec<_>>(), plain.rows.iter().map(key).collect::<Vec<_>>());
+    assert!(hard.iter().all(|h| buffered.kinds.hard[h.slack.unwrap()]));
+    assert_eq!(buffer.len(), 1);
+    assert_eq!((buffer[0].k, buffer[0].n), (1, hard[0].n));
+    assert!((buffer[0].c - hard[0].c - 0.25).abs() < 1e-12, "{} {}", buffer[0].c, hard[0].c);
+    let s = buffer[0].slack.unwrap();
+    assert!(!buffered.kinds.hard[s] && buffered.slack_weight[s] == BUFFER_SLACK_WEIGHT);
+    assert!(YIELD_SLACK_WEIGHT < BUFFER_SLACK_WEIGHT && BUFFER_SLACK_WEIGHT < ZONE_SLACK_WEIGHT);
 }
 
 #[test]

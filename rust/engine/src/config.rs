@@ -689,6 +689,13 @@ pub struct NmpcConfig {
     /// clean-up and cells lower than the line the followers keep the ring.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub line_abreast_rho: Option<f64>,
+    /// How much more than 2·R_safe a follower keeps from the drones solved before it at the
+    /// next step, metres (not in the paper; 0: rows at exactly 2·R_safe, the controller before
+    /// the buffer). A second row this far beyond the hard row (5) at k = 1, with a slack priced
+    /// below a zone's margin: a follower pressed against the outline or a zone by a drone it
+    /// cannot outrun (the leader ignores (5)) gives up the buffer first, and (5) itself holds.
+    /// Buffer slack is counted as `buffer_used`, not as `slack_active`.
+    pub separation_buffer_m: f64,
 }
 
 impl Default for NmpcConfig {
@@ -710,6 +717,7 @@ impl Default for NmpcConfig {
             blind_altitude_m: None,
             wind_observer_tau_s: None,
             line_abreast_rho: None,
+            separation_buffer_m: 0.1,
         }
     }
 }
@@ -1070,6 +1078,7 @@ impl ScenarioConfig {
                 return Err(Error::config("nmpc.line_abreast_rho", "must lie in (0, nmpc.rho_enter)"));
             }
         }
+        within("nmpc.separation_buffer_m", m.separation_buffer_m, 0.0, MAX_SEPARATION_BUFFER_M)?;
         crate::map::validate::zones(self)?;
         crate::rules::wind::validate(&self.wind)?;
         crate::rules::failures::validate(self)?;
@@ -1209,6 +1218,9 @@ pub const MAX_AREA_SIDE_M: f64 = 1.0e5;
 pub const MAX_REWARD_WEIGHT: f64 = 1.0e6;
 /// Largest `uniform_grid` bandwidth field, cells (128 MB of values).
 pub const MAX_BANDWIDTH_CELLS: f64 = 16.0e6;
+/// Largest `nmpc.separation_buffer_m`, metres: five times the paper's R_safe, far above any
+/// useful buffer.
+pub const MAX_SEPARATION_BUFFER_M: f64 = 10.0;
 /// Largest estimated memory of one environment, bytes (1 GiB; the default scenario needs about 8 MB).
 pub const MAX_WORLD_BYTES: f64 = (1u64 << 30) as f64;
 
