@@ -41,7 +41,7 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="env keyword (JSON value)")
     args = ap.parse_args()
     overrides = {k: json.loads(v) for k, v in (item.split("=", 1) for item in args.set)}
-    print("map          N  seed  coverage %   T99 s  unsafe  min d m  geofence  stitch %  holds  slack")
+    print("map          N  seed  coverage %   T99 s  unsafe  min d m  geofence  stitch %  holds  slack  fallbk  skipped")
     for scenario in args.maps.split(","):
         for n in (int(v) for v in args.drones.split(",")):
             short, t99s, unsafe = 0, [], 0
@@ -55,7 +55,7 @@ def main() -> None:
                 t99_txt = "–" if t99 is None else f"{t99:.0f}"
                 print(f"{scenario:11s} {n:2d} {seed:5d} {100 * r['coverage']:11.1f} {t99_txt:>7s} {r['unsafe_steps']:7d}"
                       f" {r['min_distance_m']:8.3f} {r['geofence_hits']:9d} {100 * r['stitchable_fraction']:9.1f}"
-                      f" {c['leader_holds']:6d} {c['slack_active']:6d}", flush=True)
+                      f" {c['leader_holds']:6d} {c['slack_active']:6d} {c['fallbacks']:7d} {c['cleanup_skipped']:8d}", flush=True)
             mean = f"{sum(t99s) / len(t99s):.0f} s" if t99s else "–"
             print(f"{scenario:11s} {n:2d}  {short} of {args.seeds} seeds short of 99 %; mean T99 of the others {mean}; unsafe steps {unsafe}")
 

@@ -131,6 +131,19 @@ def test_followers_pressed_to_the_outline_keep_the_safety_distance():
     assert r["controller"]["buffer_used"] > 0, r["controller"]
 
 
+def test_the_clean_up_gives_up_ground_it_cannot_finish_and_goes_on():
+    """`procedural` N = 3, seed 0, the whole mission: after the tour the clean-up's goal next to
+    a no-fly zone at the outline repeated (the sliver between them is out of every footprint's
+    reach from the free space). That used to end the clean-up at 98.8 % with strips along the
+    outline left; the goal's frontier block is now skipped and the leader flies on to the
+    nearest open block."""
+    r = _mission(3, scenario="procedural", max_cycles=40000)
+    c = r["controller"]
+    assert r["coverage"] >= 0.99 and r["time_to_99_s"] is not None, r["coverage"]
+    assert c["cleanup_skipped"] >= 1 and c["cleanup_goals"] > 0, c
+    assert r["unsafe_steps"] == 0 and r["geofence_hits"] == 0 and c["fallbacks"] == 0, r
+
+
 def test_every_pair_keeps_the_safety_distance(missions):
     """(5) for every pair, the leader's included (issue 9): no step of a whole mission with a
     pair under 2·R_safe, and no hard row that needed slack at the next step."""

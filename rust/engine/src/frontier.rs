@@ -302,6 +302,31 @@ fn voronoi_reach2_of(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[
     r * r
 }
 
+/// The frontier block holding the point `xy` (metres, clamped to the grid).
+pub fn block_of(raster: &CoverageRaster, xy: [f64; 2]) -> usize {
+    let g = raster.blocks();
+    let cell = |v: f64, n: usize| ((v / g.cell_m).floor().max(0.0) as usize).min(n - 1);
+    cell(xy[1], g.ny) * g.nx + cell(xy[0], g.nx)
+}
+
+/// The nearest open block to `p` (block centres, ties to the lower block) that `skip` does not
+/// hold, and its target: the centre of its map cell nearest `p` that is still open, as for the
+/// frontier targets. None when every open block is skipped. Scans the open-block list: for a
+/// planner late in an episode, when few blocks are open.
+pub fn nearest_open_target(raster: &CoverageRaster, p: [f64; 2], skip: &[usize]) -> Option<[f64; 2]> {
+    let g = raster.blocks();
+    let centre = |b: usize| [((b % g.nx) as f64 + 0.5) * g.cell_m, ((b / g.nx) as f64 + 0.5) * g.cell_m];
+    let d2 = |c: [f64; 2]| (c[0] - p[0]) * (c[0] - p[0]) + (c[1] - p[1]) * (c[1] - p[1]);
+    let best = g
+        .open
+        .iter()
+        .map(|&b| b as usize)
+        .filter(|b| !skip.contains(b))
+        .map(|b| (d2(centre(b)), b))
+        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))?;
+    Some(open_map_cell_in_block(raster, best.1, p))
+}
+
 /// Centre of the map cell of block `b` nearest to `p` whose covered fraction is below the
 /// grid's `open_below` (the block's centre if rounding left none, which an open block cannot).
 fn open_map_cell_in_block(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> [f64; 2] {
@@ -460,6 +485,30 @@ mod tests {
         r.update(1, &Rect { x0: 20.0, y0: 0.0, x1: 40.0, y1: 20.0 }, 0.9, 0);
         targets_into(&r, &[[1.0, 1.0], [2.0, 2.0]], &[true, true], &grid_of(&[[1.0, 1.0], [2.0, 2.0]]), &mut out);
         assert_eq!(out, [None, None]);
+    }
+
+    /// `nearest_open_target` skips the blocks it is told to, and otherwise agrees with a drone
+    /// alone (which owns every block): the nearest open block, the nearest open map cell in it.
+    #[test]
+    fn nearest_open_target_skips_the_given_blocks() {
+        let mut r = raster();
+        r.update(0, &Rect { x0: 0.0, y0: 0.0, x1: 20.0, y1: 20.0 }, 0.9, 0);
+        let p = [1.0, 1.0];
+        let mut alone = [None];
+        targets_into(&r, &[p], &[true], &grid_of(&[p]), &mut alone);
+        assert_eq!(nearest_open_target(&r, p, &[]), alone[0]);
+        let first = alone[0].unwrap();
+        assert_eq!(first, [20.5, 0.5]);
+        let b = block_of(&r, first);
+        assert_eq!(b, 4);
+        // Skipping that block: the nearest other open block, x ∈ [20, 25], y ∈ [5, 10].
+        assert_eq!(nearest_open_target(&r, p, &[b]), Some([20.5, 5.5]));
+        assert_eq!(block_of(&r, [20.5, 5.5]), 12);
+        // Every open block skipped: none.
+        let all: Vec<usize> = r.blocks().open.iter().map(|&b| b as usize).collect();
+        assert_eq!(nearest_open_target(&r, p, &all), None);
+        // Points outside the grid clamp to its edge blocks.
+        assert_eq!((block_of(&r, [-3.0, -3.0]), block_of(&r, [99.0, 99.0])), (0, 4 * 8 - 1));
     }
 
     #[test]

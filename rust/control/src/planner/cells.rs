@@ -20,8 +20,9 @@
 //!   the way joins the explored polygon.
 //! - **Clean-up.** After the tour, the leader flies to the engine's frontier target (the
 //!   nearest unfinished ground, [`swarmcover::frontier`]) one goal after the other, until the
-//!   episode ends, a goal repeats (ground the free space cannot finish) or
-//!   [`MAX_CLEANUP_GOALS`].
+//!   episode ends, no open ground is left or [`MAX_CLEANUP_GOALS`]. A goal that repeats (ground
+//!   the free space cannot finish) or that E cannot reach is given up, and the controller then
+//!   offers the nearest open block it has not given up ([`swarmcover::frontier::nearest_open_target`]).
 
 use swarmcover::config::PlannerConfig;
 use swarmcover::geometry::Rect as FRect;
@@ -60,6 +61,9 @@ pub struct TourCounts {
     pub transit_steps: u64,
     /// Clean-up goals (frontier targets) visited after the tour.
     pub cleanup_goals: u64,
+    /// Clean-up goals given up: a goal that repeated the last one (ground the swarm could not
+    /// finish from where E let it fly) or that E cannot reach.
+    pub cleanup_skipped: u64,
 }
 
 /// Algorithm 1 over the cells of a map.
@@ -72,6 +76,8 @@ pub struct CellPlanner {
     visited: Vec<bool>,
     counts: TourCounts,
     last_goal: Option<[f64; 2]>,
+    /// The goal given up at the last clean-up step, for the caller to skip ([`Self::take_rejected`]).
+    rejected: Option<[f64; 2]>,
     cleanup_over: bool,
 }
 
@@ -92,6 +98,7 @@ impl CellPlanner {
             visited: vec![false; n],
             counts: TourCounts { cells: n, ..TourCounts::default() },
             last_goal: None,
+            rejected: None,
             cleanup_over: false,
         }
     }
@@ -101,6 +108,7 @@ impl CellPlanner {
         self.visited.fill(false);
         self.counts = TourCounts { cells: self.dec.cells.len(), ..TourCounts::default() };
         self.last_goal = None;
+        self.rejected = None;
         self.cleanup_over = false;
     }
 
@@ -110,7 +118,9 @@ impl CellPlanner {
     }
 
     /// Starts the transit to clean-up goal `goal` (the nearest unfinished ground); a goal that
-    /// repeats the last one, or that E cannot reach, ends the clean-up.
+    /// repeats the last one, or that E cannot reach, is given up ([`Self::take_rejected`]: the
+    /// caller skips its ground and offers the next), and after [`MAX_CLEANUP_GOALS`] given up
+    /// the clean-up ends.
     fn start_cleanup(&mut self, at: [f64; 2], goal: [f64; 2]) {
         let repeat = self.last_goal.is_some_and(|g| (g[0] - goal[0]).hypot(g[1] - goal[1]) < CLEANUP_REPEAT_M);
         self.last_goal = Some(goal);
@@ -120,8 +130,17 @@ impl CellPlanner {
                 self.counts.cleanup_goals += 1;
                 self.phase = Phase::Transit { cell: None, path, next: 0, rightward: true };
             }
-            None => self.cleanup_over = true,
+            None => {
+                self.rejected = Some(goal);
+                self.counts.cleanup_skipped += 1;
+                self.cleanup_over = self.counts.cleanup_skipped >= MAX_CLEANUP_GOALS;
+            }
         }
+    }
+
+    /// The clean-up goal given up at the last step, if any (taken: the next call gives None).
+    pub fn take_rejected(&mut self) -> Option<[f64; 2]> {
+        self.rejected.take()
     }
     pub fn lawnmower(&self) -> &Lawnmower {
         &self.lawn

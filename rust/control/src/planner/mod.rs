@@ -120,6 +120,15 @@ impl Planner {
         }
     }
 
+    /// The clean-up goal the map planner gave up at the last step, if any (see
+    /// [`CellPlanner::take_rejected`]).
+    pub fn take_rejected_goal(&mut self) -> Option<[f64; 2]> {
+        match self {
+            Planner::Rect { .. } => None,
+            Planner::Cells { plan, .. } => plan.take_rejected(),
+        }
+    }
+
     /// Whether the next step wants a clean-up goal (the map planner's tour is over).
     pub fn wants_goal(&self) -> bool {
         matches!(self, Planner::Cells { plan, .. } if plan.wants_goal())
