@@ -144,6 +144,19 @@ def test_the_clean_up_gives_up_ground_it_cannot_finish_and_goes_on():
     assert r["unsafe_steps"] == 0 and r["geofence_hits"] == 0 and c["fallbacks"] == 0, r
 
 
+@pytest.mark.parametrize("scenario", ["l_field", "lake", "campus", "corridor", "procedural"])
+@pytest.mark.parametrize("n", [4, 8, 12])
+def test_every_shipped_map_is_covered_safely(scenario, n):
+    """Issue 9, items 1 and 2, for the swarm sizes the other tests do not fly on maps: the whole
+    mission, seed 0, f64 path, reaches 99 % of the coverable area with no pair under
+    2·R_safe, no geofence hit and no solver fallback (`benchmarks/map_missions.py --drones
+    4,8,12 --seeds 3`: the same on seeds 0-2)."""
+    r = _mission(n, scenario=scenario, max_cycles=40000)
+    assert r["coverage"] >= 0.99 and r["time_to_99_s"] is not None, (scenario, n, r["coverage"])
+    assert r["unsafe_steps"] == 0 and r["min_distance_m"] >= 4.0, (scenario, n, r["min_distance_m"])
+    assert r["geofence_hits"] == 0 and r["controller"]["fallbacks"] == 0, (scenario, n, r["controller"])
+
+
 def test_every_pair_keeps_the_safety_distance(missions):
     """(5) for every pair, the leader's included (issue 9): no step of a whole mission with a
     pair under 2·R_safe, and no hard row that needed slack at the next step."""
