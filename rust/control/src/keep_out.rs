@@ -18,7 +18,7 @@ use swarmcover::map::ring::closest_on_segment;
 use swarmcover::map::Map;
 
 use crate::nmpc::HalfPlane;
-use crate::separation::{RowContext, Rows, HARD_SLACK_WEIGHT};
+use crate::separation::{RowContext, Rows, SlackKind, HARD_SLACK_WEIGHT};
 
 /// Slack-penalty multiplier of a zone's rows, a tenth of [`HARD_SLACK_WEIGHT`] (the rows
 /// against committed drones and the outline). A zone's row keeps R_safe of margin from the
@@ -83,7 +83,7 @@ fn edge_rows(ctx: &RowContext<'_>, n: [f64; 2], c: f64, source: u32, weight: f64
         if ctx.out_of_reach(n, c, k) {
             continue;
         }
-        let s = *slack.get_or_insert_with(|| out.new_slack(weight, true));
+        let s = *slack.get_or_insert_with(|| out.new_slack(weight, SlackKind::Hard));
         out.rows.push(HalfPlane { k, slack: Some(s), n, c, source });
     }
 }
@@ -121,7 +121,7 @@ mod tests {
         let ctx = RowContext { s0: own[0], own_pred: &own, dt: 0.1, u_max: [1.0, 1.0, 0.1], n_c: 2, id: 0 };
         let mut rows = Rows::default();
         keep_out_rows(&ctx, &map, 8.0, 2.0, &mut rows);
-        assert!(!rows.rows.is_empty() && rows.kinds.hard.iter().all(|&h| h));
+        assert!(!rows.rows.is_empty() && rows.kinds.iter().all(|&k| k == SlackKind::Hard));
         // Every row is x ≤ 48 (the left edge buffered by R_safe).
         for h in &rows.rows {
             assert!((h.n[0] + 1.0).abs() < 1e-12 && (h.c + 48.0).abs() < 1e-9, "{h:?}");

@@ -238,8 +238,6 @@ pub struct ReferenceController {
     /// Steps the leader still holds: [`HOLD_STEPS`] from the last step at which a follower's
     /// hard rows took slack.
     hold_left: u32,
-    /// Frontier blocks whose clean-up goal the planner gave up ([`Self::cleanup_goal`]).
-    cleanup_skip: Vec<usize>,
     last_world_step: Option<u64>,
     stats: ControllerStats,
     record: bool,
@@ -277,7 +275,6 @@ impl ReferenceController {
             applied: vec![[0.0; 3]; n],
             active_sets: vec![vec![]; n],
             hold_left: 0,
-            cleanup_skip: vec![],
             last_world_step: None,
             stats: ControllerStats::default(),
             record: false,
@@ -317,7 +314,6 @@ impl ReferenceController {
         self.applied.iter_mut().for_each(|a| *a = [0.0; 3]);
         self.active_sets.iter_mut().for_each(|a| a.clear());
         self.hold_left = 0;
-        self.cleanup_skip.clear();
         self.last_world_step = None;
         self.stats = ControllerStats::default();
         self.recorded.clear();
@@ -361,26 +357,6 @@ impl ReferenceController {
     /// Solver settings used for every drone's NMPC.
     pub fn solver_settings(&self) -> SolverSettings {
         self.settings
-    }
-
-    /// The next clean-up goal for the leader (world index `leader`, at `at`): its frontier
-    /// target, unless the planner gave up a goal in that frontier block (it repeated or lay out
-    /// of reach; the block is then skipped for good), in which case the nearest open block not
-    /// skipped. None when no open block is left.
-    /// (`planner` and `skip` are the controller's, split from it for the borrow of its config.)
-    fn cleanup_goal(planner: &mut Planner, skip: &mut Vec<usize>, world: &World, at: [f64; 2], leader: usize) -> Option<[f64; 2]> {
-        let raster = world.raster();
-        if let Some(g) = planner.take_rejected_goal() {
-            let b = swarmcover::frontier::block_of(raster, g);
-            if !skip.contains(&b) {
-                skip.push(b);
-            }
-        }
-        let target = world.frontier_targets()[leader]?;
-        if !skip.contains(&swarmcover::frontier::block_of(raster, target)) {
-            return Some(target);
-        }
-        swarmcover::frontier::nearest_open_target(raster, at, skip)
     }
 
     /// Drone j's predicted states s_j(t+k), k = 1…N_p: its last solution shifted one step
@@ -500,11 +476,7 @@ impl ReferenceController {
         let hold = tracking && self.hold_left > 0;
         self.hold_left = self.hold_left.saturating_sub(1);
         self.stats.leader_holds += hold as u64;
-        let goal = if self.planner.wants_goal() {
-            Self::cleanup_goal(&mut self.planner, &mut self.cleanup_skip, world, [s1[0], s1[1]], ids[0])
-        } else {
-            None
-        };
+        let goal = self.planner.cleanup_goal(world, [s1[0], s1[1]], ids[0]);
         let po = self.planner.step([s1[0], s1[1]], &fps, tracking && !hold, goal);
         let mut x_ref = self.planner.reference([s1[0], s1[1]], &po, m.n_p);
         self.stats.planner_time_s += t_plan.elapsed().as_secs_f64();

@@ -1269,7 +1269,7 @@ mod tests {
         let obs = [Obstacle { id: 2, pos: other[0], traj: &other, kind: ObstacleKind::Committed }];
         let mut rows = Rows::default();
         collision_rows(&ctx, &obs, 2.0, 0.0, &mut rows);
-        assert!(!rows.rows.is_empty() && rows.kinds.hard.iter().all(|&h| h));
+        assert!(!rows.rows.is_empty() && rows.kinds.iter().all(|&k| k == crate::separation::SlackKind::Hard));
         p.collision = rows.rows;
         p.n_slack = rows.slack_weight.len();
         p.slack_weight = rows.slack_weight;

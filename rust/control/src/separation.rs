@@ -82,46 +82,36 @@ pub struct Obstacle<'a> {
 pub const BUFFER_SLACK_WEIGHT: f64 = 5.0;
 
 /// Rows of one QP with their slack variables: `slack_weight[s]` multiplies the slack penalty of
-/// slack s; `kinds` says which slacks relax hard rows and which buffer rows.
+/// slack s, `kinds[s]` says what its rows stand for.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Rows {
     pub rows: Vec<HalfPlane>,
     pub slack_weight: Vec<f64>,
-    pub kinds: SlackKinds,
+    pub kinds: Vec<SlackKind>,
 }
 
-/// Per slack of one QP: `hard[s]`, whether slack s relaxes a hard row (one whose slack means
-/// (5) or a zone may be broken); `buffer[s]`, whether it relaxes a buffer row (one that keeps
-/// `nmpc.separation_buffer_m` beyond a hard row (5), so its slack breaks nothing). Slacks that
-/// are neither are the soft yield rows'.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct SlackKinds {
-    pub hard: Vec<bool>,
-    pub buffer: Vec<bool>,
+/// What the rows of one slack stand for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SlackKind {
+    /// Hard rows: their slack means (5) or a zone may be broken.
+    Hard,
+    /// A follower's soft rows towards a drone solved after it ([`YIELD_SLACK_WEIGHT`]).
+    Yield,
+    /// Buffer rows, `nmpc.separation_buffer_m` beyond a hard row (5) ([`BUFFER_SLACK_WEIGHT`]):
+    /// their slack breaks nothing.
+    Buffer,
 }
 
-impl SlackKinds {
-    /// The largest of `slack` among the slacks that `pick` selects (hard, buffer), metres.
-    pub fn max_m(&self, slack: &[f64], pick: impl Fn(bool, bool) -> bool) -> f64 {
-        (0..slack.len()).filter(|&s| pick(self.hard[s], self.buffer[s])).map(|s| slack[s]).fold(0.0, f64::max)
-    }
+/// The largest of `slack` among the slacks of `kind` (`kinds` as in [`Rows`]), metres.
+pub fn max_slack_m(slack: &[f64], kinds: &[SlackKind], kind: SlackKind) -> f64 {
+    slack.iter().zip(kinds).filter(|(_, &k)| k == kind).map(|(v, _)| *v).fold(0.0, f64::max)
 }
 
 impl Rows {
-    /// A new slack with this weight, hard or soft; returns its index.
-    pub fn new_slack(&mut self, weight: f64, hard: bool) -> usize {
-        self.push_slack(weight, hard, false)
-    }
-
-    /// A new slack of buffer rows ([`BUFFER_SLACK_WEIGHT`]); returns its index.
-    pub fn new_buffer_slack(&mut self) -> usize {
-        self.push_slack(BUFFER_SLACK_WEIGHT, false, true)
-    }
-
-    fn push_slack(&mut self, weight: f64, hard: bool, buffer: bool) -> usize {
+    /// A new slack with this weight for rows of this kind; returns its index.
+    pub fn new_slack(&mut self, weight: f64, kind: SlackKind) -> usize {
         self.slack_weight.push(weight);
-        self.kinds.hard.push(hard);
-        self.kinds.buffer.push(buffer);
+        self.kinds.push(kind);
         self.slack_weight.len() - 1
     }
 }
@@ -188,10 +178,10 @@ pub fn collision_rows(ctx: &RowContext<'_>, obstacles: &[Obstacle<'_>], r_safe: 
                         continue;
                     }
                     let weight = if ob.kind == ObstacleKind::Committed { HARD_SLACK_WEIGHT } else { HOMING_SLACK_WEIGHT };
-                    let slack = out.new_slack(weight, true);
+                    let slack = out.new_slack(weight, SlackKind::Hard);
                     out.rows.push(HalfPlane { k, slack: Some(slack), n, c, source });
                     if buffer_m > 0.0 && k == 1 {
-                        let slack = out.new_buffer_slack();
+                        let slack = out.new_slack(BUFFER_SLACK_WEIGHT, SlackKind::Buffer);
                         out.rows.push(HalfPlane { k, slack: Some(slack), n, c: c + buffer_m, source });
                     }
                 }
@@ -205,7 +195,7 @@ pub fn collision_rows(ctx: &RowContext<'_>, obstacles: &[Obstacle<'_>], r_safe: 
                     if ctx.out_of_reach(n, c, k) {
                         continue;
                     }
-                    let slack = *shared.get_or_insert_with(|| out.new_slack(YIELD_SLACK_WEIGHT, false));
+                    let slack = *shared.get_or_insert_with(|| out.new_slack(YIELD_SLACK_WEIGHT, SlackKind::Yield));
                     out.rows.push(HalfPlane { k, slack: Some(slack), n, c, source });
                 }
             }

@@ -7,11 +7,11 @@ use swarmcover::map::Map;
 use crate::error::ControlError;
 use crate::keep_out::{altitude_floor_m, keep_out_rows, KEEP_OUT_SOURCE};
 use crate::nmpc::{NmpcProblem, NmpcSolution, QpStatus, Weights, DEFAULT_NORM_EPS};
-use crate::separation::{collision_rows, Obstacle, ObstacleKind, RowContext, Rows, SlackKinds};
+use crate::separation::{collision_rows, max_slack_m, Obstacle, ObstacleKind, RowContext, Rows, SlackKind};
 use crate::{graph, FormationAltitude, ReferenceController};
 
-/// One drone's solve: its problem, the solution and which slacks are hard.
-type Solved = (NmpcProblem, NmpcSolution, SlackKinds);
+/// One drone's solve: its problem, the solution and the kinds of its slacks.
+type Solved = (NmpcProblem, NmpcSolution, Vec<SlackKind>);
 
 /// What every drone's problem of one step is built from.
 pub(crate) struct StepInputs<'a> {
@@ -205,7 +205,7 @@ impl ReferenceController {
             self.stats.nmpc_time_s += t_nmpc.elapsed().as_secs_f64();
             self.count_solve(&sol);
             let traj = prob.trajectory(&sol.u);
-            if let Some(c) = Caught::of(i, n, &prob, &sol, &rows.kinds.hard, traj[0]) {
+            if let Some(c) = Caught::of(i, n, &prob, &sol, &rows.kinds, traj[0]) {
                 caught.push(c);
             }
             committed[i] = Some(traj);
@@ -436,13 +436,13 @@ impl ReferenceController {
         s.active_set_iterations += sol.active_set_iterations as u64;
     }
 
-    /// Adds the slacks of one applied solution to the stats; `hard[s]` marks the hard slacks.
-    /// Returns whether the hard slacks were active.
-    fn count_slack(&mut self, sol: &NmpcSolution, kinds: &SlackKinds) -> bool {
+    /// Adds the slacks of one applied solution (`kinds` as in [`Rows`]) to the stats. Returns
+    /// whether the hard slacks were active.
+    fn count_slack(&mut self, sol: &NmpcSolution, kinds: &[SlackKind]) -> bool {
         let s = &mut self.stats;
-        let hard_max = kinds.max_m(&sol.slack, |hard, _| hard);
-        let soft_max = kinds.max_m(&sol.slack, |hard, buffer| !hard && !buffer);
-        s.buffer_used += (kinds.max_m(&sol.slack, |_, buffer| buffer) > SLACK_TOL_M) as u64;
+        let max_of = |kind| max_slack_m(&sol.slack, kinds, kind);
+        let (hard_max, soft_max) = (max_of(SlackKind::Hard), max_of(SlackKind::Yield));
+        s.buffer_used += (max_of(SlackKind::Buffer) > SLACK_TOL_M) as u64;
         let active = hard_max > SLACK_TOL_M;
         s.slack_active += active as u64;
         s.max_slack_m = s.max_slack_m.max(hard_max);
@@ -511,10 +511,10 @@ const BINDING_TOL_M: f64 = 1e-6;
 impl Caught {
     /// Drone i's k = 1 hard slacks in `sol` (a swarm of `n` drones) with its next position
     /// `x1`, if any is active.
-    fn of(i: usize, n: usize, prob: &NmpcProblem, sol: &NmpcSolution, hard: &[bool], x1: [f64; 3]) -> Option<Caught> {
+    fn of(i: usize, n: usize, prob: &NmpcProblem, sol: &NmpcSolution, kinds: &[SlackKind], x1: [f64; 3]) -> Option<Caught> {
         let mut c = Caught { drone: i, slack_m: 0.0, trappers: vec![] };
         for h in &prob.collision {
-            let Some(s) = h.slack.filter(|&s| h.k == 1 && hard[s]) else { continue };
+            let Some(s) = h.slack.filter(|&s| h.k == 1 && kinds[s] == SlackKind::Hard) else { continue };
             let slack = sol.slack[s];
             c.slack_m = c.slack_m.max(slack);
             let binding = h.n[0] * x1[0] + h.n[1] * x1[1] + slack - h.c <= BINDING_TOL_M;

@@ -4,7 +4,7 @@ use swarmcover::{ScenarioConfig, World};
 use swarmcover_control::machine::SwarmState;
 use swarmcover_control::nmpc::QpStatus;
 use swarmcover_control::keep_out::ZONE_SLACK_WEIGHT;
-use swarmcover_control::separation::{collision_rows, Obstacle, ObstacleKind, RowContext, Rows, BUFFER_SLACK_WEIGHT, YIELD_SLACK_WEIGHT};
+use swarmcover_control::separation::{collision_rows, Obstacle, ObstacleKind, RowContext, Rows, SlackKind, BUFFER_SLACK_WEIGHT, YIELD_SLACK_WEIGHT};
 use swarmcover_control::{ControlError, ReferenceController, Variant};
 
 fn actions(seed: u64, steps: usize, variant: Variant) -> Vec<Vec<[f64; 3]>> {
@@ -98,7 +98,7 @@ proptest! {
         let ctx = RowContext { s0: sj, own_pred: &pj, dt: 0.1, u_max: [1.0, 1.0, 0.1], n_c: 2, id: 2 };
         let mut rows = Rows::default();
         collision_rows(&ctx, &[Obstacle { id: 1, pos: si, traj: &ti, kind: ObstacleKind::Committed }], 2.0, 0.0, &mut rows);
-        prop_assert!(rows.kinds.hard.iter().all(|&h| h));
+        prop_assert!(rows.kinds.iter().all(|&k| k == SlackKind::Hard));
         let xj = [sj[0] + 0.1 * uj[0], sj[1] + 0.1 * uj[1]];
         let ok = rows.rows.iter().filter(|h| h.k == 1).all(|h| h.n[0] * xj[0] + h.n[1] * xj[1] >= h.c);
         if ok {
@@ -108,7 +108,7 @@ proptest! {
         let ctx_i = RowContext { s0: si, own_pred: &ti, ..ctx };
         let mut soft = Rows::default();
         collision_rows(&ctx_i, &[Obstacle { id: 2, pos: sj, traj: &[], kind: ObstacleKind::Yields }], 2.0, 0.0, &mut soft);
-        prop_assert!(soft.kinds.hard.iter().all(|&h| !h) && soft.slack_weight.iter().all(|&w| w < 1.0));
+        prop_assert!(soft.kinds.iter().all(|&k| k != SlackKind::Hard) && soft.slack_weight.iter().all(|&w| w < 1.0));
     }
 }
 
@@ -126,19 +126,19 @@ fn a_buffer_row_sits_the_buffer_beyond_the_next_steps_hard_row() {
     let (mut plain, mut buffered) = (Rows::default(), Rows::default());
     collision_rows(&ctx, &obstacle, 2.0, 0.0, &mut plain);
     collision_rows(&ctx, &obstacle, 2.0, 0.25, &mut buffered);
-    assert!(plain.rows.len() == 5 && plain.kinds.buffer.iter().all(|&b| !b));
+    assert!(plain.rows.len() == 5 && plain.kinds.iter().all(|&k| k != SlackKind::Buffer));
     let of = |want_buffer: bool| -> Vec<_> {
-        buffered.rows.iter().filter(|h| buffered.kinds.buffer[h.slack.unwrap()] == want_buffer).cloned().collect()
+        buffered.rows.iter().filter(|h| (buffered.kinds[h.slack.unwrap()] == SlackKind::Buffer) == want_buffer).cloned().collect()
     };
     let key = |h: &swarmcover_control::nmpc::HalfPlane| (h.k, h.n, h.c);
     let (hard, buffer) = (of(false), of(true));
     assert_eq!(hard.iter().map(key).collect::<Vec<_>>(), plain.rows.iter().map(key).collect::<Vec<_>>());
-    assert!(hard.iter().all(|h| buffered.kinds.hard[h.slack.unwrap()]));
+    assert!(hard.iter().all(|h| buffered.kinds[h.slack.unwrap()] == SlackKind::Hard));
     assert_eq!(buffer.len(), 1);
     assert_eq!((buffer[0].k, buffer[0].n), (1, hard[0].n));
     assert!((buffer[0].c - hard[0].c - 0.25).abs() < 1e-12, "{} {}", buffer[0].c, hard[0].c);
     let s = buffer[0].slack.unwrap();
-    assert!(!buffered.kinds.hard[s] && buffered.slack_weight[s] == BUFFER_SLACK_WEIGHT);
+    assert!(buffered.kinds[s] != SlackKind::Hard && buffered.slack_weight[s] == BUFFER_SLACK_WEIGHT);
     assert!(YIELD_SLACK_WEIGHT < BUFFER_SLACK_WEIGHT && BUFFER_SLACK_WEIGHT < ZONE_SLACK_WEIGHT);
 }
 

@@ -248,6 +248,26 @@ impl BlockGrid {
         g
     }
 
+    /// The block holding the point `xy`, metres (clamped to the grid).
+    #[inline]
+    pub fn block_at(&self, xy: [f64; 2]) -> usize {
+        let (bi, bj) = self.column_row_at(xy);
+        bj * self.nx + bi
+    }
+
+    /// Column and row of the block holding the point `xy`, metres (clamped to the grid).
+    #[inline]
+    pub fn column_row_at(&self, xy: [f64; 2]) -> (usize, usize) {
+        let cell = |v: f64, n: usize| ((v / self.cell_m).floor().max(0.0) as usize).min(n - 1);
+        (cell(xy[0], self.nx), cell(xy[1], self.ny))
+    }
+
+    /// Centre of block `b`, metres.
+    #[inline]
+    pub fn centre_m(&self, b: usize) -> [f64; 2] {
+        [((b % self.nx) as f64 + 0.5) * self.cell_m, ((b / self.nx) as f64 + 0.5) * self.cell_m]
+    }
+
     /// A block with `b` blocked cells of `full` closes once its coverable part reaches the
     /// threshold: at `b + ⌈open_below · (full − b)⌉` done cells (blocked cells count as done).
     fn set_blocked(&mut self, nx: usize, blocked: Option<&CellBits>) {

@@ -93,7 +93,6 @@ fn search_with(
 ) {
     let n = xy.len();
     let g = raster.blocks();
-    let centre = |b: usize| [((b % g.nx) as f64 + 0.5) * g.cell_m, ((b / g.nx) as f64 + 0.5) * g.cell_m];
     let d2 = |c: [f64; 2], p: [f64; 2]| (c[0] - p[0]) * (c[0] - p[0]) + (c[1] - p[1]) * (c[1] - p[1]);
     // (squared distance, block) pairs compare lexicographically: ties go to the lower block.
     let better = |a: (f64, usize), b: (f64, usize)| a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
@@ -121,7 +120,7 @@ fn search_with(
     if list {
         for &b in &g.open {
             let b = b as usize;
-            let c = centre(b);
+            let c = g.centre_m(b);
             let mut o = (f64::INFINITY, usize::MAX);
             for k in 0..n {
                 let cand = (d2(c, xy[k]), b);
@@ -143,8 +142,7 @@ fn search_with(
             // would otherwise have to go on for lack of an owned block (∞ until then).
             let mut reach = if active[k] { f64::INFINITY } else { -1.0 };
             let mut reach_known = !active[k];
-            let bi = ((p[0] / g.cell_m).floor().max(0.0) as usize).min(g.nx - 1);
-            let bj = ((p[1] / g.cell_m).floor().max(0.0) as usize).min(g.ny - 1);
+            let (bi, bj) = g.column_row_at(p);
             let r_max = bi.max(g.nx - 1 - bi).max(bj).max(g.ny - 1 - bj);
             for r in 0..=r_max {
                 let bound = ((r as f64 - 0.5).max(0.0) * g.cell_m).powi(2);
@@ -161,7 +159,7 @@ fn search_with(
                 let (j0, j1) = (bj as isize - r as isize, bj as isize + r as isize);
                 let mut look = |b: usize| {
                     if g.is_open(b) {
-                        let c = centre(b);
+                        let c = g.centre_m(b);
                         let cand = (d2(c, p), b);
                         if better(cand, any[k]) {
                             any[k] = cand;
@@ -302,27 +300,20 @@ fn voronoi_reach2_of(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[
     r * r
 }
 
-/// The frontier block holding the point `xy` (metres, clamped to the grid).
-pub fn block_of(raster: &CoverageRaster, xy: [f64; 2]) -> usize {
-    let g = raster.blocks();
-    let cell = |v: f64, n: usize| ((v / g.cell_m).floor().max(0.0) as usize).min(n - 1);
-    cell(xy[1], g.ny) * g.nx + cell(xy[0], g.nx)
-}
-
 /// The nearest open block to `p` (block centres, ties to the lower block) that `skip` does not
-/// hold, and its target: the centre of its map cell nearest `p` that is still open, as for the
-/// frontier targets. None when every open block is skipped. Scans the open-block list: for a
-/// planner late in an episode, when few blocks are open.
+/// hold (blocks as [`crate::coverage::BlockGrid::block_at`] numbers them), and its target: the
+/// centre of its map cell nearest `p` that is still open, as for the frontier targets. None
+/// when every open block is skipped. Scans the open-block list: for a planner late in an
+/// episode, when few blocks are open.
 pub fn nearest_open_target(raster: &CoverageRaster, p: [f64; 2], skip: &[usize]) -> Option<[f64; 2]> {
     let g = raster.blocks();
-    let centre = |b: usize| [((b % g.nx) as f64 + 0.5) * g.cell_m, ((b / g.nx) as f64 + 0.5) * g.cell_m];
     let d2 = |c: [f64; 2]| (c[0] - p[0]) * (c[0] - p[0]) + (c[1] - p[1]) * (c[1] - p[1]);
     let best = g
         .open
         .iter()
         .map(|&b| b as usize)
         .filter(|b| !skip.contains(b))
-        .map(|b| (d2(centre(b)), b))
+        .map(|b| (d2(g.centre_m(b)), b))
         .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))?;
     Some(open_map_cell_in_block(raster, best.1, p))
 }
@@ -341,7 +332,7 @@ fn open_map_cell_in_block(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> [f6
     let (j0, j1) = (bj * g.k, ((bj + 1) * g.k).min(ny));
     let (mi0, mi1) = (i0 / mk, i1.div_ceil(mk).min(mnx));
     let (mj0, mj1) = (j0 / mk, j1.div_ceil(mk).min(mny));
-    let mut best = (f64::INFINITY, [(bi as f64 + 0.5) * g.cell_m, (bj as f64 + 0.5) * g.cell_m]);
+    let mut best = (f64::INFINITY, g.centre_m(b));
     for mj in mj0..mj1 {
         // Raster cells of this map cell that lie inside the block (blocks need not align).
         let (rj0, rj1) = ((mj * mk).max(j0), ((mj + 1) * mk).min(j1));
@@ -499,16 +490,16 @@ mod tests {
         assert_eq!(nearest_open_target(&r, p, &[]), alone[0]);
         let first = alone[0].unwrap();
         assert_eq!(first, [20.5, 0.5]);
-        let b = block_of(&r, first);
+        let b = r.blocks().block_at(first);
         assert_eq!(b, 4);
         // Skipping that block: the nearest other open block, x ∈ [20, 25], y ∈ [5, 10].
         assert_eq!(nearest_open_target(&r, p, &[b]), Some([20.5, 5.5]));
-        assert_eq!(block_of(&r, [20.5, 5.5]), 12);
+        assert_eq!(r.blocks().block_at([20.5, 5.5]), 12);
         // Every open block skipped: none.
         let all: Vec<usize> = r.blocks().open.iter().map(|&b| b as usize).collect();
         assert_eq!(nearest_open_target(&r, p, &all), None);
         // Points outside the grid clamp to its edge blocks.
-        assert_eq!((block_of(&r, [-3.0, -3.0]), block_of(&r, [99.0, 99.0])), (0, 4 * 8 - 1));
+        assert_eq!((r.blocks().block_at([-3.0, -3.0]), r.blocks().block_at([99.0, 99.0])), (0, 4 * 8 - 1));
     }
 
     #[test]

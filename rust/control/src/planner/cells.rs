@@ -21,8 +21,8 @@
 //! - **Clean-up.** After the tour, the leader flies to the engine's frontier target (the
 //!   nearest unfinished ground, [`swarmcover::frontier`]) one goal after the other, until the
 //!   episode ends, no open ground is left or [`MAX_CLEANUP_GOALS`]. A goal that repeats (ground
-//!   the free space cannot finish) or that E cannot reach is given up, and the controller then
-//!   offers the nearest open block it has not given up ([`swarmcover::frontier::nearest_open_target`]).
+//!   the free space cannot finish) or that E cannot reach is given up, and the next goal is
+//!   the nearest open block not given up ([`super::Planner::cleanup_goal`]).
 
 use swarmcover::config::PlannerConfig;
 use swarmcover::geometry::Rect as FRect;
@@ -76,8 +76,8 @@ pub struct CellPlanner {
     visited: Vec<bool>,
     counts: TourCounts,
     last_goal: Option<[f64; 2]>,
-    /// The goal given up at the last clean-up step, for the caller to skip ([`Self::take_rejected`]).
-    rejected: Option<[f64; 2]>,
+    /// The clean-up goals given up, in order ([`Self::given_up`]).
+    given_up: Vec<[f64; 2]>,
     cleanup_over: bool,
 }
 
@@ -98,7 +98,7 @@ impl CellPlanner {
             visited: vec![false; n],
             counts: TourCounts { cells: n, ..TourCounts::default() },
             last_goal: None,
-            rejected: None,
+            given_up: vec![],
             cleanup_over: false,
         }
     }
@@ -108,7 +108,7 @@ impl CellPlanner {
         self.visited.fill(false);
         self.counts = TourCounts { cells: self.dec.cells.len(), ..TourCounts::default() };
         self.last_goal = None;
-        self.rejected = None;
+        self.given_up.clear();
         self.cleanup_over = false;
     }
 
@@ -118,7 +118,7 @@ impl CellPlanner {
     }
 
     /// Starts the transit to clean-up goal `goal` (the nearest unfinished ground); a goal that
-    /// repeats the last one, or that E cannot reach, is given up ([`Self::take_rejected`]: the
+    /// repeats the last one, or that E cannot reach, is given up ([`Self::given_up`]: the
     /// caller skips its ground and offers the next), and after [`MAX_CLEANUP_GOALS`] given up
     /// the clean-up ends.
     fn start_cleanup(&mut self, at: [f64; 2], goal: [f64; 2]) {
@@ -131,16 +131,15 @@ impl CellPlanner {
                 self.phase = Phase::Transit { cell: None, path, next: 0, rightward: true };
             }
             None => {
-                self.rejected = Some(goal);
-                self.counts.cleanup_skipped += 1;
-                self.cleanup_over = self.counts.cleanup_skipped >= MAX_CLEANUP_GOALS;
+                self.given_up.push(goal);
+                self.cleanup_over = self.given_up.len() as u64 >= MAX_CLEANUP_GOALS;
             }
         }
     }
 
-    /// The clean-up goal given up at the last step, if any (taken: the next call gives None).
-    pub fn take_rejected(&mut self) -> Option<[f64; 2]> {
-        self.rejected.take()
+    /// The clean-up goals given up so far (at most [`MAX_CLEANUP_GOALS`]).
+    pub fn given_up(&self) -> &[[f64; 2]] {
+        &self.given_up
     }
     pub fn lawnmower(&self) -> &Lawnmower {
         &self.lawn
@@ -149,7 +148,7 @@ impl CellPlanner {
         &self.dec
     }
     pub fn counts(&self) -> TourCounts {
-        self.counts
+        TourCounts { cleanup_skipped: self.given_up.len() as u64, ..self.counts }
     }
 
     /// The most passes a sweep of cell `c` flies: two plus its height over the narrowest pass

@@ -25,7 +25,7 @@ pub use lawnmower::{overlap_pct_on, union_shape, Explored, Frame, Lawnmower, Pla
 
 use swarmcover::geometry::Rect as FRect;
 use swarmcover::map::Map;
-use swarmcover::ScenarioConfig;
+use swarmcover::{ScenarioConfig, World};
 
 use crate::error::ControlError;
 use decompose::{Decomposition, Obstacles};
@@ -120,22 +120,27 @@ impl Planner {
         }
     }
 
-    /// The clean-up goal the map planner gave up at the last step, if any (see
-    /// [`CellPlanner::take_rejected`]).
-    pub fn take_rejected_goal(&mut self) -> Option<[f64; 2]> {
-        match self {
-            Planner::Rect { .. } => None,
-            Planner::Cells { plan, .. } => plan.take_rejected(),
+    /// The clean-up goal of the next step for the leader (world index `leader`, measured at
+    /// `at`), None when the planner wants none (on the rectangle, before the map planner's tour
+    /// is over) or no open ground is left: the leader's frontier target, unless it lies in the
+    /// frontier block of a goal the planner gave up (it repeated, or lay out of the free space's
+    /// reach; [`CellPlanner::given_up`]), then the nearest open block not given up.
+    pub fn cleanup_goal(&self, world: &World, at: [f64; 2], leader: usize) -> Option<[f64; 2]> {
+        let Planner::Cells { plan, .. } = self else { return None };
+        if !plan.wants_goal() {
+            return None;
         }
-    }
-
-    /// Whether the next step wants a clean-up goal (the map planner's tour is over).
-    pub fn wants_goal(&self) -> bool {
-        matches!(self, Planner::Cells { plan, .. } if plan.wants_goal())
+        let blocks = world.raster().blocks();
+        let skip: Vec<usize> = plan.given_up().iter().map(|&g| blocks.block_at(g)).collect();
+        let target = world.frontier_targets()[leader]?;
+        if !skip.contains(&blocks.block_at(target)) {
+            return Some(target);
+        }
+        swarmcover::frontier::nearest_open_target(world.raster(), at, &skip)
     }
 
     /// One step for the leader at `at` and the current footprints (`advance = false`:
-    /// Recovery); `goal`: the clean-up goal when [`Self::wants_goal`].
+    /// Recovery); `goal`: the clean-up goal ([`Self::cleanup_goal`]).
     pub fn step(&mut self, at: [f64; 2], footprints: &[FRect], advance: bool, goal: Option<[f64; 2]>) -> PlannerOutput {
         match self {
             Planner::Rect { lawn, bounds } => {
