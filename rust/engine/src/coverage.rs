@@ -24,6 +24,7 @@
 
 use crate::geometry::{Area, Rect};
 use crate::map::mask::CellBits;
+use crate::frontier_cache::FrontierCache;
 use crate::patch_cache::{PatchCache, PatchGeom, CACHED_PATCH_MAX, DIRTY_SCAN_MAX, OUTSIDE};
 use crate::tiles::{Plane, TileGrid, SIDE};
 
@@ -195,6 +196,8 @@ pub struct CoverageRaster {
     map_dirty: Vec<CellRange>,
     /// Per drone, its last observation patch ([`crate::patch_cache`]).
     patch_cache: PatchCache,
+    /// Per drone, its last frontier target block ([`crate::frontier_cache`]).
+    frontier_cache: FrontierCache,
 }
 
 /// Covered-cell counts over square blocks of `k` × `k` raster cells (the last row and column
@@ -221,6 +224,11 @@ pub struct BlockGrid {
     pub open: Vec<u32>,
     /// Position of each block in `open` (`u32::MAX` once closed).
     pos: Vec<u32>,
+    /// One bit per block, set while it is open: what the frontier's ring search reads (one
+    /// cache line per 512 blocks instead of two counts per block).
+    open_bits: Vec<u64>,
+    /// Changes whenever blocks may have reopened (see [`crate::frontier_cache`]).
+    epoch: u64,
     /// Block column of each raster column (a lookup instead of a division per cell).
     col: Vec<u32>,
 }
@@ -242,6 +250,8 @@ impl BlockGrid {
             close_at,
             open: Vec::with_capacity(bnx * bny),
             pos: vec![u32::MAX; bnx * bny],
+            open_bits: vec![0; (bnx * bny).div_ceil(64)],
+            epoch: 0,
             col: (0..nx).map(|i| (i / k) as u32).collect(),
         };
         g.clear();
@@ -289,12 +299,36 @@ impl BlockGrid {
         self.open.clear();
         self.open.extend(0..(self.nx * self.ny) as u32);
         self.pos.iter_mut().enumerate().for_each(|(b, p)| *p = b as u32);
+        self.sync_open_bits();
+    }
+
+    /// Sets `open_bits` from `open`, in a new epoch.
+    fn sync_open_bits(&mut self) {
+        // Unique across grids (a raster's grid can be replaced), so no kept target outlives its
+        // grid; only compared for equality, so the numbering touches no result.
+        static NEXT_EPOCH: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        self.epoch = NEXT_EPOCH.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.open_bits.fill(0);
+        for &b in &self.open {
+            self.open_bits[b as usize / 64] |= 1 << (b % 64);
+        }
+    }
+
+    /// The grid's epoch: equal at two times only if no block reopened in between.
+    #[inline]
+    pub fn epoch(&self) -> u64 {
+        self.epoch
+    }
+
+    /// The open-block bitset (bit `b % 64` of word `b / 64`), for prefetching.
+    pub fn open_bits(&self) -> &[u64] {
+        &self.open_bits
     }
 
     /// Whether block `b` is open.
     #[inline]
     pub fn is_open(&self, b: usize) -> bool {
-        self.counts[b] < self.close_at[b]
+        self.open_bits[b / 64] >> (b % 64) & 1 != 0
     }
 
     /// One more covered raster cell in block `b`.
@@ -309,6 +343,7 @@ impl BlockGrid {
                 self.pos[last as usize] = p as u32;
             }
             self.pos[b] = u32::MAX;
+            self.open_bits[b / 64] &= !(1 << (b % 64));
         }
     }
 }
@@ -356,6 +391,7 @@ impl CoverageRaster {
             map_change: 0,
             map_dirty: Vec::with_capacity(4 * n_drones),
             patch_cache: PatchCache::default(),
+            frontier_cache: FrontierCache::default(),
         }
     }
 
@@ -364,8 +400,8 @@ impl CoverageRaster {
         let w = self.tiles.heap_bytes();
         let q = std::mem::size_of::<QCell>() * self.quality.len() + 4 * (self.q_col.len() + self.map_col.len());
         let m = 4 * (self.map_counts.len() + self.map_first_step.len());
-        let b = 4 * (self.blocks.counts.len() * 5 + self.blocks.col.len());
-        let p = self.patch_cache.heap_bytes() + std::mem::size_of::<CellRange>() * self.map_dirty.capacity();
+        let b = 4 * (self.blocks.counts.len() * 5 + self.blocks.col.len()) + 8 * self.blocks.open_bits.len();
+        let p = self.patch_cache.heap_bytes() + self.frontier_cache.heap_bytes() + std::mem::size_of::<CellRange>() * self.map_dirty.capacity();
         w + q + m + b + p + self.blocked.as_ref().map_or(0, |_| (self.nx * self.ny).div_ceil(8))
     }
 
@@ -422,6 +458,11 @@ impl CoverageRaster {
     /// The block grid (see [`BlockGrid`]).
     pub fn blocks(&self) -> &BlockGrid {
         &self.blocks
+    }
+
+    /// Per drone, its last frontier target block ([`crate::frontier_cache`]).
+    pub fn frontier_cache(&self) -> &FrontierCache {
+        &self.frontier_cache
     }
 
     /// Clears everything (new episode).
@@ -1133,6 +1174,7 @@ impl CoverageRaster {
             self.blocks.pos[b as usize] = p as u32;
         }
         self.blocks.open = s.open;
+        self.blocks.sync_open_bits();
         self.seen_again_cells = s.seen_again_cells;
         self.prev = s.prev;
         self.floor = s.floor;

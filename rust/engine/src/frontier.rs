@@ -17,10 +17,13 @@
 //!    a footprint (≥ 6.9 m at z_min) over that point covers it, so no drone can park on a
 //!    block centre that its footprint never finishes.
 //!
-//! Cost: a few blocks around each drone early in an episode (the search stops at the drone's
-//! Voronoi cell), the short list of open blocks late in it, plus one block of map cells per
-//! drone. The result depends only on the positions and the raster, so it is bit-for-bit
-//! deterministic.
+//! Cost: most observations search nothing: each drone keeps its target block with the open
+//! blocks around it ([`crate::frontier_cache`]) and is searched again only when that block can
+//! no longer be certified as the search's answer. A search looks at a few blocks around the
+//! drone early in an episode (it stops at the drone's Voronoi cell) and at the short list of
+//! open blocks late in it; then one block of map cells per drone. The result depends only on
+//! the positions and the raster (the kept blocks are certified, never guessed), so it is
+//! bit-for-bit the search's, and deterministic.
 //!
 //! ```
 //! use swarmcover::{config::ScenarioConfig, world::World};
@@ -32,6 +35,7 @@
 //! ```
 
 use crate::coverage::CoverageRaster;
+use crate::frontier_cache::{Answer, FrontierEntry};
 use crate::spatial::DroneGrid;
 
 /// Below this many (open block, drone) pairs the open-block list is scanned directly.
@@ -64,54 +68,104 @@ enum Search {
 /// it answers "who owns this block" and bounds each Voronoi cell by the nearest drones, so a
 /// drone's search costs about the same at any N.
 pub fn targets_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], grid: &DroneGrid, out: &mut [Option<[f64; 2]>]) {
-    search_into(raster, xy, active, grid, out, Search::Auto)
+    search_into(raster, xy, active, grid, out, Search::Auto, true)
 }
 
-fn search_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], grid: &DroneGrid, out: &mut [Option<[f64; 2]>], how: Search) {
+/// With `kept`, a drone whose kept block ([`crate::frontier_cache`]) is certified is not
+/// searched, and each searched drone's entry is renewed.
+fn search_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], grid: &DroneGrid, out: &mut [Option<[f64; 2]>], how: Search, kept: bool) {
     let n = xy.len();
     debug_assert!(active.len() == n && out.len() == n);
     let none = (f64::INFINITY, usize::MAX);
     let grid = (n > VORONOI_MAX_DRONES).then_some(grid);
+    let g = raster.blocks();
+    let mut cache = if kept { raster.frontier_cache().0.try_lock().ok() } else { None };
     crate::with_scratch(2 * n, none, |best| {
-        let (own, any) = best.split_at_mut(n);
-        search_with(raster, xy, active, grid, out, how, own, any)
+        crate::with_scratch(n, false, |certified| {
+            let (own, any) = best.split_at_mut(n);
+            if let Some(entries) = cache.as_deref_mut() {
+                if entries.len() < n {
+                    entries.resize(n, FrontierEntry::NONE);
+                }
+                for k in (0..n).filter(|&k| active[k]) {
+                    let hit = entries[k].certified(g, xy[k], |c, d2k| owns(xy, active, grid, c, k, d2k), || voronoi_reach2(g, xy, active, grid, k));
+                    match hit {
+                        Some(Answer::Own(b)) => own[k] = b,
+                        Some(Answer::Any(b)) => any[k] = b,
+                        None => continue,
+                    }
+                    certified[k] = true;
+                }
+            }
+            if certified.iter().any(|&c| !c) {
+                search_with(raster, xy, active, grid, how, certified, own, any);
+            }
+            if let Some(entries) = cache.as_deref_mut() {
+                for k in (0..n).filter(|&k| !certified[k]) {
+                    entries[k] = match (active[k], own[k].1 != usize::MAX, any[k].1 != usize::MAX) {
+                        (true, true, _) => FrontierEntry::anchor(g, xy[k], own[k].0, true),
+                        (true, false, true) => FrontierEntry::anchor(g, xy[k], any[k].0, false),
+                        _ => FrontierEntry::NONE,
+                    };
+                }
+            }
+            for k in 0..n {
+                let b = if own[k].1 != usize::MAX { own[k].1 } else { any[k].1 };
+                out[k] = (b != usize::MAX).then(|| open_map_cell_in_block(raster, b, xy[k]));
+            }
+        })
     })
 }
 
-/// [`search_into`] with its per-drone (squared distance, block) scratch: the nearest owned and
-/// the nearest open block.
+#[inline]
+fn d2(c: [f64; 2], p: [f64; 2]) -> f64 {
+    (c[0] - p[0]) * (c[0] - p[0]) + (c[1] - p[1]) * (c[1] - p[1])
+}
+
+/// (squared distance, block) pairs compare lexicographically: ties go to the lower block.
+#[inline]
+fn better(a: (f64, usize), b: (f64, usize)) -> bool {
+    a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
+}
+
+/// The owner of a block centre `c`: the active drone nearest to it, ties to the lowest index.
+fn owner(xy: &[[f64; 2]], active: &[bool], c: [f64; 2]) -> usize {
+    let mut best = (f64::INFINITY, usize::MAX);
+    for k in (0..xy.len()).filter(|&k| active[k]) {
+        let d = d2(c, xy[k]);
+        if d < best.0 {
+            best = (d, k);
+        }
+    }
+    best.1
+}
+
+/// Whether drone k (active, at squared distance `d2k` from block centre `c`) owns the block.
+#[inline]
+fn owns(xy: &[[f64; 2]], active: &[bool], grid: Option<&DroneGrid>, c: [f64; 2], k: usize, d2k: f64) -> bool {
+    match grid {
+        Some(dg) => dg.is_nearest(xy, c, k, d2k, |j| active[j]),
+        None => owner(xy, active, c) == k,
+    }
+}
+
+/// The searches behind [`search_into`] for the drones not `certified`, into their per-drone
+/// (squared distance, block) scratch: the nearest owned and the nearest open block. A certified
+/// drone already holds its answer (in `own`, or in `any` when it owns no open block), which no
+/// scan changes.
 #[allow(clippy::too_many_arguments)]
 fn search_with(
     raster: &CoverageRaster,
     xy: &[[f64; 2]],
     active: &[bool],
     grid: Option<&DroneGrid>,
-    out: &mut [Option<[f64; 2]>],
     how: Search,
+    certified: &[bool],
     own: &mut [(f64, usize)],
     any: &mut [(f64, usize)],
 ) {
     let n = xy.len();
     let g = raster.blocks();
-    let d2 = |c: [f64; 2], p: [f64; 2]| (c[0] - p[0]) * (c[0] - p[0]) + (c[1] - p[1]) * (c[1] - p[1]);
-    // (squared distance, block) pairs compare lexicographically: ties go to the lower block.
-    let better = |a: (f64, usize), b: (f64, usize)| a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
-    // The owner of a block: the active drone nearest to its centre, ties to the lowest index.
-    let owner = |c: [f64; 2]| {
-        let mut best = (f64::INFINITY, usize::MAX);
-        for k in (0..n).filter(|&k| active[k]) {
-            let d = d2(c, xy[k]);
-            if d < best.0 {
-                best = (d, k);
-            }
-        }
-        best.1
-    };
-    // Whether drone k (active, at squared distance d2k from block centre c) owns the block.
-    let owns = |c: [f64; 2], k: usize, d2k: f64| match grid {
-        Some(dg) => dg.is_nearest(xy, c, k, d2k, |j| active[j]),
-        None => owner(c) == k,
-    };
     let list = match how {
         Search::Auto => g.open.len() * n <= LIST_SCAN_MAX_PAIRS,
         Search::List => true,
@@ -136,61 +190,63 @@ fn search_with(
             }
         }
     } else {
-        for k in 0..n {
-            let p = xy[k];
-            // Squared radius beyond which no block centre is k's: computed only when the search
-            // would otherwise have to go on for lack of an owned block (∞ until then).
-            let mut reach = if active[k] { f64::INFINITY } else { -1.0 };
-            let mut reach_known = !active[k];
-            let (bi, bj) = g.column_row_at(p);
-            let r_max = bi.max(g.nx - 1 - bi).max(bj).max(g.ny - 1 - bj);
-            for r in 0..=r_max {
-                let bound = ((r as f64 - 0.5).max(0.0) * g.cell_m).powi(2);
-                // Done once the owned block is certain, or once none can be owned any more
-                // and the nearest open block overall is certain.
-                if bound > any[k].0 && own[k].1 == usize::MAX && !reach_known {
-                    reach = voronoi_reach2(g, xy, active, grid, k);
-                    reach_known = true;
+        for k in (0..n).filter(|&k| !certified[k]) {
+            ring_search(g, xy, active, grid, k, &mut own[k], &mut any[k]);
+        }
+    }
+}
+
+/// Drone k's search in Chebyshev rings of blocks around its own, until no block of the next
+/// ring can be nearer than the best found.
+fn ring_search(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[bool], grid: Option<&DroneGrid>, k: usize, own: &mut (f64, usize), any: &mut (f64, usize)) {
+    let p = xy[k];
+    // Squared radius beyond which no block centre is k's: computed only when the search
+    // would otherwise have to go on for lack of an owned block (∞ until then).
+    let mut reach = if active[k] { f64::INFINITY } else { -1.0 };
+    let mut reach_known = !active[k];
+    let (bi, bj) = g.column_row_at(p);
+    let r_max = bi.max(g.nx - 1 - bi).max(bj).max(g.ny - 1 - bj);
+    for r in 0..=r_max {
+        let bound = ((r as f64 - 0.5).max(0.0) * g.cell_m).powi(2);
+        // Done once the owned block is certain, or once none can be owned any more
+        // and the nearest open block overall is certain.
+        if bound > any.0 && own.1 == usize::MAX && !reach_known {
+            reach = voronoi_reach2(g, xy, active, grid, k);
+            reach_known = true;
+        }
+        if bound > any.0 && (bound > reach || bound > own.0) {
+            break;
+        }
+        let (i0, i1) = (bi as isize - r as isize, bi as isize + r as isize);
+        let (j0, j1) = (bj as isize - r as isize, bj as isize + r as isize);
+        let mut look = |b: usize| {
+            if g.is_open(b) {
+                let c = g.centre_m(b);
+                let cand = (d2(c, p), b);
+                if better(cand, *any) {
+                    *any = cand;
                 }
-                if bound > any[k].0 && (bound > reach || bound > own[k].0) {
-                    break;
+                if cand.0 <= reach && better(cand, *own) && owns(xy, active, grid, c, k, cand.0) {
+                    *own = cand;
                 }
-                let (i0, i1) = (bi as isize - r as isize, bi as isize + r as isize);
-                let (j0, j1) = (bj as isize - r as isize, bj as isize + r as isize);
-                let mut look = |b: usize| {
-                    if g.is_open(b) {
-                        let c = g.centre_m(b);
-                        let cand = (d2(c, p), b);
-                        if better(cand, any[k]) {
-                            any[k] = cand;
-                        }
-                        if cand.0 <= reach && better(cand, own[k]) && owns(c, k, cand.0) {
-                            own[k] = cand;
-                        }
-                    }
-                };
-                let (ci0, ci1) = (i0.max(0) as usize, i1.min(g.nx as isize - 1) as usize);
-                for j in j0.max(0)..=j1.min(g.ny as isize - 1) {
-                    let row = j as usize * g.nx;
-                    // Whole first and last rows of the ring (within the grid), only its two ends
-                    // in between.
-                    if j == j0 || j == j1 {
-                        (ci0..=ci1).for_each(|i| look(row + i));
-                    } else {
-                        if i0 >= 0 {
-                            look(row + i0 as usize);
-                        }
-                        if (i1 as usize) < g.nx {
-                            look(row + i1 as usize);
-                        }
-                    }
+            }
+        };
+        let (ci0, ci1) = (i0.max(0) as usize, i1.min(g.nx as isize - 1) as usize);
+        for j in j0.max(0)..=j1.min(g.ny as isize - 1) {
+            let row = j as usize * g.nx;
+            // Whole first and last rows of the ring (within the grid), only its two ends
+            // in between.
+            if j == j0 || j == j1 {
+                (ci0..=ci1).for_each(|i| look(row + i));
+            } else {
+                if i0 >= 0 {
+                    look(row + i0 as usize);
+                }
+                if (i1 as usize) < g.nx {
+                    look(row + i1 as usize);
                 }
             }
         }
-    }
-    for k in 0..n {
-        let b = if own[k].1 != usize::MAX { own[k].1 } else { any[k].1 };
-        out[k] = (b != usize::MAX).then(|| open_map_cell_in_block(raster, b, xy[k]));
     }
 }
 
@@ -332,25 +388,49 @@ fn open_map_cell_in_block(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> [f6
     let (j0, j1) = (bj * g.k, ((bj + 1) * g.k).min(ny));
     let (mi0, mi1) = (i0 / mk, i1.div_ceil(mk).min(mnx));
     let (mj0, mj1) = (j0 / mk, j1.div_ceil(mk).min(mny));
+    let close_full = (open_below * (mk * mk) as f64).ceil() as u32;
     let mut best = (f64::INFINITY, g.centre_m(b));
+    let consider = |best: &mut (f64, [f64; 2]), c: [f64; 2]| {
+        let (dx, dy) = (c[0] - p[0], c[1] - p[1]);
+        let d2 = dx * dx + dy * dy;
+        if d2 < best.0 {
+            *best = (d2, c);
+        }
+    };
+    if g.k % mk == 0 && i1 - i0 == g.k && j1 - j0 == g.k && mi1 * mk <= nx && mj1 * mk <= ny {
+        // The usual block: whole map cells, all inside the raster; the same cells, order and
+        // values as the general loop below.
+        for mj in mj0..mj1 {
+            let cy = 0.5 * (mj * mk + (mj + 1) * mk) as f64 * h;
+            for (mi, &count) in (mi0..mi1).zip(&counts[mj * mnx + mi0..mj * mnx + mi1]) {
+                if count < close_full {
+                    consider(&mut best, [0.5 * (mi * mk + (mi + 1) * mk) as f64 * h, cy]);
+                }
+            }
+        }
+        return best.1;
+    }
     for mj in mj0..mj1 {
         // Raster cells of this map cell that lie inside the block (blocks need not align).
         let (rj0, rj1) = ((mj * mk).max(j0), ((mj + 1) * mk).min(j1));
+        if rj0 >= rj1 {
+            continue;
+        }
+        let height = ((mj + 1) * mk).min(ny) - mj * mk;
+        let row = &counts[mj * mnx..(mj + 1) * mnx];
         for mi in mi0..mi1 {
+            let width = ((mi + 1) * mk).min(nx) - mi * mk;
+            // Open while count < open_below · full, i.e. count < ⌈open_below · full⌉ (a whole
+            // count); most map cells of an open block are done, so this test comes first.
+            let close_at = if width == mk && height == mk { close_full } else { (open_below * (width * height) as f64).ceil() as u32 };
+            if row[mi] >= close_at {
+                continue;
+            }
             let (ri0, ri1) = ((mi * mk).max(i0), ((mi + 1) * mk).min(i1));
-            if ri0 >= ri1 || rj0 >= rj1 {
+            if ri0 >= ri1 {
                 continue;
             }
-            let full = (((mi + 1) * mk).min(nx) - mi * mk) * (((mj + 1) * mk).min(ny) - mj * mk);
-            if counts[mj * mnx + mi] as f64 >= open_below * full as f64 {
-                continue;
-            }
-            let c = [0.5 * (ri0 + ri1) as f64 * h, 0.5 * (rj0 + rj1) as f64 * h];
-            let (dx, dy) = (c[0] - p[0], c[1] - p[1]);
-            let d2 = dx * dx + dy * dy;
-            if d2 < best.0 {
-                best = (d2, c);
-            }
+            consider(&mut best, [0.5 * (ri0 + ri1) as f64 * h, 0.5 * (rj0 + rj1) as f64 * h]);
         }
     }
     best.1
@@ -445,9 +525,49 @@ mod tests {
             let grid = grid_of(&xy);
             for how in [Search::Auto, Search::List, Search::Rings] {
                 let mut out = vec![None; xy.len()];
-                search_into(&r, &xy, &active, &grid, &mut out, how);
+                search_into(&r, &xy, &active, &grid, &mut out, how, false);
                 proptest::prop_assert_eq!(&out, &want, "{:?}", how);
             }
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(300))]
+        /// The kept targets ([`crate::frontier_cache`]) equal the full scan at every step of
+        /// random walks: small moves (the kept block certified) and jumps, coverage growing
+        /// under the drones, drones switched off and on, and resets (blocks reopen).
+        #[test]
+        fn kept_targets_equal_full_scan_along_walks(seed in 0u64..1 << 40, n in 1usize..24, open_below in 0.3f64..1.0, partial in proptest::bool::ANY) {
+            let (w, h) = if partial { (37.5, 23.0) } else { (40.0, 20.0) };
+            let mut r = raster_with(open_below, w, h);
+            let mut rng = crate::rng::SimRng::seed_from_u64(seed);
+            let mut xy: Vec<[f64; 2]> = (0..n).map(|_| [rng.uniform_in(0.0, w), rng.uniform_in(0.0, h)]).collect();
+            let mut active = vec![true; n];
+            let mut certified = 0;
+            for step in 0..80u32 {
+                for p in xy.iter_mut() {
+                    let s = if rng.uniform_in(0.0, 1.0) < 0.05 { 8.0 } else { 0.3 };
+                    *p = [(p[0] + rng.uniform_in(-s, s)).clamp(0.0, w), (p[1] + rng.uniform_in(-s, s)).clamp(0.0, h)];
+                }
+                let k = (rng.uniform_in(0.0, n as f64) as usize).min(n - 1);
+                let l = rng.uniform_in(0.5, 4.0);
+                r.update(0, &Rect { x0: xy[k][0] - l, y0: xy[k][1] - l, x1: xy[k][0] + l, y1: xy[k][1] + l }, 0.5, step);
+                r.forget(0);
+                if rng.uniform_in(0.0, 1.0) < 0.05 {
+                    active[k] = !active[k];
+                }
+                if rng.uniform_in(0.0, 1.0) < 0.02 {
+                    r.reset();
+                }
+                let before: Vec<_> = r.frontier_cache().0.lock().unwrap().iter().map(|e| (e.epoch(), e.anchor_m())).collect();
+                let mut out = vec![None; n];
+                targets_into(&r, &xy, &active, &grid_of(&xy), &mut out);
+                let after: Vec<_> = r.frontier_cache().0.lock().unwrap().iter().map(|e| (e.epoch(), e.anchor_m())).collect();
+                certified += before.iter().zip(&after).filter(|(b, a)| b == a && b.0 != u64::MAX).count();
+                proptest::prop_assert_eq!(&out, &full_scan(&r, &xy, &active), "step {}", step);
+            }
+            // The walks are slow enough that kept blocks are certified.
+            proptest::prop_assert!(certified > 0);
         }
     }
 
@@ -517,7 +637,7 @@ mod tests {
         let reach = voronoi_reach2(g, &xy, &active, None, 4);
         assert!(reach > 0.0 && reach.is_finite());
         let mut out = [None; 5];
-        search_into(&r, &xy, &active, &grid_of(&xy), &mut out, Search::Rings);
+        search_into(&r, &xy, &active, &grid_of(&xy), &mut out, Search::Rings, false);
         assert_eq!(out.to_vec(), full_scan(&r, &xy, &active));
     }
 

@@ -26,6 +26,7 @@
 //! | [`quality`] | video quality model | SPEC §1 |
 //! | [`coverage`] | coverage raster (covered / best quality / first time), coverable mask | SPEC §1 |
 //! | [`frontier`] | frontier targets (nearest unfinished block per drone) for observations | — |
+//! | [`frontier_cache`] | each drone's target block kept while it is certified exact | — |
 //! | [`union_area`] | exact union-area oracle of axis-aligned squares | — |
 //! | [`spatial`] | bucket grid of drone positions for neighbour and pair queries | — |
 //! | [`overlap`] | pairwise overlap, stitchability, separation | (5) |
@@ -42,6 +43,7 @@ pub mod coverage;
 pub mod dynamics;
 pub mod error;
 pub mod frontier;
+pub mod frontier_cache;
 pub mod geofence;
 pub mod geometry;
 pub mod map;

@@ -107,9 +107,9 @@ pub struct World {
     air: Vec<[f64; 3]>,
 }
 
-/// Up to this many frontier blocks (the default 100 m area has 400) a prefetch asks for the
-/// whole block grid.
-const PREFETCH_BLOCKS_MAX: usize = 1024;
+/// Up to this many frontier blocks (the default 100 m area has 400) a prefetch asks for all
+/// their open bits (eight cache lines at most).
+const PREFETCH_BLOCKS_MAX: usize = 4096;
 
 impl World {
     /// Builds a world from a config (validated here once). The world needs [`World::reset`]
@@ -348,11 +348,11 @@ impl World {
             sim.raster.prefetch_footprint(&sim.footprints[k], o.patch_cells, o.patch_cell_m);
         }
         sim.raster.prefetch_patches();
-        // The frontier search reads the block grid around each drone; whole when it is small.
-        let b = sim.raster.blocks();
-        if b.counts.len() <= PREFETCH_BLOCKS_MAX {
-            crate::prefetch::slice(&b.counts);
-            crate::prefetch::slice(&b.close_at);
+        sim.raster.frontier_cache().prefetch();
+        // The frontier search reads the open-block bits around each drone; all when they are few.
+        let bits = sim.raster.blocks().open_bits();
+        if bits.len() <= PREFETCH_BLOCKS_MAX / 64 {
+            crate::prefetch::slice(bits);
         }
     }
 
