@@ -787,9 +787,8 @@ impl CoverageRaster {
         let columns = [(c.i0 > 0).then(|| c.i0 - 1), (c.i1 < nx).then_some(c.i1)];
         for i in columns.into_iter().flatten() {
             self.tiles.prefetch_range(CellRange { i0: i, i1: i + 1, j0: c.j0, j1: c.j1 });
-            for qj in c.j0 / qk..=(c.j1 - 1) / qk {
-                crate::prefetch::at(&self.quality[qj * qnx + i / qk]);
-            }
+            let (first, last) = ((c.j0 / qk) * qnx + i / qk, ((c.j1 - 1) / qk) * qnx + i / qk);
+            self.quality[first..=last].iter().step_by(qnx).for_each(crate::prefetch::at);
         }
         let rows = [(c.j0 > 0).then(|| c.j0 - 1), (c.j1 < ny).then_some(c.j1)];
         for j in rows.into_iter().flatten() {
@@ -802,10 +801,10 @@ impl CoverageRaster {
         let inv = 1.0 / self.map_cell_m();
         let cell = |v: f64, n: usize| ((v * inv).max(0.0) as usize).min(n);
         let (i0, i1) = (cell(cx - half, self.map_nx), cell(cx + half, self.map_nx - 1) + 1);
-        for j in cell(cy - half, self.map_ny)..cell(cy + half, self.map_ny - 1) + 1 {
-            if i0 < i1 {
-                crate::prefetch::slice(&self.map_counts[j * self.map_nx + i0..j * self.map_nx + i1]);
-            }
+        let (j0, j1) = (cell(cy - half, self.map_ny), cell(cy + half, self.map_ny - 1) + 1);
+        if i0 < i1 && j0 < j1 {
+            let rows = &self.map_counts[j0 * self.map_nx..(j1 - 1) * self.map_nx + i1];
+            rows.chunks(self.map_nx).for_each(|row| crate::prefetch::slice(&row[i0..i1]));
         }
     }
 

@@ -78,43 +78,70 @@ fn search_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], grid: 
     debug_assert!(active.len() == n && out.len() == n);
     let none = (f64::INFINITY, usize::MAX);
     let grid = (n > VORONOI_MAX_DRONES).then_some(grid);
-    let g = raster.blocks();
     let mut cache = if kept { raster.frontier_cache().0.try_lock().ok() } else { None };
-    crate::with_scratch(2 * n, none, |best| {
-        crate::with_scratch(n, false, |certified| {
-            let (own, any) = best.split_at_mut(n);
-            if let Some(entries) = cache.as_deref_mut() {
-                if entries.len() < n {
-                    entries.resize(n, FrontierEntry::NONE);
-                }
-                for k in (0..n).filter(|&k| active[k]) {
-                    let hit = entries[k].certified(g, xy[k], |c, d2k| owns(xy, active, grid, c, k, d2k), || voronoi_reach2(g, xy, active, grid, k));
-                    match hit {
-                        Some(Answer::Own(b)) => own[k] = b,
-                        Some(Answer::Any(b)) => any[k] = b,
-                        None => continue,
-                    }
-                    certified[k] = true;
-                }
-            }
-            if certified.iter().any(|&c| !c) {
-                search_with(raster, xy, active, grid, how, certified, own, any);
-            }
-            if let Some(entries) = cache.as_deref_mut() {
-                for k in (0..n).filter(|&k| !certified[k]) {
-                    entries[k] = match (active[k], own[k].1 != usize::MAX, any[k].1 != usize::MAX) {
-                        (true, true, _) => FrontierEntry::anchor(g, xy[k], own[k].0, true),
-                        (true, false, true) => FrontierEntry::anchor(g, xy[k], any[k].0, false),
-                        _ => FrontierEntry::NONE,
-                    };
-                }
-            }
-            for k in 0..n {
-                let b = if own[k].1 != usize::MAX { own[k].1 } else { any[k].1 };
-                out[k] = (b != usize::MAX).then(|| open_map_cell_in_block(raster, b, xy[k]));
-            }
+    crate::with_scratch(n, none, |own| {
+        crate::with_scratch(n, none, |any| {
+            crate::with_scratch(n, false, |certified| {
+                let scratch = Scratch { own, any, certified };
+                targets_with(raster, xy, active, grid, out, how, cache.as_deref_mut(), scratch)
+            })
         })
     })
+}
+
+/// Per-drone working memory of one [`search_into`]: (squared distance, block) of the nearest
+/// owned and the nearest open block, and whether a kept block was certified.
+struct Scratch<'a> {
+    own: &'a mut [(f64, usize)],
+    any: &'a mut [(f64, usize)],
+    certified: &'a mut [bool],
+}
+
+/// [`search_into`] with its scratch: the kept blocks certified first (`cache`), the rest
+/// searched and kept, then each drone's target cell.
+#[allow(clippy::too_many_arguments)]
+fn targets_with(
+    raster: &CoverageRaster,
+    xy: &[[f64; 2]],
+    active: &[bool],
+    grid: Option<&DroneGrid>,
+    out: &mut [Option<[f64; 2]>],
+    how: Search,
+    mut cache: Option<&mut Vec<FrontierEntry>>,
+    s: Scratch<'_>,
+) {
+    let (n, g) = (xy.len(), raster.blocks());
+    let Scratch { own, any, certified } = s;
+    if let Some(entries) = cache.as_mut() {
+        if entries.len() < n {
+            entries.resize(n, FrontierEntry::NONE);
+        }
+        for k in (0..n).filter(|&k| active[k]) {
+            let hit = entries[k].certified(g, xy[k], |c, d2k| owns(xy, active, grid, c, k, d2k), || voronoi_reach2(g, xy, active, grid, k));
+            match hit {
+                Some(Answer::Own(b)) => own[k] = b,
+                Some(Answer::Any(b)) => any[k] = b,
+                None => continue,
+            }
+            certified[k] = true;
+        }
+    }
+    if certified.iter().any(|&c| !c) {
+        search_with(raster, xy, active, grid, how, certified, own, any);
+    }
+    if let Some(entries) = cache.as_mut() {
+        for k in (0..n).filter(|&k| !certified[k]) {
+            entries[k] = match (active[k], own[k].1 != usize::MAX, any[k].1 != usize::MAX) {
+                (true, true, _) => FrontierEntry::anchor(g, xy[k], own[k].0, true),
+                (true, false, true) => FrontierEntry::anchor(g, xy[k], any[k].0, false),
+                _ => FrontierEntry::NONE,
+            };
+        }
+    }
+    for k in 0..n {
+        let b = if own[k].1 != usize::MAX { own[k].1 } else { any[k].1 };
+        out[k] = (b != usize::MAX).then(|| open_map_cell_in_block(raster, b, xy[k]));
+    }
 }
 
 #[inline]
@@ -397,7 +424,7 @@ fn open_map_cell_in_block(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> [f6
             *best = (d2, c);
         }
     };
-    if g.k % mk == 0 && i1 - i0 == g.k && j1 - j0 == g.k && mi1 * mk <= nx && mj1 * mk <= ny {
+    if g.k.is_multiple_of(mk) && i1 - i0 == g.k && j1 - j0 == g.k && mi1 * mk <= nx && mj1 * mk <= ny {
         // The usual block: whole map cells, all inside the raster; the same cells, order and
         // values as the general loop below.
         for mj in mj0..mj1 {
@@ -417,13 +444,12 @@ fn open_map_cell_in_block(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> [f6
             continue;
         }
         let height = ((mj + 1) * mk).min(ny) - mj * mk;
-        let row = &counts[mj * mnx..(mj + 1) * mnx];
-        for mi in mi0..mi1 {
+        for (mi, &count) in (mi0..mi1).zip(&counts[mj * mnx + mi0..mj * mnx + mi1]) {
             let width = ((mi + 1) * mk).min(nx) - mi * mk;
             // Open while count < open_below · full, i.e. count < ⌈open_below · full⌉ (a whole
             // count); most map cells of an open block are done, so this test comes first.
             let close_at = if width == mk && height == mk { close_full } else { (open_below * (width * height) as f64).ceil() as u32 };
-            if row[mi] >= close_at {
+            if count >= close_at {
                 continue;
             }
             let (ri0, ri1) = ((mi * mk).max(i0), ((mi + 1) * mk).min(i1));

@@ -67,16 +67,32 @@ pub use config::ScenarioConfig;
 pub use error::{Error, Result};
 pub use world::World;
 
-/// Runs `f` on a scratch slice of `n` copies of `fill`: on the stack for up to 16 elements (the
-/// usual swarm sizes), on the heap beyond. Per-step buffers sized for the 256-drone maximum
-/// cost a few kB of stores on every call.
+/// Runs `f` on a scratch slice of `n` copies of `fill`: on the stack up to [`SCRATCH_STACK_MAX`]
+/// elements (every swarm size), on the heap beyond, so a step allocates nothing. Only the `n`
+/// elements asked for are written: buffers sized for the 256-drone maximum cost a few kB of
+/// stores on every call when filled whole.
 #[inline]
 pub(crate) fn with_scratch<T: Copy, R>(n: usize, fill: T, f: impl FnOnce(&mut [T]) -> R) -> R {
     if n <= 16 {
         let mut a = [fill; 16];
         f(&mut a[..n])
+    } else if n <= SCRATCH_STACK_MAX {
+        let mut a = std::mem::MaybeUninit::<[T; SCRATCH_STACK_MAX]>::uninit();
+        let p = a.as_mut_ptr() as *mut T;
+        // SAFETY: `p` points to room for SCRATCH_STACK_MAX ≥ n values of T, of which the first n
+        // are written before the slice over them is made; T is Copy, so nothing needs dropping.
+        let s = unsafe {
+            for i in 0..n {
+                p.add(i).write(fill);
+            }
+            std::slice::from_raw_parts_mut(p, n)
+        };
+        f(s)
     } else {
         let mut v = vec![fill; n];
         f(&mut v)
     }
 }
+
+/// Most elements [`with_scratch`] keeps on the stack: the largest swarm (256 drones).
+pub(crate) const SCRATCH_STACK_MAX: usize = 256;

@@ -44,6 +44,18 @@ pub struct SwarmGeometry {
     pub max_overlap: Vec<f64>,
     /// Mean over drones of `max_overlap`.
     pub mean_neighbour_overlap: f64,
+    /// The union-find's parents, kept so a step allocates nothing.
+    parent: Scratch,
+}
+
+/// Working memory of [`analyze_with`]: not part of the geometry (equal whatever it holds).
+#[derive(Clone, Debug, Default)]
+struct Scratch(Vec<usize>);
+
+impl PartialEq for Scratch {
+    fn eq(&self, _: &Scratch) -> bool {
+        true
+    }
 }
 
 /// Computes [`SwarmGeometry`] for positions `xy` and footprints `rects` (same order).
@@ -76,11 +88,13 @@ pub fn analyze_with(xy: &[[f64; 2]], rects: &[Rect], r_safe_m: f64, grid: Option
     g.unsafe_pairs = 0;
     let d_safe2 = 4.0 * r_safe_m * r_safe_m;
     // Union-find over the overlap edges for connectivity.
-    let mut parent: Vec<usize> = (0..n).collect();
+    let mut parent = std::mem::take(&mut g.parent.0);
+    parent.clear();
+    parent.extend(0..n);
     let mut components = n;
     if let Some(dg) = grid.filter(|_| n >= GRID_MIN_DRONES) {
         (0..n).for_each(|i| g.overlap[i * n + i] = 1.0);
-        let mut pair = |i: usize, j: usize, parent: &mut Vec<usize>| {
+        let mut pair = |i: usize, j: usize, parent: &mut [usize]| {
             let f = overlap_fraction(&rects[i], &rects[j]);
             g.overlap[i * n + j] = f;
             g.overlap[j * n + i] = f;
@@ -112,6 +126,7 @@ pub fn analyze_with(xy: &[[f64; 2]], rects: &[Rect], r_safe_m: f64, grid: Option
     } else {
         pair_loop(xy, rects, d_safe2, g, &mut parent, &mut components);
     }
+    g.parent.0 = parent;
     g.stitchable = components <= 1;
     g.mean_neighbour_overlap = if n > 1 { g.max_overlap.iter().sum::<f64>() / n as f64 } else { 0.0 };
 }

@@ -169,17 +169,25 @@ impl TileGrid {
     }
 
     /// Asks the cache for the tiles meeting `r` ahead of a pass over them: the misses of a
-    /// cold strip (one per 8 rows) then overlap instead of coming one at a time.
+    /// cold strip (one per 8 rows) then overlap instead of coming one at a time. Chunk by chunk,
+    /// where a row of tiles is contiguous (one prefetch per cache line, not per tile) and the
+    /// next row lies a fixed stride on.
     #[inline]
     pub fn prefetch_range(&self, r: CellRange) {
         let (i1, j1) = (r.i1.min(self.nx), r.j1.min(self.ny));
         if r.i0 >= i1 || r.j0 >= j1 {
             return;
         }
-        let (ti0, ti1) = (r.i0 / SIDE, (i1 - 1) / SIDE);
-        for tj in r.j0 / SIDE..=(j1 - 1) / SIDE {
-            for ti in ti0..=ti1 {
-                crate::prefetch::at(&self.tiles[self.index(ti, tj)]);
+        let (ti0, ti1, tj0, tj1) = (r.i0 / SIDE, (i1 - 1) / SIDE, r.j0 / SIDE, (j1 - 1) / SIDE);
+        for cj in tj0 / CHUNK..=tj1 / CHUNK {
+            let (a, b) = (tj0.max(cj * CHUNK), tj1.min(cj * CHUNK + CHUNK - 1));
+            for ci in ti0 / CHUNK..=ti1 / CHUNK {
+                let (c, d) = (ti0.max(ci * CHUNK), ti1.min(ci * CHUNK + CHUNK - 1));
+                let (first, stride, run) = (self.index(c, a), (self.tnx - ci * CHUNK).min(CHUNK), d - c + 1);
+                for row in 0..=b - a {
+                    let s = first + row * stride;
+                    crate::prefetch::slice(&self.tiles[s..s + run]);
+                }
             }
         }
     }
