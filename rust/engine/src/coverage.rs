@@ -401,7 +401,7 @@ impl CoverageRaster {
         let q = std::mem::size_of::<QCell>() * self.quality.len() + 4 * (self.q_col.len() + self.map_col.len());
         let m = 4 * (self.map_counts.len() + self.map_first_step.len());
         let b = 4 * (self.blocks.counts.len() * 5 + self.blocks.col.len()) + 8 * self.blocks.open_bits.len();
-        let p = self.patch_cache.heap_bytes() + self.frontier_cache.heap_bytes() + std::mem::size_of::<CellRange>() * self.map_dirty.capacity();
+        let p = self.patch_cache.heap_bytes(|e| 4 * e.values.capacity()) + self.frontier_cache.heap_bytes(|_| 0) + std::mem::size_of::<CellRange>() * self.map_dirty.capacity();
         w + q + m + b + p + self.blocked.as_ref().map_or(0, |_| (self.nx * self.ny).div_ceil(8))
     }
 
@@ -698,7 +698,7 @@ impl CoverageRaster {
     /// Asks the cache for every drone's cached observation patch (see
     /// [`CoverageRaster::patch_into_cached`]); changes nothing.
     pub fn prefetch_patches(&self) {
-        self.patch_cache.prefetch();
+        self.patch_cache.prefetch(|e| crate::prefetch::slice(&e.values));
     }
 
     /// The map counts changed everywhere (a reset, a loaded state): no cached patch is current.
@@ -834,7 +834,7 @@ impl CoverageRaster {
             return self.patch_into(cx, cy, p, cell_m, out);
         }
         let g = self.patch_geom::<CACHED_PATCH_MAX>(cx, cy, p, cell_m);
-        let Ok(mut cache) = self.patch_cache.0.try_lock() else {
+        let Some(mut cache) = self.patch_cache.try_entries() else {
             return self.patch_fill(&g, out);
         };
         if cache.len() < self.prev.len() {

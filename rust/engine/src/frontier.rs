@@ -78,15 +78,25 @@ fn search_into(raster: &CoverageRaster, xy: &[[f64; 2]], active: &[bool], grid: 
     debug_assert!(active.len() == n && out.len() == n);
     let none = (f64::INFINITY, usize::MAX);
     let grid = (n > VORONOI_MAX_DRONES).then_some(grid);
-    let mut cache = if kept { raster.frontier_cache().0.try_lock().ok() } else { None };
+    let mut cache = if kept { raster.frontier_cache().try_entries() } else { None };
     crate::with_scratch(n, none, |own| {
         crate::with_scratch(n, none, |any| {
             crate::with_scratch(n, false, |certified| {
-                let scratch = Scratch { own, any, certified };
-                targets_with(raster, xy, active, grid, out, how, cache.as_deref_mut(), scratch)
+                let q = Query { raster, xy, active, grid };
+                targets_with(&q, out, how, cache.as_deref_mut(), Scratch { own, any, certified })
             })
         })
     })
+}
+
+/// What one [`search_into`] reads: the raster and the drones (`grid` above
+/// [`VORONOI_MAX_DRONES`]).
+#[derive(Clone, Copy)]
+struct Query<'a> {
+    raster: &'a CoverageRaster,
+    xy: &'a [[f64; 2]],
+    active: &'a [bool],
+    grid: Option<&'a DroneGrid>,
 }
 
 /// Per-drone working memory of one [`search_into`]: (squared distance, block) of the nearest
@@ -99,17 +109,8 @@ struct Scratch<'a> {
 
 /// [`search_into`] with its scratch: the kept blocks certified first (`cache`), the rest
 /// searched and kept, then each drone's target cell.
-#[allow(clippy::too_many_arguments)]
-fn targets_with(
-    raster: &CoverageRaster,
-    xy: &[[f64; 2]],
-    active: &[bool],
-    grid: Option<&DroneGrid>,
-    out: &mut [Option<[f64; 2]>],
-    how: Search,
-    mut cache: Option<&mut Vec<FrontierEntry>>,
-    s: Scratch<'_>,
-) {
+fn targets_with(q: &Query<'_>, out: &mut [Option<[f64; 2]>], how: Search, mut cache: Option<&mut Vec<FrontierEntry>>, s: Scratch<'_>) {
+    let Query { raster, xy, active, grid } = *q;
     let (n, g) = (xy.len(), raster.blocks());
     let Scratch { own, any, certified } = s;
     if let Some(entries) = cache.as_mut() {
@@ -127,7 +128,7 @@ fn targets_with(
         }
     }
     if certified.iter().any(|&c| !c) {
-        search_with(raster, xy, active, grid, how, certified, own, any);
+        search_with(q, how, certified, own, any);
     }
     if let Some(entries) = cache.as_mut() {
         for k in (0..n).filter(|&k| !certified[k]) {
@@ -180,17 +181,8 @@ fn owns(xy: &[[f64; 2]], active: &[bool], grid: Option<&DroneGrid>, c: [f64; 2],
 /// (squared distance, block) scratch: the nearest owned and the nearest open block. A certified
 /// drone already holds its answer (in `own`, or in `any` when it owns no open block), which no
 /// scan changes.
-#[allow(clippy::too_many_arguments)]
-fn search_with(
-    raster: &CoverageRaster,
-    xy: &[[f64; 2]],
-    active: &[bool],
-    grid: Option<&DroneGrid>,
-    how: Search,
-    certified: &[bool],
-    own: &mut [(f64, usize)],
-    any: &mut [(f64, usize)],
-) {
+fn search_with(q: &Query<'_>, how: Search, certified: &[bool], own: &mut [(f64, usize)], any: &mut [(f64, usize)]) {
+    let Query { raster, xy, active, grid } = *q;
     let n = xy.len();
     let g = raster.blocks();
     let list = match how {
@@ -585,10 +577,10 @@ mod tests {
                 if rng.uniform_in(0.0, 1.0) < 0.02 {
                     r.reset();
                 }
-                let before: Vec<_> = r.frontier_cache().0.lock().unwrap().iter().map(|e| (e.epoch(), e.anchor_m())).collect();
+                let before: Vec<_> = r.frontier_cache().try_entries().unwrap().iter().map(|e| (e.epoch(), e.anchor_m())).collect();
                 let mut out = vec![None; n];
                 targets_into(&r, &xy, &active, &grid_of(&xy), &mut out);
-                let after: Vec<_> = r.frontier_cache().0.lock().unwrap().iter().map(|e| (e.epoch(), e.anchor_m())).collect();
+                let after: Vec<_> = r.frontier_cache().try_entries().unwrap().iter().map(|e| (e.epoch(), e.anchor_m())).collect();
                 certified += before.iter().zip(&after).filter(|(b, a)| b == a && b.0 != u64::MAX).count();
                 proptest::prop_assert_eq!(&out, &full_scan(&r, &xy, &active), "step {}", step);
             }

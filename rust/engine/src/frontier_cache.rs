@@ -19,10 +19,8 @@
 //! ring search uses) lies inside the disc, so no block outside can be its own either.
 //!
 //! The block grid's epoch changes whenever blocks may reopen (a reset, a loaded state, a new
-//! blocked mask); an entry of another epoch is stale. Like the patch cache it sits behind a
-//! `Mutex` taken only with `try_lock` (a failed lock searches), and a clone starts empty.
-
-use std::sync::Mutex;
+//! blocked mask); an entry of another epoch is stale. The entries are kept as
+//! [`crate::per_drone::PerDrone`] (a failed lock searches; a clone starts empty).
 
 use crate::coverage::BlockGrid;
 
@@ -166,26 +164,4 @@ fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
 }
 
 /// Per-drone kept targets of one raster.
-#[derive(Debug, Default)]
-pub struct FrontierCache(pub Mutex<Vec<FrontierEntry>>);
-
-impl Clone for FrontierCache {
-    /// An empty cache: a clone's first targets are searched.
-    fn clone(&self) -> Self {
-        FrontierCache::default()
-    }
-}
-
-impl FrontierCache {
-    /// Asks the cache for the entries the next observation reads first; changes nothing.
-    pub fn prefetch(&self) {
-        if let Ok(c) = self.0.try_lock() {
-            crate::prefetch::slice(&c);
-        }
-    }
-
-    /// Bytes the entries hold.
-    pub fn heap_bytes(&self) -> usize {
-        self.0.try_lock().map_or(0, |c| std::mem::size_of::<FrontierEntry>() * c.capacity())
-    }
-}
+pub type FrontierCache = crate::per_drone::PerDrone<FrontierEntry>;

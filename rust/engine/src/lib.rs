@@ -27,6 +27,7 @@
 //! | [`coverage`] | coverage raster (covered / best quality / first time), coverable mask | SPEC §1 |
 //! | [`frontier`] | frontier targets (nearest unfinished block per drone) for observations | — |
 //! | [`frontier_cache`] | each drone's target block kept while it is certified exact | — |
+//! | [`per_drone`] | state kept per drone between observations (patch, frontier target) | — |
 //! | [`union_area`] | exact union-area oracle of axis-aligned squares | — |
 //! | [`spatial`] | bucket grid of drone positions for neighbour and pair queries | — |
 //! | [`overlap`] | pairwise overlap, stitchability, separation | (5) |
@@ -50,6 +51,7 @@ pub mod map;
 pub mod metrics;
 pub mod overlap;
 pub mod patch_cache;
+pub mod per_drone;
 pub mod prefetch;
 pub mod quality;
 pub mod rng;

@@ -11,11 +11,8 @@
 //! the patch cells over those ranges, from the same sums and the same reciprocals as a full
 //! patch, so its values are the full patch's bit for bit.
 //!
-//! The cache sits behind a `Mutex` because observations take the raster by shared reference;
-//! it is only ever taken with `try_lock` (uncontended: one thread steps one world), and a
-//! failed lock computes the patch in full. A cloned raster starts with an empty cache.
-
-use std::sync::Mutex;
+//! The entries are kept as [`crate::per_drone::PerDrone`] (a failed lock computes the patch in
+//! full; a cloned raster starts with an empty cache).
 
 /// Largest patch side kept in the cache; larger patches are computed in full every time.
 pub const CACHED_PATCH_MAX: usize = 16;
@@ -71,30 +68,4 @@ impl Default for PatchEntry {
 }
 
 /// Per-drone patches of one raster.
-#[derive(Debug, Default)]
-pub struct PatchCache(pub Mutex<Vec<PatchEntry>>);
-
-impl Clone for PatchCache {
-    /// An empty cache: a clone's first patches are computed in full.
-    fn clone(&self) -> Self {
-        PatchCache::default()
-    }
-}
-
-impl PatchCache {
-    /// Asks the cache for every drone's entry (its geometry and values), which the next
-    /// observations read first; changes nothing.
-    pub fn prefetch(&self) {
-        if let Ok(c) = self.0.try_lock() {
-            crate::prefetch::slice(&c);
-            for e in c.iter() {
-                crate::prefetch::slice(&e.values);
-            }
-        }
-    }
-
-    /// Bytes the cached patches hold.
-    pub fn heap_bytes(&self) -> usize {
-        self.0.try_lock().map_or(0, |c| c.iter().map(|e| std::mem::size_of::<PatchEntry>() + 4 * e.values.capacity()).sum())
-    }
-}
+pub type PatchCache = crate::per_drone::PerDrone<PatchEntry>;

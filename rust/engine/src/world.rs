@@ -348,7 +348,7 @@ impl World {
             sim.raster.prefetch_footprint(&sim.footprints[k], o.patch_cells, o.patch_cell_m);
         }
         sim.raster.prefetch_patches();
-        sim.raster.frontier_cache().prefetch();
+        sim.raster.frontier_cache().prefetch(|_| ());
         // The frontier search reads the open-block bits around each drone; all when they are few.
         let bits = sim.raster.blocks().open_bits();
         if bits.len() <= PREFETCH_BLOCKS_MAX / 64 {
