@@ -36,7 +36,7 @@
 
 use crate::coverage::CoverageRaster;
 use crate::frontier_cache::{Answer, FrontierEntry};
-use crate::spatial::DroneGrid;
+use crate::spatial::{dist2, DroneGrid};
 
 /// Below this many (open block, drone) pairs the open-block list is scanned directly.
 const LIST_SCAN_MAX_PAIRS: usize = 512;
@@ -145,14 +145,9 @@ fn targets_with(q: &Query<'_>, out: &mut [Option<[f64; 2]>], how: Search, mut ca
     }
 }
 
-#[inline]
-fn d2(c: [f64; 2], p: [f64; 2]) -> f64 {
-    (c[0] - p[0]) * (c[0] - p[0]) + (c[1] - p[1]) * (c[1] - p[1])
-}
-
 /// (squared distance, block) pairs compare lexicographically: ties go to the lower block.
 #[inline]
-fn better(a: (f64, usize), b: (f64, usize)) -> bool {
+pub(crate) fn better(a: (f64, usize), b: (f64, usize)) -> bool {
     a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
 }
 
@@ -160,7 +155,7 @@ fn better(a: (f64, usize), b: (f64, usize)) -> bool {
 fn owner(xy: &[[f64; 2]], active: &[bool], c: [f64; 2]) -> usize {
     let mut best = (f64::INFINITY, usize::MAX);
     for k in (0..xy.len()).filter(|&k| active[k]) {
-        let d = d2(c, xy[k]);
+        let d = dist2(c, xy[k]);
         if d < best.0 {
             best = (d, k);
         }
@@ -196,7 +191,7 @@ fn search_with(q: &Query<'_>, how: Search, certified: &[bool], own: &mut [(f64, 
             let c = g.centre_m(b);
             let mut o = (f64::INFINITY, usize::MAX);
             for k in 0..n {
-                let cand = (d2(c, xy[k]), b);
+                let cand = (dist2(c, xy[k]), b);
                 if better(cand, any[k]) {
                     any[k] = cand;
                 }
@@ -241,7 +236,7 @@ fn ring_search(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[bool],
         let mut look = |b: usize| {
             if g.is_open(b) {
                 let c = g.centre_m(b);
-                let cand = (d2(c, p), b);
+                let cand = (dist2(c, p), b);
                 if better(cand, *any) {
                     *any = cand;
                 }
@@ -382,13 +377,12 @@ fn voronoi_reach2_of(g: &crate::coverage::BlockGrid, xy: &[[f64; 2]], active: &[
 /// episode, when few blocks are open.
 pub fn nearest_open_target(raster: &CoverageRaster, p: [f64; 2], skip: &[usize]) -> Option<[f64; 2]> {
     let g = raster.blocks();
-    let d2 = |c: [f64; 2]| (c[0] - p[0]) * (c[0] - p[0]) + (c[1] - p[1]) * (c[1] - p[1]);
     let best = g
         .open
         .iter()
         .map(|&b| b as usize)
         .filter(|b| !skip.contains(b))
-        .map(|b| (d2(g.centre_m(b)), b))
+        .map(|b| (dist2(g.centre_m(b), p), b))
         .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))?;
     Some(open_map_cell_in_block(raster, best.1, p))
 }
@@ -410,8 +404,7 @@ fn open_map_cell_in_block(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> [f6
     let close_full = (open_below * (mk * mk) as f64).ceil() as u32;
     let mut best = (f64::INFINITY, g.centre_m(b));
     let consider = |best: &mut (f64, [f64; 2]), c: [f64; 2]| {
-        let (dx, dy) = (c[0] - p[0], c[1] - p[1]);
-        let d2 = dx * dx + dy * dy;
+        let d2 = dist2(c, p);
         if d2 < best.0 {
             *best = (d2, c);
         }

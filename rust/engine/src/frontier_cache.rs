@@ -23,6 +23,8 @@
 //! [`crate::per_drone::PerDrone`] (a failed lock searches; a clone starts empty).
 
 use crate::coverage::BlockGrid;
+use crate::frontier::better;
+use crate::spatial::dist2;
 
 /// Most candidate blocks an entry keeps; a drone with more open blocks in its disc is
 /// searched at every observation.
@@ -108,7 +110,6 @@ impl FrontierEntry {
         if self.epoch != g.epoch() {
             return None;
         }
-        let better = |a: (f64, usize), b: (f64, usize)| a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
         let moved = dist2(p, self.anchor_m).sqrt();
         // Distances here are below ~1e4 m, their rounding below 1e-11 m.
         let margin = 1e-9 * (1.0 + self.radius_m);
@@ -156,11 +157,6 @@ impl FrontierEntry {
 pub enum Answer {
     Own((f64, usize)),
     Any((f64, usize)),
-}
-
-#[inline]
-fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
-    (a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1])
 }
 
 /// Per-drone kept targets of one raster.
