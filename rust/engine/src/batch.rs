@@ -355,7 +355,7 @@ fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: St
         // The next environment's cells are cold (each is visited once per step): ask for them
         // now, so their misses overlap this environment's work.
         if let Some(next) = worlds.get(e + 1) {
-            next.prefetch_step();
+            next.prefetch_step(&actions[(e + 1) * n * 3..(e + 2) * n * 3]);
         }
         // The one after it: its own fields (positions, footprints, the raster's header), which
         // the next env's prefetch reads.

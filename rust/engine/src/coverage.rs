@@ -25,7 +25,7 @@
 use crate::geometry::{Area, Rect};
 use crate::map::mask::CellBits;
 use crate::frontier_cache::FrontierCache;
-use crate::patch_cache::{PatchCache, PatchGeom, CACHED_PATCH_MAX, DIRTY_SCAN_MAX, OUTSIDE};
+use crate::patch_cache::{Stable, PatchCache, PatchGeom, CACHED_PATCH_MAX, DIRTY_SCAN_MAX, OUTSIDE};
 use crate::tiles::{Plane, TileGrid, SIDE};
 
 /// Best quality [`CoverageRaster::best_quality`] reports for a cell that is not coverable (a
@@ -90,15 +90,36 @@ fn minus(a: CellRange, b: CellRange) -> [CellRange; 4] {
 /// both read the same cells.
 #[inline]
 fn map_span(a: f64, b: f64, c: f64, inv_mh: f64, n: usize) -> (usize, usize) {
-    let lo = ((a * inv_mh - 0.5).ceil().max(0.0) as usize).min(n);
-    let f = (b * inv_mh - 0.5).floor();
-    let hi = if f < 0.0 { 0 } else { ((f as usize) + 1).min(n) };
+    let (lo, hi) = map_centres(a, b, inv_mh, n);
     if lo < hi {
         (lo, hi)
     } else {
-        let i = ((c * inv_mh) as usize).min(n - 1);
-        (i, i + 1)
+        map_cell_holding(c, inv_mh, n)
     }
+}
+
+/// The index range [lo, hi) of the cells whose centres lie in [a, b] (empty: lo ≥ hi).
+#[inline]
+fn map_centres(a: f64, b: f64, inv_mh: f64, n: usize) -> (usize, usize) {
+    let lo = ((a * inv_mh - 0.5).ceil().max(0.0) as usize).min(n);
+    let f = (b * inv_mh - 0.5).floor();
+    (lo, if f < 0.0 { 0 } else { ((f as usize) + 1).min(n) })
+}
+
+/// The one cell holding `c` (a point inside the map), as a range.
+#[inline]
+fn map_cell_holding(c: f64, inv_mh: f64, n: usize) -> (usize, usize) {
+    let i = ((c * inv_mh) as usize).min(n - 1);
+    (i, i + 1)
+}
+
+/// How far (metres) the centre may move before `v` — a value that moves by `per_m` per metre
+/// of it, and that a floor, a ceiling or a truncation reads — reaches an integer, less a margin
+/// for the rounding of the two evaluations; 0 on an integer. Used for [`Stable`].
+#[inline]
+fn stable_m(v: f64, per_m: f64) -> f64 {
+    let frac = v - v.floor();
+    (frac.min(1.0 - frac) - 1e-9 * (1.0 + v.abs())) / per_m
 }
 
 /// What one footprint update changed.
@@ -573,6 +594,12 @@ impl CoverageRaster {
         CellRange { i0: lo(r.x0, self.nx), i1: hi(r.x1, self.nx), j0: lo(r.y0, self.ny), j1: hi(r.y1, self.ny) }
     }
 
+    /// The map cells holding at least one cell of `r` (non-empty).
+    fn map_range(&self, r: CellRange) -> CellRange {
+        let k = self.map_k;
+        CellRange { i0: self.map_col[r.i0] as usize, i1: self.map_col[r.i1 - 1] as usize + 1, j0: r.j0 / k, j1: (r.j1 - 1) / k + 1 }
+    }
+
     /// The quality cells holding at least one cell of `r`.
     fn q_range(&self, r: CellRange) -> CellRange {
         if r.is_empty() {
@@ -688,9 +715,8 @@ impl CoverageRaster {
         self.seen_again_cells += again;
         self.tiles = tiles;
         if d.new_cells > new_before {
-            let k = self.map_k;
-            let (i0, i1) = (self.map_col[r.i0] as usize, self.map_col[r.i1 - 1] as usize + 1);
-            self.map_dirty.push(CellRange { i0, i1, j0: r.j0 / k, j1: (r.j1 - 1) / k + 1 });
+            let m = self.map_range(r);
+            self.map_dirty.push(m);
             self.map_change += 1;
         }
     }
@@ -770,38 +796,41 @@ impl CoverageRaster {
         Some(s as f64 / ((self.map_k * self.map_k) as f64 * ((i1 - i0) * (j1 - j0)) as f64))
     }
 
-    /// Asks the cache for what the next step of a drone with footprint `r` will read: the tiles
-    /// and quality cells of the footprint's border rows and columns (its new strip lies there,
-    /// whichever way it moves) and the map rows of a `p × p` patch of `cell_m` cells around its
-    /// centre (a cached patch reads few of them, but a full recompute reads all, and dropping
-    /// them measured slower). Called for the next environment of a batch while this one steps;
-    /// a hint only (prefetching only the borders the actions move toward measured no faster).
-    pub fn prefetch_footprint(&self, r: &Rect, p: usize, cell_m: f64) {
-        let c = self.cell_range(r);
-        if c.is_empty() {
-            return;
+    /// Asks the cache for what the update of a drone whose footprint goes from `now` to `next`
+    /// will read: the tiles, quality cells and map cells of the cells `next` adds (all of
+    /// `next` when the two do not meet). `next` is a prediction (the batch's, from the action);
+    /// a wrong one costs only misses. Called for the next environment of a batch while this one
+    /// steps. (Asking for all four borders of `now` instead, whichever way it moves, counted 7 %
+    /// more instructions per agent-step and measured no faster at any M.)
+    pub fn prefetch_update(&self, now: &Rect, next: &Rect) {
+        let (a, b) = (self.cell_range(now), self.cell_range(next));
+        let inter = b.intersect(&a);
+        let pieces = if inter.is_empty() { [b, CellRange::default(), CellRange::default(), CellRange::default()] } else { minus(b, inter) };
+        for piece in pieces.into_iter().filter(|c| !c.is_empty()) {
+            self.tiles.prefetch_range(piece);
+            let q = self.q_range(piece);
+            for j in q.j0..q.j1 {
+                crate::prefetch::slice(&self.quality[j * self.q_nx + q.i0..j * self.q_nx + q.i1]);
+            }
+            let m = self.map_range(piece);
+            for j in m.j0..m.j1 {
+                let row = j * self.map_nx + m.i0..j * self.map_nx + m.i1;
+                crate::prefetch::slice(&self.map_counts[row.clone()]);
+                crate::prefetch::slice(&self.map_first_step[row]);
+            }
         }
-        // The column left of it, the one right of it, the row below and the row above (a step
-        // moves a footprint by at most a cell at the default u_max·T_s).
-        let (nx, ny, qk, qnx) = (self.nx, self.ny, self.q_k, self.q_nx);
-        let columns = [(c.i0 > 0).then(|| c.i0 - 1), (c.i1 < nx).then_some(c.i1)];
-        for i in columns.into_iter().flatten() {
-            self.tiles.prefetch_range(CellRange { i0: i, i1: i + 1, j0: c.j0, j1: c.j1 });
-            let (first, last) = ((c.j0 / qk) * qnx + i / qk, ((c.j1 - 1) / qk) * qnx + i / qk);
-            self.quality[first..=last].iter().step_by(qnx).for_each(crate::prefetch::at);
-        }
-        let rows = [(c.j0 > 0).then(|| c.j0 - 1), (c.j1 < ny).then_some(c.j1)];
-        for j in rows.into_iter().flatten() {
-            self.tiles.prefetch_range(CellRange { i0: c.i0, i1: c.i1, j0: j, j1: j + 1 });
-            let q = (j / qk) * qnx;
-            crate::prefetch::slice(&self.quality[q + c.i0 / qk..=q + (c.i1 - 1) / qk]);
-        }
-        let half = 0.5 * p as f64 * cell_m;
-        let (cx, cy) = (0.5 * (r.x0 + r.x1), 0.5 * (r.y0 + r.y1));
+    }
+
+    /// Asks the cache for the map rows a `p × p` patch of `cell_m` cells centred on `(cx, cy)`
+    /// reads in full (a cached patch reads them when it moves onto other map cells, the
+    /// frontier search when its target block lies under the patch; asking only on a predicted
+    /// move measured slower).
+    pub fn prefetch_patch_rows(&self, cx: f64, cy: f64, p: usize, cell_m: f64) {
         let inv = 1.0 / self.map_cell_m();
+        let extent = 0.5 * p as f64 * cell_m;
         let cell = |v: f64, n: usize| ((v * inv).max(0.0) as usize).min(n);
-        let (i0, i1) = (cell(cx - half, self.map_nx), cell(cx + half, self.map_nx - 1) + 1);
-        let (j0, j1) = (cell(cy - half, self.map_ny), cell(cy + half, self.map_ny - 1) + 1);
+        let (i0, i1) = (cell(cx - extent, self.map_nx), cell(cx + extent, self.map_nx - 1) + 1);
+        let (j0, j1) = (cell(cy - extent, self.map_ny), cell(cy + extent, self.map_ny - 1) + 1);
         if i0 < i1 && j0 < j1 {
             let rows = &self.map_counts[j0 * self.map_nx..(j1 - 1) * self.map_nx + i1];
             rows.chunks(self.map_nx).for_each(|row| crate::prefetch::slice(&row[i0..i1]));
@@ -819,28 +848,34 @@ impl CoverageRaster {
         // Scratch arrays sized for the patch: zeroing 64-entry ones costs more than the default
         // 11 × 11 patch itself.
         if p <= 16 {
-            self.patch_fill(&self.patch_geom::<16>(cx, cy, p, cell_m), out)
+            self.patch_fill(&self.patch_geom::<16>(cx, cy, p, cell_m).0, out)
         } else {
-            self.patch_fill(&self.patch_geom::<64>(cx, cy, p, cell_m), out)
+            self.patch_fill(&self.patch_geom::<64>(cx, cy, p, cell_m).0, out)
         }
     }
 
     /// [`CoverageRaster::patch_into`] for drone `drone`, through its cached patch
     /// ([`crate::patch_cache`]): the same values bit for bit; when the patch reads the same map
     /// cells as at the drone's last observation, only the patch cells over map cells changed
-    /// since are recomputed.
+    /// since are recomputed. The geometry itself is recomputed only once the centre leaves the
+    /// entry's [`Stable`] box around the centre it was computed at.
     pub fn patch_into_cached(&self, drone: usize, cx: f64, cy: f64, p: usize, cell_m: f64, out: &mut [f32]) {
         if p > CACHED_PATCH_MAX || drone >= self.prev.len() {
             return self.patch_into(cx, cy, p, cell_m, out);
         }
-        let g = self.patch_geom::<CACHED_PATCH_MAX>(cx, cy, p, cell_m);
         let Some(mut cache) = self.patch_cache.try_entries() else {
-            return self.patch_fill(&g, out);
+            return self.patch_fill(&self.patch_geom::<CACHED_PATCH_MAX>(cx, cy, p, cell_m).0, out);
         };
         if cache.len() < self.prev.len() {
             cache.resize_with(self.prev.len(), Default::default);
         }
         let e = &mut cache[drone];
+        let same = e.geom.p == p && e.stable.contains(cx, cy, cell_m) || {
+            let (g, stable) = self.patch_geom::<CACHED_PATCH_MAX>(cx, cy, p, cell_m);
+            let same = e.geom == g;
+            (e.geom, e.stable) = (g, stable);
+            same
+        };
         // The changes since the entry was brought up to date, when `map_dirty` still holds
         // them all (`None`: it does not, or the entry was never computed).
         let first_recorded = self.map_change - self.map_dirty.len() as u64;
@@ -848,40 +883,53 @@ impl CoverageRaster {
         match pending {
             // Past DIRTY_SCAN_MAX changed ranges (large swarms) a full patch is cheaper than
             // the scan, and keeps a drone's cost independent of N.
-            Some(dirty) if e.geom == g && dirty.len() <= DIRTY_SCAN_MAX => self.patch_refresh(&g, dirty, &mut e.values),
+            Some(dirty) if same && dirty.len() <= DIRTY_SCAN_MAX => self.patch_refresh(&e.geom, dirty, &mut e.values),
             _ => {
                 e.values.resize(p * p, 0.0);
-                self.patch_fill(&g, &mut e.values);
-                e.geom = g;
+                self.patch_fill(&e.geom, &mut e.values);
             }
         }
         e.change = self.map_change;
         out[..p * p].copy_from_slice(&e.values);
     }
 
-    /// The map ranges a `p × p` patch centred on `(cx, cy)` with cells of side `cell_m` reads.
-    fn patch_geom<const MAXP: usize>(&self, cx: f64, cy: f64, p: usize, cell_m: f64) -> PatchGeom<MAXP> {
+    /// The map ranges a `p × p` patch centred on `(cx, cy)` with cells of side `cell_m` reads,
+    /// and the box around `(cx, cy)` where they stay the same.
+    fn patch_geom<const MAXP: usize>(&self, cx: f64, cy: f64, p: usize, cell_m: f64) -> (PatchGeom<MAXP>, Stable) {
         assert!(p <= MAXP, "patch of {p} cells");
         let inv_mh = 1.0 / self.map_cell_m();
         let half = (p / 2) as f64;
         let (w, h) = (self.nx as f64 * self.cell_m, self.ny as f64 * self.cell_m);
-        // Per column / row: the map index range [lo, hi), or lo == hi == OUTSIDE.
-        let ranges = |centre0: f64, step: f64, extent: f64, n: usize, lo_out: &mut [u32; MAXP], hi_out: &mut [u32; MAXP]| {
+        // Per column / row: the map index range [lo, hi), or lo == hi == OUTSIDE; returns how
+        // far the centre may move along the axis before one of them changes.
+        let ranges = |centre0: f64, step: f64, extent: f64, n: usize, lo_out: &mut [u32; MAXP], hi_out: &mut [u32; MAXP]| -> f64 {
+            let mut slack = f64::INFINITY;
             for k in 0..p {
                 let c = centre0 + step * (k as f64 - half);
+                // Inside or not changes at the raster's edges 0 and `extent`.
+                slack = slack.min(c.abs().min((extent - c).abs()) - 1e-9 * (1.0 + c.abs()));
                 (lo_out[k], hi_out[k]) = if c >= 0.0 && c < extent {
-                    let (lo, hi) = map_span(c - 0.5 * cell_m, c + 0.5 * cell_m, c, inv_mh, n);
+                    // = map_span(a, b, c, …), with the slack of its ceiling and floor and, where
+                    // it falls back to the cell holding c, of that truncation.
+                    let (a, b) = (c - 0.5 * cell_m, c + 0.5 * cell_m);
+                    slack = slack.min(stable_m(a * inv_mh - 0.5, inv_mh)).min(stable_m(b * inv_mh - 0.5, inv_mh));
+                    let (mut lo, mut hi) = map_centres(a, b, inv_mh, n);
+                    if lo >= hi {
+                        slack = slack.min(stable_m(c * inv_mh, inv_mh));
+                        (lo, hi) = map_cell_holding(c, inv_mh, n);
+                    }
                     (lo as u32, hi as u32)
                 } else {
                     (OUTSIDE, OUTSIDE)
                 };
             }
+            slack
         };
         let mut g = PatchGeom { p, ..PatchGeom::NONE };
-        ranges(cx, cell_m, w, self.map_nx, &mut g.c_lo, &mut g.c_hi);
+        let dx = ranges(cx, cell_m, w, self.map_nx, &mut g.c_lo, &mut g.c_hi);
         // Row 0 is north: its centre is at cy + half·cell_m, i.e. step −cell_m.
-        ranges(cy, -cell_m, h, self.map_ny, &mut g.r_lo, &mut g.r_hi);
-        g
+        let dy = ranges(cy, -cell_m, h, self.map_ny, &mut g.r_lo, &mut g.r_hi);
+        (g, Stable { cx, cy, dx, dy, cell_m })
     }
 
     /// One patch cell inside the raster: its map cells' count sum times the reciprocals of the
@@ -1349,7 +1397,9 @@ mod tests {
             let mut r = CoverageRaster::new(&area, cell, 1.0, 1);
             r.update(0, &Rect::square(w / 2.0, h / 2.0, 5.0), 0.5, 0);
             let (before, fb) = (r.best_quality(), r.first_step());
-            r.prefetch_footprint(&Rect::square(x, y, side), p, 2.0);
+            r.prefetch_update(&Rect::square(w / 2.0, h / 2.0, 5.0), &Rect::square(x, y, side));
+            r.prefetch_update(&Rect::square(x, y, side), &Rect::square(x + 0.3, y - 0.2, side * 1.1));
+            r.prefetch_patch_rows(x, y, p, 2.0);
             prop_assert_eq!(r.best_quality(), before);
             prop_assert_eq!(r.first_step(), fb);
         }
@@ -1387,7 +1437,7 @@ mod tests {
         fn cached_patch_equals_the_full_one(
             starts in prop::collection::vec((0.0f64..100.0, 0.0f64..100.0, 4.0f64..20.0), 1..4),
             moves in prop::collection::vec((-0.12f64..0.12, -0.12f64..0.12, 0u8..24), 1..90),
-            cell in prop::sample::select(vec![2.0, 1.0, 3.0]),
+            cell in prop::sample::select(vec![2.0, 1.0, 3.0, 0.7, 2.5]),
             p in prop::sample::select(vec![11usize, 5, 15, 17]),
         ) {
             let n = starts.len();
@@ -1433,6 +1483,41 @@ mod tests {
                 }
             }
         }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+        /// Every centre inside a geometry's stable box reads the same map cells, out to the
+        /// box's edge, over the raster's edges and for cell sides that are no multiple of the
+        /// map cell.
+        #[test]
+        fn stable_box_keeps_the_geometry(
+            w in 5.0f64..60.0, h in 5.0f64..60.0, map_cell in prop::sample::select(vec![1.0, 0.5, 2.0]),
+            centre in (-15.0f64..75.0, -15.0f64..75.0),
+            cell in prop::sample::select(vec![2.0, 1.0, 3.0, 0.7, 2.5, 0.3]),
+            p in 1usize..16,
+            moves in prop::collection::vec((-1.0f64..1.0, -1.0f64..1.0), 1..12),
+        ) {
+            let area = Area::from_config(&crate::config::AreaConfig { width_m: w, height_m: h, ..Default::default() });
+            let r = CoverageRaster::new(&area, 0.1, map_cell, 1);
+            let (g0, st) = r.patch_geom::<16>(centre.0, centre.1, p, cell);
+            let edge = 1.0 - 1e-12;
+            for (fx, fy) in moves.into_iter().chain([(edge, edge), (-edge, edge), (edge, -edge), (-edge, -edge)]) {
+                let (x, y) = (centre.0 + fx * st.dx.max(0.0), centre.1 + fy * st.dy.max(0.0));
+                if st.contains(x, y, cell) {
+                    prop_assert_eq!(r.patch_geom::<16>(x, y, p, cell).0, g0, "centre ({}, {}) in the box of {:?}", x, y, st);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn stable_box_spans_a_step_at_the_defaults() {
+        // 11 cells of 2 m over 1 m map cells, at a generic centre: the box reaches the next
+        // map-cell centre crossing (0.2 m and 0.3 m here), several steps of ≤ 0.1 m.
+        let (r, _) = raster(0.1, 1);
+        let (_, st) = r.patch_geom::<16>(50.3, 40.2, 11, 2.0);
+        assert!((st.dx - 0.2).abs() < 1e-6 && (st.dy - 0.3).abs() < 1e-6, "{st:?}");
     }
 
     #[test]

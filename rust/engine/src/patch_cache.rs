@@ -50,11 +50,40 @@ impl<const MAXP: usize> PatchGeom<MAXP> {
     }
 }
 
+/// A box around the centre `(cx, cy)` a geometry was computed at, for patches of `cell_m`
+/// cells: every centre strictly within `dx` and `dy` of it reads the same map cells. The
+/// bounds are each range's distance to the value where its floor, ceiling or truncation would
+/// change (or a column would leave the raster), less a rounding margin, so the box is exact,
+/// not a heuristic: a drone moves ≤ 0.1 m per step and recomputes its geometry a few times per
+/// metre instead of every step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stable {
+    pub cx: f64,
+    pub cy: f64,
+    pub dx: f64,
+    pub dy: f64,
+    pub cell_m: f64,
+}
+
+impl Stable {
+    /// No box (contains nothing).
+    pub const NONE: Stable = Stable { cx: 0.0, cy: 0.0, dx: -1.0, dy: -1.0, cell_m: f64::NAN };
+
+    /// Whether a patch of `cell_m` cells centred on `(x, y)` is known to read the same map
+    /// cells (false for NaN).
+    #[inline]
+    pub fn contains(&self, x: f64, y: f64, cell_m: f64) -> bool {
+        cell_m == self.cell_m && (x - self.cx).abs() < self.dx && (y - self.cy).abs() < self.dy
+    }
+}
+
 /// One drone's last patch.
 #[derive(Clone, Debug)]
 pub struct PatchEntry {
     /// The geometry `values` were computed for ([`PatchGeom::NONE`]: never computed).
     pub geom: PatchGeom<CACHED_PATCH_MAX>,
+    /// Where `geom` holds.
+    pub stable: Stable,
     /// The raster's map change count when `values` were last brought up to date.
     pub change: u64,
     /// Row-major patch values (length p²).
@@ -63,7 +92,7 @@ pub struct PatchEntry {
 
 impl Default for PatchEntry {
     fn default() -> Self {
-        PatchEntry { geom: PatchGeom::NONE, change: u64::MAX, values: Vec::new() }
+        PatchEntry { geom: PatchGeom::NONE, stable: Stable::NONE, change: u64::MAX, values: Vec::new() }
     }
 }
 
