@@ -285,7 +285,8 @@ impl BatchWorld {
         Self::check_len("truncated", out.truncated.len(), m)?;
         Self::check_len("coverage", out.coverage.len(), m)?;
         let chunks = if m >= PARALLEL_MIN_ENVS { self.threads.min(m) } else { 1 };
-        let settings = StepSettings { metrics: self.keep_metrics, repeat: self.action_repeat };
+        let prefetch = self.worlds.len() * n >= PREFETCH_FROM_AGENTS;
+        let settings = StepSettings { metrics: self.keep_metrics, repeat: self.action_repeat, prefetch };
         if chunks <= 1 {
             return step_range(&mut self.worlds, &mut self.slots, actions, out, n, d, settings);
         }
@@ -342,11 +343,18 @@ impl BatchWorld {
     }
 }
 
+/// From this many drones in the batch (M · N) a step prefetches the next env's cells. Below
+/// it the cells a step reads stay in the cache between steps and the prefetch only costs its
+/// instructions; the crossover measured near M = 320 at N = 3 (`docs/decisions.md`).
+const PREFETCH_FROM_AGENTS: usize = 960;
+
 /// Per-step settings handed to the workers.
 #[derive(Clone, Copy)]
 struct StepSettings {
     metrics: bool,
     repeat: usize,
+    /// Prefetch the next env while stepping one (see [`PREFETCH_FROM_AGENTS`]).
+    prefetch: bool,
 }
 
 /// Steps a contiguous range of environments; the slices start at the range's first env.
@@ -354,12 +362,12 @@ fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: St
     for e in 0..worlds.len() {
         // The next environment's cells are cold (each is visited once per step): ask for them
         // now, so their misses overlap this environment's work.
-        if let Some(next) = worlds.get(e + 1) {
+        if let Some(next) = worlds.get(e + 1).filter(|_| settings.prefetch) {
             next.prefetch_step(&actions[(e + 1) * n * 3..(e + 2) * n * 3]);
         }
         // The one after it: its own fields (positions, footprints, the raster's header), which
         // the next env's prefetch reads.
-        if let Some(after) = worlds.get(e + 2) {
+        if let Some(after) = worlds.get(e + 2).filter(|_| settings.prefetch) {
             after.prefetch_fields();
         }
         let (w, slot) = (&mut worlds[e], &mut slots[e]);
@@ -445,10 +453,17 @@ mod tests {
     }
 
     /// A batch equals M single worlds driven with the same episode seeds, step by step,
-    /// including the auto-reset into the next seed of each env's stream.
+    /// including the auto-reset into the next seed of each env's stream; small (no prefetch)
+    /// and from [`PREFETCH_FROM_AGENTS`] drones on (each env prefetched from its actions).
     #[test]
     fn lock_step_with_single_worlds_across_auto_reset() {
-        let (m, steps) = (5, 37);
+        lock_step(5, 3);
+        lock_step(24, PREFETCH_FROM_AGENTS.div_ceil(24));
+    }
+
+    fn lock_step(m: usize, n_drones: usize) {
+        let steps = 37;
+        let cfg = |max_cycles| ScenarioConfig { n_drones, ..cfg(max_cycles) };
         let mut b = BatchWorld::new(cfg(15), m, 2).unwrap();
         let (n, d) = (b.n_drones(), b.obs_dim());
         let mut out = Out::new(&b);
