@@ -5,14 +5,17 @@
     python benchmarks/vector_throughput.py --ppo            # + PPO training env-steps/s (learner included)
     python benchmarks/vector_throughput.py --json out.json
 
-All rows of one run are measured in the same process, on the same machine state, with random
-actions in [−1, 1] (a pool drawn before timing, so the RNG is not timed). An *agent-step* is one
+All rows of one M are measured in the same process, interleaved: each peer steps for 0.25 s in
+turn until each has run ``--seconds``, so they share the machine's state (its speed drifts by
+±30 % between minutes on a shared host, which made row-by-row ratios swing, e.g. raw / SB3
+0.99–1.77× in three runs). Random actions in [−1, 1] (a pool drawn before timing, so the RNG
+is not timed). At M = 4096 the raw batch and the SB3 one are alive together: ~5.4 GB. An *agent-step* is one
 drone advancing one step; M environments × N drones = M·N agent-steps per vector step.
 
 Rows:
 * ``native raw``: ``swarmcover.vector.BatchCoverageEnv`` as a user gets it (default ``threads``:
   every core of the process, used from M = 128 on; engine buffers, zero-copy).
-* ``native raw 1thr``: the same with ``threads=1``.
+* ``native raw 1thr``: the same batch with ``threads=1`` (set before each step).
 * ``native SB3``: ``swarmcover.vector.make_sb3_vec_env`` (SB3 VecEnv, default threads, observations copied,
   per-sub-env info dicts), what ``train_ppo.py`` uses.
 * ``supersuit``: ``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(CoverageEnv), M,
@@ -76,8 +79,8 @@ def _pool(shape, k=16, seed=0):
     return [rng.uniform(-1, 1, shape).astype(np.float32) for _ in range(k)]
 
 
-def _time_random_steps(env, shape, agents_per_step, seconds, **kw):
-    """Times ``env.step`` over a pool of random action arrays of ``shape``."""
+def _random_stepper(env, shape):
+    """``env.step`` over a pool of random action arrays of ``shape``."""
     pool = _pool(shape)
     i = [0]
 
@@ -85,7 +88,28 @@ def _time_random_steps(env, shape, agents_per_step, seconds, **kw):
         i[0] = (i[0] + 1) % len(pool)
         env.step(pool[i[0]])
 
-    return _timeit(step, agents_per_step, seconds, **kw)
+    return step
+
+
+def _time_interleaved(peers, seconds, slice_s=0.25):
+    """Agent-steps/s of each peer ``name -> (step, agent_steps_per_call, warmup_calls)``, timed in
+    turns of ``slice_s`` until each has run ``seconds``: every peer sees the same machine state,
+    so their ratios hold even while the machine's speed drifts (±30 % between minutes here)."""
+    for step, _, warmup in peers.values():
+        _timeit(step, 1, 0.0, warmup=warmup)
+    spent = {name: 0.0 for name in peers}
+    calls = {name: 0 for name in peers}
+    while min(spent.values()) < seconds:
+        for name, (step, _, _) in peers.items():
+            t0 = time.perf_counter()
+            while True:
+                step()
+                calls[name] += 1
+                dt = time.perf_counter() - t0
+                if dt >= slice_s:
+                    break
+            spent[name] += dt
+    return {name: calls[name] * per / spent[name] for name, (_, per, _) in peers.items()}
 
 
 def _rss_bytes():
@@ -97,12 +121,22 @@ def _rss_bytes():
         return 0
 
 
-def bench_native_raw(m, n, cell, seconds, threads=None):
+def native_raw(m, n, cell):
+    """The raw batch and two steppers: default threads, and one thread (``set_threads`` per call;
+    results do not depend on it)."""
     from swarmcover import vector
 
-    env = vector.BatchCoverageEnv(m, n_drones=n, raster_cell_m=cell, threads=threads)
+    env = vector.BatchCoverageEnv(m, n_drones=n, raster_cell_m=cell)
     env.reset(seed=0)
-    return _time_random_steps(env, (m, n, 3), m * n, seconds)
+    step, default = _random_stepper(env, (m, n, 3)), env.engine.threads
+
+    def with_threads(t):
+        def go():
+            env.engine.threads = t
+            step()
+        return go
+
+    return with_threads(default), with_threads(1)
 
 
 def memory_per_env(m, n, cell, steps=100):
@@ -121,24 +155,24 @@ def memory_per_env(m, n, cell, steps=100):
     return float(out.strip().splitlines()[-1])
 
 
-def bench_native_sb3(m, n, cell, seconds):
+def native_sb3(m, n, cell):
     from swarmcover import vector
 
     env = vector.make_sb3_vec_env(m, n_drones=n, raster_cell_m=cell)
     env.seed(0)
     env.reset()
-    return _time_random_steps(env, (m * n, 3), m * n, seconds)
+    return _random_stepper(env, (m * n, 3))
 
 
-def bench_supersuit(m, n, cell, seconds):
+def supersuit(m, n, cell):
     from swarmcover import vector
 
     env = vector.supersuit_vec_env(m, n_drones=n, raster_cell_m=cell)
     env.venv.reset(seed=0)
-    return _time_random_steps(env, (m * n, 3), m * n, seconds, warmup=1)
+    return _random_stepper(env, (m * n, 3))
 
 
-def bench_vmas(m, n, seconds):
+def vmas_spread(m, n):
     import torch
     import vmas
 
@@ -152,7 +186,7 @@ def bench_vmas(m, n, seconds):
         i[0] = (i[0] + 1) % len(pool)
         env.step(pool[i[0]])
 
-    return _timeit(step, m * n, seconds, warmup=30)  # torch's first calls are slow
+    return step
 
 
 def bench_ppo(kind, m, n, cell, timesteps):
@@ -213,7 +247,7 @@ def main(argv=None):
     ap.add_argument("--n", type=int, default=3, help="drones per env")
     ap.add_argument("--m", type=int, nargs="+", default=[64, 256, 1024, 4096], help="env counts")
     ap.add_argument("--cells", type=float, nargs="+", default=[0.1], help="raster cells (m); the first is the ratios' and goals' cell")
-    ap.add_argument("--seconds", type=float, default=3.0, help="timing window per row")
+    ap.add_argument("--seconds", type=float, default=3.0, help="timed seconds per row (in turns of 0.25 s)")
     ap.add_argument("--no-vmas", action="store_true")
     ap.add_argument("--no-supersuit", action="store_true")
     ap.add_argument("--no-sb3", action="store_true", help="skip the SB3 VecEnv rows (needs swarmcover[train])")
@@ -236,19 +270,25 @@ def main(argv=None):
     from swarmcover.errors import SwarmcoverError
 
     for m in a.m:
+        peers, mem = {}, {}
         for cell in a.cells:
             try:
-                row("native raw", m, cell, bench_native_raw(m, a.n, cell, a.seconds))
-                row("native raw 1thr", m, cell, bench_native_raw(m, a.n, cell, a.seconds, threads=1), memory_per_env(m, a.n, cell) / 1e6)
+                raw, raw1 = native_raw(m, a.n, cell)
+                peers[("native raw", cell)] = (raw, m * a.n, 3)
+                peers[("native raw 1thr", cell)] = (raw1, m * a.n, 3)
+                mem[cell] = memory_per_env(m, a.n, cell) / 1e6
                 if not a.no_sb3:
-                    row("native SB3", m, cell, bench_native_sb3(m, a.n, cell, a.seconds))
+                    peers[("native SB3", cell)] = (native_sb3(m, a.n, cell), m * a.n, 3)
             except SwarmcoverError as e:
                 rows.append({"impl": "native", "M": m, "N": a.n, "cell_m": cell, "refused": str(e)})
                 print(f"native             M={m:<4} cell={cell:<4} refused: {e}", flush=True)
         if not a.no_supersuit and m <= a.supersuit_max_m:
-            row("supersuit", m, a.cells[0], bench_supersuit(m, a.n, a.cells[0], a.seconds))
+            peers[("supersuit", a.cells[0])] = (supersuit(m, a.n, a.cells[0]), m * a.n, 1)
         if not a.no_vmas:
-            row("vmas simple_spread", m, None, bench_vmas(m, a.n, a.seconds))
+            peers[("vmas simple_spread", None)] = (vmas_spread(m, a.n), m * a.n, 30)  # torch's first calls are slow
+        for (name, cell), v in _time_interleaved(peers, a.seconds).items():
+            row(name, m, cell, v, mem.get(cell) if name == "native raw 1thr" else None)
+        del peers
 
     print("\n# ratios (same run)")
     ratios = []
