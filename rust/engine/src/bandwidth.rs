@@ -16,6 +16,9 @@ pub trait BandwidthField: Send + Sync + std::fmt::Debug {
     fn bandwidth_kbps(&self, x_m: f64, y_m: f64, z_m: f64, t_s: f64) -> f64;
     /// A short name for reports.
     fn name(&self) -> &'static str;
+    /// Asks the cache for what [`BandwidthField::bandwidth_kbps`] at `(x_m, y_m)` will read
+    /// (the batch calls it for the next env); changes nothing. Does nothing by default.
+    fn prefetch(&self, _x_m: f64, _y_m: f64) {}
 }
 
 /// The paper's field (SPEC §1): i.i.d. U(b_min, b_max) on square cells, piecewise constant.
@@ -53,6 +56,11 @@ impl BandwidthField for UniformGridField {
     }
     fn name(&self) -> &'static str {
         "uniform_grid"
+    }
+    fn prefetch(&self, x_m: f64, y_m: f64) {
+        let i = ((x_m / self.cell_m).floor().max(0.0) as usize).min(self.nx - 1);
+        let j = ((y_m / self.cell_m).floor().max(0.0) as usize).min(self.ny - 1);
+        crate::prefetch::at(&self.values_kbps[j * self.nx + i]);
     }
 }
 

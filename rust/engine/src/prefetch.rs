@@ -19,6 +19,18 @@ pub fn slice<T>(s: &[T]) {
     }
 }
 
+/// Every cache line of the value `v` (a trait object too).
+#[inline]
+pub fn object<T: ?Sized>(v: &T) {
+    let base = v as *const T as *const u8;
+    let bytes = std::mem::size_of_val(v);
+    let mut off = 0;
+    while off < bytes {
+        line(base.wrapping_add(off));
+        off += 64;
+    }
+}
+
 /// The cache line holding the start of `v`.
 #[inline]
 pub fn at<T>(v: &T) {

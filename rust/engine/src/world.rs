@@ -343,8 +343,8 @@ impl World {
     /// [`World::step_flat`] takes them) and its observation will read: per drone the cells its
     /// footprint would add moving by (3) with the action and no air or geofence
     /// ([`CoverageRaster::prefetch_update`](crate::coverage::CoverageRaster::prefetch_update)),
-    /// the map rows under its patch there, the cached patches and frontier targets. A
-    /// prediction: it changes nothing, and a wrong one costs only misses.
+    /// the map rows under its patch there, its bandwidth cell, the cached patches and frontier
+    /// targets. A prediction: it changes nothing, and a wrong one costs only misses.
     pub fn prefetch_step(&self, actions: &[f32]) {
         let (sim, o) = (&self.sim, &self.sim.cfg.observation);
         let (dt, d) = (sim.cfg.dt_s, &sim.cfg.drones);
@@ -356,6 +356,7 @@ impl World {
             let fp = Rect::square(next[0], next[1], 2.0 * next[2] * sim.tan_half_fov);
             sim.raster.prefetch_update(&sim.footprints[k], &fp);
             sim.raster.prefetch_patch_rows(next[0], next[1], o.patch_cells, o.patch_cell_m);
+            sim.field.prefetch(next[0], next[1]);
         }
         sim.raster.prefetch_patches();
         sim.raster.frontier_cache().prefetch(|_| ());
@@ -374,6 +375,7 @@ impl World {
         crate::prefetch::slice(&sim.footprints);
         crate::prefetch::slice(&sim.active);
         crate::prefetch::slice(&sim.states);
+        crate::prefetch::object(&*sim.field);
     }
 
     /// Observations of all agents, agent-major, into `out` (length N·obs_dim).
