@@ -721,6 +721,15 @@ impl CoverageRaster {
         }
     }
 
+    /// Asks the cache for the raster's small per-step vectors (previous footprints, floors,
+    /// the step's changed ranges); changes nothing.
+    pub fn prefetch_bookkeeping(&self) {
+        crate::prefetch::slice(&self.prev);
+        crate::prefetch::slice(&self.floor);
+        crate::prefetch::buffer(&self.fresh_ranges);
+        crate::prefetch::buffer(&self.map_dirty);
+    }
+
     /// Asks the cache for every drone's cached observation patch (see
     /// [`CoverageRaster::patch_into_cached`]); changes nothing.
     pub fn prefetch_patches(&self) {

@@ -19,6 +19,19 @@ pub fn slice<T>(s: &[T]) {
     }
 }
 
+/// Every cache line of `v`'s allocation, its spare capacity included (a vector a step clears
+/// and refills).
+#[inline]
+pub fn buffer<T>(v: &Vec<T>) {
+    let base = v.as_ptr() as *const u8;
+    let bytes = v.capacity() * std::mem::size_of::<T>();
+    let mut off = 0;
+    while off < bytes {
+        line(base.wrapping_add(off));
+        off += 64;
+    }
+}
+
 /// Every cache line of the value `v` (a trait object too).
 #[inline]
 pub fn object<T: ?Sized>(v: &T) {

@@ -304,6 +304,24 @@ impl Sim {
         self.active[k]
     }
 
+    /// Asks the cache for the per-drone vectors a step reads and writes, and the raster's
+    /// small ones ([`World::prefetch_fields`](crate::world::World::prefetch_fields)).
+    pub(crate) fn prefetch_per_drone(&self) {
+        for v in [&self.u_max, &self.step_u_max, &self.velocities, &self.measured] {
+            crate::prefetch::slice(v);
+        }
+        for v in [&self.xy, &self.measured_xy] {
+            crate::prefetch::slice(v);
+        }
+        for v in [&self.bandwidth_kbps, &self.ref_alt_m, &self.qualities] {
+            crate::prefetch::slice(v);
+        }
+        crate::prefetch::slice(&self.returning);
+        crate::prefetch::slice(&self.geofence_hit);
+        crate::prefetch::slice(&self.drone_delta);
+        self.raster.prefetch_bookkeeping();
+    }
+
     /// The current leader (lowest-index active drone).
     pub fn leader(&self) -> usize {
         self.leader

@@ -367,8 +367,9 @@ impl World {
         }
     }
 
-    /// Asks the cache for this world's own bytes and the per-drone vectors
-    /// [`World::prefetch_step`] and the step read first.
+    /// Asks the cache for this world's own bytes, the per-drone vectors (those
+    /// [`World::prefetch_step`] reads first among them) and the other small buffers a step
+    /// reads: each is its own allocation, so a cold env costs a miss per vector otherwise.
     pub fn prefetch_fields(&self) {
         crate::prefetch::slice(std::slice::from_ref(self));
         let sim = &self.sim;
@@ -376,6 +377,12 @@ impl World {
         crate::prefetch::slice(&sim.active);
         crate::prefetch::slice(&sim.states);
         crate::prefetch::object(&*sim.field);
+        sim.prefetch_per_drone();
+        crate::prefetch::slice(&self.agent_rewards);
+        crate::prefetch::slice(&self.air);
+        // The coverage curve's tail, where the step appends.
+        let curve = &self.metrics.coverage_curve;
+        crate::prefetch::slice(&curve[curve.len().saturating_sub(1)..]);
     }
 
     /// Observations of all agents, agent-major, into `out` (length N·obs_dim).
