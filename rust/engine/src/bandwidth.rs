@@ -46,21 +46,25 @@ impl UniformGridField {
         let values_kbps = (0..nx * ny).map(|_| rng.uniform_in(cfg.b_min_kbps, cfg.b_max_kbps)).collect();
         UniformGridField { cell_m: cfg.cell_m, nx, ny, values_kbps }
     }
+
+    /// Index of the cell holding `(x_m, y_m)` (points off the grid take the nearest edge cell).
+    #[inline]
+    fn cell_index(&self, x_m: f64, y_m: f64) -> usize {
+        let i = ((x_m / self.cell_m).floor().max(0.0) as usize).min(self.nx - 1);
+        let j = ((y_m / self.cell_m).floor().max(0.0) as usize).min(self.ny - 1);
+        j * self.nx + i
+    }
 }
 
 impl BandwidthField for UniformGridField {
     fn bandwidth_kbps(&self, x_m: f64, y_m: f64, _z_m: f64, _t_s: f64) -> f64 {
-        let i = ((x_m / self.cell_m).floor().max(0.0) as usize).min(self.nx - 1);
-        let j = ((y_m / self.cell_m).floor().max(0.0) as usize).min(self.ny - 1);
-        self.values_kbps[j * self.nx + i]
+        self.values_kbps[self.cell_index(x_m, y_m)]
     }
     fn name(&self) -> &'static str {
         "uniform_grid"
     }
     fn prefetch(&self, x_m: f64, y_m: f64) {
-        let i = ((x_m / self.cell_m).floor().max(0.0) as usize).min(self.nx - 1);
-        let j = ((y_m / self.cell_m).floor().max(0.0) as usize).min(self.ny - 1);
-        crate::prefetch::at(&self.values_kbps[j * self.nx + i]);
+        crate::prefetch::at(&self.values_kbps[self.cell_index(x_m, y_m)]);
     }
 }
 

@@ -362,13 +362,15 @@ fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: St
     for e in 0..worlds.len() {
         // The next environment's cells are cold (each is visited once per step): ask for them
         // now, so their misses overlap this environment's work.
-        if let Some(next) = worlds.get(e + 1).filter(|_| settings.prefetch) {
-            next.prefetch_step(&actions[(e + 1) * n * 3..(e + 2) * n * 3]);
-        }
-        // The one after it: its own fields (positions, footprints, the raster's header), which
-        // the next env's prefetch reads.
-        if let Some(after) = worlds.get(e + 2).filter(|_| settings.prefetch) {
-            after.prefetch_fields();
+        if settings.prefetch {
+            if let Some(next) = worlds.get(e + 1) {
+                next.prefetch_step(&actions[(e + 1) * n * 3..(e + 2) * n * 3]);
+            }
+            // The one after it: its own fields (positions, footprints, the raster's header),
+            // which the next env's prefetch reads.
+            if let Some(after) = worlds.get(e + 2) {
+                after.prefetch_fields();
+            }
         }
         let (w, slot) = (&mut worlds[e], &mut slots[e]);
         let a = &actions[e * n * 3..(e + 1) * n * 3];

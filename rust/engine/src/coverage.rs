@@ -879,7 +879,11 @@ impl CoverageRaster {
             cache.resize_with(self.prev.len(), Default::default);
         }
         let e = &mut cache[drone];
-        let same = e.geom.p == p && e.stable.contains(cx, cy, cell_m) || {
+        // Whether the patch reads the map cells it read last time: known inside the entry's
+        // stable box; outside it the geometry is computed (with its new box) and compared.
+        let same = if e.geom.p == p && e.stable.contains(cx, cy, cell_m) {
+            true
+        } else {
             let (g, stable) = self.patch_geom::<CACHED_PATCH_MAX>(cx, cy, p, cell_m);
             let same = e.geom == g;
             (e.geom, e.stable) = (g, stable);

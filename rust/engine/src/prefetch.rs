@@ -7,40 +7,33 @@
 /// Every cache line of `s`.
 #[inline]
 pub fn slice<T>(s: &[T]) {
-    let (start, bytes) = (s.as_ptr() as usize, std::mem::size_of_val(s));
-    if bytes == 0 {
-        return;
-    }
-    let base = s.as_ptr() as *const u8;
-    let mut line_start = start & !63;
-    while line_start < start + bytes {
-        line(base.wrapping_add(line_start.wrapping_sub(start)));
-        line_start += 64;
-    }
+    bytes(s.as_ptr() as *const u8, std::mem::size_of_val(s));
 }
 
 /// Every cache line of `v`'s allocation, its spare capacity included (a vector a step clears
 /// and refills).
 #[inline]
 pub fn buffer<T>(v: &Vec<T>) {
-    let base = v.as_ptr() as *const u8;
-    let bytes = v.capacity() * std::mem::size_of::<T>();
-    let mut off = 0;
-    while off < bytes {
-        line(base.wrapping_add(off));
-        off += 64;
-    }
+    bytes(v.as_ptr() as *const u8, v.capacity() * std::mem::size_of::<T>());
 }
 
 /// Every cache line of the value `v` (a trait object too).
 #[inline]
 pub fn object<T: ?Sized>(v: &T) {
-    let base = v as *const T as *const u8;
-    let bytes = std::mem::size_of_val(v);
-    let mut off = 0;
-    while off < bytes {
-        line(base.wrapping_add(off));
-        off += 64;
+    bytes(v as *const T as *const u8, std::mem::size_of_val(v));
+}
+
+/// Every cache line of the `len` bytes from `base`.
+#[inline]
+fn bytes(base: *const u8, len: usize) {
+    if len == 0 {
+        return;
+    }
+    let start = base as usize;
+    let mut line_start = start & !63;
+    while line_start < start + len {
+        line(base.wrapping_add(line_start.wrapping_sub(start)));
+        line_start += 64;
     }
 }
 

@@ -197,8 +197,7 @@ impl Sim {
         self.drone_delta.fill(CoverageDelta::default());
         for k in 0..self.cfg.n_drones {
             let s = self.states[k];
-            // = geometry::footprint(&s, fov), bit for bit: 2·z·tan(φ/2) in the same order.
-            let fp = Rect::square(s[0], s[1], 2.0 * s[2] * self.tan_half_fov);
+            let fp = self.footprint_at(&s);
             let b = self.field.bandwidth_kbps(s[0], s[1], s[2], t);
             self.footprints[k] = fp;
             self.xy[k] = [s[0], s[1]];
@@ -302,6 +301,13 @@ impl Sim {
     /// Whether drone `k` is in the mission.
     pub fn is_active(&self, k: usize) -> bool {
         self.active[k]
+    }
+
+    /// The camera footprint of a drone at `s`: = `geometry::footprint(s, fov)` bit for bit
+    /// (2·z·tan(φ/2) in the same order), with tan(φ/2) computed once.
+    #[inline]
+    pub(crate) fn footprint_at(&self, s: &[f64; 3]) -> Rect {
+        Rect::square(s[0], s[1], 2.0 * s[2] * self.tan_half_fov)
     }
 
     /// Asks the cache for the per-drone vectors a step reads and writes, and the raster's

@@ -341,20 +341,18 @@ impl World {
 
     /// Asks the cache for the raster cells the next step with `actions` (N × 3, as
     /// [`World::step_flat`] takes them) and its observation will read: per drone the cells its
-    /// footprint would add moving by (3) with the action and no air or geofence
+    /// footprint would add moving by (3) with the action (the border rule, no air or geofence)
     /// ([`CoverageRaster::prefetch_update`](crate::coverage::CoverageRaster::prefetch_update)),
     /// the map rows under its patch there, its bandwidth cell, the cached patches and frontier
     /// targets. A prediction: it changes nothing, and a wrong one costs only misses.
     pub fn prefetch_step(&self, actions: &[f32]) {
         let (sim, o) = (&self.sim, &self.sim.cfg.observation);
-        let (dt, d) = (sim.cfg.dt_s, &sim.cfg.drones);
         for k in (0..sim.cfg.n_drones.min(actions.len() / 3)).filter(|&k| sim.active[k]) {
             let a = [actions[3 * k] as f64, actions[3 * k + 1] as f64, actions[3 * k + 2] as f64];
             let u = crate::dynamics::scale_action(&a, &sim.step_u_max[k]);
-            let s = sim.states[k];
-            let next = [s[0] + dt * u[0], s[1] + dt * u[1], (s[2] + dt * u[2]).clamp(d.z_min_m, d.z_max_m)];
-            let fp = Rect::square(next[0], next[1], 2.0 * next[2] * sim.tan_half_fov);
-            sim.raster.prefetch_update(&sim.footprints[k], &fp);
+            let mut next = sim.states[k];
+            crate::dynamics::integrate(&mut next, &u, sim.cfg.dt_s, &sim.cfg.drones, &sim.area);
+            sim.raster.prefetch_update(&sim.footprints[k], &sim.footprint_at(&next));
             sim.raster.prefetch_patch_rows(next[0], next[1], o.patch_cells, o.patch_cell_m);
             sim.field.prefetch(next[0], next[1]);
         }
