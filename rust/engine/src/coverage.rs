@@ -195,7 +195,11 @@ pub struct CoverageRaster {
     map_ny: usize,
     map_counts: Vec<u32>,
     /// Per map cell: the step its first coverable cell was covered at ([`NEVER`] if none yet).
+    /// Written when the cell's count leaves its blocked cells' count, never read by a step.
     map_first_step: Vec<u32>,
+    /// Per map cell, its blocked cells (empty when no cell is blocked): the count at which no
+    /// coverable cell of it is covered yet.
+    map_blocked: Vec<u32>,
     /// Map column of each raster column.
     map_col: Vec<u32>,
     blocks: BlockGrid,
@@ -402,6 +406,7 @@ impl CoverageRaster {
             map_ny,
             map_counts: vec![0; map_nx * map_ny],
             map_first_step: vec![NEVER; map_nx * map_ny],
+            map_blocked: Vec::new(),
             map_col: (0..nx).map(|i| (i / map_k) as u32).collect(),
             blocks: BlockGrid::new(nx, ny, map_k, cell_m, 1.0),
             prev: vec![None; n_drones],
@@ -420,7 +425,7 @@ impl CoverageRaster {
     pub fn heap_bytes(&self) -> usize {
         let w = self.tiles.heap_bytes();
         let q = std::mem::size_of::<QCell>() * self.quality.len() + 4 * (self.q_col.len() + self.map_col.len());
-        let m = 4 * (self.map_counts.len() + self.map_first_step.len());
+        let m = 4 * (self.map_counts.len() + self.map_first_step.len() + self.map_blocked.len());
         let b = 4 * (self.blocks.counts.len() * 5 + self.blocks.col.len()) + 8 * self.blocks.open_bits.len();
         let p = self.patch_cache.heap_bytes(|e| 4 * e.values.capacity()) + self.frontier_cache.heap_bytes(|_| 0) + std::mem::size_of::<CellRange>() * self.map_dirty.capacity();
         w + q + m + b + p + self.blocked.as_ref().map_or(0, |_| (self.nx * self.ny).div_ceil(8))
@@ -446,6 +451,7 @@ impl CoverageRaster {
     /// treat them as nothing left to cover.
     fn apply_blocked(&mut self) {
         self.map_changed_wholesale();
+        self.map_blocked.clear();
         let Some(bits) = self.blocked.as_ref() else { return };
         let (nx, bk, bnx) = (self.nx, self.blocks.k, self.blocks.nx);
         for idx in bits.ones() {
@@ -455,6 +461,7 @@ impl CoverageRaster {
             self.map_counts[(j / self.map_k) * self.map_nx + self.map_col[i] as usize] += 1;
             self.blocks.add((j / bk) * bnx + i / bk);
         }
+        self.map_blocked.extend_from_slice(&self.map_counts);
     }
 
     #[inline]
@@ -755,7 +762,8 @@ impl CoverageRaster {
                 let i = ti * SIDE + row.trailing_zeros() as usize;
                 row &= row - 1;
                 let mc = mrow + self.map_col[i] as usize;
-                if self.map_first_step[mc] == NEVER {
+                let none_yet = self.map_blocked.get(mc).copied().unwrap_or(0);
+                if self.map_counts[mc] == none_yet {
                     self.map_first_step[mc] = step;
                 }
                 self.map_counts[mc] += 1;
@@ -824,8 +832,7 @@ impl CoverageRaster {
             let m = self.map_range(piece);
             for j in m.j0..m.j1 {
                 let row = j * self.map_nx + m.i0..j * self.map_nx + m.i1;
-                crate::prefetch::slice(&self.map_counts[row.clone()]);
-                crate::prefetch::slice(&self.map_first_step[row]);
+                crate::prefetch::slice(&self.map_counts[row]);
             }
         }
     }
@@ -1356,6 +1363,35 @@ mod tests {
             for (idx, &b) in best.iter().enumerate() {
                 prop_assert_eq!(b, cell_ref(idx), "cell {}", idx);
             }
+        }
+    }
+
+    proptest! {
+        /// A map cell's first step is the step its first coverable cell was covered at, also
+        /// where blocked cells fill part of it (rows 0..7 of 0.5 m cells over 1 m map cells).
+        #[test]
+        fn first_step_is_the_first_coverable_cells(rects in prop::collection::vec((0.0f64..100.0, 0.0f64..100.0, 1.0f64..12.0), 1..25)) {
+            let (mut r, _) = raster(0.5, 1);
+            r.set_blocked(Some(crate::map::mask::CellBits::first_rows(r.nx, r.ny, 7)));
+            let mut first_cell = vec![NEVER; r.nx * r.ny];
+            for (s, &(x, y, side)) in rects.iter().enumerate() {
+                let before = r.best_quality();
+                r.update(0, &Rect::square(x, y, side), 0.5, s as u32);
+                for (idx, (&b, &a)) in before.iter().zip(&r.best_quality()).enumerate() {
+                    if b == 0 && a != 0 {
+                        first_cell[idx] = s as u32;
+                    }
+                }
+            }
+            let mut first_map = vec![NEVER; r.map_nx * r.map_ny];
+            for (idx, &f) in first_cell.iter().enumerate() {
+                let m = (idx / r.nx / r.map_k) * r.map_nx + (idx % r.nx) / r.map_k;
+                first_map[m] = first_map[m].min(f);
+            }
+            let expected: Vec<u32> = (0..r.nx * r.ny)
+                .map(|idx| if first_cell[idx] == NEVER { NEVER } else { first_map[(idx / r.nx / r.map_k) * r.map_nx + (idx % r.nx) / r.map_k] })
+                .collect();
+            prop_assert_eq!(r.first_step(), expected);
         }
     }
 
