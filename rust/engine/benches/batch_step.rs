@@ -7,6 +7,11 @@
 //! M = 1024 prints ns per agent-step (best of five rounds of 60 steps) and the memory per
 //! environment: the resident-set growth of this process from building and resetting the batch
 //! (pages the raster never touches are not resident) and the engine's own estimate.
+
+/// The binding's allocator, so the figures are those a Python user gets.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use criterion::{criterion_group, BenchmarkId, Criterion, Throughput};
 use swarmcover::batch::{BatchWorld, StepBuffers};
 use swarmcover::config::{CoverageConfig, ScenarioConfig};

@@ -15,6 +15,10 @@
 //!
 //! Run: `cargo bench -p swarmcover --bench engine_step`
 
+/// The binding's allocator, so the figures are those a Python user gets.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
 use swarmcover::config::{FieldKind, Interpolation, NoFlyConfig, RasterConfig, ScenarioConfig, TimeVaryingConfig, WindConfig};

@@ -11,6 +11,14 @@ mod world;
 
 pub use world::PyWorld;
 
+/// Every Rust allocation of the binding goes through mimalloc: it serves a batch's rasters from
+/// large regions advised for transparent huge pages, so a step over many envs pays far fewer
+/// TLB misses than with glibc's malloc, which maps each raster on its own 4 KB pages
+/// (`docs/decisions.md`, "Huge pages through the allocator"). Where the kernel has THP off it
+/// is an allocator like any other; no value depends on it.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// `episode_seed(base, index)`: seed of episode `index` of the stream started by a reset with
 /// seed `base` (episode 0 is `base`). The one rule of the single env and the batch
 /// (`swarmcover::rng::episode_seed`).
