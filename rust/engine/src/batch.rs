@@ -152,6 +152,9 @@ impl BatchWorld {
         }
         let n = worlds[0].n_drones();
         let obs_dim = worlds[0].obs_dim();
+        if num_envs * n >= PREFETCH_FROM_AGENTS {
+            worlds.iter_mut().for_each(|w| w.sim.raster.set_cold(true));
+        }
         let slots = (0..num_envs).map(|e| Slot { base: e as u64, index: 0, episode_seed: e as u64, episodes: 0, last_metrics: None }).collect();
         Ok(BatchWorld { worlds, slots, n, obs_dim, threads, keep_metrics: false, action_repeat: 1 })
     }
@@ -343,9 +346,10 @@ impl BatchWorld {
     }
 }
 
-/// From this many drones in the batch (M · N) a step prefetches the next env's cells. Below
-/// it the cells a step reads stay in the cache between steps and the prefetch only costs its
-/// instructions; the crossover measured near M = 320 at N = 3 (`docs/decisions.md`).
+/// From this many drones in the batch (M · N) a step prefetches the next env's cells, and each
+/// raster its raises' rows ([`crate::coverage::CoverageRaster::set_cold`]). Below it the cells
+/// a step reads stay in the cache between steps and the prefetch only costs its instructions;
+/// the crossover measured near M = 320 at N = 3 (`docs/decisions.md`).
 const PREFETCH_FROM_AGENTS: usize = 960;
 
 /// Per-step settings handed to the workers.

@@ -223,6 +223,8 @@ pub struct CoverageRaster {
     patch_cache: PatchCache,
     /// Per drone, its last frontier target block ([`crate::frontier_cache`]).
     frontier_cache: FrontierCache,
+    /// Whether a raise asks the cache for its rows first ([`CoverageRaster::set_cold`]).
+    cold: bool,
 }
 
 /// Covered-cell counts over square blocks of `k` × `k` raster cells (the last row and column
@@ -418,7 +420,14 @@ impl CoverageRaster {
             map_dirty: Vec::with_capacity(4 * n_drones),
             patch_cache: PatchCache::default(),
             frontier_cache: FrontierCache::default(),
+            cold: false,
         }
+    }
+
+    /// Tells the raster it is cold at each step (one of a batch too large for the cache), so a
+    /// raise asks for its rows before the pass; a warm raster would only pay the instructions.
+    pub fn set_cold(&mut self, cold: bool) {
+        self.cold = cold;
     }
 
     /// Bytes this raster holds (its vectors' lengths), for the memory figures.
@@ -780,6 +789,9 @@ impl CoverageRaster {
     /// Raises the quality cells of `r` to at least `q`, crediting each rise once per covered
     /// cell of the quality cell.
     fn raise(&mut self, r: CellRange, q: u16, d: &mut CoverageDelta) {
+        if self.cold && r.j1 > r.j0 + 2 {
+            self.prefetch_raise(r);
+        }
         for j in r.j0..r.j1 {
             let row = j * self.q_nx;
             let mut gain = 0u64;
@@ -789,6 +801,18 @@ impl CoverageRaster {
                 c.best = n;
             }
             d.quality_gain += gain;
+        }
+    }
+
+    /// Asks the cache for the quality rows of `r` ahead of a raise over them, in a cold raster
+    /// ([`CoverageRaster::set_cold`]): the rows lie a grid row apart and the batch prefetches a
+    /// drone's new strips, not the overlap a rise of q raises, so the pass alone would have a
+    /// row or two of misses in flight. (Asking only before a raise of the whole overlap gained
+    /// half as much.)
+    #[inline(never)]
+    fn prefetch_raise(&self, r: CellRange) {
+        for j in r.j0..r.j1 {
+            crate::prefetch::slice(&self.quality[j * self.q_nx + r.i0..j * self.q_nx + r.i1]);
         }
     }
 
