@@ -910,16 +910,7 @@ impl CoverageRaster {
             cache.resize_with(self.prev.len(), Default::default);
         }
         let e = &mut cache[drone];
-        // Whether the patch reads the map cells it read last time: known inside the entry's
-        // stable box; outside it the geometry is computed (with its new box) and compared.
-        let same = if e.geom.p == p && e.stable.contains(cx, cy, cell_m) {
-            true
-        } else {
-            let (g, stable) = self.patch_geom::<CACHED_PATCH_MAX>(cx, cy, p, cell_m);
-            let same = e.geom == g;
-            (e.geom, e.stable) = (g, stable);
-            same
-        };
+        let same = self.patch_geom_update(e, cx, cy, p, cell_m);
         // The changes since the entry was brought up to date, when `map_dirty` still holds
         // them all (`None`: it does not, or the entry was never computed).
         let first_recorded = self.map_change - self.map_dirty.len() as u64;
@@ -937,43 +928,89 @@ impl CoverageRaster {
         out[..p * p].copy_from_slice(&e.values);
     }
 
+    /// Brings entry `e`'s geometry to a patch centred on `(cx, cy)`; returns whether the patch
+    /// reads the map cells it read last time. Known along an axis whose part of the entry's
+    /// stable box holds the centre; along another that axis's ranges are computed (with its
+    /// new part of the box) and compared, so a drone crossing a column boundary does not
+    /// recompute its rows.
+    fn patch_geom_update(&self, e: &mut crate::patch_cache::PatchEntry, cx: f64, cy: f64, p: usize, cell_m: f64) -> bool {
+        let kept = e.geom.p == p && e.stable.cell_m == cell_m;
+        let in_x = kept && e.stable.holds_x(cx);
+        let in_y = kept && e.stable.holds_y(cy);
+        match (in_x, in_y) {
+            (true, true) => true,
+            (true, false) => {
+                let (mut lo, mut hi) = ([0; CACHED_PATCH_MAX], [0; CACHED_PATCH_MAX]);
+                let dy = self.patch_rows(cy, p, cell_m, &mut lo, &mut hi);
+                let same = lo == e.geom.r_lo && hi == e.geom.r_hi;
+                (e.geom.r_lo, e.geom.r_hi, e.stable.cy, e.stable.dy) = (lo, hi, cy, dy);
+                same
+            }
+            (false, true) => {
+                let (mut lo, mut hi) = ([0; CACHED_PATCH_MAX], [0; CACHED_PATCH_MAX]);
+                let dx = self.patch_columns(cx, p, cell_m, &mut lo, &mut hi);
+                let same = lo == e.geom.c_lo && hi == e.geom.c_hi;
+                (e.geom.c_lo, e.geom.c_hi, e.stable.cx, e.stable.dx) = (lo, hi, cx, dx);
+                same
+            }
+            (false, false) => {
+                let (g, stable) = self.patch_geom::<CACHED_PATCH_MAX>(cx, cy, p, cell_m);
+                let same = e.geom == g;
+                (e.geom, e.stable) = (g, stable);
+                same
+            }
+        }
+    }
+
     /// The map ranges a `p × p` patch centred on `(cx, cy)` with cells of side `cell_m` reads,
     /// and the box around `(cx, cy)` where they stay the same.
     fn patch_geom<const MAXP: usize>(&self, cx: f64, cy: f64, p: usize, cell_m: f64) -> (PatchGeom<MAXP>, Stable) {
+        let mut g = PatchGeom { p, ..PatchGeom::NONE };
+        let dx = self.patch_columns(cx, p, cell_m, &mut g.c_lo, &mut g.c_hi);
+        let dy = self.patch_rows(cy, p, cell_m, &mut g.r_lo, &mut g.r_hi);
+        (g, Stable { cx, cy, dx, dy, cell_m })
+    }
+
+    /// The patch columns' map column ranges, centre `cx`; returns the box's half-width.
+    fn patch_columns<const MAXP: usize>(&self, cx: f64, p: usize, cell_m: f64, lo: &mut [u32; MAXP], hi: &mut [u32; MAXP]) -> f64 {
+        self.patch_axis(cx, cell_m, self.nx as f64 * self.cell_m, self.map_nx, p, cell_m, lo, hi)
+    }
+
+    /// The patch rows' map row ranges, centre `cy` (row 0 is north: its centre is at
+    /// cy + half·cell_m, i.e. step −cell_m); returns the box's half-height.
+    fn patch_rows<const MAXP: usize>(&self, cy: f64, p: usize, cell_m: f64, lo: &mut [u32; MAXP], hi: &mut [u32; MAXP]) -> f64 {
+        self.patch_axis(cy, -cell_m, self.ny as f64 * self.cell_m, self.map_ny, p, cell_m, lo, hi)
+    }
+
+    /// Along one axis of a patch centred on `centre0` (cells `step` apart, the raster `extent`
+    /// long, `n` map cells): per cell the map index range [lo, hi), or lo == hi == OUTSIDE;
+    /// returns how far the centre may move along the axis before one of them changes.
+    #[allow(clippy::too_many_arguments)]
+    fn patch_axis<const MAXP: usize>(&self, centre0: f64, step: f64, extent: f64, n: usize, p: usize, cell_m: f64, lo_out: &mut [u32; MAXP], hi_out: &mut [u32; MAXP]) -> f64 {
         assert!(p <= MAXP, "patch of {p} cells");
         let inv_mh = 1.0 / self.map_cell_m();
         let half = (p / 2) as f64;
-        let (w, h) = (self.nx as f64 * self.cell_m, self.ny as f64 * self.cell_m);
-        // Per column / row: the map index range [lo, hi), or lo == hi == OUTSIDE; returns how
-        // far the centre may move along the axis before one of them changes.
-        let ranges = |centre0: f64, step: f64, extent: f64, n: usize, lo_out: &mut [u32; MAXP], hi_out: &mut [u32; MAXP]| -> f64 {
-            let mut slack = f64::INFINITY;
-            for k in 0..p {
-                let c = centre0 + step * (k as f64 - half);
-                // Inside or not changes at the raster's edges 0 and `extent`.
-                slack = slack.min(c.abs().min((extent - c).abs()) - 1e-9 * (1.0 + c.abs()));
-                (lo_out[k], hi_out[k]) = if c >= 0.0 && c < extent {
-                    // = map_span(a, b, c, …), with the slack of its ceiling and floor and, where
-                    // it falls back to the cell holding c, of that truncation.
-                    let (a, b) = (c - 0.5 * cell_m, c + 0.5 * cell_m);
-                    slack = slack.min(stable_m(a * inv_mh - 0.5, inv_mh)).min(stable_m(b * inv_mh - 0.5, inv_mh));
-                    let (mut lo, mut hi) = map_centres(a, b, inv_mh, n);
-                    if lo >= hi {
-                        slack = slack.min(stable_m(c * inv_mh, inv_mh));
-                        (lo, hi) = map_cell_holding(c, inv_mh, n);
-                    }
-                    (lo as u32, hi as u32)
-                } else {
-                    (OUTSIDE, OUTSIDE)
-                };
-            }
-            slack
-        };
-        let mut g = PatchGeom { p, ..PatchGeom::NONE };
-        let dx = ranges(cx, cell_m, w, self.map_nx, &mut g.c_lo, &mut g.c_hi);
-        // Row 0 is north: its centre is at cy + half·cell_m, i.e. step −cell_m.
-        let dy = ranges(cy, -cell_m, h, self.map_ny, &mut g.r_lo, &mut g.r_hi);
-        (g, Stable { cx, cy, dx, dy, cell_m })
+        let mut slack = f64::INFINITY;
+        for k in 0..p {
+            let c = centre0 + step * (k as f64 - half);
+            // Inside or not changes at the raster's edges 0 and `extent`.
+            slack = slack.min(c.abs().min((extent - c).abs()) - 1e-9 * (1.0 + c.abs()));
+            (lo_out[k], hi_out[k]) = if c >= 0.0 && c < extent {
+                // = map_span(a, b, c, …), with the slack of its ceiling and floor and, where
+                // it falls back to the cell holding c, of that truncation.
+                let (a, b) = (c - 0.5 * cell_m, c + 0.5 * cell_m);
+                slack = slack.min(stable_m(a * inv_mh - 0.5, inv_mh)).min(stable_m(b * inv_mh - 0.5, inv_mh));
+                let (mut lo, mut hi) = map_centres(a, b, inv_mh, n);
+                if lo >= hi {
+                    slack = slack.min(stable_m(c * inv_mh, inv_mh));
+                    (lo, hi) = map_cell_holding(c, inv_mh, n);
+                }
+                (lo as u32, hi as u32)
+            } else {
+                (OUTSIDE, OUTSIDE)
+            };
+        }
+        slack
     }
 
     /// One patch cell inside the raster: its map cells' count sum times the reciprocals of the

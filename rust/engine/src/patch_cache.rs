@@ -73,7 +73,20 @@ impl Stable {
     /// cells (false for NaN).
     #[inline]
     pub fn contains(&self, x: f64, y: f64, cell_m: f64) -> bool {
-        cell_m == self.cell_m && (x - self.cx).abs() < self.dx && (y - self.cy).abs() < self.dy
+        cell_m == self.cell_m && self.holds_x(x) && self.holds_y(y)
+    }
+
+    /// Whether a centre at `x` keeps the columns' map ranges (the box is the product of one
+    /// interval per axis, each exact on its own).
+    #[inline]
+    pub fn holds_x(&self, x: f64) -> bool {
+        (x - self.cx).abs() < self.dx
+    }
+
+    /// Whether a centre at `y` keeps the rows' map ranges.
+    #[inline]
+    pub fn holds_y(&self, y: f64) -> bool {
+        (y - self.cy).abs() < self.dy
     }
 }
 
