@@ -70,7 +70,7 @@ class SB3VecEnv(_VecCore, VecEnv):
         if self._actions is None:
             raise StateError("step_wait() called without step_async()")
         a, self._actions = self._actions, None
-        obs, rew, term, trunc = self.batch.step(a)
+        obs, rew, term, trunc = self.batch._step_converted(a)
         n = self.batch.n_drones
         rewards = self.batch.agent_reward.reshape(-1).copy()
         done_env = term | trunc

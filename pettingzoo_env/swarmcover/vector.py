@@ -170,9 +170,14 @@ class BatchCoverageEnv:
 
     def step(self, actions: np.ndarray):
         """Steps all environments; see the class docs. Raises before anything moves on bad input."""
+        return self._step_converted(self.convert_actions(actions))
+
+    def _step_converted(self, actions: np.ndarray):
+        """:meth:`step` with actions already through :meth:`convert_actions` (the vector
+        wrappers convert in ``step_async`` and must not pay for it twice)."""
         if self._needs_reset:
             raise StateError("step() called before reset()")
-        self.engine.step(self.convert_actions(actions))
+        self.engine.step(actions)
         return self.obs, self.reward, self.terminated, self.truncated
 
     def convert_actions(self, actions: Any) -> np.ndarray:
@@ -395,7 +400,7 @@ class GymVectorEnv(_VecCore, gymnasium.vector.VectorEnv):
 
     def step(self, actions):
         a = self._check_actions(actions)
-        obs, rew, term, trunc = self.batch.step(a)
+        obs, rew, term, trunc = self.batch._step_converted(a)
         n = self.batch.n_drones
         r = self.batch.agent_reward.reshape(-1).astype(np.float64)
         te = np.repeat(term, n)
