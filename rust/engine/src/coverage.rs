@@ -122,6 +122,24 @@ fn stable_m(v: f64, per_m: f64) -> f64 {
     (frac.min(1.0 - frac) - 1e-9 * (1.0 + v.abs())) / per_m
 }
 
+/// One axis of a cached patch's geometry brought to centre `c`: `axis` computes its ranges
+/// into the arrays it is given and returns the box's half-extent; the entry's ranges `lo`, `hi`,
+/// box centre and half-extent take the new values. Returns whether the ranges stayed the same.
+fn renew_axis(
+    lo: &mut [u32; CACHED_PATCH_MAX],
+    hi: &mut [u32; CACHED_PATCH_MAX],
+    centre: &mut f64,
+    half: &mut f64,
+    c: f64,
+    axis: impl FnOnce(&mut [u32; CACHED_PATCH_MAX], &mut [u32; CACHED_PATCH_MAX]) -> f64,
+) -> bool {
+    let (mut new_lo, mut new_hi) = ([0; CACHED_PATCH_MAX], [0; CACHED_PATCH_MAX]);
+    let d = axis(&mut new_lo, &mut new_hi);
+    let same = new_lo == *lo && new_hi == *hi;
+    (*lo, *hi, *centre, *half) = (new_lo, new_hi, c, d);
+    same
+}
+
 /// What one footprint update changed.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct CoverageDelta {
@@ -940,18 +958,12 @@ impl CoverageRaster {
         match (in_x, in_y) {
             (true, true) => true,
             (true, false) => {
-                let (mut lo, mut hi) = ([0; CACHED_PATCH_MAX], [0; CACHED_PATCH_MAX]);
-                let dy = self.patch_rows(cy, p, cell_m, &mut lo, &mut hi);
-                let same = lo == e.geom.r_lo && hi == e.geom.r_hi;
-                (e.geom.r_lo, e.geom.r_hi, e.stable.cy, e.stable.dy) = (lo, hi, cy, dy);
-                same
+                let g = &mut e.geom;
+                renew_axis(&mut g.r_lo, &mut g.r_hi, &mut e.stable.cy, &mut e.stable.dy, cy, |lo, hi| self.patch_rows(cy, p, cell_m, lo, hi))
             }
             (false, true) => {
-                let (mut lo, mut hi) = ([0; CACHED_PATCH_MAX], [0; CACHED_PATCH_MAX]);
-                let dx = self.patch_columns(cx, p, cell_m, &mut lo, &mut hi);
-                let same = lo == e.geom.c_lo && hi == e.geom.c_hi;
-                (e.geom.c_lo, e.geom.c_hi, e.stable.cx, e.stable.dx) = (lo, hi, cx, dx);
-                same
+                let g = &mut e.geom;
+                renew_axis(&mut g.c_lo, &mut g.c_hi, &mut e.stable.cx, &mut e.stable.dx, cx, |lo, hi| self.patch_columns(cx, p, cell_m, lo, hi))
             }
             (false, false) => {
                 let (g, stable) = self.patch_geom::<CACHED_PATCH_MAX>(cx, cy, p, cell_m);
