@@ -130,6 +130,9 @@ pub struct BatchWorld {
     threads: usize,
     keep_metrics: bool,
     action_repeat: usize,
+    /// Whether the batch is too large for its cells to stay cached between steps
+    /// ([`PREFETCH_FROM_AGENTS`]): its steps prefetch, its rasters are told so.
+    cold: bool,
 }
 
 impl BatchWorld {
@@ -152,11 +155,10 @@ impl BatchWorld {
         }
         let n = worlds[0].n_drones();
         let obs_dim = worlds[0].obs_dim();
-        if num_envs * n >= PREFETCH_FROM_AGENTS {
-            worlds.iter_mut().for_each(|w| w.sim.raster.set_cold(true));
-        }
+        let cold = num_envs * n >= PREFETCH_FROM_AGENTS;
+        worlds.iter_mut().for_each(|w| w.sim.raster.set_cold(cold));
         let slots = (0..num_envs).map(|e| Slot { base: e as u64, index: 0, episode_seed: e as u64, episodes: 0, last_metrics: None }).collect();
-        Ok(BatchWorld { worlds, slots, n, obs_dim, threads, keep_metrics: false, action_repeat: 1 })
+        Ok(BatchWorld { worlds, slots, n, obs_dim, threads, keep_metrics: false, action_repeat: 1, cold })
     }
 
     pub fn num_envs(&self) -> usize {
@@ -288,8 +290,7 @@ impl BatchWorld {
         Self::check_len("truncated", out.truncated.len(), m)?;
         Self::check_len("coverage", out.coverage.len(), m)?;
         let chunks = if m >= PARALLEL_MIN_ENVS { self.threads.min(m) } else { 1 };
-        let prefetch = self.worlds.len() * n >= PREFETCH_FROM_AGENTS;
-        let settings = StepSettings { metrics: self.keep_metrics, repeat: self.action_repeat, prefetch };
+        let settings = StepSettings { metrics: self.keep_metrics, repeat: self.action_repeat, prefetch: self.cold };
         if chunks <= 1 {
             return step_range(&mut self.worlds, &mut self.slots, actions, out, n, d, settings);
         }

@@ -808,7 +808,7 @@ impl CoverageRaster {
     /// cell of the quality cell.
     fn raise(&mut self, r: CellRange, q: u16, d: &mut CoverageDelta) {
         if self.cold && r.j1 > r.j0 + 2 {
-            self.prefetch_raise(r);
+            self.prefetch_quality(r);
         }
         for j in r.j0..r.j1 {
             let row = j * self.q_nx;
@@ -822,13 +822,13 @@ impl CoverageRaster {
         }
     }
 
-    /// Asks the cache for the quality rows of `r` ahead of a raise over them, in a cold raster
-    /// ([`CoverageRaster::set_cold`]): the rows lie a grid row apart and the batch prefetches a
-    /// drone's new strips, not the overlap a rise of q raises, so the pass alone would have a
-    /// row or two of misses in flight. (Asking only before a raise of the whole overlap gained
-    /// half as much.)
+    /// Asks the cache for the quality cells of `r` (a range of quality cells), row by row: for
+    /// a predicted strip, and ahead of a raise in a cold raster ([`CoverageRaster::set_cold`]),
+    /// whose rows lie a grid row apart and which the strip prefetch does not cover (the overlap
+    /// a rise of q raises), so the pass alone would have a row or two of misses in flight.
+    /// (Asking only before a raise of the whole overlap gained half as much.)
     #[inline(never)]
-    fn prefetch_raise(&self, r: CellRange) {
+    fn prefetch_quality(&self, r: CellRange) {
         for j in r.j0..r.j1 {
             crate::prefetch::slice(&self.quality[j * self.q_nx + r.i0..j * self.q_nx + r.i1]);
         }
@@ -867,10 +867,7 @@ impl CoverageRaster {
         let pieces = if inter.is_empty() { [b, CellRange::default(), CellRange::default(), CellRange::default()] } else { minus(b, inter) };
         for piece in pieces.into_iter().filter(|c| !c.is_empty()) {
             self.tiles.prefetch_range(piece);
-            let q = self.q_range(piece);
-            for j in q.j0..q.j1 {
-                crate::prefetch::slice(&self.quality[j * self.q_nx + q.i0..j * self.q_nx + q.i1]);
-            }
+            self.prefetch_quality(self.q_range(piece));
             let m = self.map_range(piece);
             for j in m.j0..m.j1 {
                 let row = j * self.map_nx + m.i0..j * self.map_nx + m.i1;
@@ -952,26 +949,16 @@ impl CoverageRaster {
     /// new part of the box) and compared, so a drone crossing a column boundary does not
     /// recompute its rows.
     fn patch_geom_update(&self, e: &mut crate::patch_cache::PatchEntry, cx: f64, cy: f64, p: usize, cell_m: f64) -> bool {
-        let kept = e.geom.p == p && e.stable.cell_m == cell_m;
-        let in_x = kept && e.stable.holds_x(cx);
-        let in_y = kept && e.stable.holds_y(cy);
-        match (in_x, in_y) {
-            (true, true) => true,
-            (true, false) => {
-                let g = &mut e.geom;
-                renew_axis(&mut g.r_lo, &mut g.r_hi, &mut e.stable.cy, &mut e.stable.dy, cy, |lo, hi| self.patch_rows(cy, p, cell_m, lo, hi))
-            }
-            (false, true) => {
-                let g = &mut e.geom;
-                renew_axis(&mut g.c_lo, &mut g.c_hi, &mut e.stable.cx, &mut e.stable.dx, cx, |lo, hi| self.patch_columns(cx, p, cell_m, lo, hi))
-            }
-            (false, false) => {
-                let (g, stable) = self.patch_geom::<CACHED_PATCH_MAX>(cx, cy, p, cell_m);
-                let same = e.geom == g;
-                (e.geom, e.stable) = (g, stable);
-                same
-            }
+        let same_p = e.geom.p == p;
+        let kept = same_p && e.stable.cell_m == cell_m;
+        if !kept {
+            (e.geom.p, e.stable.cell_m) = (p, cell_m);
         }
+        let g = &mut e.geom;
+        // Both axes are brought up to date (no short circuit between them).
+        let same_x = kept && e.stable.holds_x(cx) || renew_axis(&mut g.c_lo, &mut g.c_hi, &mut e.stable.cx, &mut e.stable.dx, cx, |lo, hi| self.patch_columns(cx, p, cell_m, lo, hi));
+        let same_y = kept && e.stable.holds_y(cy) || renew_axis(&mut g.r_lo, &mut g.r_hi, &mut e.stable.cy, &mut e.stable.dy, cy, |lo, hi| self.patch_rows(cy, p, cell_m, lo, hi));
+        same_p && same_x && same_y
     }
 
     /// The map ranges a `p × p` patch centred on `(cx, cy)` with cells of side `cell_m` reads,

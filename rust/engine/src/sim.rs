@@ -310,9 +310,15 @@ impl Sim {
         Rect::square(s[0], s[1], 2.0 * s[2] * self.tan_half_fov)
     }
 
-    /// Asks the cache for the per-drone vectors a step reads and writes, and the raster's
-    /// small ones ([`World::prefetch_fields`](crate::world::World::prefetch_fields)).
+    /// Asks the cache for the per-drone vectors a step reads and writes (the footprints,
+    /// activity and states first: the next env's prefetch reads them), the boxed field's own
+    /// bytes and the raster's small vectors
+    /// ([`World::prefetch_fields`](crate::world::World::prefetch_fields)).
     pub(crate) fn prefetch_per_drone(&self) {
+        crate::prefetch::slice(&self.footprints);
+        crate::prefetch::slice(&self.active);
+        crate::prefetch::slice(&self.states);
+        crate::prefetch::object(&*self.field);
         for v in [&self.u_max, &self.step_u_max, &self.velocities, &self.measured] {
             crate::prefetch::slice(v);
         }

@@ -369,13 +369,8 @@ impl World {
     /// [`World::prefetch_step`] reads first among them) and the other small buffers a step
     /// reads: each is its own allocation, so a cold env costs a miss per vector otherwise.
     pub fn prefetch_fields(&self) {
-        crate::prefetch::slice(std::slice::from_ref(self));
-        let sim = &self.sim;
-        crate::prefetch::slice(&sim.footprints);
-        crate::prefetch::slice(&sim.active);
-        crate::prefetch::slice(&sim.states);
-        crate::prefetch::object(&*sim.field);
-        sim.prefetch_per_drone();
+        crate::prefetch::object(self);
+        self.sim.prefetch_per_drone();
         crate::prefetch::slice(&self.agent_rewards);
         crate::prefetch::slice(&self.air);
         // The coverage curve's tail, where the step appends.
