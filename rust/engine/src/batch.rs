@@ -347,6 +347,10 @@ impl BatchWorld {
     }
 }
 
+/// How many envs ahead of the one stepping a batch step asks for an env's fields (its cells,
+/// one env ahead, are found from them).
+const FIELDS_AHEAD: usize = 3;
+
 /// From this many drones in the batch (M · N) a step prefetches the next env's cells, and each
 /// raster its raises' rows ([`crate::coverage::CoverageRaster::set_cold`]). Below it the cells
 /// a step reads stay in the cache between steps and the prefetch only costs its instructions;
@@ -368,13 +372,12 @@ fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: St
         // The next environment's cells are cold (each is visited once per step): ask for them
         // now, so their misses overlap this environment's work.
         if settings.prefetch {
+            if e == 0 {
+                // The fields of the envs no earlier env of this range asked for (see below).
+                worlds.iter().skip(1).take(FIELDS_AHEAD - 1).for_each(World::prefetch_fields);
+            }
             if let Some(next) = worlds.get(e + 1) {
                 next.prefetch_step(&actions[(e + 1) * n * 3..(e + 2) * n * 3]);
-            }
-            // The one after it: its own fields (positions, footprints, the raster's header),
-            // which the next env's prefetch reads.
-            if let Some(after) = worlds.get(e + 2) {
-                after.prefetch_fields();
             }
         }
         let (w, slot) = (&mut worlds[e], &mut slots[e]);
@@ -416,6 +419,15 @@ fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: St
             w.reset(Some(slot.episode_seed));
         }
         w.observe_all(&mut out.obs[rows]);
+        if settings.prefetch {
+            // The fields (positions, footprints, the raster's header) of the env whose cells
+            // are asked for two envs from now, from those fields: asked for after this env's
+            // work rather than with the next env's cells, so the two runs of prefetches do not
+            // queue for the same miss buffers.
+            if let Some(later) = worlds.get(e + FIELDS_AHEAD) {
+                later.prefetch_fields();
+            }
+        }
     }
     Ok(())
 }

@@ -628,10 +628,11 @@ impl CoverageRaster {
         CellRange { i0: lo(r.x0, self.nx), i1: hi(r.x1, self.nx), j0: lo(r.y0, self.ny), j1: hi(r.y1, self.ny) }
     }
 
-    /// The map cells holding at least one cell of `r` (non-empty).
+    /// The map cells holding at least one cell of `r` (non-empty). By division rather than
+    /// the `map_col` table: a batch step's prefetch would miss the table for its two entries.
     fn map_range(&self, r: CellRange) -> CellRange {
         let k = self.map_k;
-        CellRange { i0: self.map_col[r.i0] as usize, i1: self.map_col[r.i1 - 1] as usize + 1, j0: r.j0 / k, j1: (r.j1 - 1) / k + 1 }
+        CellRange { i0: r.i0 / k, i1: (r.i1 - 1) / k + 1, j0: r.j0 / k, j1: (r.j1 - 1) / k + 1 }
     }
 
     /// The quality cells holding at least one cell of `r`.
@@ -829,8 +830,8 @@ impl CoverageRaster {
     /// (Asking only before a raise of the whole overlap gained half as much.)
     #[inline(never)]
     fn prefetch_quality(&self, r: CellRange) {
-        for j in r.j0..r.j1 {
-            crate::prefetch::slice(&self.quality[j * self.q_nx + r.i0..j * self.q_nx + r.i1]);
+        if !r.is_empty() {
+            crate::prefetch::rect(&self.quality, r.j0 * self.q_nx + r.i0, r.i1 - r.i0, self.q_nx, r.j1 - r.j0);
         }
     }
 
@@ -869,10 +870,7 @@ impl CoverageRaster {
             self.tiles.prefetch_range(piece);
             self.prefetch_quality(self.q_range(piece));
             let m = self.map_range(piece);
-            for j in m.j0..m.j1 {
-                let row = j * self.map_nx + m.i0..j * self.map_nx + m.i1;
-                crate::prefetch::slice(&self.map_counts[row]);
-            }
+            crate::prefetch::rect(&self.map_counts, m.j0 * self.map_nx + m.i0, m.i1 - m.i0, self.map_nx, m.j1 - m.j0);
         }
     }
 
@@ -887,8 +885,7 @@ impl CoverageRaster {
         let (i0, i1) = (cell(cx - extent, self.map_nx), cell(cx + extent, self.map_nx - 1) + 1);
         let (j0, j1) = (cell(cy - extent, self.map_ny), cell(cy + extent, self.map_ny - 1) + 1);
         if i0 < i1 && j0 < j1 {
-            let rows = &self.map_counts[j0 * self.map_nx..(j1 - 1) * self.map_nx + i1];
-            rows.chunks(self.map_nx).for_each(|row| crate::prefetch::slice(&row[i0..i1]));
+            crate::prefetch::rect(&self.map_counts, j0 * self.map_nx + i0, i1 - i0, self.map_nx, j1 - j0);
         }
     }
 

@@ -23,6 +23,35 @@ pub fn object<T: ?Sized>(v: &T) {
     bytes(v as *const T as *const u8, std::mem::size_of_val(v));
 }
 
+/// Every cache line of a rectangle of the row-major grid `s`: `rows` rows of `width`
+/// elements, the first starting at element `first`, each `stride` elements after the one
+/// before. The rectangle is checked against `s` once; the rows are then asked for line by line
+/// without slicing, `⌈row bytes / 64⌉` lines from each row's start plus its last byte's line
+/// (which covers every line the row meets, whatever its alignment).
+#[inline]
+pub fn rect<T>(s: &[T], first: usize, width: usize, stride: usize, rows: usize) {
+    if rows == 0 || width == 0 {
+        return;
+    }
+    let end = first + (rows - 1) * stride + width;
+    debug_assert!(end <= s.len(), "rectangle ends at {end} of {}", s.len());
+    if end > s.len() {
+        return;
+    }
+    let size = std::mem::size_of::<T>();
+    let (base, row_bytes, stride_bytes) = (s.as_ptr() as *const u8, width * size, stride * size);
+    let lines = row_bytes.div_ceil(64);
+    let mut offset = first * size;
+    for _ in 0..rows {
+        let row = base.wrapping_add(offset);
+        for k in 0..lines {
+            line(row.wrapping_add(64 * k));
+        }
+        line(row.wrapping_add(row_bytes - 1));
+        offset += stride_bytes;
+    }
+}
+
 /// Every cache line of the `len` bytes from `base`.
 #[inline]
 fn bytes(base: *const u8, len: usize) {

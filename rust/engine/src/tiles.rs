@@ -184,10 +184,7 @@ impl TileGrid {
             for ci in ti0 / CHUNK..=ti1 / CHUNK {
                 let (c, d) = (ti0.max(ci * CHUNK), ti1.min(ci * CHUNK + CHUNK - 1));
                 let (first, stride, run) = (self.index(c, a), (self.tnx - ci * CHUNK).min(CHUNK), d - c + 1);
-                for row in 0..=b - a {
-                    let s = first + row * stride;
-                    crate::prefetch::slice(&self.tiles[s..s + run]);
-                }
+                crate::prefetch::rect(&self.tiles, first, run, stride, b - a + 1);
             }
         }
     }
