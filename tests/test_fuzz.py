@@ -109,15 +109,17 @@ def accepted_configs(draw):
     "Reliability"); the grids are kept small so every example is cheap."""
     w, h = draw(_log_uniform(1.0, 1e5)), draw(_log_uniform(1.0, 1e5))
     cell = min(max(w, h) / 64.0, min(w, h))
-    # Map and frontier blocks: at most 64 along the long side (the frontier ring search is slow
-    # on long thin areas of many blocks, which is not what this test is about).
-    block = math.ceil(max(w, h) / 64.0 / cell) * cell
+    # Map cells: at most 64 along the long side and 255 raster cells wide (the limit of
+    # coverage.map_cell_m); frontier blocks: at most 64 along the long side (the frontier ring
+    # search is slow on long thin areas of many blocks, which is not what this test is about).
+    map_cell = min(math.ceil(max(w, h) / 64.0 / cell), 255) * cell
+    block = math.ceil(max(w, h) / 64.0 / map_cell) * map_cell
     z_min = draw(_log_uniform(0.1, 5e3))
     b_min = draw(_log_uniform(1e-3, 5e8))
     weight = st.one_of(st.just(1e6), st.just(0.0), _log_uniform(1e-6, 1e6))
     return dict(
         n_drones=draw(st.integers(1, 10)), max_cycles=5, dt_s=draw(_log_uniform(1e-4, 60.0)),
-        area_width_m=w, area_height_m=h, raster_cell_m=cell, coverage_map_cell_m=block, observation_frontier_cell_m=block,
+        area_width_m=w, area_height_m=h, raster_cell_m=cell, coverage_map_cell_m=map_cell, observation_frontier_cell_m=block,
         bandwidth_cell_m=max(w, h) / 50.0, drones_start_margin_m=0.0, drones_start_spacing_m=min(w, h) / 8.0,
         z_min_m=z_min, z_max_m=draw(st.floats(z_min * 1.001, 1e4)), z_start_m=z_min, fov_deg=draw(st.floats(1.0, 169.9)),
         r_safe_m=draw(st.floats(0.0, 1e4)), leader_u_max_xy_mps=draw(_log_uniform(1e-6, 100.0)),

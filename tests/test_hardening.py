@@ -39,6 +39,11 @@ def test_huge_areas_and_grids_name_their_field():
     with pytest.raises(ConfigError, match="MiB") as e:
         coverage_v0.parallel_env(**fine_map)
     assert _field(e) == "coverage.map_cell_m"
+    # A map cell's covered count is 16-bit: at most 255 raster cells per side.
+    coverage_v0.parallel_env(raster_cell_m=0.1, coverage_map_cell_m=25.5, observation_frontier_cell_m=25.5)
+    with pytest.raises(ConfigError, match="at most 255 times") as e:
+        coverage_v0.parallel_env(raster_cell_m=0.1, coverage_map_cell_m=25.6, observation_frontier_cell_m=25.6)
+    assert _field(e) == "coverage.map_cell_m"
 
 
 @pytest.mark.parametrize("m", [30_000, 10_000_000])

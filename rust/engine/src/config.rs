@@ -487,7 +487,9 @@ pub struct CoverageConfig {
     /// five or more footprints.
     pub cell_m: f64,
     /// Side of the coarse coverage grid behind the observation patches and `state()`, metres.
-    /// Must be a whole multiple of `cell_m`.
+    /// Must be a whole multiple of `cell_m`, at most
+    /// [`MAP_K_MAX`](crate::coverage::MAP_K_MAX) = 255 times it (a map cell's count of covered
+    /// cells is 16-bit).
     pub map_cell_m: f64,
 }
 
@@ -978,6 +980,9 @@ impl ScenarioConfig {
         let k = c.map_cell_m / c.cell_m;
         if (k - k.round()).abs() > 1e-6 || k.round() < 1.0 {
             return Err(Error::config("coverage.map_cell_m", "must be a whole multiple of coverage.cell_m"));
+        }
+        if k.round() > crate::coverage::MAP_K_MAX as f64 {
+            return Err(Error::config("coverage.map_cell_m", format!("must be at most {} times coverage.cell_m", crate::coverage::MAP_K_MAX)));
         }
 
         let r = &self.reward;

@@ -156,6 +156,11 @@ impl CoverageDelta {
     }
 }
 
+/// Raster cells per map-cell side at most (`coverage.map_cell_m` / `coverage.cell_m`), so a
+/// map cell's count of covered cells, at most 255² = 65,025, is a `u16`: a map row the patch
+/// reads is half the cache lines of 32-bit counts.
+pub const MAP_K_MAX: usize = 255;
+
 /// Side of a quality cell, metres: the best quality is kept per square of whole raster cells
 /// about this wide (one raster cell when the raster is this coarse or coarser). See
 /// [`CoverageRaster`] and `docs/decisions.md` for the error this introduces (measured).
@@ -211,13 +216,14 @@ pub struct CoverageRaster {
     map_k: usize,
     map_nx: usize,
     map_ny: usize,
-    map_counts: Vec<u32>,
+    /// Per map cell, its covered raster cells (blocked ones included), row-major.
+    map_counts: Vec<u16>,
     /// Per map cell: the step its first coverable cell was covered at ([`NEVER`] if none yet).
     /// Written when the cell's count leaves its blocked cells' count, never read by a step.
     map_first_step: Vec<u32>,
     /// Per map cell, its blocked cells (empty when no cell is blocked): the count at which no
     /// coverable cell of it is covered yet.
-    map_blocked: Vec<u32>,
+    map_blocked: Vec<u16>,
     /// Map column of each raster column.
     map_col: Vec<u32>,
     blocks: BlockGrid,
@@ -397,13 +403,14 @@ impl BlockGrid {
 pub const NEVER: u32 = u32::MAX;
 
 impl CoverageRaster {
-    /// A raster over `area` with cell side `cell_m`, a coarse map of `map_cell_m` and state for
-    /// `n_drones` incremental updates.
+    /// A raster over `area` with cell side `cell_m`, a coarse map of `map_cell_m` (at most
+    /// [`MAP_K_MAX`] cells, as the config checks) and state for `n_drones` incremental updates.
     pub fn new(area: &Area, cell_m: f64, map_cell_m: f64, n_drones: usize) -> Self {
         let b = area.bounds();
         let nx = ((b.width() / cell_m).round() as usize).max(1);
         let ny = ((b.height() / cell_m).round() as usize).max(1);
         let map_k = ((map_cell_m / cell_m).round() as usize).max(1);
+        assert!(map_k <= MAP_K_MAX, "map cells of {map_k} raster cells");
         let (map_nx, map_ny) = (nx.div_ceil(map_k), ny.div_ceil(map_k));
         let q_k = quality_cell_k(cell_m);
         let (q_nx, q_ny) = (nx.div_ceil(q_k), ny.div_ceil(q_k));
@@ -452,7 +459,7 @@ impl CoverageRaster {
     pub fn heap_bytes(&self) -> usize {
         let w = self.tiles.heap_bytes();
         let q = std::mem::size_of::<QCell>() * self.quality.len() + 4 * (self.q_col.len() + self.map_col.len());
-        let m = 4 * (self.map_counts.len() + self.map_first_step.len() + self.map_blocked.len());
+        let m = 2 * (self.map_counts.len() + self.map_blocked.len()) + 4 * self.map_first_step.len();
         let b = 4 * (self.blocks.counts.len() * 5 + self.blocks.col.len()) + 8 * self.blocks.open_bits.len();
         let p = self.patch_cache.heap_bytes(|e| 4 * e.values.capacity()) + self.frontier_cache.heap_bytes(|_| 0) + std::mem::size_of::<CellRange>() * self.map_dirty.capacity();
         w + q + m + b + p + self.blocked.as_ref().map_or(0, |_| (self.nx * self.ny).div_ceil(8))
@@ -610,7 +617,7 @@ impl CoverageRaster {
             .collect()
     }
     /// Coarse map: counts of covered raster cells per map cell, and its size.
-    pub fn map_counts(&self) -> (&[u32], usize, usize, usize) {
+    pub fn map_counts(&self) -> (&[u16], usize, usize, usize) {
         (&self.map_counts, self.map_nx, self.map_ny, self.map_k)
     }
     pub fn map_cell_m(&self) -> f64 {
@@ -1017,7 +1024,7 @@ impl CoverageRaster {
         let full = (self.map_k * self.map_k) as f64;
         let inv_c = 1.0 / (full * (i.1 - i.0) as f64);
         let inv_r = 1.0 / (j.1 - j.0) as f64;
-        let s: u32 = (j.0..j.1).map(|jj| self.map_counts[jj * self.map_nx + i.0..jj * self.map_nx + i.1].iter().sum::<u32>()).sum();
+        let s: u32 = (j.0..j.1).map(|jj| self.map_counts[jj * self.map_nx + i.0..jj * self.map_nx + i.1].iter().map(|&c| c as u32).sum::<u32>()).sum();
         (s as f64 * inv_c * inv_r) as f32
     }
 
@@ -1090,13 +1097,15 @@ impl CoverageRaster {
             if r_hi[r] - r_lo[r] == 2 {
                 // The usual two map rows in one pass (no copy, no second pass over `sums`).
                 for ((s, &a), &b) in sums.iter_mut().zip(row(r_lo[r])).zip(row(r_lo[r] + 1)) {
-                    *s = a + b;
+                    *s = a as u32 + b as u32;
                 }
             } else {
-                sums.copy_from_slice(row(r_lo[r]));
+                for (s, &v) in sums.iter_mut().zip(row(r_lo[r])) {
+                    *s = v as u32;
+                }
                 for j in r_lo[r] + 1..r_hi[r] {
                     for (s, &v) in sums.iter_mut().zip(row(j)) {
-                        *s += v;
+                        *s += v as u32;
                     }
                 }
             }
@@ -1180,7 +1189,7 @@ pub(crate) struct RasterState {
     q_covered: Vec<u8>,
     covered_cells: u64,
     quality_sum: u64,
-    map_counts: Vec<u32>,
+    map_counts: Vec<u16>,
     map_first_step: Vec<u32>,
     block_counts: Vec<u32>,
     open: Vec<u32>,
@@ -1199,7 +1208,8 @@ impl CoverageRaster {
         w.cells(&self.quality.iter().map(|c| c.covered).collect::<Vec<u8>>());
         w.u64(self.covered_cells);
         w.u64(self.quality_sum);
-        w.cells(&self.map_counts);
+        // 32-bit in the snapshot format (its counts were 32-bit when it was defined).
+        w.cells(&self.map_counts.iter().map(|&c| c as u32).collect::<Vec<u32>>());
         w.cells(&self.map_first_step);
         w.cells(&self.blocks.counts);
         w.u32s(&self.blocks.open);
@@ -1230,11 +1240,12 @@ impl CoverageRaster {
         if q_covered.iter().any(|&c| c as u64 > kk) || n_cov != covered_cells || q_total != quality_sum {
             return Err(r.bad("raster.quality_covered", "its counts disagree with the covered cells or the quality sum"));
         }
-        let map_counts = r.cells(self.map_counts.len(), "raster.map_counts")?;
+        let map_counts: Vec<u32> = r.cells(self.map_counts.len(), "raster.map_counts")?;
         let mk = (self.map_k * self.map_k) as u32;
         if map_counts.iter().any(|&c| c > mk) {
             return Err(r.bad("raster.map_counts", "a count exceeds its map cell"));
         }
+        let map_counts = map_counts.into_iter().map(|c| c as u16).collect();
         let map_first_step = r.cells(self.map_first_step.len(), "raster.map_first_step")?;
         let block_counts = r.cells(self.blocks.counts.len(), "raster.block_counts")?;
         if block_counts.iter().zip(&self.blocks.full).any(|(c, f)| c > f) {
@@ -1482,7 +1493,7 @@ mod tests {
                 }
                 let (i0, i1) = map_span(x - 0.5 * cell_m, x + 0.5 * cell_m, x, inv_mh, r.map_nx);
                 let (j0, j1) = map_span(y - 0.5 * cell_m, y + 0.5 * cell_m, y, inv_mh, r.map_ny);
-                let s: u32 = (j0..j1).flat_map(|j| (i0..i1).map(move |i| (i, j))).map(|(i, j)| r.map_counts[j * r.map_nx + i]).sum();
+                let s: u32 = (j0..j1).flat_map(|j| (i0..i1).map(move |i| (i, j))).map(|(i, j)| r.map_counts[j * r.map_nx + i] as u32).sum();
                 let (inv_c, inv_r) = (1.0 / (full * (i1 - i0) as f64), 1.0 / (j1 - j0) as f64);
                 out[row * p + col] = (s as f64 * inv_c * inv_r) as f32;
             }

@@ -415,7 +415,7 @@ fn open_map_cell_in_block(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> [f6
         for mj in mj0..mj1 {
             let cy = 0.5 * (mj * mk + (mj + 1) * mk) as f64 * h;
             for (mi, &count) in (mi0..mi1).zip(&counts[mj * mnx + mi0..mj * mnx + mi1]) {
-                if count < close_full {
+                if (count as u32) < close_full {
                     consider(&mut best, [0.5 * (mi * mk + (mi + 1) * mk) as f64 * h, cy]);
                 }
             }
@@ -434,7 +434,7 @@ fn open_map_cell_in_block(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> [f6
             // Open while count < open_below · full, i.e. count < ⌈open_below · full⌉ (a whole
             // count); most map cells of an open block are done, so this test comes first.
             let close_at = if width == mk && height == mk { close_full } else { (open_below * (width * height) as f64).ceil() as u32 };
-            if count >= close_at {
+            if count as u32 >= close_at {
                 continue;
             }
             let (ri0, ri1) = ((mi * mk).max(i0), ((mi + 1) * mk).min(i1));
