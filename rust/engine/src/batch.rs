@@ -145,13 +145,14 @@ impl BatchWorld {
             return Err(Error::argument("threads", "must be at least 1"));
         }
         // The first world validates the config and gives obs_dim; the rest is allocated only
-        // once the whole batch is known to fit.
+        // once the whole batch is known to fit, and shares the first world's config.
         let first = World::new(cfg.clone())?;
         check_batch_memory(&cfg, num_envs, first.obs_dim())?;
+        let shared = first.sim.cfg.clone();
         let mut worlds = Vec::with_capacity(num_envs);
         worlds.push(first);
         for _ in 1..num_envs {
-            worlds.push(World::new(cfg.clone())?);
+            worlds.push(World::shared(shared.clone()));
         }
         let n = worlds[0].n_drones();
         let obs_dim = worlds[0].obs_dim();

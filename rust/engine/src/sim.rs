@@ -2,6 +2,7 @@
 //! bandwidth field, the coverage raster and the pair geometry. It knows nothing of rewards,
 //! observations or episodes' ends; those are scenario rules ([`crate::scenario`]).
 
+use std::sync::Arc;
 use crate::bandwidth::{make_episode_field, AltitudeMap, BandwidthField};
 use crate::config::ScenarioConfig;
 use crate::coverage::{CoverageDelta, CoverageRaster};
@@ -27,9 +28,11 @@ pub struct Advance {
 /// The simulation core.
 #[derive(Debug)]
 pub struct Sim {
-    pub(crate) cfg: ScenarioConfig,
-    /// The map as configured; `map` is this episode's (with procedural zones).
-    pub(crate) base_map: Map,
+    /// The config, one copy shared by a batch's envs (a step reads it in every env).
+    pub(crate) cfg: Arc<ScenarioConfig>,
+    /// The map as configured; `map` is this episode's (with procedural zones). Boxed, like
+    /// the other fields a step does not read (`rng`), to keep the world's own bytes few.
+    pub(crate) base_map: Box<Map>,
     pub(crate) map: Map,
     pub(crate) area: Area,
     pub(crate) fov_rad: f64,
@@ -41,10 +44,12 @@ pub struct Sim {
     pub(crate) quality: QualityModel,
     pub(crate) field: Box<dyn BandwidthField>,
     pub(crate) raster: CoverageRaster,
-    pub(crate) rng: SimRng,
+    /// Boxed with `episode_rng`, as a step seldom draws: the world's own bytes, which a batch
+    /// step asks the cache for, stay those a step reads.
+    pub(crate) rng: Box<SimRng>,
     /// The RNG as it was when this episode began (before the field was drawn): a snapshot
     /// rebuilds the episode's field, map and rules from it (see [`crate::snapshot`]).
-    pub(crate) episode_rng: SimRng,
+    pub(crate) episode_rng: Box<SimRng>,
     /// Per drone, the input bounds (6) of its role now.
     pub(crate) u_max: Vec<[f64; 3]>,
     /// The bounds the current step's actions were chosen under (`u_max` before the rules'
@@ -83,9 +88,9 @@ pub struct Sim {
     /// The drones' planar positions bucketed for neighbour and ownership queries.
     pub(crate) grid: DroneGrid,
     /// The drone grid of the measured positions, kept only under GPS error (else `grid`).
-    measured_grid: DroneGrid,
+    measured_grid: Box<DroneGrid>,
     /// Reused buffers of the active drones' geometry (`refresh_geometry_of_active`).
-    active_scratch: ActiveScratch,
+    active_scratch: Box<ActiveScratch>,
     pub(crate) step_count: u64,
     /// Exact coverable area of this episode's map, m².
     pub(crate) coverable_area_m2: f64,
@@ -103,6 +108,11 @@ struct ActiveScratch {
 impl Sim {
     /// The core of a validated config.
     pub fn new(cfg: ScenarioConfig) -> Sim {
+        Sim::shared(Arc::new(cfg))
+    }
+
+    /// [`Sim::new`] over a config shared with other envs.
+    pub(crate) fn shared(cfg: Arc<ScenarioConfig>) -> Sim {
         let n = cfg.n_drones;
         let base_map = Map::from_config(&cfg);
         let b = base_map.bounds();
@@ -120,12 +130,12 @@ impl Sim {
             quality: QualityModel::from_config(&cfg.quality),
             coverable_area_m2: area.area_m2(),
             map: base_map.clone(),
-            base_map,
+            base_map: Box::new(base_map),
             area,
             field,
             raster,
-            episode_rng: rng.clone(),
-            rng,
+            episode_rng: Box::new(rng.clone()),
+            rng: Box::new(rng),
             step_u_max: u_max.clone(),
             u_max,
             active: vec![true; n],
@@ -145,13 +155,13 @@ impl Sim {
             drone_delta: vec![CoverageDelta::default(); n],
             geofence_hit: vec![false; n],
             grid: DroneGrid::default(),
-            measured_grid: DroneGrid::default(),
-            active_scratch: ActiveScratch::default(),
+            measured_grid: Box::default(),
+            active_scratch: Box::default(),
             step_count: 0,
             cfg,
         };
         if !sim.map.plain {
-            sim.set_map(sim.base_map.clone());
+            sim.set_map((*sim.base_map).clone());
         }
         sim
     }
@@ -159,7 +169,7 @@ impl Sim {
     /// Re-seeds (with `Some`) and draws this episode's bandwidth field.
     pub(crate) fn begin_episode(&mut self, seed: Option<u64>) {
         if let Some(s) = seed {
-            self.rng = SimRng::seed_from_u64(s);
+            *self.rng = SimRng::seed_from_u64(s);
         }
         self.episode_rng = self.rng.clone();
         self.field = make_episode_field(&self.cfg, &self.area, &mut self.rng);

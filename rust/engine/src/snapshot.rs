@@ -709,13 +709,13 @@ impl World {
             Some(e) => self.apply_episode(e),
         }
         self.max_cycles = s.max_cycles;
-        self.sim.rng = s.rng;
+        *self.sim.rng = s.rng;
     }
 
     /// Replays the episode's reset from its starting RNG (field, map, rules), then overwrites
     /// the dynamic state.
     fn apply_episode(&mut self, e: EpisodeState) {
-        self.sim.rng = e.episode_rng;
+        *self.sim.rng = e.episode_rng;
         self.reset(None);
         let s = &mut self.sim;
         s.step_count = e.step_count;

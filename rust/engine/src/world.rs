@@ -116,6 +116,11 @@ impl World {
     /// before the first step.
     pub fn new(cfg: ScenarioConfig) -> Result<World> {
         cfg.validate()?;
+        Ok(World::shared(std::sync::Arc::new(cfg)))
+    }
+
+    /// [`World::new`] over a validated config shared with other envs (a batch's).
+    pub(crate) fn shared(cfg: std::sync::Arc<ScenarioConfig>) -> World {
         let n = cfg.n_drones;
         let rules = crate::scenario::build(&cfg);
         let mut layout = Vec::new();
@@ -130,9 +135,9 @@ impl World {
             rule_spans.push((first, start));
         }
         let cfg_n = cfg.n_drones;
-        Ok(World {
+        World {
             max_cycles: cfg.max_cycles,
-            sim: Sim::new(cfg),
+            sim: Sim::shared(cfg),
             rules,
             layout,
             rule_spans,
@@ -142,7 +147,7 @@ impl World {
             last: StepInfo::default(),
             agent_rewards: vec![0.0; cfg_n],
             air: vec![[0.0; 3]; n],
-        })
+        }
     }
 
     /// Starts an episode. With `Some(seed)` the RNG is re-seeded (same seed, same episode);
