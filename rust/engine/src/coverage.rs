@@ -52,6 +52,22 @@ struct QCell {
     covered: u8,
 }
 
+/// Quality cells per side of a [`QTile`].
+const QT: usize = 4;
+
+/// A `QT × QT` square of quality cells (row-major inside), one cache line. A footprint's
+/// border strip runs along either axis; in tiles a strip along y is one line per four rows of
+/// quality cells instead of one per row.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(C, align(64))]
+struct QTile([QCell; QT * QT]);
+
+/// The part of a quality cell's flat index its column `qi` gives (see `CoverageRaster::quality`).
+#[inline]
+fn q_col_part(qi: usize) -> usize {
+    (qi / QT) * QT * QT + qi % QT
+}
+
 /// A half-open range of raster cells `[i0, i1) × [j0, j1)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct CellRange {
@@ -207,9 +223,12 @@ pub struct CoverageRaster {
     q_k: usize,
     q_nx: usize,
     q_ny: usize,
-    /// Per quality cell, row-major: its best quality and covered cells, side by side.
-    quality: Vec<QCell>,
-    /// Quality column of each raster column.
+    /// The quality cells in [`QTile`]s, row-major (`q_tnx` per row). A cell's flat index,
+    /// tile · `QT`² + place in the tile, is [`CoverageRaster::q_row_part`] of its row plus
+    /// [`q_col_part`] of its column.
+    quality: Vec<QTile>,
+    q_tnx: usize,
+    /// [`q_col_part`] of each raster column's quality column.
     q_col: Vec<u32>,
     covered_cells: u64,
     quality_sum: u64,
@@ -424,8 +443,9 @@ impl CoverageRaster {
             q_k,
             q_nx,
             q_ny,
-            quality: vec![QCell::default(); q_nx * q_ny],
-            q_col: (0..nx).map(|i| (i / q_k) as u32).collect(),
+            quality: vec![QTile::default(); q_nx.div_ceil(QT) * q_ny.div_ceil(QT)],
+            q_tnx: q_nx.div_ceil(QT),
+            q_col: (0..nx).map(|i| q_col_part(i / q_k) as u32).collect(),
             covered_cells: 0,
             quality_sum: 0,
             map_k,
@@ -458,7 +478,7 @@ impl CoverageRaster {
     /// Bytes this raster holds (its vectors' lengths), for the memory figures.
     pub fn heap_bytes(&self) -> usize {
         let w = self.tiles.heap_bytes();
-        let q = std::mem::size_of::<QCell>() * self.quality.len() + 4 * (self.q_col.len() + self.map_col.len());
+        let q = std::mem::size_of::<QTile>() * self.quality.len() + 4 * (self.q_col.len() + self.map_col.len());
         let m = 2 * (self.map_counts.len() + self.map_blocked.len()) + 4 * self.map_first_step.len();
         let b = 4 * (self.blocks.counts.len() * 5 + self.blocks.col.len()) + 8 * self.blocks.open_bits.len();
         let p = self.patch_cache.heap_bytes(|e| 4 * e.values.capacity()) + self.frontier_cache.heap_bytes(|_| 0) + std::mem::size_of::<CellRange>() * self.map_dirty.capacity();
@@ -532,7 +552,7 @@ impl CoverageRaster {
         self.tiles.clear();
         self.fresh_ranges.clear();
         self.fresh_step = NEVER;
-        self.quality.fill(QCell::default());
+        self.quality.fill(QTile::default());
         self.map_counts.fill(0);
         self.map_first_step.fill(NEVER);
         self.blocks.clear();
@@ -585,10 +605,32 @@ impl CoverageRaster {
     pub fn quality_cell_k(&self) -> usize {
         self.q_k
     }
-    /// Quality cell of raster cell `idx`.
+    /// Flat index (see `quality`) of the quality cell of raster cell `idx`.
     #[inline]
     fn q_index(&self, idx: usize) -> usize {
-        (idx / self.nx / self.q_k) * self.q_nx + self.q_col[idx % self.nx] as usize
+        self.q_row_part(idx / self.nx / self.q_k) + self.q_col[idx % self.nx] as usize
+    }
+
+    /// The part of a quality cell's flat index its row `qj` gives.
+    #[inline]
+    fn q_row_part(&self, qj: usize) -> usize {
+        (qj / QT) * self.q_tnx * QT * QT + (qj % QT) * QT
+    }
+
+    /// The quality cell at flat index `f`.
+    #[inline]
+    fn qcell(&self, f: usize) -> &QCell {
+        &self.quality[f / (QT * QT)].0[f % (QT * QT)]
+    }
+
+    #[inline]
+    fn qcell_mut(&mut self, f: usize) -> &mut QCell {
+        &mut self.quality[f / (QT * QT)].0[f % (QT * QT)]
+    }
+
+    /// The quality cells row-major, `q_nx × q_ny` (the snapshot format's order).
+    fn quality_row_major(&self) -> impl Iterator<Item = &QCell> + '_ {
+        (0..self.q_ny).flat_map(move |qj| (0..self.q_nx).map(move |qi| self.qcell(self.q_row_part(qj) + q_col_part(qi))))
     }
     /// Quantised best quality per raster cell (a copy, row-major with row 0 at y = 0): its
     /// quality cell's for a covered cell, 0 for an uncovered one, [`Q_BLOCKED`] for a cell
@@ -597,7 +639,7 @@ impl CoverageRaster {
         (0..self.nx * self.ny)
             .map(|idx| match (self.is_covered_idx(idx), self.is_coverable(idx)) {
                 (_, false) => Q_BLOCKED,
-                (true, true) => self.quality[self.q_index(idx)].best,
+                (true, true) => self.qcell(self.q_index(idx)).best,
                 (false, true) => 0,
             })
             .collect()
@@ -792,7 +834,7 @@ impl CoverageRaster {
             let mut row = (bits >> (r * SIDE)) & 0xFF;
             bits &= !(0xFF << (r * SIDE));
             let j = tj * SIDE + r;
-            let (mrow, brow, qrow) = ((j / self.map_k) * self.map_nx, (j / self.blocks.k) * self.blocks.nx, (j / self.q_k) * self.q_nx);
+            let (mrow, brow, qrow) = ((j / self.map_k) * self.map_nx, (j / self.blocks.k) * self.blocks.nx, self.q_row_part(j / self.q_k));
             while row != 0 {
                 let i = ti * SIDE + row.trailing_zeros() as usize;
                 row &= row - 1;
@@ -804,7 +846,7 @@ impl CoverageRaster {
                 self.map_counts[mc] += 1;
                 self.blocks.add(brow + self.blocks.col[i] as usize);
                 let qc = qrow + self.q_col[i] as usize;
-                let q = &mut self.quality[qc];
+                let q = self.qcell_mut(qc);
                 q.covered += 1;
                 d.quality_gain += q.best as u64;
                 d.new_cells += 1;
@@ -818,19 +860,26 @@ impl CoverageRaster {
         if self.cold && r.j1 > r.j0 + 2 {
             self.prefetch_quality(r);
         }
-        for j in r.j0..r.j1 {
-            let row = j * self.q_nx;
-            let mut gain = 0u64;
-            for c in &mut self.quality[row + r.i0..row + r.i1] {
-                let n = c.best.max(q);
-                gain += (n - c.best) as u64 * c.covered as u64;
-                c.best = n;
-            }
-            d.quality_gain += gain;
+        if r.is_empty() {
+            return;
         }
+        let mut gain = 0u64;
+        for j in r.j0..r.j1 {
+            // Row j of the tiles it crosses: the cells [a, b) of each, contiguous in the tile.
+            let (tile_row, place) = ((j / QT) * self.q_tnx, (j % QT) * QT);
+            for ti in r.i0 / QT..=(r.i1 - 1) / QT {
+                let (a, b) = (r.i0.max(ti * QT) - ti * QT, r.i1.min(ti * QT + QT) - ti * QT);
+                for c in &mut self.quality[tile_row + ti].0[place + a..place + b] {
+                    let n = c.best.max(q);
+                    gain += (n - c.best) as u64 * c.covered as u64;
+                    c.best = n;
+                }
+            }
+        }
+        d.quality_gain += gain;
     }
 
-    /// Asks the cache for the quality cells of `r` (a range of quality cells), row by row: for
+    /// Asks the cache for the quality cells of `r` (a range of quality cells), tile by tile: for
     /// a predicted strip, and ahead of a raise in a cold raster ([`CoverageRaster::set_cold`]),
     /// whose rows lie a grid row apart and which the strip prefetch does not cover (the overlap
     /// a rise of q raises), so the pass alone would have a row or two of misses in flight.
@@ -838,7 +887,9 @@ impl CoverageRaster {
     #[inline(never)]
     fn prefetch_quality(&self, r: CellRange) {
         if !r.is_empty() {
-            crate::prefetch::rect(&self.quality, r.j0 * self.q_nx + r.i0, r.i1 - r.i0, self.q_nx, r.j1 - r.j0);
+            let (ti0, tj0) = (r.i0 / QT, r.j0 / QT);
+            let (tw, th) = ((r.i1 - 1) / QT + 1 - ti0, (r.j1 - 1) / QT + 1 - tj0);
+            crate::prefetch::rect(&self.quality, tj0 * self.q_tnx + ti0, tw, self.q_tnx, th);
         }
     }
 
@@ -1147,7 +1198,7 @@ impl CoverageRaster {
             return None;
         }
         let idx = j * self.nx + i;
-        (self.is_covered_idx(idx) && self.is_coverable(idx)).then(|| self.quality[self.q_index(idx)].best as f64 / Q_FULL)
+        (self.is_covered_idx(idx) && self.is_coverable(idx)).then(|| self.qcell(self.q_index(idx)).best as f64 / Q_FULL)
     }
 
     /// A `height_px × width_px` image of the best quality (mean over the cells of each pixel,
@@ -1165,7 +1216,7 @@ impl CoverageRaster {
                     for i in i0..i1.min(self.nx) {
                         let idx = j * self.nx + i;
                         if self.is_covered_idx(idx) && self.is_coverable(idx) {
-                            s += self.quality[self.q_index(idx)].best as u64;
+                            s += self.qcell(self.q_index(idx)).best as u64;
                         }
                     }
                 }
@@ -1204,8 +1255,8 @@ impl CoverageRaster {
     pub(crate) fn save_state(&self, w: &mut crate::snapshot::Writer) {
         w.cells(&self.tiles.plane_words(Plane::Covered));
         // The quality cells as two arrays, the snapshot format's order.
-        w.cells(&self.quality.iter().map(|c| c.best).collect::<Vec<u16>>());
-        w.cells(&self.quality.iter().map(|c| c.covered).collect::<Vec<u8>>());
+        w.cells(&self.quality_row_major().map(|c| c.best).collect::<Vec<u16>>());
+        w.cells(&self.quality_row_major().map(|c| c.covered).collect::<Vec<u8>>());
         w.u64(self.covered_cells);
         w.u64(self.quality_sum);
         // 32-bit in the snapshot format (its counts were 32-bit when it was defined).
@@ -1225,8 +1276,8 @@ impl CoverageRaster {
     /// counts, so a hostile state is an error, never a panic or a wrong metric later.
     pub(crate) fn load_state(&self, r: &mut crate::snapshot::Reader<'_>) -> crate::Result<RasterState> {
         let covered: Vec<u64> = r.cells(self.tiles.row_major_words(), "raster.covered")?;
-        let best_q: Vec<u16> = r.cells(self.quality.len(), "raster.best_quality")?;
-        let q_covered: Vec<u8> = r.cells(self.quality.len(), "raster.quality_covered")?;
+        let best_q: Vec<u16> = r.cells(self.q_nx * self.q_ny, "raster.best_quality")?;
+        let q_covered: Vec<u8> = r.cells(self.q_nx * self.q_ny, "raster.quality_covered")?;
         let covered_cells = r.u64()?;
         let quality_sum = r.u64()?;
         // Blocked cells are set in both bitsets and counted in neither (the episode's map, hence
@@ -1298,7 +1349,11 @@ impl CoverageRaster {
         self.tiles.clear();
         self.tiles.set_plane(Plane::Covered, &s.covered);
         self.tiles.set_plane(Plane::Seen, &s.seen_again);
-        self.quality = s.best_q.iter().zip(&s.q_covered).map(|(&best, &covered)| QCell { best, covered }).collect();
+        self.quality.fill(QTile::default());
+        for (k, (&best, &covered)) in s.best_q.iter().zip(&s.q_covered).enumerate() {
+            let f = self.q_row_part(k / self.q_nx) + q_col_part(k % self.q_nx);
+            *self.qcell_mut(f) = QCell { best, covered };
+        }
         self.covered_cells = s.covered_cells;
         self.quality_sum = s.quality_sum;
         self.map_counts = s.map_counts;
