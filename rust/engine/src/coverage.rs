@@ -44,7 +44,7 @@ pub fn quantize_quality(q: f64) -> u16 {
 
 /// One quality cell: the best quantised quality a footprint gave it (0 = none reached it) and
 /// its covered coverable raster cells. Side by side (4 bytes) because every footprint update
-/// reads both, so a border strip of quality cells is one cache line per row instead of two.
+/// reads both, so sixteen of them, a [`QTile`], are one cache line.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[repr(C, align(4))]
 struct QCell {
@@ -198,15 +198,16 @@ pub fn estimated_raster_bytes(cells: f64, cell_m: f64) -> f64 {
 /// The coverage raster of one environment.
 ///
 /// **Layout (issue 14: ≤ 1 MB per environment at the default 100 m × 100 m, h = 0.1 m).** Per
-/// raster cell three bits, row-major, 64 cells a word: *covered* (exact, so the covered area
-/// keeps the raster's accuracy), *seen again*, and *fresh* (covered for the first time during
-/// the current step; cleared over the recorded strips at the next step, so it costs no pass over
-/// the raster). The best quality is kept per *quality cell* of k × k raster cells
+/// raster cell three bits, in 8 × 8 tiles ([`crate::tiles`]): *covered* (exact, so the covered
+/// area keeps the raster's accuracy), *seen again*, and *fresh* (covered for the first time
+/// during the current step; cleared over the recorded strips at the next step, so it costs no
+/// pass over the raster). The best quality is kept per *quality cell* of k × k raster cells
 /// ([`QUALITY_CELL_M`]: k = 5 at h = 0.1 m) as a 16-bit value, with the number of covered cells
-/// in it: a covered raster cell's best quality is its quality cell's, the best quality of any
-/// footprint that reached a raster cell of that quality cell. Quality sums stay exact sums of
-/// these values (Σ over quality cells of value × covered count). The step a cell was first
-/// covered at is kept per map cell (the first of its cells).
+/// in it, in 4 × 4 tiles of quality cells: a covered raster cell's best quality is its quality
+/// cell's, the best quality of any footprint that reached a raster cell of that quality cell.
+/// Quality sums stay exact sums of these values (Σ over quality cells of value × covered
+/// count). Per map cell: its 16-bit count of covered cells and the step its first cell was
+/// covered at.
 #[derive(Clone, Debug)]
 pub struct CoverageRaster {
     cell_m: f64,
