@@ -146,9 +146,9 @@ impl BatchWorld {
         }
         // The first world validates the config and gives obs_dim; the rest is allocated only
         // once the whole batch is known to fit, and shares the first world's config.
-        let first = World::new(cfg.clone())?;
-        check_batch_memory(&cfg, num_envs, first.obs_dim())?;
+        let first = World::new(cfg)?;
         let shared = first.sim.cfg.clone();
+        check_batch_memory(&shared, num_envs, first.obs_dim())?;
         let mut worlds = Vec::with_capacity(num_envs);
         worlds.push(first);
         for _ in 1..num_envs {

@@ -618,6 +618,12 @@ impl CoverageRaster {
         (qj / QT) * self.q_tnx * QT * QT + (qj % QT) * QT
     }
 
+    /// Flat index of quality cell `(qi, qj)`.
+    #[inline]
+    fn q_flat(&self, qi: usize, qj: usize) -> usize {
+        self.q_row_part(qj) + q_col_part(qi)
+    }
+
     /// The quality cell at flat index `f`.
     #[inline]
     fn qcell(&self, f: usize) -> &QCell {
@@ -631,7 +637,7 @@ impl CoverageRaster {
 
     /// The quality cells row-major, `q_nx × q_ny` (the snapshot format's order).
     fn quality_row_major(&self) -> impl Iterator<Item = &QCell> + '_ {
-        (0..self.q_ny).flat_map(move |qj| (0..self.q_nx).map(move |qi| self.qcell(self.q_row_part(qj) + q_col_part(qi))))
+        (0..self.q_ny).flat_map(move |qj| (0..self.q_nx).map(move |qi| self.qcell(self.q_flat(qi, qj))))
     }
     /// Quantised best quality per raster cell (a copy, row-major with row 0 at y = 0): its
     /// quality cell's for a covered cell, 0 for an uncovered one, [`Q_BLOCKED`] for a cell
@@ -858,19 +864,20 @@ impl CoverageRaster {
     /// Raises the quality cells of `r` to at least `q`, crediting each rise once per covered
     /// cell of the quality cell.
     fn raise(&mut self, r: CellRange, q: u16, d: &mut CoverageDelta) {
-        if self.cold && r.j1 > r.j0 + 2 {
-            self.prefetch_quality(r);
-        }
         if r.is_empty() {
             return;
+        }
+        if self.cold && r.j1 > r.j0 + 2 {
+            self.prefetch_quality(r);
         }
         let mut gain = 0u64;
         for j in r.j0..r.j1 {
             // Row j of the tiles it crosses: the cells [a, b) of each, contiguous in the tile.
-            let (tile_row, place) = ((j / QT) * self.q_tnx, (j % QT) * QT);
             for ti in r.i0 / QT..=(r.i1 - 1) / QT {
                 let (a, b) = (r.i0.max(ti * QT) - ti * QT, r.i1.min(ti * QT + QT) - ti * QT);
-                for c in &mut self.quality[tile_row + ti].0[place + a..place + b] {
+                let f = self.q_flat(ti * QT, j);
+                let (tile, place) = (f / (QT * QT), f % (QT * QT));
+                for c in &mut self.quality[tile].0[place + a..place + b] {
                     let n = c.best.max(q);
                     gain += (n - c.best) as u64 * c.covered as u64;
                     c.best = n;
@@ -1352,7 +1359,7 @@ impl CoverageRaster {
         self.tiles.set_plane(Plane::Seen, &s.seen_again);
         self.quality.fill(QTile::default());
         for (k, (&best, &covered)) in s.best_q.iter().zip(&s.q_covered).enumerate() {
-            let f = self.q_row_part(k / self.q_nx) + q_col_part(k % self.q_nx);
+            let f = self.q_flat(k % self.q_nx, k / self.q_nx);
             *self.qcell_mut(f) = QCell { best, covered };
         }
         self.covered_cells = s.covered_cells;
