@@ -27,7 +27,8 @@ pub fn object<T: ?Sized>(v: &T) {
 /// elements, the first starting at element `first`, each `stride` elements after the one
 /// before. The rectangle is checked against `s` once; the rows are then asked for line by line
 /// without slicing, `⌈row bytes / 64⌉` lines from each row's start plus its last byte's line
-/// (which covers every line the row meets, whatever its alignment).
+/// (which covers every line the row meets, whatever its alignment; elements that are whole
+/// aligned lines, tiles, need no last line).
 #[inline]
 pub fn rect<T>(s: &[T], first: usize, width: usize, stride: usize, rows: usize) {
     if rows == 0 || width == 0 {
@@ -47,7 +48,9 @@ pub fn rect<T>(s: &[T], first: usize, width: usize, stride: usize, rows: usize) 
         for k in 0..lines {
             line(row.wrapping_add(64 * k));
         }
-        line(row.wrapping_add(row_bytes - 1));
+        if !(size.is_multiple_of(64) && std::mem::align_of::<T>() >= 64) {
+            line(row.wrapping_add(row_bytes - 1));
+        }
         offset += stride_bytes;
     }
 }
