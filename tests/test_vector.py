@@ -126,6 +126,28 @@ def test_buffers_are_zero_copy_and_shaped():
     assert (b.coverage > 0).all()
 
 
+def test_sub_env_dones_follow_the_env_flags():
+    """``sub_env_dones()`` (what the SB3 VecEnv's ``step_wait`` uses) against the numpy it
+    replaces: per drone its env's ``terminated | truncated``, a new empty dict per sub-env, the
+    finished envs' indices; on steps with and without finished envs, across auto-resets."""
+    m, n = 5, 3
+    env = vector.BatchCoverageEnv(num_envs=m, n_drones=n, max_cycles=4)
+    env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    seen_done = 0
+    for _ in range(9):
+        env.step(rng.uniform(-1, 1, (m, n, 3)).astype(np.float32))
+        dones, infos, done_envs = env.engine.sub_env_dones()
+        done_env = env.terminated | env.truncated
+        assert dones.dtype == np.bool_ and dones.shape == (m * n,)
+        np.testing.assert_array_equal(dones, np.repeat(done_env, n))
+        assert done_envs == [int(e) for e in np.flatnonzero(done_env)]
+        assert len(infos) == m * n and all(type(i) is dict and not i for i in infos)
+        assert len({id(i) for i in infos}) == m * n  # distinct objects: a consumer may write one
+        seen_done += len(done_envs)
+    assert seen_done > 0
+
+
 def test_bad_input_names_env_and_drone_and_moves_nothing():
     b = vector.BatchCoverageEnv(4, **KW)
     with pytest.raises(StateError):

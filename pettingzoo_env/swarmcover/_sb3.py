@@ -73,12 +73,10 @@ class SB3VecEnv(_VecCore, VecEnv):
         obs, rew, term, trunc = self.batch._step_converted(a)
         n = self.batch.n_drones
         rewards = self.batch.agent_reward.reshape(-1).copy()
-        done_env = term | trunc
-        dones = np.repeat(done_env, n)
-        infos: list[dict[str, Any]] = [{} for _ in range(self._n_sub)]
-        if done_env.any():
+        dones, infos, done_envs = self.batch.engine.sub_env_dones()
+        if done_envs:
             tflat = self.batch.terminal_obs.reshape(self._n_sub, -1)
-            for e in np.flatnonzero(done_env):
+            for e in done_envs:
                 for i in range(e * n, (e + 1) * n):
                     infos[i]["terminal_observation"] = tflat[i].copy()
                     infos[i]["TimeLimit.truncated"] = bool(trunc[e] and not term[e])

@@ -7,7 +7,7 @@
 
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::PyBytes;
+use pyo3::types::{PyBytes, PyDict, PyList};
 use swarmcover::batch::{BatchWorld, StepBuffers};
 use swarmcover::config::ScenarioConfig;
 
@@ -157,6 +157,21 @@ impl PyBatchWorld {
     /// Seed the running episode of env `env_index` was reset with.
     fn episode_seed(&self, env_index: usize) -> PyResult<u64> {
         self.inner.episode_seed(env_index).py()
+    }
+
+    /// The last step per sub-env (one per drone, env-major), as a vector env hands it out:
+    /// `(dones, infos, done_envs)` with `dones` (M·N,) bool (the drone's env finished), `infos`
+    /// M·N new empty dicts and `done_envs` the finished envs' indices. One call instead of the
+    /// four numpy operations and the loop of dicts it replaces (SB3's `step_wait`).
+    fn sub_env_dones<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyArray1<bool>>, Bound<'py, PyList>, Vec<usize>)> {
+        let n = self.inner.n_drones();
+        let term = self.terminated.bind(py).readonly();
+        let trunc = self.truncated.bind(py).readonly();
+        let done: Vec<bool> = term.as_slice()?.iter().zip(trunc.as_slice()?).map(|(&a, &b)| a | b).collect();
+        let dones = PyArray1::from_iter(py, done.iter().flat_map(|&d| std::iter::repeat_n(d, n)));
+        let infos = PyList::new(py, (0..done.len() * n).map(|_| PyDict::new(py)))?;
+        let done_envs = done.iter().enumerate().filter(|(_, &d)| d).map(|(e, _)| e).collect();
+        Ok((dones, infos, done_envs))
     }
 
     /// Episode seeds of all envs, (M,) uint64.
