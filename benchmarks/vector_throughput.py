@@ -14,7 +14,7 @@ drone advancing one step; M environments × N drones = M·N agent-steps per vect
 
 Rows:
 * ``native raw``: ``swarmcover.vector.BatchCoverageEnv`` as a user gets it (default ``threads``:
-  every core of the process, used from M = 128 on; engine buffers, zero-copy).
+  every core of the process, used from M = 64 on; engine buffers, zero-copy).
 * ``native raw 1thr``: the same batch with ``threads=1`` (set before each step).
 * ``native SB3``: ``swarmcover.vector.make_sb3_vec_env`` (SB3 VecEnv, default threads, observations copied,
   per-sub-env info dicts), what ``train_ppo.py`` uses.

@@ -148,6 +148,42 @@ def test_sub_env_dones_follow_the_env_flags():
     assert seen_done > 0
 
 
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork (POSIX)")
+def test_a_forked_child_steps_the_threaded_batch_it_inherited():
+    """A threaded batch keeps its worker threads between steps; a fork copies the batch but not
+    the threads, so the child's step must start its own (not wait on threads that are not
+    there) and give the parent's result."""
+    import time
+
+    b = vector.BatchCoverageEnv(64, n_drones=3, threads=2)  # 64 envs: the threaded path
+    b.reset(seed=5)
+    a = np.random.default_rng(1).uniform(-1, 1, (64, 3, 3)).astype(np.float32)
+    b.step(a)  # starts the worker threads
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child reports through the pipe
+        code = 1
+        try:
+            b.step(a)
+            os.write(w, hashlib.sha256(b.obs.tobytes()).hexdigest().encode())
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(w)
+    deadline = time.monotonic() + 120
+    while (done := os.waitpid(pid, os.WNOHANG))[0] == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    if done[0] == 0:
+        os.kill(pid, 9)
+        os.waitpid(pid, 0)
+        pytest.fail("the forked child's threaded step did not finish in 120 s")
+    with os.fdopen(r, "rb") as f:
+        child = f.read().decode()
+    assert os.waitstatus_to_exitcode(done[1]) == 0
+    b.step(a)
+    assert child == hashlib.sha256(b.obs.tobytes()).hexdigest()
+
+
 def test_bad_input_names_env_and_drone_and_moves_nothing():
     b = vector.BatchCoverageEnv(4, **KW)
     with pytest.raises(StateError):

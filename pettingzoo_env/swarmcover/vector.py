@@ -76,7 +76,8 @@ class BatchCoverageEnv:
     threads; results do not depend on it). The default ``None`` takes the cores this process may
     run on (:func:`default_threads`); the engine uses more than one only from
     ``PARALLEL_MIN_ENVS`` = 64 environments on, where a step is long enough to pay for waking a
-    second thread (``benches/batch_step.rs``, ``docs/decisions.md``). Pass ``threads=1`` where
+    second thread (``benches/batch_step.rs``, ``docs/decisions.md``); the batch keeps its worker
+    threads between steps (they sleep in between). Pass ``threads=1`` where
     other processes hold the other cores (e.g. a learner on the same machine): every step joins
     the workers, so a worker waiting for the scheduler holds the step up. ``keep_metrics`` (keep the SPEC §4 metrics
     of each finished episode, see :meth:`last_episode_metrics`). ``action_repeat`` (k ≥ 1,

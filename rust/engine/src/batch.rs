@@ -17,10 +17,11 @@
 //! refuses batches above [`batch_memory_limit`] with an `Argument` error naming `num_envs`.
 //!
 //! **Threads.** With at least [`PARALLEL_MIN_ENVS`] environments and `threads > 1` the batch is
-//! split into contiguous work items that scoped threads pop from a shared queue (so a thread
-//! slowed by other load on the machine does not hold the step up). Environments never share
-//! state and every output slot is written by exactly one thread, so results do not depend on the
-//! thread count (tested).
+//! split into contiguous work items that its worker threads pop from a shared queue (so a thread
+//! slowed by other load on the machine does not hold the step up). The workers are started on
+//! the first such step and kept (a thread pool per batch, restarted in a forked child), so a
+//! step neither spawns a thread nor allocates. Environments never share state and every output
+//! slot is written by exactly one thread, so results do not depend on the thread count (tested).
 //!
 //! ```
 //! use swarmcover::{batch::{BatchWorld, StepBuffers}, ScenarioConfig};
@@ -49,6 +50,12 @@ pub const PARALLEL_MIN_ENVS: usize = 64;
 
 /// The batch is cut into about this many work items per thread (dynamic load balancing).
 const WORK_ITEMS_PER_THREAD: usize = 4;
+
+/// Up to this many work items a threaded step keeps them on the stack.
+const STACK_ITEMS: usize = 64;
+
+/// One work item of a threaded step: contiguous envs, their slots, actions and output rows.
+type WorkItem<'a> = (&'a mut [World], &'a mut [Slot], &'a [f32], StepBuffers<'a>);
 
 pub use crate::rng::{episode_seed, stream_seed};
 
@@ -133,6 +140,58 @@ pub struct BatchWorld {
     /// Whether the batch is too large for its cells to stay cached between steps
     /// ([`PREFETCH_FROM_AGENTS`]): its steps prefetch, its rasters are told so.
     cold: bool,
+    /// The worker threads of a threaded step (`None` until the first one).
+    workers: Option<Workers>,
+}
+
+/// A batch's worker threads, kept between steps: a thread pool of as many threads as a step
+/// uses, started on the first threaded step and restarted when that number changes or when the
+/// process is not the one that started them (a fork copies the pool but not its threads).
+#[derive(Debug)]
+struct Workers {
+    pool: rayon::ThreadPool,
+    threads: usize,
+    pid: u32,
+}
+
+impl BatchWorld {
+    /// Starts the workers of a step on `threads` threads unless the batch has them.
+    fn ensure_workers(&mut self, threads: usize) -> Result<()> {
+        if !self.workers.as_ref().is_some_and(|w| w.serve(threads)) {
+            // Threads that exist nowhere (a forked child's copy of the pool) are not told to stop.
+            if let Some(stale) = self.workers.take().filter(|w| w.pid != std::process::id()) {
+                std::mem::forget(stale);
+            }
+            self.workers = Some(Workers::start(threads)?);
+        }
+        Ok(())
+    }
+}
+
+impl Workers {
+    /// Whether these workers can run a step on `threads` threads in this process.
+    fn serve(&self, threads: usize) -> bool {
+        self.threads == threads && self.pid == std::process::id()
+    }
+
+    fn start(threads: usize) -> Result<Workers> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("swarmcover-batch-{i}"))
+            .build()
+            .map_err(|e| Error::State(format!("could not start the batch's {threads} worker threads: {e}")))?;
+        Ok(Workers { pool, threads, pid: std::process::id() })
+    }
+}
+
+/// Runs `work` on `k` threads of the current pool at once (a chain of `rayon::join`, which
+/// allocates nothing); the first error, if any.
+fn run_on(k: usize, work: &(impl Fn() -> Result<()> + Sync)) -> Result<()> {
+    if k <= 1 {
+        return work();
+    }
+    let (a, b) = rayon::join(work, || run_on(k - 1, work));
+    a.and(b)
 }
 
 impl BatchWorld {
@@ -159,7 +218,7 @@ impl BatchWorld {
         let cold = num_envs * n >= PREFETCH_FROM_AGENTS;
         worlds.iter_mut().for_each(|w| w.sim.raster.set_cold(cold));
         let slots = (0..num_envs).map(|e| Slot { base: e as u64, index: 0, episode_seed: e as u64, episodes: 0, last_metrics: None }).collect();
-        Ok(BatchWorld { worlds, slots, n, obs_dim, threads, keep_metrics: false, action_repeat: 1, cold })
+        Ok(BatchWorld { worlds, slots, n, obs_dim, threads, keep_metrics: false, action_repeat: 1, cold, workers: None })
     }
 
     pub fn num_envs(&self) -> usize {
@@ -295,13 +354,25 @@ impl BatchWorld {
         if chunks <= 1 {
             return step_range(&mut self.worlds, &mut self.slots, actions, out, n, d, settings);
         }
+        self.ensure_workers(chunks)?;
         // Contiguous work items of `per` environments, each owning disjoint output slices, in a
-        // shared queue: `chunks` threads (the caller included) pop items until none is left, so a
-        // thread descheduled by other load does not hold the step up. Which thread steps an env
-        // never changes its result.
+        // shared queue: `chunks` worker threads pop items until none is left, so a thread
+        // descheduled by other load does not hold the step up. Which thread steps an env never
+        // changes its result.
         let per = m.div_ceil(chunks * WORK_ITEMS_PER_THREAD).max(1);
         let StepBuffers { obs, reward, agent_reward, terminated, truncated, terminal_obs, coverage } = out;
-        let mut items = Vec::with_capacity(m.div_ceil(per));
+        // The items on the stack for up to STACK_ITEMS of them (16 threads), so a step allocates
+        // nothing; more threads than that take a vector.
+        let n_items = m.div_ceil(per);
+        let mut stack: [Option<WorkItem<'_>>; STACK_ITEMS] = std::array::from_fn(|_| None);
+        let mut heap = Vec::new();
+        let items: &mut [Option<WorkItem<'_>>] = if n_items <= STACK_ITEMS {
+            &mut stack[..n_items]
+        } else {
+            heap.resize_with(n_items, || None);
+            &mut heap
+        };
+        let mut next = items.iter_mut();
         let mut rest = (&mut self.worlds[..], &mut self.slots[..], actions, obs, reward, terminated, truncated, terminal_obs, coverage, agent_reward);
         while !rest.0.is_empty() {
             let k = per.min(rest.0.len());
@@ -316,15 +387,15 @@ impl BatchWorld {
             let (c, c2) = std::mem::take(&mut rest.8).split_at_mut(k);
             let (ar, ar2) = std::mem::take(&mut rest.9).split_at_mut(k * n);
             rest = (w2, s2, a2, o2, r2, te2, tr2, to2, c2, ar2);
-            items.push((w, s, a, StepBuffers { obs: o, reward: r, agent_reward: ar, terminated: te, truncated: tr, terminal_obs: to, coverage: c }));
+            *next.next().expect("one slot per item") = Some((w, s, a, StepBuffers { obs: o, reward: r, agent_reward: ar, terminated: te, truncated: tr, terminal_obs: to, coverage: c }));
         }
-        items.reverse(); // popped from the back: lowest envs first
-        let queue = std::sync::Mutex::new(items);
+        // Taken from the front: lowest envs first.
+        let queue = std::sync::Mutex::new(items.iter_mut());
         let work = || -> Result<()> {
             let mut result = Ok(());
             loop {
                 let item = match queue.lock() {
-                    Ok(mut q) => q.pop(),
+                    Ok(mut q) => q.next().and_then(Option::take),
                     Err(_) => return Err(Error::State("a batch worker thread panicked".into())),
                 };
                 let Some((w, s, a, buf)) = item else { return result };
@@ -334,17 +405,10 @@ impl BatchWorld {
                 }
             }
         };
-        std::thread::scope(|scope| {
-            let handles: Vec<_> = (1..chunks).map(|_| scope.spawn(work)).collect();
-            let mut result = work();
-            for h in handles {
-                let r = h.join().unwrap_or_else(|_| Err(Error::State("a batch worker thread panicked".into())));
-                if result.is_ok() {
-                    result = r;
-                }
-            }
-            result
-        })
+        let pool = &self.workers.as_ref().expect("started above").pool;
+        // A panic in a worker reaches this thread through `join`; it becomes an error.
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| pool.install(|| run_on(chunks, &work))))
+            .unwrap_or_else(|_| Err(Error::State("a batch worker thread panicked".into())))
     }
 }
 

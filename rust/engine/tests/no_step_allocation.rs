@@ -1,7 +1,7 @@
-//! A step of the default world and of the (single-threaded) batch allocates nothing once warmed
-//! up but the coverage curve's amortised growth (issue 14: "no per-step allocation"): counted
-//! by a global allocator that tallies every allocation. The threaded batch step is not covered:
-//! it spawns its scoped worker threads at every step.
+//! A step of the default world and of the batch, on one thread or on its worker threads,
+//! allocates nothing once warmed up but the coverage curve's amortised growth (issue 14: "no
+//! per-step allocation"), and on worker threads the thread pool's job queue's, which takes a
+//! block per 63 steps: counted by a global allocator that tallies every allocation.
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -72,8 +72,24 @@ fn a_warm_world_step_and_observation_allocate_nothing() {
 #[test]
 fn a_warm_batch_step_allocates_nothing() {
     let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let (m, n) = (8, 3);
-    let mut b = BatchWorld::new(ScenarioConfig { n_drones: n, ..Default::default() }, m, 1).unwrap();
+    let count = batch_allocations(8, 1, 1500);
+    assert!(count <= 8 * curve_growths(1800), "{count} allocations in 1500 batch steps of 8 envs");
+}
+
+#[test]
+fn a_warm_threaded_batch_step_allocates_only_its_job_queue() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let m = swarmcover::batch::PARALLEL_MIN_ENVS;
+    let count = batch_allocations(m, 2, 1500);
+    // The pool's injector queue (crossbeam's) takes a block of 63 jobs, one job per step.
+    let queue_blocks = 1500_usize.div_ceil(63) + 1;
+    assert!(count <= m * curve_growths(1800) + queue_blocks, "{count} allocations in 1500 batch steps of {m} envs on two threads");
+}
+
+/// Allocations in `steps` warm steps of a batch of `m` default envs on `threads` threads.
+fn batch_allocations(m: usize, threads: usize, steps: usize) -> usize {
+    let n = 3;
+    let mut b = BatchWorld::new(ScenarioConfig { n_drones: n, ..Default::default() }, m, threads).unwrap();
     let d = b.obs_dim();
     let mut obs = vec![0f32; m * n * d];
     b.reset(Some(0), &mut obs).unwrap();
@@ -81,9 +97,8 @@ fn a_warm_batch_step_allocates_nothing() {
     let (mut term, mut trunc, mut cov) = (vec![0u8; m], vec![0u8; m], vec![0f32; m]);
     let mut rng = SimRng::seed_from_u64(2);
     let pool: Vec<Vec<f32>> = (0..16).map(|_| actions(&mut rng, m * n * 3)).collect();
-    let count = allocations_in(300, 1500, |k| {
+    allocations_in(300, steps, |k| {
         let out = StepBuffers { obs: &mut obs, reward: &mut rew, agent_reward: &mut arew, terminated: &mut term, truncated: &mut trunc, terminal_obs: &mut tobs, coverage: &mut cov };
         b.step(&pool[k % 16], out).unwrap();
-    });
-    assert!(count <= m * curve_growths(1800), "{count} allocations in 1500 batch steps of {m} envs");
+    })
 }
