@@ -20,8 +20,9 @@
 //! split into contiguous work items that its worker threads pop from a shared queue (so a thread
 //! slowed by other load on the machine does not hold the step up). The workers are started on
 //! the first such step and kept (a thread pool per batch, restarted in a forked child), so a
-//! step neither spawns a thread nor allocates. Environments never share state and every output
-//! slot is written by exactly one thread, so results do not depend on the thread count (tested).
+//! step spawns no thread (it hands each worker one small job). Environments never share state
+//! and every output slot is written by exactly one thread, so results do not depend on the
+//! thread count (tested).
 //!
 //! ```
 //! use swarmcover::{batch::{BatchWorld, StepBuffers}, ScenarioConfig};
@@ -144,12 +145,14 @@ pub struct BatchWorld {
     workers: Option<Workers>,
 }
 
-/// A batch's worker threads, kept between steps: a thread pool of as many threads as a step
-/// uses, started on the first threaded step and restarted when that number changes or when the
-/// process is not the one that started them (a fork copies the pool but not its threads).
+/// A batch's worker threads, kept between steps: a thread pool of one thread fewer than a step
+/// uses (the stepping thread is the other), started on the first threaded step and restarted
+/// when that number changes or when the process is not the one that started them (a fork copies
+/// the pool but not its threads).
 #[derive(Debug)]
 struct Workers {
     pool: rayon::ThreadPool,
+    /// Threads of a step, the stepping one included.
     threads: usize,
     pid: u32,
 }
@@ -176,23 +179,14 @@ impl Workers {
 
     fn start(threads: usize) -> Result<Workers> {
         let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
+            .num_threads(threads - 1)
             .thread_name(|i| format!("swarmcover-batch-{i}"))
             .build()
-            .map_err(|e| Error::State(format!("could not start the batch's {threads} worker threads: {e}")))?;
+            .map_err(|e| Error::State(format!("could not start the batch's {} worker threads: {e}", threads - 1)))?;
         Ok(Workers { pool, threads, pid: std::process::id() })
     }
 }
 
-/// Runs `work` on `k` threads of the current pool at once (a chain of `rayon::join`, which
-/// allocates nothing); the first error, if any.
-fn run_on(k: usize, work: &(impl Fn() -> Result<()> + Sync)) -> Result<()> {
-    if k <= 1 {
-        return work();
-    }
-    let (a, b) = rayon::join(work, || run_on(k - 1, work));
-    a.and(b)
-}
 
 impl BatchWorld {
     /// `num_envs` worlds of `cfg` (validated once); `threads` ≥ 1 caps the worker threads.
@@ -356,13 +350,13 @@ impl BatchWorld {
         }
         self.ensure_workers(chunks)?;
         // Contiguous work items of `per` environments, each owning disjoint output slices, in a
-        // shared queue: `chunks` worker threads pop items until none is left, so a thread
-        // descheduled by other load does not hold the step up. Which thread steps an env never
+        // shared queue: `chunks` threads (this one included) pop items until none is left, so a
+        // thread descheduled by other load does not hold the step up. Which thread steps an env never
         // changes its result.
         let per = m.div_ceil(chunks * WORK_ITEMS_PER_THREAD).max(1);
         let StepBuffers { obs, reward, agent_reward, terminated, truncated, terminal_obs, coverage } = out;
-        // The items on the stack for up to STACK_ITEMS of them (16 threads), so a step allocates
-        // nothing; more threads than that take a vector.
+        // The items on the stack for up to STACK_ITEMS of them (16 threads); more threads than
+        // that take a vector.
         let n_items = m.div_ceil(per);
         let mut stack: [Option<WorkItem<'_>>; STACK_ITEMS] = std::array::from_fn(|_| None);
         let mut heap = Vec::new();
@@ -405,10 +399,30 @@ impl BatchWorld {
                 }
             }
         };
+        // This thread works too, beside `chunks - 1` workers, all woken at once. A panic in a
+        // worker reaches this thread when the scope ends; it becomes an error.
         let pool = &self.workers.as_ref().expect("started above").pool;
-        // A panic in a worker reaches this thread through `join`; it becomes an error.
-        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| pool.install(|| run_on(chunks, &work))))
-            .unwrap_or_else(|_| Err(Error::State("a batch worker thread panicked".into())))
+        let first_error = std::sync::Mutex::new(None);
+        let run = || {
+            if let Err(e) = work() {
+                if let Ok(mut first) = first_error.lock() {
+                    first.get_or_insert(e);
+                }
+            }
+        };
+        let panicked = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            pool.in_place_scope(|scope| {
+                (1..chunks).for_each(|_| scope.spawn(|_| run()));
+                run();
+            })
+        }))
+        .is_err();
+        match first_error.into_inner() {
+            _ if panicked => Err(Error::State("a batch worker thread panicked".into())),
+            Ok(None) => Ok(()),
+            Ok(Some(e)) => Err(e),
+            Err(_) => Err(Error::State("a batch worker thread panicked".into())),
+        }
     }
 }
 

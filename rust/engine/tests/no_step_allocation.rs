@@ -1,7 +1,8 @@
-//! A step of the default world and of the batch, on one thread or on its worker threads,
-//! allocates nothing once warmed up but the coverage curve's amortised growth (issue 14: "no
-//! per-step allocation"), and on worker threads the thread pool's job queue's, which takes a
-//! block per 63 steps: counted by a global allocator that tallies every allocation.
+//! A step of the default world and of the single-threaded batch allocates nothing once warmed
+//! up but the coverage curve's amortised growth (issue 14: "no per-step allocation"); a threaded
+//! batch step adds exactly one small job per worker thread (rayon's spawn) and a block of the
+//! pool's job queue per 63 steps, and spawns no thread: counted by a global allocator that
+//! tallies every allocation.
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -77,13 +78,17 @@ fn a_warm_batch_step_allocates_nothing() {
 }
 
 #[test]
-fn a_warm_threaded_batch_step_allocates_only_its_job_queue() {
+fn a_warm_threaded_batch_step_allocates_one_job_per_worker() {
     let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let m = swarmcover::batch::PARALLEL_MIN_ENVS;
-    let count = batch_allocations(m, 2, 1500);
-    // The pool's injector queue (crossbeam's) takes a block of 63 jobs, one job per step.
-    let queue_blocks = 1500_usize.div_ceil(63) + 1;
-    assert!(count <= m * curve_growths(1800) + queue_blocks, "{count} allocations in 1500 batch steps of {m} envs on two threads");
+    let (threads, steps) = (2, 1500);
+    let count = batch_allocations(m, threads, steps);
+    // One boxed job per worker per step; the pool's injector queue (crossbeam's) takes a block
+    // per 63 jobs.
+    let jobs = (threads - 1) * steps;
+    let queue_blocks = jobs.div_ceil(63) + 1;
+    assert!(count >= jobs, "{count} allocations: fewer than one job per worker and step, is the step threaded?");
+    assert!(count <= m * curve_growths(1800) + jobs + queue_blocks, "{count} allocations in {steps} batch steps of {m} envs on {threads} threads");
 }
 
 /// Allocations in `steps` warm steps of a batch of `m` default envs on `threads` threads.
