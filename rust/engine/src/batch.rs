@@ -157,20 +157,6 @@ struct Workers {
     pid: u32,
 }
 
-impl BatchWorld {
-    /// Starts the workers of a step on `threads` threads unless the batch has them.
-    fn ensure_workers(&mut self, threads: usize) -> Result<()> {
-        if !self.workers.as_ref().is_some_and(|w| w.serve(threads)) {
-            // Threads that exist nowhere (a forked child's copy of the pool) are not told to stop.
-            if let Some(stale) = self.workers.take().filter(|w| w.pid != std::process::id()) {
-                std::mem::forget(stale);
-            }
-            self.workers = Some(Workers::start(threads)?);
-        }
-        Ok(())
-    }
-}
-
 impl Workers {
     /// Whether these workers can run a step on `threads` threads in this process.
     fn serve(&self, threads: usize) -> bool {
@@ -186,7 +172,6 @@ impl Workers {
         Ok(Workers { pool, threads, pid: std::process::id() })
     }
 }
-
 
 impl BatchWorld {
     /// `num_envs` worlds of `cfg` (validated once); `threads` ≥ 1 caps the worker threads.
@@ -330,6 +315,18 @@ impl BatchWorld {
         Ok(())
     }
 
+    /// Starts the workers of a step on `threads` threads unless the batch has them.
+    fn ensure_workers(&mut self, threads: usize) -> Result<()> {
+        if !self.workers.as_ref().is_some_and(|w| w.serve(threads)) {
+            // Threads that exist nowhere (a forked child's copy of the pool) are not told to stop.
+            if let Some(stale) = self.workers.take().filter(|w| w.pid != std::process::id()) {
+                std::mem::forget(stale);
+            }
+            self.workers = Some(Workers::start(threads)?);
+        }
+        Ok(())
+    }
+
     /// Steps all M environments with normalised actions (M·N·3, env-major then drone), with
     /// auto-reset. On error nothing has moved.
     pub fn step(&mut self, actions: &[f32], out: StepBuffers<'_>) -> Result<()> {
@@ -350,9 +347,8 @@ impl BatchWorld {
         }
         self.ensure_workers(chunks)?;
         // Contiguous work items of `per` environments, each owning disjoint output slices, in a
-        // shared queue: `chunks` threads (this one included) pop items until none is left, so a
-        // thread descheduled by other load does not hold the step up. Which thread steps an env never
-        // changes its result.
+        // shared queue, so a thread descheduled by other load does not hold the step up. Which
+        // thread steps an env never changes its result.
         let per = m.div_ceil(chunks * WORK_ITEMS_PER_THREAD).max(1);
         let StepBuffers { obs, reward, agent_reward, terminated, truncated, terminal_obs, coverage } = out;
         // The items on the stack for up to STACK_ITEMS of them (16 threads); more threads than
@@ -385,43 +381,31 @@ impl BatchWorld {
         }
         // Taken from the front: lowest envs first.
         let queue = std::sync::Mutex::new(items.iter_mut());
-        let work = || -> Result<()> {
-            let mut result = Ok(());
-            loop {
-                let item = match queue.lock() {
-                    Ok(mut q) => q.next().and_then(Option::take),
-                    Err(_) => return Err(Error::State("a batch worker thread panicked".into())),
-                };
-                let Some((w, s, a, buf)) = item else { return result };
-                let r = step_range(w, s, a, buf, n, d, settings);
-                if result.is_ok() {
-                    result = r;
-                }
-            }
-        };
-        // This thread works too, beside `chunks - 1` workers, all woken at once. A panic in a
-        // worker reaches this thread when the scope ends; it becomes an error.
-        let pool = &self.workers.as_ref().expect("started above").pool;
+        // Every thread (this one and `chunks - 1` workers, all woken at once) pops items until
+        // none is left; the first error of any is the step's. A panic in a worker reaches this
+        // thread when the scope ends (a poisoned queue only stops the others).
         let first_error = std::sync::Mutex::new(None);
-        let run = || {
-            if let Err(e) = work() {
+        let work = || loop {
+            let item = queue.lock().ok().and_then(|mut q| q.next().and_then(Option::take));
+            let Some((w, s, a, buf)) = item else { return };
+            if let Err(e) = step_range(w, s, a, buf, n, d, settings) {
                 if let Ok(mut first) = first_error.lock() {
                     first.get_or_insert(e);
                 }
             }
         };
+        let pool = &self.workers.as_ref().expect("started above").pool;
         let panicked = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             pool.in_place_scope(|scope| {
-                (1..chunks).for_each(|_| scope.spawn(|_| run()));
-                run();
+                (1..chunks).for_each(|_| scope.spawn(|_| work()));
+                work();
             })
         }))
         .is_err();
         match first_error.into_inner() {
-            _ if panicked => Err(Error::State("a batch worker thread panicked".into())),
-            Ok(None) => Ok(()),
-            Ok(Some(e)) => Err(e),
-            Err(_) => Err(Error::State("a batch worker thread panicked".into())),
+            Ok(None) if !panicked => Ok(()),
+            Ok(Some(e)) if !panicked => Err(e),
+            _ => Err(Error::State("a batch worker thread panicked".into())),
         }
     }
 }

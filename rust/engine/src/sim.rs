@@ -171,7 +171,7 @@ impl Sim {
         if let Some(s) = seed {
             *self.rng = SimRng::seed_from_u64(s);
         }
-        self.episode_rng = self.rng.clone();
+        self.episode_rng.clone_from(&self.rng);
         self.field = make_episode_field(&self.cfg, &self.area, &mut self.rng);
     }
 
