@@ -68,6 +68,32 @@ fn q_col_part(qi: usize) -> usize {
     (qi / QT) * QT * QT + qi % QT
 }
 
+/// Calls `f(c, r, n)` for each cell (column c, row r) of a grid of k × k raster cells that holds
+/// some of the cells `bits` of the tile whose first cell is `(i0, j0)` (bit `8·row + column`, as
+/// in [`crate::tiles`]), `n` of them; rows of coarse cells from the south, each from the west.
+#[inline]
+fn per_coarse_cell(bits: u64, i0: usize, j0: usize, k: usize, mut f: impl FnMut(usize, usize, u32)) {
+    let (c0, mut r) = (i0 / k, j0 / k);
+    let mut lo = 0;
+    while lo < SIDE {
+        // Tile rows [lo, hi) lie in coarse row r.
+        let hi = ((r + 1) * k - j0).min(SIDE);
+        let rows = bits & crate::tiles::rows(lo, hi);
+        if rows != 0 {
+            let (mut c, mut left) = (c0, 0);
+            while left < SIDE {
+                let right = ((c + 1) * k - i0).min(SIDE);
+                let n = (rows & crate::tiles::columns(left, right)).count_ones();
+                if n != 0 {
+                    f(c, r, n);
+                }
+                (c, left) = (c + 1, right);
+            }
+        }
+        (r, lo) = (r + 1, hi);
+    }
+}
+
 /// A half-open range of raster cells `[i0, i1) × [j0, j1)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct CellRange {
@@ -200,8 +226,8 @@ pub fn estimated_raster_bytes(cells: f64, cell_m: f64) -> f64 {
 /// **Layout (issue 14: ≤ 1 MB per environment at the default 100 m × 100 m, h = 0.1 m).** Per
 /// raster cell three bits, in 8 × 8 tiles ([`crate::tiles`]): *covered* (exact, so the covered
 /// area keeps the raster's accuracy), *seen again*, and *fresh* (covered for the first time
-/// during the current step; cleared over the recorded strips at the next step, so it costs no
-/// pass over the raster). The best quality is kept per *quality cell* of k × k raster cells
+/// during the current step; cleared in the tiles it was set in when the step ends, so it costs
+/// no pass over the raster). The best quality is kept per *quality cell* of k × k raster cells
 /// ([`QUALITY_CELL_M`]: k = 5 at h = 0.1 m) as a 16-bit value, with the number of covered cells
 /// in it, in 4 × 4 tiles of quality cells: a covered raster cell's best quality is its quality
 /// cell's, the best quality of any footprint that reached a raster cell of that quality cell.
@@ -217,8 +243,8 @@ pub struct CoverageRaster {
     /// nothing left to cover there), fresh (first covered during step `fresh_step`) and seen
     /// again (see [`CoverageRaster::seen_again_cells`]; blocked cells are set, never counted).
     tiles: TileGrid,
-    /// The strips `fresh` bits may be set in (cleared when the step ends).
-    fresh_ranges: Vec<CellRange>,
+    /// The tiles (storage indices) whose `fresh` bits this step set (cleared when the step ends).
+    fresh_tiles: Vec<u32>,
     fresh_step: u32,
     /// Raster cells per quality-cell side, and the quality grid's size.
     q_k: usize,
@@ -439,7 +465,7 @@ impl CoverageRaster {
             nx,
             ny,
             tiles: TileGrid::new(nx, ny),
-            fresh_ranges: Vec::with_capacity(4 * n_drones),
+            fresh_tiles: Vec::with_capacity(16 * n_drones),
             fresh_step: NEVER,
             q_k,
             q_nx,
@@ -482,7 +508,7 @@ impl CoverageRaster {
         let q = std::mem::size_of::<QTile>() * self.quality.len() + 4 * (self.q_col.len() + self.map_col.len());
         let m = 2 * (self.map_counts.len() + self.map_blocked.len()) + 4 * self.map_first_step.len();
         let b = 4 * (self.blocks.counts.len() * 5 + self.blocks.col.len()) + 8 * self.blocks.open_bits.len();
-        let p = self.patch_cache.heap_bytes(|e| 4 * e.values.capacity()) + self.frontier_cache.heap_bytes(|_| 0) + std::mem::size_of::<CellRange>() * self.map_dirty.capacity();
+        let p = self.patch_cache.heap_bytes(|e| 4 * e.values.capacity()) + self.frontier_cache.heap_bytes(|_| 0) + std::mem::size_of::<CellRange>() * self.map_dirty.capacity() + 4 * self.fresh_tiles.capacity();
         w + q + m + b + p + self.blocked.as_ref().map_or(0, |_| (self.nx * self.ny).div_ceil(8))
     }
 
@@ -551,7 +577,7 @@ impl CoverageRaster {
     /// Clears everything (new episode).
     pub fn reset(&mut self) {
         self.tiles.clear();
-        self.fresh_ranges.clear();
+        self.fresh_tiles.clear();
         self.fresh_step = NEVER;
         self.quality.fill(QTile::default());
         self.map_counts.fill(0);
@@ -763,17 +789,17 @@ impl CoverageRaster {
         }
     }
 
-    /// Ends the step: clears the fresh bits over the strips this step visited, while their
+    /// Ends the step: clears the fresh bits in the tiles this step set them in, while those
     /// tiles are still in the cache (an update at a new step would otherwise do it then).
     pub fn finish_step(&mut self) {
         self.clear_fresh();
         self.fresh_step = NEVER;
     }
 
-    /// Clears the fresh bits of the last step (only the strips it visited).
+    /// Clears the fresh bits of the last step (only the tiles it set them in).
     fn clear_fresh(&mut self) {
-        for r in self.fresh_ranges.drain(..) {
-            self.tiles.clear_fresh(r);
+        for t in self.fresh_tiles.drain(..) {
+            self.tiles.tile_mut(t as usize).fresh = 0;
         }
     }
 
@@ -784,7 +810,6 @@ impl CoverageRaster {
         if r.is_empty() {
             return;
         }
-        self.fresh_ranges.push(r);
         let new_before = d.new_cells;
         // The tiles leave `self` for the pass (a pointer swap), so `count_new` can update the
         // counts while the tile pass borrows them.
@@ -793,12 +818,19 @@ impl CoverageRaster {
         tiles.for_range(r, |tiles, t, m, ti, tj| {
             let tile = &mut tiles[t];
             let c = tile.covered;
-            let old = m & c & !tile.fresh;
-            again += (old & !tile.seen).count_ones() as u64;
-            tile.seen |= old;
+            // Stored only when they change: a tile the strip leaves as it was stays clean in
+            // the cache (no write-back).
+            let again_bits = m & c & !tile.fresh & !tile.seen;
+            if again_bits != 0 {
+                again += again_bits.count_ones() as u64;
+                tile.seen |= again_bits;
+            }
             let new = m & !c;
             if new != 0 {
                 tile.covered = c | new;
+                if tile.fresh == 0 {
+                    self.fresh_tiles.push(t as u32);
+                }
                 tile.fresh |= new;
                 self.count_new(ti, tj, new, step, d);
             }
@@ -817,7 +849,7 @@ impl CoverageRaster {
     pub fn prefetch_bookkeeping(&self) {
         crate::prefetch::slice(&self.prev);
         crate::prefetch::slice(&self.floor);
-        crate::prefetch::buffer(&self.fresh_ranges);
+        crate::prefetch::buffer(&self.fresh_tiles);
         crate::prefetch::buffer(&self.map_dirty);
     }
 
@@ -833,31 +865,53 @@ impl CoverageRaster {
         self.map_dirty.clear();
     }
 
-    /// Bookkeeping of the newly covered cells `bits` of tile `(ti, tj)`, row by row of the tile.
+    /// Bookkeeping of the newly covered cells `bits` of tile `(ti, tj)`: the counts of the map
+    /// cells, quality cells and blocks holding them, each coarse cell's cells counted together.
     #[inline]
-    fn count_new(&mut self, ti: usize, tj: usize, mut bits: u64, step: u32, d: &mut CoverageDelta) {
-        while bits != 0 {
-            let r = bits.trailing_zeros() as usize / SIDE;
-            let mut row = (bits >> (r * SIDE)) & 0xFF;
-            bits &= !(0xFF << (r * SIDE));
-            let j = tj * SIDE + r;
-            let (mrow, brow, qrow) = ((j / self.map_k) * self.map_nx, (j / self.blocks.k) * self.blocks.nx, self.q_row_part(j / self.q_k));
-            while row != 0 {
-                let i = ti * SIDE + row.trailing_zeros() as usize;
-                row &= row - 1;
-                let mc = mrow + self.map_col[i] as usize;
-                let none_yet = self.map_blocked.get(mc).copied().unwrap_or(0);
-                if self.map_counts[mc] == none_yet {
-                    self.map_first_step[mc] = step;
-                }
-                self.map_counts[mc] += 1;
-                self.blocks.add(brow + self.blocks.col[i] as usize);
-                let qc = qrow + self.q_col[i] as usize;
-                let q = self.qcell_mut(qc);
-                q.covered += 1;
-                d.quality_gain += q.best as u64;
-                d.new_cells += 1;
+    fn count_new(&mut self, ti: usize, tj: usize, bits: u64, step: u32, d: &mut CoverageDelta) {
+        let (i0, j0) = (ti * SIDE, tj * SIDE);
+        d.new_cells += bits.count_ones() as u64;
+        per_coarse_cell(bits, i0, j0, self.map_k, |c, r, n| {
+            let mc = r * self.map_nx + c;
+            let none_yet = self.map_blocked.get(mc).copied().unwrap_or(0);
+            if self.map_counts[mc] == none_yet {
+                self.map_first_step[mc] = step;
             }
+            self.map_counts[mc] += n as u16;
+        });
+        let mut gain = 0u64;
+        per_coarse_cell(bits, i0, j0, self.q_k, |c, r, n| {
+            let f = self.q_flat(c, r);
+            let q = self.qcell_mut(f);
+            q.covered += n as u8;
+            gain += q.best as u64 * n as u64;
+        });
+        d.quality_gain += gain;
+        self.count_new_in_blocks(i0, j0, bits);
+    }
+
+    /// The block counts of [`CoverageRaster::count_new`]. A block that closes leaves the open
+    /// list, whose order the snapshot keeps; should one close here, the cells are added one by
+    /// one in raster order, so blocks close in the order cell-by-cell counting gives.
+    #[inline]
+    fn count_new_in_blocks(&mut self, i0: usize, j0: usize, bits: u64) {
+        let g = &mut self.blocks;
+        let (k, nx) = (g.k, g.nx);
+        let mut closes = false;
+        per_coarse_cell(bits, i0, j0, k, |c, r, n| {
+            let b = r * nx + c;
+            closes |= g.counts[b] < g.close_at[b] && g.counts[b] + n >= g.close_at[b];
+        });
+        if !closes {
+            per_coarse_cell(bits, i0, j0, k, |c, r, n| g.counts[r * nx + c] += n);
+            return;
+        }
+        let mut rest = bits;
+        while rest != 0 {
+            let i = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            let (ci, cj) = (i0 + i % SIDE, j0 + i / SIDE);
+            g.add((cj / k) * nx + g.col[ci] as usize);
         }
     }
 
@@ -1376,7 +1430,7 @@ impl CoverageRaster {
         self.seen_again_cells = s.seen_again_cells;
         self.prev = s.prev;
         self.floor = s.floor;
-        self.fresh_ranges.clear();
+        self.fresh_tiles.clear();
         self.fresh_step = NEVER;
         self.map_changed_wholesale();
     }
@@ -1439,6 +1493,60 @@ mod tests {
             }
         }
         cov.iter().filter(|&&c| c).count() as u64
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// A tile's new cells counted per coarse cell give the counts, first steps and quality
+        /// credit of counting them one by one, and blocks close in the same order (the open
+        /// list, which snapshots keep, is the same), for block and map cells smaller and larger
+        /// than a tile.
+        #[test]
+        fn per_coarse_cell_counting_equals_cell_by_cell(tiles in prop::collection::vec((0usize..6, 0usize..6, any::<u64>()), 1..40), block in 2usize..12, map_k in 1usize..12) {
+            let area = Area::from_config(&ScenarioConfig::default().area);
+            let fresh = || CoverageRaster::new(&area, 2.0, 2.0 * map_k as f64, 1).with_blocks(2.0 * block as f64, 0.5);
+            let (mut a, mut b) = (fresh(), fresh());
+            for (q, f) in (0..a.quality.len() * QT * QT).map(|f| (f as u16 * 7 + 1, f)) {
+                a.qcell_mut(f).best = q;
+                b.qcell_mut(f).best = q;
+            }
+            let (mut da, mut db) = (CoverageDelta::default(), CoverageDelta::default());
+            for (step, &(ti, tj, bits)) in tiles.iter().enumerate() {
+                let step = step as u32;
+                let (i0, j0) = (ti * SIDE, tj * SIDE);
+                let clip = |bit: usize| i0 + bit % SIDE < a.nx && j0 + bit / SIDE < a.ny;
+                // Cells not covered before, inside the raster.
+                let mut new = 0u64;
+                for bit in (0..64).filter(|&bit| bits >> bit & 1 == 1 && clip(bit)) {
+                    let (i, j) = (i0 + bit % SIDE, j0 + bit / SIDE);
+                    if !a.tiles.get(Plane::Covered, i, j) {
+                        a.tiles.set(Plane::Covered, i, j);
+                        new |= 1 << bit;
+                    }
+                }
+                a.count_new(ti, tj, new, step, &mut da);
+                for bit in (0..64).filter(|&bit| new >> bit & 1 == 1) {
+                    let (i, j) = (i0 + bit % SIDE, j0 + bit / SIDE);
+                    let mc = (j / b.map_k) * b.map_nx + i / b.map_k;
+                    if b.map_counts[mc] == 0 {
+                        b.map_first_step[mc] = step;
+                    }
+                    b.map_counts[mc] += 1;
+                    b.blocks.add((j / b.blocks.k) * b.blocks.nx + i / b.blocks.k);
+                    let f = b.q_flat(i / b.q_k, j / b.q_k);
+                    let qc = b.qcell_mut(f);
+                    qc.covered += 1;
+                    db.quality_gain += qc.best as u64;
+                    db.new_cells += 1;
+                }
+            }
+            prop_assert_eq!((da.new_cells, da.quality_gain), (db.new_cells, db.quality_gain));
+            prop_assert_eq!(&a.map_counts, &b.map_counts);
+            prop_assert_eq!(&a.map_first_step, &b.map_first_step);
+            prop_assert_eq!(&a.blocks.counts, &b.blocks.counts);
+            prop_assert_eq!(&a.blocks.open, &b.blocks.open);
+            prop_assert!(a.quality.iter().zip(&b.quality).all(|(x, y)| x == y));
+        }
     }
 
     proptest! {

@@ -43,7 +43,7 @@ const LIST_SCAN_MAX_PAIRS: usize = 512;
 
 /// Up to this many drones the owner of a block is found by a scan over all drones and each
 /// drone's Voronoi cell is clipped by all others; above it through the [`DroneGrid`].
-const VORONOI_MAX_DRONES: usize = 16;
+const VORONOI_MAX_DRONES: usize = crate::spatial::GRID_MIN_DRONES - 1;
 
 /// How [`targets_into`] searches; both give the same result.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

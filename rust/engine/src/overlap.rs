@@ -48,6 +48,15 @@ pub struct SwarmGeometry {
     parent: Scratch,
 }
 
+impl SwarmGeometry {
+    /// Asks the cache for the vectors [`analyze_with`] rewrites; changes nothing.
+    pub fn prefetch(&self) {
+        crate::prefetch::slice(&self.overlap);
+        crate::prefetch::slice(&self.max_overlap);
+        crate::prefetch::slice(&self.parent.0);
+    }
+}
+
 /// Working memory of [`analyze_with`]: not part of the geometry (equal whatever it holds).
 #[derive(Clone, Debug, Default)]
 struct Scratch(Vec<usize>);
@@ -70,9 +79,9 @@ pub fn analyze_into(xy: &[[f64; 2]], rects: &[Rect], r_safe_m: f64, g: &mut Swar
     analyze_with(xy, rects, r_safe_m, None, g)
 }
 
-/// Above this many drones [`analyze_with`] visits only the pairs the drone grid puts within
+/// From this many drones [`analyze_with`] visits only the pairs the drone grid puts within
 /// reach of each other.
-pub const GRID_MIN_DRONES: usize = 17;
+pub use crate::spatial::GRID_MIN_DRONES;
 
 /// [`analyze_into`]; with a `grid` of the same positions and at least [`GRID_MIN_DRONES`]
 /// drones, pair terms visit only pairs within the largest footprint side or 2·R_safe of each

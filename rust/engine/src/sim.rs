@@ -12,7 +12,7 @@ use crate::map::{mask, Map};
 use crate::overlap::{analyze_with, SwarmGeometry};
 use crate::quality::QualityModel;
 use crate::rng::SimRng;
-use crate::spatial::DroneGrid;
+use crate::spatial::{DroneGrid, GRID_MIN_DRONES};
 
 /// What the core did in one step, besides the state it keeps.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -85,7 +85,8 @@ pub struct Sim {
     /// in the same step count for the lower index) and whether the geofence stopped it.
     pub(crate) drone_delta: Vec<CoverageDelta>,
     pub(crate) geofence_hit: Vec<bool>,
-    /// The drones' planar positions bucketed for neighbour and ownership queries.
+    /// The drones' planar positions bucketed for neighbour and ownership queries; kept from
+    /// [`GRID_MIN_DRONES`] drones on (below, the queries scan all drones and never read it).
     pub(crate) grid: DroneGrid,
     /// The drone grid of the measured positions, kept only under GPS error (else `grid`).
     measured_grid: Box<DroneGrid>,
@@ -231,7 +232,9 @@ impl Sim {
     /// With drones out of the mission the geometry is that of the active ones (their pair terms,
     /// overlap graph and minimum distance), spread back to all indices (zeros for the others).
     pub(crate) fn refresh_geometry(&mut self) {
-        self.grid.rebuild(&self.xy);
+        if self.cfg.n_drones >= GRID_MIN_DRONES {
+            self.grid.rebuild(&self.xy);
+        }
         if self.all_active {
             analyze_with(&self.xy, &self.footprints, self.cfg.drones.r_safe_m, Some(&self.grid), &mut self.geometry);
         } else {
@@ -341,6 +344,7 @@ impl Sim {
         crate::prefetch::slice(&self.returning);
         crate::prefetch::slice(&self.geofence_hit);
         crate::prefetch::slice(&self.drone_delta);
+        self.geometry.prefetch();
         self.raster.prefetch_bookkeeping();
     }
 
@@ -405,7 +409,7 @@ impl Sim {
         for (xy, m) in self.measured_xy.iter_mut().zip(&self.measured) {
             *xy = [m[0], m[1]];
         }
-        if self.cfg.wind.has_gps_error() {
+        if self.cfg.wind.has_gps_error() && self.cfg.n_drones >= GRID_MIN_DRONES {
             self.measured_grid.rebuild(&self.measured_xy);
         }
     }

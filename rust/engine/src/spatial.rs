@@ -8,6 +8,11 @@
 //! ties included (lexicographic on (squared distance, index), the distances computed by the same
 //! expression), which the tests check against brute force.
 
+/// From this many drones the queries go through the grid (pair terms, nearest neighbours,
+/// frontier ownership); below it a scan over all drones is cheaper, and [`crate::sim::Sim`]
+/// does not keep its grids.
+pub const GRID_MIN_DRONES: usize = 17;
+
 /// Drone positions bucketed on a uniform grid.
 #[derive(Clone, Debug, Default)]
 pub struct DroneGrid {

@@ -72,8 +72,14 @@ fn span(lo: usize, hi: usize) -> u64 {
 
 /// The columns `lo..hi` (≤ 8) of every row of a tile.
 #[inline]
-fn columns(lo: usize, hi: usize) -> u64 {
+pub fn columns(lo: usize, hi: usize) -> u64 {
     span(lo, hi) * 0x0101_0101_0101_0101
+}
+
+/// The rows `lo..hi` (≤ 8) of a tile, every column.
+#[inline]
+pub fn rows(lo: usize, hi: usize) -> u64 {
+    span(lo * SIDE, hi * SIDE)
 }
 
 /// An `nx × ny` grid of cells in tiles, row-major by tile.
@@ -187,11 +193,6 @@ impl TileGrid {
                 crate::prefetch::rect(&self.tiles, first, run, stride, b - a + 1);
             }
         }
-    }
-
-    /// Clears the fresh plane of every tile meeting `r`.
-    pub fn clear_fresh(&mut self, r: CellRange) {
-        self.for_range(r, |tiles, t, _, _, _| tiles[t].fresh = 0);
     }
 
     /// Set cells of plane `p`.
