@@ -445,6 +445,9 @@ impl BlockGrid {
     }
 }
 
+/// How many entries of the fresh-tile list a batch step asks for ahead (one cache line's worth).
+const FRESH_TILES_PREFETCHED: usize = 16;
+
 /// `first_step` of a cell that was never covered.
 pub const NEVER: u32 = u32::MAX;
 
@@ -743,15 +746,20 @@ impl CoverageRaster {
         let mut d = CoverageDelta::default();
         match self.prev[drone] {
             Some((p, qp)) if !cur.intersect(&p).is_empty() => {
-                let inter = cur.intersect(&p);
-                for piece in minus(cur, inter) {
-                    if !piece.is_empty() {
-                        self.visit_with_new(piece, step, &mut d);
+                // Most steps move a footprint by less than a cell: then nothing is new.
+                let same = p == cur;
+                if !same {
+                    for piece in minus(cur, cur.intersect(&p)) {
+                        if !piece.is_empty() {
+                            self.visit_with_new(piece, step, &mut d);
+                        }
                     }
                 }
-                let qinter = qcur.intersect(&self.q_range(p));
-                for piece in minus(qcur, qinter) {
-                    self.raise(piece, qq, &mut d);
+                let qinter = if same { qcur } else { qcur.intersect(&self.q_range(p)) };
+                if qinter != qcur {
+                    for piece in minus(qcur, qinter) {
+                        self.raise(piece, qq, &mut d);
+                    }
                 }
                 if qq > qp {
                     // `qinter` holds ≥ qp; raise it to qq, except where the floor already has.
@@ -849,7 +857,8 @@ impl CoverageRaster {
     pub fn prefetch_bookkeeping(&self) {
         crate::prefetch::slice(&self.prev);
         crate::prefetch::slice(&self.floor);
-        crate::prefetch::buffer(&self.fresh_tiles);
+        // A step sets fresh bits in a few tiles (the list's capacity is the first footprint's).
+        crate::prefetch::buffer_head(&self.fresh_tiles, FRESH_TILES_PREFETCHED);
         crate::prefetch::buffer(&self.map_dirty);
     }
 

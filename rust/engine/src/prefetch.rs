@@ -17,6 +17,13 @@ pub fn buffer<T>(v: &Vec<T>) {
     bytes(v.as_ptr() as *const u8, v.capacity() * std::mem::size_of::<T>());
 }
 
+/// The cache lines of the first `n` elements of `v`'s allocation (at most its capacity): a
+/// vector a step clears and pushes a few elements to, whose capacity grew once.
+#[inline]
+pub fn buffer_head<T>(v: &Vec<T>, n: usize) {
+    bytes(v.as_ptr() as *const u8, n.min(v.capacity()) * std::mem::size_of::<T>());
+}
+
 /// Every cache line of the value `v` (a trait object too).
 #[inline]
 pub fn object<T: ?Sized>(v: &T) {
