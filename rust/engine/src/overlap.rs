@@ -2,7 +2,7 @@
 //! stitching requirement and the safety constraint (5)).
 
 use crate::geometry::Rect;
-use crate::spatial::{dist2, DroneGrid};
+use crate::spatial::{dist2, DroneGrid, GRID_MIN_DRONES};
 
 /// Exact overlap area of two axis-aligned squares of sides `l_i`, `l_j` whose centres differ by
 /// `(dx, dy)`: (½L_i + ½L_j − |Δx|)⁺ · (½L_i + ½L_j − |Δy|)⁺ when neither contains the other
@@ -78,10 +78,6 @@ pub fn analyze(xy: &[[f64; 2]], rects: &[Rect], r_safe_m: f64) -> SwarmGeometry 
 pub fn analyze_into(xy: &[[f64; 2]], rects: &[Rect], r_safe_m: f64, g: &mut SwarmGeometry) {
     analyze_with(xy, rects, r_safe_m, None, g)
 }
-
-/// From this many drones [`analyze_with`] visits only the pairs the drone grid puts within
-/// reach of each other.
-pub use crate::spatial::GRID_MIN_DRONES;
 
 /// [`analyze_into`]; with a `grid` of the same positions and at least [`GRID_MIN_DRONES`]
 /// drones, pair terms visit only pairs within the largest footprint side or 2·R_safe of each

@@ -232,7 +232,7 @@ impl Sim {
     /// With drones out of the mission the geometry is that of the active ones (their pair terms,
     /// overlap graph and minimum distance), spread back to all indices (zeros for the others).
     pub(crate) fn refresh_geometry(&mut self) {
-        if self.cfg.n_drones >= GRID_MIN_DRONES {
+        if self.keeps_grids() {
             self.grid.rebuild(&self.xy);
         }
         if self.all_active {
@@ -409,9 +409,15 @@ impl Sim {
         for (xy, m) in self.measured_xy.iter_mut().zip(&self.measured) {
             *xy = [m[0], m[1]];
         }
-        if self.cfg.wind.has_gps_error() && self.cfg.n_drones >= GRID_MIN_DRONES {
+        if self.cfg.wind.has_gps_error() && self.keeps_grids() {
             self.measured_grid.rebuild(&self.measured_xy);
         }
+    }
+
+    /// Whether the drone grids are kept: from [`GRID_MIN_DRONES`] drones on, where the queries
+    /// read them.
+    fn keeps_grids(&self) -> bool {
+        self.cfg.n_drones >= GRID_MIN_DRONES
     }
 
     /// The drone grid of `measured_xy`.

@@ -165,11 +165,11 @@ impl TileGrid {
         let (first, last, whole) = (col_mask(ti0), col_mask(ti1), columns(0, SIDE));
         for tj in r.j0 / SIDE..=(j1 - 1) / SIDE {
             let base = tj * SIDE;
-            let rows = span((r.j0.max(base) - base) * SIDE, (j1.min(base + SIDE) - base) * SIDE);
+            let in_rows = rows(r.j0.max(base) - base, j1.min(base + SIDE) - base);
             for ti in ti0..=ti1 {
                 let cols = if ti == ti0 { first } else if ti == ti1 { last } else { whole };
                 let t = self.index(ti, tj);
-                f(&mut self.tiles, t, cols & rows, ti, tj);
+                f(&mut self.tiles, t, cols & in_rows, ti, tj);
             }
         }
     }

@@ -249,7 +249,7 @@ fn fill_nearest_others(sim: &Sim, k: usize, order: &mut [(f64, usize)]) {
     let xy = &sim.measured_xy;
     let p = xy[k];
     let act = &sim.active;
-    if n < crate::overlap::GRID_MIN_DRONES {
+    if n < crate::spatial::GRID_MIN_DRONES {
         (0..n).filter(|&j| j != k && act[j]).for_each(|j| insert_nearest(order, (dist2(xy[j], p), j)));
         return;
     }
