@@ -5,6 +5,7 @@ Gymnasium VectorEnv adapter. (SB3 and SuperSuit are in test_sb3.py.)"""
 import hashlib
 import os
 import pickle
+import weakref
 import subprocess
 import sys
 
@@ -149,6 +150,57 @@ def test_sub_env_dones_follow_the_env_flags():
 
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork (POSIX)")
+def test_step_sub_envs_hands_out_observations_no_later_call_writes():
+    """``step_sub_envs`` (the SB3 VecEnv's step): the same results as ``step`` bit for bit, in
+    lock-step across auto-resets and a fleet that changes; every observation array it hands out
+    keeps its values through later steps of both kinds, a reset and a restore; buffers the
+    caller dropped are reused (no new array per step); a bad action moves nothing."""
+    kw = dict(KW, max_cycles=7, config={"failures": {"schedule": [{"agent": 1, "time_s": 0.3}], "hazard_per_hour": 3000.0}})
+    m, n = 4, 3
+    fused, plain = vector.BatchCoverageEnv(m, **kw), vector.BatchCoverageEnv(m, **kw)
+    fused.reset(seed=5)
+    plain.reset(seed=5)
+    rng = np.random.default_rng(1)
+    kept, earlier, reused, fleet_changed = [], [], 0, False
+    for t in range(30):
+        a = fused.convert_actions(_random_actions(rng, m, n))
+        obs, rew, dones, infos, done_envs = fused._step_sub_envs(a)
+        plain.step(a)
+        assert obs is fused.obs and obs.shape == (m, n, fused.obs_dim)
+        np.testing.assert_array_equal(obs, plain.obs)
+        np.testing.assert_array_equal(rew, plain.agent_reward.reshape(-1))
+        np.testing.assert_array_equal(fused.active, plain.active)
+        assert rew.dtype == np.float32 and not np.shares_memory(rew, fused.agent_reward)
+        np.testing.assert_array_equal(dones, np.repeat(plain.terminated | plain.truncated, n))
+        assert done_envs == [int(e) for e in np.flatnonzero(plain.terminated | plain.truncated)]
+        assert len(infos) == m * n
+        fleet_changed |= not plain.active.all()
+        if t < 10:
+            kept.append((obs, obs.copy()))
+        else:
+            reused += any(obs is r() for r in earlier)
+            earlier.append(weakref.ref(obs))
+        del obs  # of the later steps only the one in `fused.obs` stays referenced
+    assert fleet_changed
+    assert reused >= 15, "buffers the caller dropped are written again instead of new ones"
+    last = fused.obs
+    kept.append((last, last.copy()))
+    snap = fused.engine.snapshot(1)
+    fused.step(a)  # an in-place step after a handed-out one
+    assert fused.obs is not last
+    fused.engine.restore(snap, 1)
+    fused.reset(seed=9)
+    a[1, 2, 0] = np.nan
+    before = fused.obs.copy()
+    with pytest.raises(ActionError, match="env 1 drone 2"):
+        fused._step_sub_envs(a)
+    np.testing.assert_array_equal(fused.obs, before)
+    for handed, values in kept:
+        np.testing.assert_array_equal(handed, values)
+    a[1, 2, 0] = 0.0
+    fused._step_sub_envs(a)  # still usable
+
+
 def test_a_forked_child_steps_the_threaded_batch_it_inherited():
     """A threaded batch keeps its worker threads between steps; a fork copies the batch but not
     the threads, so the child's step must start its own (not wait on threads that are not

@@ -197,6 +197,10 @@ class BatchWorld:
     def sub_env_dones(self) -> tuple[npt.NDArray[np.bool_], list[dict[str, Any]], list[int]]:
         """The last step per sub-env (one per drone): (M·N,) dones, M·N new empty info dicts
         and the indices of the finished envs."""
+    def step_sub_envs(self, actions: npt.NDArray[np.float32]) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.bool_], list[dict[str, Any]], list[int]]:
+        """One step handed out per sub-env: (M, N, D) observations in a buffer no later call
+        writes into (also the new ``obs``), (M·N,) rewards (a copy of ``agent_reward``), and
+        ``sub_env_dones()``."""
     def episodes_done(self) -> npt.NDArray[np.uint64]: ...
     def step_counts(self) -> npt.NDArray[np.uint64]: ...
     def states(self, env_index: int) -> npt.NDArray[np.float64]: ...

@@ -33,8 +33,10 @@ class SB3VecEnv(_VecCore, VecEnv):
     * ``set_options`` is accepted like SB3's (per sub-env dicts, used at the next reset); the
       coverage env has no reset options, so they are recorded and passed nowhere, as
       ``CoverageEnv.reset(options=...)`` ignores them.
-    * ``copy_obs=False`` hands out the engine buffer itself (faster, but SB3's PPO keeps the
-      previous observation across a step, so keep the default for training).
+    * Observations of ``step_wait`` are never copied: the engine writes each step's into a
+      buffer it never writes again (one the caller no longer refers to, else a new one).
+      ``copy_obs=False`` makes ``reset()`` hand out the engine buffer itself (steps never
+      write into it; the next reset does).
     """
 
     def __init__(self, num_envs: int = 64, render_mode: str | None = None, copy_obs: bool = True, **kwargs: Any):
@@ -70,21 +72,21 @@ class SB3VecEnv(_VecCore, VecEnv):
         if self._actions is None:
             raise StateError("step_wait() called without step_async()")
         a, self._actions = self._actions, None
-        obs, rew, term, trunc = self.batch._step_converted(a)
-        n = self.batch.n_drones
-        rewards = self.batch.agent_reward.reshape(-1).copy()
-        dones, infos, done_envs = self.batch.engine.sub_env_dones()
+        # The observations come in a buffer the engine never writes again: no copy is needed
+        # whatever ``copy_obs`` says.
+        obs, rewards, dones, infos, done_envs = self.batch._step_sub_envs(a)
         if done_envs:
-            tflat = self.batch.terminal_obs.reshape(self._n_sub, -1)
+            n, b = self.batch.n_drones, self.batch
+            tflat = b.terminal_obs.reshape(self._n_sub, -1)
             for e in done_envs:
                 for i in range(e * n, (e + 1) * n):
                     infos[i]["terminal_observation"] = tflat[i].copy()
-                    infos[i]["TimeLimit.truncated"] = bool(trunc[e] and not term[e])
-                    infos[i]["coverage"] = float(self.batch.coverage[e])
+                    infos[i]["TimeLimit.truncated"] = bool(b.truncated[e] and not b.terminated[e])
+                    infos[i]["coverage"] = float(b.coverage[e])
         if self.batch.has_fleet_changes:  # fixed slots: the mask says which drones are in the mission
             for i, on in enumerate(self.batch.active.reshape(-1).tolist()):
                 infos[i]["active"] = on
-        return self._flat_obs(obs), rewards, dones, infos
+        return obs.reshape(self._n_sub, self.batch.obs_dim), rewards, dones, infos
 
     def close(self) -> None:
         self.batch.close()

@@ -111,8 +111,8 @@ class BatchCoverageEnv:
         self.single_action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
         self.possible_agents = [f"drone_{i}" for i in range(self.n_drones)]
         self._needs_reset = True
-        # Zero-copy views of the engine's buffers (the same memory at every step).
-        self.obs: np.ndarray = self.engine.obs
+        # Zero-copy views of the engine's buffers (the same memory at every step; ``obs`` is a
+        # property: the SB3 VecEnv's steps move it to a new buffer).
         self.terminal_obs: np.ndarray = self.engine.terminal_obs
         self.reward: np.ndarray = self.engine.reward
         #: (M, N) each drone's reward under ``reward.mode`` (the team reward in the shared mode).
@@ -172,6 +172,19 @@ class BatchCoverageEnv:
     def step(self, actions: np.ndarray):
         """Steps all environments; see the class docs. Raises before anything moves on bad input."""
         return self._step_converted(self.convert_actions(actions))
+
+    @property
+    def obs(self) -> np.ndarray:
+        """(M, N, D) float32: the observations of the last step or reset (the engine's buffer)."""
+        return self.engine.obs
+
+    def _step_sub_envs(self, actions: np.ndarray):
+        """One step with converted actions, handed out per sub-env (the SB3 VecEnv's
+        ``step_wait``): ``(obs (M, N, D), rewards (M·N,), dones (M·N,), infos, done_envs)``;
+        ``obs`` is never written again by the engine, so it needs no copy."""
+        if self._needs_reset:
+            raise StateError("step() called before reset()")
+        return self.engine.step_sub_envs(actions)
 
     def _step_converted(self, actions: np.ndarray):
         """:meth:`step` with actions already through :meth:`convert_actions` (the vector

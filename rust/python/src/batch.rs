@@ -4,6 +4,11 @@
 //! attributes (`obs`, `reward`, `agent_reward`, `terminated`, `truncated`, `terminal_obs`, `coverage`, `active`): every
 //! `step` / `reset` writes into them in place, so Python reads the results without a copy. The
 //! GIL is released while the engine steps.
+//!
+//! `step_sub_envs` (the SB3 VecEnv's step) hands its observations out instead: it writes them
+//! into a spare buffer that nothing else refers to, which becomes `obs`, and no call writes into
+//! a handed-out buffer again (a later in-place write first moves `obs` to a copy). So the
+//! wrapper returns observations that stay valid without copying them.
 
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -45,7 +50,22 @@ pub struct PyBatchWorld {
     active: Py<PyArray2<bool>>,
     /// Contiguous copy of the actions when the caller's array is not C-contiguous float32.
     scratch: Vec<f32>,
+    /// Observation buffers `step_sub_envs` may write into: one is free when this list holds its
+    /// only reference (the wrapper has dropped the observations it handed out).
+    obs_pool: Vec<Py<PyArray3<f32>>>,
+    /// Whether `obs` was handed out by `step_sub_envs` (then nothing writes into it again).
+    obs_lent: bool,
 }
+
+/// Per sub-env: (M·N,) dones, M·N new empty info dicts, the finished envs' indices.
+type SubEnvDones<'py> = (Bound<'py, PyArray1<bool>>, Bound<'py, PyList>, Vec<usize>);
+
+/// `step_sub_envs`'s observations (M, N, D) and rewards (M·N,), then [`SubEnvDones`].
+type SubEnvStep<'py> = (Bound<'py, PyArray3<f32>>, Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyList>, Vec<usize>);
+
+/// Most spare observation buffers kept: the SB3 wrapper's caller holds the last two
+/// observations (PPO's `_last_obs` and the new one), so three buffers take turns.
+const OBS_POOL_MAX: usize = 4;
 
 fn bool_as_u8(s: &mut [bool]) -> &mut [u8] {
     // SAFETY: bool has size and alignment 1; the engine writes only 0 or 1 into these bytes.
@@ -72,6 +92,8 @@ impl PyBatchWorld {
             coverage: PyArray1::zeros(py, m, false).unbind(),
             active: PyArray2::from_vec2(py, &vec![vec![true; n]; m]).expect("rectangular").unbind(),
             scratch: Vec::new(),
+            obs_pool: Vec::new(),
+            obs_lent: false,
             inner,
             config_json,
         })
@@ -81,6 +103,7 @@ impl PyBatchWorld {
     /// own seed stream) and writes the first observations into `obs`.
     #[pyo3(signature = (seed = None))]
     fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
+        self.own_obs(py);
         let mut obs = self.obs.bind(py).readwrite();
         let o = obs.as_slice_mut().expect("own buffer is contiguous");
         let inner = &mut self.inner;
@@ -92,41 +115,28 @@ impl PyBatchWorld {
     /// in [−1, 1] (finite values outside are clipped). Results land in the buffers; an invalid
     /// batch raises `ActionError` (`agent_index` = flat sub-env index e·N + k) and moves nothing.
     fn step(&mut self, py: Python<'_>, actions: PyReadonlyArrayDyn<'_, f32>) -> PyResult<()> {
-        let (m, n) = (self.inner.num_envs(), self.inner.n_drones());
-        let shape = actions.shape().to_vec();
-        if shape != [m, n, 3] && shape != [m * n, 3] {
-            return Err(to_py_err(swarmcover::Error::argument("actions", format!("expected shape ({m}, {n}, 3) or ({}, 3), got {shape:?}", m * n))));
+        self.own_obs(py);
+        let obs = self.obs.clone_ref(py);
+        self.step_writing(py, actions, obs.bind(py))
+    }
+
+    /// One step handed out per sub-env (one per drone, env-major), as a vector env returns it:
+    /// `(obs, rewards, dones, infos, done_envs)` with `obs` (M, N, D) a buffer no later call
+    /// writes into (it is also the new `obs`), `rewards` a new (M·N,) float32 copy of
+    /// `agent_reward` and the rest as `sub_env_dones()`. Errors as `step`; on one, `obs` and
+    /// every other buffer are unchanged.
+    fn step_sub_envs<'py>(&mut self, py: Python<'py>, actions: PyReadonlyArrayDyn<'_, f32>) -> PyResult<SubEnvStep<'py>> {
+        let buf = self.spare_obs(py);
+        if let Err(e) = self.step_writing(py, actions, buf.bind(py)) {
+            self.retire_obs(buf);
+            return Err(e);
         }
-        // `as_slice` also accepts Fortran-ordered arrays (memory not in the engine's row-major
-        // order: issue 13 found an F-ordered batch read transposed), so only C order is
-        // borrowed; anything else is copied in logical order.
-        let a: &[f32] = match actions.as_slice() {
-            Ok(s) if actions.is_c_contiguous() => s,
-            _ => {
-                self.scratch.clear();
-                self.scratch.extend(actions.as_array().iter().copied());
-                &self.scratch
-            }
-        };
-        let mut obs = self.obs.bind(py).readwrite();
-        let mut tobs = self.terminal_obs.bind(py).readwrite();
-        let mut rew = self.reward.bind(py).readwrite();
-        let mut agent_rew = self.agent_reward.bind(py).readwrite();
-        let mut term = self.terminated.bind(py).readwrite();
-        let mut trunc = self.truncated.bind(py).readwrite();
-        let mut cov = self.coverage.bind(py).readwrite();
-        let buf = StepBuffers {
-            obs: obs.as_slice_mut().expect("contiguous"),
-            terminal_obs: tobs.as_slice_mut().expect("contiguous"),
-            reward: rew.as_slice_mut().expect("contiguous"),
-            agent_reward: agent_rew.as_slice_mut().expect("contiguous"),
-            terminated: bool_as_u8(term.as_slice_mut().expect("contiguous")),
-            truncated: bool_as_u8(trunc.as_slice_mut().expect("contiguous")),
-            coverage: cov.as_slice_mut().expect("contiguous"),
-        };
-        let inner = &mut self.inner;
-        py.detach(|| inner.step(a, buf)).py()?;
-        self.fill_active(py, 0..m)
+        let handed = std::mem::replace(&mut self.obs, buf);
+        self.retire_obs(handed);
+        self.obs_lent = true;
+        let rewards = PyArray1::from_slice(py, self.agent_reward.bind(py).readonly().as_slice()?);
+        let (dones, infos, done_envs) = self.sub_env_dones(py)?;
+        Ok((self.obs.bind(py).clone(), rewards, dones, infos, done_envs))
     }
 
     /// Observation of env `env_index` as a new (N, D) array (for checks; `obs` is the fast path).
@@ -163,7 +173,7 @@ impl PyBatchWorld {
     /// `(dones, infos, done_envs)` with `dones` (M·N,) bool (the drone's env finished), `infos`
     /// M·N new empty dicts and `done_envs` the finished envs' indices. One call instead of the
     /// four numpy operations and the loop of dicts it replaces (SB3's `step_wait`).
-    fn sub_env_dones<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyArray1<bool>>, Bound<'py, PyList>, Vec<usize>)> {
+    fn sub_env_dones<'py>(&self, py: Python<'py>) -> PyResult<SubEnvDones<'py>> {
         let n = self.inner.n_drones();
         let term = self.terminated.bind(py).readonly();
         let trunc = self.truncated.bind(py).readonly();
@@ -284,6 +294,7 @@ impl PyBatchWorld {
             Some(e) => self.inner.restore_env(e, blob).py()?,
         };
         let (m, n, d) = (self.inner.num_envs(), self.inner.n_drones(), self.inner.obs_dim());
+        self.own_obs(py);
         let mut obs = self.obs.bind(py).readwrite();
         let o = obs.as_slice_mut().expect("own buffer is contiguous");
         for e in env_index.map_or(0..m, |e| e..e + 1) {
@@ -298,6 +309,79 @@ impl PyBatchWorld {
 }
 
 impl PyBatchWorld {
+    /// `step` writing the observations into `obs` (an (M, N, D) buffer of this batch).
+    fn step_writing(&mut self, py: Python<'_>, actions: PyReadonlyArrayDyn<'_, f32>, obs: &Bound<'_, PyArray3<f32>>) -> PyResult<()> {
+        let (m, n) = (self.inner.num_envs(), self.inner.n_drones());
+        let shape = actions.shape().to_vec();
+        if shape != [m, n, 3] && shape != [m * n, 3] {
+            return Err(to_py_err(swarmcover::Error::argument("actions", format!("expected shape ({m}, {n}, 3) or ({}, 3), got {shape:?}", m * n))));
+        }
+        // `as_slice` also accepts Fortran-ordered arrays (memory not in the engine's row-major
+        // order: issue 13 found an F-ordered batch read transposed), so only C order is
+        // borrowed; anything else is copied in logical order.
+        let a: &[f32] = match actions.as_slice() {
+            Ok(s) if actions.is_c_contiguous() => s,
+            _ => {
+                self.scratch.clear();
+                self.scratch.extend(actions.as_array().iter().copied());
+                &self.scratch
+            }
+        };
+        let mut obs = obs.readwrite();
+        let mut tobs = self.terminal_obs.bind(py).readwrite();
+        let mut rew = self.reward.bind(py).readwrite();
+        let mut agent_rew = self.agent_reward.bind(py).readwrite();
+        let mut term = self.terminated.bind(py).readwrite();
+        let mut trunc = self.truncated.bind(py).readwrite();
+        let mut cov = self.coverage.bind(py).readwrite();
+        let buf = StepBuffers {
+            obs: obs.as_slice_mut().expect("contiguous"),
+            terminal_obs: tobs.as_slice_mut().expect("contiguous"),
+            reward: rew.as_slice_mut().expect("contiguous"),
+            agent_reward: agent_rew.as_slice_mut().expect("contiguous"),
+            terminated: bool_as_u8(term.as_slice_mut().expect("contiguous")),
+            truncated: bool_as_u8(trunc.as_slice_mut().expect("contiguous")),
+            coverage: cov.as_slice_mut().expect("contiguous"),
+        };
+        let inner = &mut self.inner;
+        py.detach(|| inner.step(a, buf)).py()?;
+        self.fill_active(py, 0..m)
+    }
+
+    /// An (M, N, D) buffer nothing else refers to: a free one of the pool, else a new one.
+    fn spare_obs(&mut self, py: Python<'_>) -> Py<PyArray3<f32>> {
+        // SAFETY: each pointer is a live object this list owns a reference to.
+        let free = self.obs_pool.iter().position(|b| unsafe { pyo3::ffi::Py_REFCNT(b.as_ptr()) } == 1);
+        match free {
+            Some(i) => self.obs_pool.swap_remove(i),
+            None => {
+                let (m, n, d) = (self.inner.num_envs(), self.inner.n_drones(), self.inner.obs_dim());
+                PyArray3::zeros(py, [m, n, d], false).unbind()
+            }
+        }
+    }
+
+    /// Puts `buf` in the pool of spare buffers (the oldest leaves it past [`OBS_POOL_MAX`]).
+    fn retire_obs(&mut self, buf: Py<PyArray3<f32>>) {
+        self.obs_pool.push(buf);
+        if self.obs_pool.len() > OBS_POOL_MAX {
+            self.obs_pool.remove(0);
+        }
+    }
+
+    /// Before an in-place write into `obs`: one `step_sub_envs` handed out is replaced by a
+    /// copy of it, so the handed-out observations stay as they were.
+    fn own_obs(&mut self, py: Python<'_>) {
+        if !self.obs_lent {
+            return;
+        }
+        let copy = self.spare_obs(py);
+        copy.bind(py).readwrite().as_slice_mut().expect("own buffer is contiguous").copy_from_slice(self.obs.bind(py).readonly().as_slice().expect("own buffer is contiguous"));
+        let handed = std::mem::replace(&mut self.obs, copy);
+        self.retire_obs(handed);
+        self.obs_lent = false;
+    }
+
     /// Copies the environments' active masks into `active`.
     fn fill_active(&self, py: Python<'_>, envs: std::ops::Range<usize>) -> PyResult<()> {
         let n = self.inner.n_drones();
