@@ -21,7 +21,8 @@
 //! blocks around it ([`crate::frontier_cache`]) and is searched again only when that block can
 //! no longer be certified as the search's answer. A search looks at a few blocks around the
 //! drone early in an episode (it stops at the drone's Voronoi cell) and at the short list of
-//! open blocks late in it; then one block of map cells per drone. The result depends only on
+//! open blocks late in it; then one block of map cells per drone, unless the drone's kept target
+//! cell is certified the same way ([`crate::frontier_cache::KeptCell`]). The result depends only on
 //! the positions and the raster (the kept blocks are certified, never guessed), so it is
 //! bit-for-bit the search's, and deterministic.
 //!
@@ -35,7 +36,7 @@
 //! ```
 
 use crate::coverage::CoverageRaster;
-use crate::frontier_cache::{Answer, FrontierEntry};
+use crate::frontier_cache::{Answer, CellScan, FrontierEntry, KeptCell};
 use crate::spatial::{dist2, DroneGrid};
 
 /// Below this many (open block, drone) pairs the open-block list is scanned directly.
@@ -132,17 +133,35 @@ fn targets_with(q: &Query<'_>, out: &mut [Option<[f64; 2]>], how: Search, mut ca
     }
     if let Some(entries) = cache.as_mut() {
         for k in (0..n).filter(|&k| !certified[k]) {
+            let cell = entries[k].cell;
             entries[k] = match (active[k], own[k].1 != usize::MAX, any[k].1 != usize::MAX) {
                 (true, true, _) => FrontierEntry::anchor(g, xy[k], own[k].0, true),
                 (true, false, true) => FrontierEntry::anchor(g, xy[k], any[k].0, false),
                 _ => FrontierEntry::NONE,
             };
+            entries[k].cell = cell;
         }
     }
     for k in 0..n {
         let b = if own[k].1 != usize::MAX { own[k].1 } else { any[k].1 };
-        out[k] = (b != usize::MAX).then(|| open_map_cell_in_block(raster, b, xy[k]));
+        out[k] = (b != usize::MAX).then(|| match cache.as_mut() {
+            Some(entries) => kept_open_map_cell(raster, b, xy[k], &mut entries[k].cell),
+            None => open_map_cell_in_block(raster, b, xy[k]),
+        });
     }
+}
+
+/// [`open_map_cell_in_block`] through the drone's kept cell: the kept one when it certifies
+/// the answer, else a scan, which is kept.
+fn kept_open_map_cell(raster: &CoverageRaster, b: usize, p: [f64; 2], kept: &mut KeptCell) -> [f64; 2] {
+    let epoch = raster.blocks().epoch();
+    let counts = raster.map_counts().0;
+    if let Some(c) = kept.certified(epoch, b, p, |i| counts.get(i).map_or(u32::MAX, |&c| c as u32)) {
+        return c;
+    }
+    let s = scan_open_map_cells(raster, b, p);
+    *kept = KeptCell::of_scan(epoch, b, p, &s);
+    s.centre_m
 }
 
 /// (squared distance, block) pairs compare lexicographically: ties go to the lower block.
@@ -390,6 +409,12 @@ pub fn nearest_open_target(raster: &CoverageRaster, p: [f64; 2], skip: &[usize])
 /// Centre of the map cell of block `b` nearest to `p` whose covered fraction is below the
 /// grid's `open_below` (the block's centre if rounding left none, which an open block cannot).
 fn open_map_cell_in_block(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> [f64; 2] {
+    scan_open_map_cells(raster, b, p).centre_m
+}
+
+/// The scan behind [`open_map_cell_in_block`], with the next nearest open cell's distance
+/// (ties: the first in row-major order is the nearest, and the other one the next).
+fn scan_open_map_cells(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> CellScan {
     let g = raster.blocks();
     let open_below = g.open_below;
     let (counts, mnx, mny, mk) = raster.map_counts();
@@ -402,11 +427,13 @@ fn open_map_cell_in_block(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> [f6
     let (mi0, mi1) = (i0 / mk, i1.div_ceil(mk).min(mnx));
     let (mj0, mj1) = (j0 / mk, j1.div_ceil(mk).min(mny));
     let close_full = (open_below * (mk * mk) as f64).ceil() as u32;
-    let mut best = (f64::INFINITY, g.centre_m(b));
-    let consider = |best: &mut (f64, [f64; 2]), c: [f64; 2]| {
+    let mut best = CellScan { centre_m: g.centre_m(b), d2: f64::INFINITY, second_d2: f64::INFINITY, index: usize::MAX, close_at: 0 };
+    let consider = |best: &mut CellScan, c: [f64; 2], index: usize, close_at: u32| {
         let d2 = dist2(c, p);
-        if d2 < best.0 {
-            *best = (d2, c);
+        if d2 < best.d2 {
+            *best = CellScan { centre_m: c, d2, second_d2: best.d2, index, close_at };
+        } else if d2 < best.second_d2 {
+            best.second_d2 = d2;
         }
     };
     if g.k.is_multiple_of(mk) && i1 - i0 == g.k && j1 - j0 == g.k && mi1 * mk <= nx && mj1 * mk <= ny {
@@ -416,11 +443,11 @@ fn open_map_cell_in_block(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> [f6
             let cy = 0.5 * (mj * mk + (mj + 1) * mk) as f64 * h;
             for (mi, &count) in (mi0..mi1).zip(&counts[mj * mnx + mi0..mj * mnx + mi1]) {
                 if (count as u32) < close_full {
-                    consider(&mut best, [0.5 * (mi * mk + (mi + 1) * mk) as f64 * h, cy]);
+                    consider(&mut best, [0.5 * (mi * mk + (mi + 1) * mk) as f64 * h, cy], mj * mnx + mi, close_full);
                 }
             }
         }
-        return best.1;
+        return best;
     }
     for mj in mj0..mj1 {
         // Raster cells of this map cell that lie inside the block (blocks need not align).
@@ -441,10 +468,10 @@ fn open_map_cell_in_block(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> [f6
             if ri0 >= ri1 {
                 continue;
             }
-            consider(&mut best, [0.5 * (ri0 + ri1) as f64 * h, 0.5 * (rj0 + rj1) as f64 * h]);
+            consider(&mut best, [0.5 * (ri0 + ri1) as f64 * h, 0.5 * (rj0 + rj1) as f64 * h], mj * mnx + mi, close_at);
         }
     }
-    best.1
+    best
 }
 
 #[cfg(test)]
@@ -554,7 +581,7 @@ mod tests {
             let mut rng = crate::rng::SimRng::seed_from_u64(seed);
             let mut xy: Vec<[f64; 2]> = (0..n).map(|_| [rng.uniform_in(0.0, w), rng.uniform_in(0.0, h)]).collect();
             let mut active = vec![true; n];
-            let mut certified = 0;
+            let (mut certified, mut cells_kept) = (0, 0);
             for step in 0..80u32 {
                 for p in xy.iter_mut() {
                     let s = if rng.uniform_in(0.0, 1.0) < 0.05 { 8.0 } else { 0.3 };
@@ -570,15 +597,16 @@ mod tests {
                 if rng.uniform_in(0.0, 1.0) < 0.02 {
                     r.reset();
                 }
-                let before: Vec<_> = r.frontier_cache().try_entries().unwrap().iter().map(|e| (e.epoch(), e.anchor_m())).collect();
+                let before: Vec<_> = r.frontier_cache().try_entries().unwrap().iter().map(|e| (e.epoch(), e.anchor_m(), e.cell)).collect();
                 let mut out = vec![None; n];
                 targets_into(&r, &xy, &active, &grid_of(&xy), &mut out);
-                let after: Vec<_> = r.frontier_cache().try_entries().unwrap().iter().map(|e| (e.epoch(), e.anchor_m())).collect();
-                certified += before.iter().zip(&after).filter(|(b, a)| b == a && b.0 != u64::MAX).count();
+                let after: Vec<_> = r.frontier_cache().try_entries().unwrap().iter().map(|e| (e.epoch(), e.anchor_m(), e.cell)).collect();
+                certified += before.iter().zip(&after).filter(|(b, a)| (b.0, b.1) == (a.0, a.1) && b.0 != u64::MAX).count();
+                cells_kept += before.iter().zip(&after).filter(|(b, a)| b.2 == a.2 && b.2.is_kept()).count();
                 proptest::prop_assert_eq!(&out, &full_scan(&r, &xy, &active), "step {}", step);
             }
-            // The walks are slow enough that kept blocks are certified.
-            proptest::prop_assert!(certified > 0);
+            // The walks are slow enough that kept blocks and kept cells are certified.
+            proptest::prop_assert!(certified > 0 && cells_kept > 0);
         }
     }
 

@@ -21,6 +21,13 @@
 //! The block grid's epoch changes whenever blocks may reopen (a reset, a loaded state, a new
 //! blocked mask); an entry of another epoch is stale. The entries are kept as
 //! [`crate::per_drone::PerDrone`] (a failed lock searches; a clone starts empty).
+//!
+//! Each entry also keeps the drone's target *cell* ([`KeptCell`]): the nearest open map cell of
+//! its target block at the last scan of that block's map cells, at distance `d` from the drone
+//! then, and the distance `d₂` of the next nearest open one. Map cells too only close during an
+//! epoch, so with the drone moved by `δ`, every other open cell lies at least `d₂ − δ` away, and
+//! the kept cell, still open at distance `e < d₂ − δ` (less a rounding margin), is the scan's
+//! answer without scanning.
 
 use crate::coverage::BlockGrid;
 use crate::frontier::better;
@@ -50,10 +57,12 @@ pub struct FrontierEntry {
     candidates: [u32; CANDIDATES_MAX],
     /// Their centres' distances from the anchor, metres (ascending).
     anchor_dist_m: [f64; CANDIDATES_MAX],
+    /// The target cell of the last scan (kept when the block is searched again).
+    pub cell: KeptCell,
 }
 
 impl FrontierEntry {
-    pub const NONE: FrontierEntry = FrontierEntry { epoch: NO_EPOCH, anchor_m: [0.0; 2], radius_m: 0.0, owned: false, len: 0, candidates: [0; CANDIDATES_MAX], anchor_dist_m: [0.0; CANDIDATES_MAX] };
+    pub const NONE: FrontierEntry = FrontierEntry { epoch: NO_EPOCH, anchor_m: [0.0; 2], radius_m: 0.0, owned: false, len: 0, candidates: [0; CANDIDATES_MAX], anchor_dist_m: [0.0; CANDIDATES_MAX], cell: KeptCell::NONE };
 
     /// The entry after a search from `p` found its block at squared distance `d2` (`owned`: a
     /// block the drone owns): the open blocks within one block side beyond it
@@ -148,6 +157,65 @@ impl FrontierEntry {
         }
         let reach = reach2();
         (reach < 0.0 || inside(reach)).then_some(Answer::Any(best))
+    }
+}
+
+/// One scan of a block's map cells for the open one nearest to a point: what a [`KeptCell`]
+/// keeps of it.
+#[derive(Clone, Copy, Debug)]
+pub struct CellScan {
+    /// Centre of the nearest open map cell, metres (the block's centre when none is open).
+    pub centre_m: [f64; 2],
+    /// Its squared distance from the point (∞: none open).
+    pub d2: f64,
+    /// Squared distance of the next nearest open one (∞: none).
+    pub second_d2: f64,
+    /// Its map-cell index (`usize::MAX`: none open), and the count at which it closes.
+    pub index: usize,
+    pub close_at: u32,
+}
+
+/// A drone's target cell as its last scan found it (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KeptCell {
+    epoch: u64,
+    block: u32,
+    index: u32,
+    close_at: u32,
+    /// The drone's position at the scan, metres.
+    anchor_m: [f64; 2],
+    centre_m: [f64; 2],
+    /// Distance of the next nearest open cell from the anchor at the scan, metres (∞: none).
+    second_m: f64,
+}
+
+impl KeptCell {
+    pub const NONE: KeptCell = KeptCell { epoch: NO_EPOCH, block: u32::MAX, index: u32::MAX, close_at: 0, anchor_m: [0.0; 2], centre_m: [0.0; 2], second_m: 0.0 };
+
+    /// Whether a scan is kept (else the next observation scans).
+    pub fn is_kept(&self) -> bool {
+        self.epoch != NO_EPOCH
+    }
+
+    /// What to keep of scan `s` of block `b` from `p` in grid epoch `epoch` (nothing when no
+    /// cell was open).
+    pub fn of_scan(epoch: u64, b: usize, p: [f64; 2], s: &CellScan) -> KeptCell {
+        if s.index == usize::MAX || s.index >= u32::MAX as usize || b >= u32::MAX as usize {
+            return KeptCell::NONE;
+        }
+        KeptCell { epoch, block: b as u32, index: s.index as u32, close_at: s.close_at, anchor_m: p, centre_m: s.centre_m, second_m: s.second_d2.sqrt() }
+    }
+
+    /// The scan's answer for block `b` seen from `p` in epoch `epoch` when this cell certifies
+    /// it, else `None`; `count(i)`: the covered count of map cell `i` now.
+    #[inline]
+    pub fn certified(&self, epoch: u64, b: usize, p: [f64; 2], count: impl Fn(usize) -> u32) -> Option<[f64; 2]> {
+        if self.epoch != epoch || self.block as usize != b || count(self.index as usize) >= self.close_at {
+            return None;
+        }
+        let (moved, d) = (dist2(p, self.anchor_m).sqrt(), dist2(p, self.centre_m).sqrt());
+        // Distances here are below ~1e4 m, their rounding below 1e-11 m.
+        (d + moved + 1e-9 * (1.0 + d + moved) < self.second_m).then_some(self.centre_m)
     }
 }
 
