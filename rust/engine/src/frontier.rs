@@ -36,7 +36,7 @@
 //! ```
 
 use crate::coverage::CoverageRaster;
-use crate::frontier_cache::{Answer, CellScan, FrontierEntry, KeptCell};
+use crate::frontier_cache::{Answer, CellScan, FrontierEntry, KeptCell, NearCell};
 use crate::spatial::{dist2, DroneGrid};
 
 /// Below this many (open block, drone) pairs the open-block list is scanned directly.
@@ -161,7 +161,7 @@ fn kept_open_map_cell(raster: &CoverageRaster, b: usize, p: [f64; 2], kept: &mut
     }
     let s = scan_open_map_cells(raster, b, p);
     *kept = KeptCell::of_scan(epoch, b, p, &s);
-    s.centre_m
+    s.answer_m()
 }
 
 /// (squared distance, block) pairs compare lexicographically: ties go to the lower block.
@@ -409,11 +409,11 @@ pub fn nearest_open_target(raster: &CoverageRaster, p: [f64; 2], skip: &[usize])
 /// Centre of the map cell of block `b` nearest to `p` whose covered fraction is below the
 /// grid's `open_below` (the block's centre if rounding left none, which an open block cannot).
 fn open_map_cell_in_block(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> [f64; 2] {
-    scan_open_map_cells(raster, b, p).centre_m
+    scan_open_map_cells(raster, b, p).answer_m()
 }
 
-/// The scan behind [`open_map_cell_in_block`], with the next nearest open cell's distance
-/// (ties: the first in row-major order is the nearest, and the other one the next).
+/// The scan behind [`open_map_cell_in_block`], keeping the nearest open cells (ties: the first
+/// in row-major order is the nearer).
 fn scan_open_map_cells(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> CellScan {
     let g = raster.blocks();
     let open_below = g.open_below;
@@ -427,15 +427,9 @@ fn scan_open_map_cells(raster: &CoverageRaster, b: usize, p: [f64; 2]) -> CellSc
     let (mi0, mi1) = (i0 / mk, i1.div_ceil(mk).min(mnx));
     let (mj0, mj1) = (j0 / mk, j1.div_ceil(mk).min(mny));
     let close_full = (open_below * (mk * mk) as f64).ceil() as u32;
-    let mut best = CellScan { centre_m: g.centre_m(b), d2: f64::INFINITY, second_d2: f64::INFINITY, index: usize::MAX, close_at: 0 };
-    let consider = |best: &mut CellScan, c: [f64; 2], index: usize, close_at: u32| {
-        let d2 = dist2(c, p);
-        if d2 < best.d2 {
-            *best = CellScan { centre_m: c, d2, second_d2: best.d2, index, close_at };
-        } else if d2 < best.second_d2 {
-            best.second_d2 = d2;
-        }
-    };
+    let mut best = CellScan::new(g.centre_m(b));
+    // Map-cell indices fit u32: the raster is capped at 64 million cells.
+    let consider = |best: &mut CellScan, c: [f64; 2], index: usize, close_at: u32| best.consider(dist2(c, p), NearCell { index: index as u32, close_at, centre_m: c });
     if g.k.is_multiple_of(mk) && i1 - i0 == g.k && j1 - j0 == g.k && mi1 * mk <= nx && mj1 * mk <= ny {
         // The usual block: whole map cells, all inside the raster; the same cells, order and
         // values as the general loop below.

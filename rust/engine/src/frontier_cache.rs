@@ -22,12 +22,12 @@
 //! blocked mask); an entry of another epoch is stale. The entries are kept as
 //! [`crate::per_drone::PerDrone`] (a failed lock searches; a clone starts empty).
 //!
-//! Each entry also keeps the drone's target *cell* ([`KeptCell`]): the nearest open map cell of
-//! its target block at the last scan of that block's map cells, at distance `d` from the drone
-//! then, and the distance `d₂` of the next nearest open one. Map cells too only close during an
-//! epoch, so with the drone moved by `δ`, every other open cell lies at least `d₂ − δ` away, and
-//! the kept cell, still open at distance `e < d₂ − δ` (less a rounding margin), is the scan's
-//! answer without scanning.
+//! Each entry also keeps the drone's target *cell* ([`KeptCell`]): the [`KEPT_CELLS`] nearest
+//! open map cells of its target block at the last scan of that block's map cells, and the
+//! distance `d₂` from the drone then of the nearest open cell not kept. Map cells too only close
+//! during an epoch, so with the drone moved by `δ`, every cell not kept lies at least `d₂ − δ`
+//! away, and the nearest kept cell still open, at distance `e < d₂ − δ` (less a rounding
+//! margin), is the scan's answer without scanning.
 
 use crate::coverage::BlockGrid;
 use crate::frontier::better;
@@ -160,19 +160,66 @@ impl FrontierEntry {
     }
 }
 
-/// One scan of a block's map cells for the open one nearest to a point: what a [`KeptCell`]
-/// keeps of it.
+/// Open map cells a [`KeptCell`] keeps: the nearest ones at its scan.
+pub const KEPT_CELLS: usize = 4;
+
+/// One open map cell of a scan.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NearCell {
+    /// Its map-cell index, and the covered count at which it closes.
+    pub index: u32,
+    pub close_at: u32,
+    /// Its centre (of its part inside the block), metres.
+    pub centre_m: [f64; 2],
+}
+
+/// One scan of a block's map cells (in row-major order) for the open ones nearest to a point.
 #[derive(Clone, Copy, Debug)]
 pub struct CellScan {
-    /// Centre of the nearest open map cell, metres (the block's centre when none is open).
-    pub centre_m: [f64; 2],
-    /// Its squared distance from the point (∞: none open).
-    pub d2: f64,
-    /// Squared distance of the next nearest open one (∞: none).
-    pub second_d2: f64,
-    /// Its map-cell index (`usize::MAX`: none open), and the count at which it closes.
-    pub index: usize,
-    pub close_at: u32,
+    /// The [`KEPT_CELLS`] nearest open cells (first `len`), by squared distance `near_d2` and
+    /// then scan order.
+    near: [NearCell; KEPT_CELLS],
+    near_d2: [f64; KEPT_CELLS],
+    len: usize,
+    /// The least squared distance of an open cell not in `near` (∞: none).
+    bound_d2: f64,
+    /// The answer when no cell is open, metres.
+    fallback_m: [f64; 2],
+}
+
+impl CellScan {
+    pub fn new(fallback_m: [f64; 2]) -> CellScan {
+        let none = NearCell { index: u32::MAX, close_at: 0, centre_m: [0.0; 2] };
+        CellScan { near: [none; KEPT_CELLS], near_d2: [f64::INFINITY; KEPT_CELLS], len: 0, bound_d2: f64::INFINITY, fallback_m }
+    }
+
+    /// Adds open cell `c` at squared distance `d2`; cells come in scan order, so a tie keeps
+    /// the earlier one first.
+    #[inline]
+    pub fn consider(&mut self, d2: f64, c: NearCell) {
+        let last = KEPT_CELLS - 1;
+        if self.len == KEPT_CELLS && d2 >= self.near_d2[last] {
+            self.bound_d2 = self.bound_d2.min(d2);
+            return;
+        }
+        if self.len == KEPT_CELLS {
+            self.bound_d2 = self.bound_d2.min(self.near_d2[last]);
+        } else {
+            self.len += 1;
+        }
+        let mut at = self.len - 1;
+        while at > 0 && self.near_d2[at - 1] > d2 {
+            (self.near[at], self.near_d2[at]) = (self.near[at - 1], self.near_d2[at - 1]);
+            at -= 1;
+        }
+        (self.near[at], self.near_d2[at]) = (c, d2);
+    }
+
+    /// The nearest open cell's centre (the first in scan order of equally near ones), else the
+    /// fallback.
+    pub fn answer_m(&self) -> [f64; 2] {
+        if self.len > 0 { self.near[0].centre_m } else { self.fallback_m }
+    }
 }
 
 /// A drone's target cell as its last scan found it (see the module docs).
@@ -180,17 +227,16 @@ pub struct CellScan {
 pub struct KeptCell {
     epoch: u64,
     block: u32,
-    index: u32,
-    close_at: u32,
+    len: u8,
+    near: [NearCell; KEPT_CELLS],
     /// The drone's position at the scan, metres.
     anchor_m: [f64; 2],
-    centre_m: [f64; 2],
-    /// Distance of the next nearest open cell from the anchor at the scan, metres (∞: none).
-    second_m: f64,
+    /// Distance from the anchor of the nearest open cell not kept, metres (∞: none).
+    bound_m: f64,
 }
 
 impl KeptCell {
-    pub const NONE: KeptCell = KeptCell { epoch: NO_EPOCH, block: u32::MAX, index: u32::MAX, close_at: 0, anchor_m: [0.0; 2], centre_m: [0.0; 2], second_m: 0.0 };
+    pub const NONE: KeptCell = KeptCell { epoch: NO_EPOCH, block: u32::MAX, len: 0, near: [NearCell { index: u32::MAX, close_at: 0, centre_m: [0.0; 2] }; KEPT_CELLS], anchor_m: [0.0; 2], bound_m: 0.0 };
 
     /// Whether a scan is kept (else the next observation scans).
     pub fn is_kept(&self) -> bool {
@@ -200,22 +246,34 @@ impl KeptCell {
     /// What to keep of scan `s` of block `b` from `p` in grid epoch `epoch` (nothing when no
     /// cell was open).
     pub fn of_scan(epoch: u64, b: usize, p: [f64; 2], s: &CellScan) -> KeptCell {
-        if s.index == usize::MAX || s.index >= u32::MAX as usize || b >= u32::MAX as usize {
+        if s.len == 0 || b >= u32::MAX as usize {
             return KeptCell::NONE;
         }
-        KeptCell { epoch, block: b as u32, index: s.index as u32, close_at: s.close_at, anchor_m: p, centre_m: s.centre_m, second_m: s.second_d2.sqrt() }
+        KeptCell { epoch, block: b as u32, len: s.len as u8, near: s.near, anchor_m: p, bound_m: s.bound_d2.sqrt() }
     }
 
     /// The scan's answer for block `b` seen from `p` in epoch `epoch` when this cell certifies
-    /// it, else `None`; `count(i)`: the covered count of map cell `i` now.
+    /// it, else `None`; `count(i)`: the covered count of map cell `i` now. The nearest kept
+    /// cell still open (ties: the lower index, the scan's order) is the answer when every cell
+    /// not kept, at least `bound − δ` away, is farther.
     #[inline]
     pub fn certified(&self, epoch: u64, b: usize, p: [f64; 2], count: impl Fn(usize) -> u32) -> Option<[f64; 2]> {
-        if self.epoch != epoch || self.block as usize != b || count(self.index as usize) >= self.close_at {
+        if self.epoch != epoch || self.block as usize != b {
             return None;
         }
-        let (moved, d) = (dist2(p, self.anchor_m).sqrt(), dist2(p, self.centre_m).sqrt());
+        let mut best = (f64::INFINITY, u32::MAX, [0.0; 2]);
+        for c in self.near[..self.len as usize].iter().filter(|c| count(c.index as usize) < c.close_at) {
+            let d2 = dist2(c.centre_m, p);
+            if d2 < best.0 || (d2 == best.0 && c.index < best.1) {
+                best = (d2, c.index, c.centre_m);
+            }
+        }
+        if best.1 == u32::MAX {
+            return None;
+        }
+        let (moved, d) = (dist2(p, self.anchor_m).sqrt(), best.0.sqrt());
         // Distances here are below ~1e4 m, their rounding below 1e-11 m.
-        (d + moved + 1e-9 * (1.0 + d + moved) < self.second_m).then_some(self.centre_m)
+        (d + moved + 1e-9 * (1.0 + d + moved) < self.bound_m).then_some(best.2)
     }
 }
 
