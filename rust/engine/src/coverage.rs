@@ -1155,17 +1155,20 @@ impl CoverageRaster {
         if dirty.is_empty() {
             return;
         }
-        let (p, (c0, c1)) = (g.p, g.inside_columns());
-        if c0 == c1 {
+        let (p, (c0, c1), (r0, r1)) = (g.p, g.inside_columns(), g.inside_rows());
+        if c0 == c1 || r0 == r1 {
             return;
         }
-        let meets = |lo: u32, hi: u32, a: usize, b: usize| (lo as usize) < b && a < hi as usize;
+        let (c_lo, c_hi, r_lo, r_hi) = (&g.c_lo[c0..c1], &g.c_hi[c0..c1], &g.r_lo[r0..r1], &g.r_hi[r0..r1]);
         for d in dirty {
-            if !meets(g.c_lo[c0], g.c_hi[c1 - 1], d.i0, d.i1) {
-                continue;
-            }
-            for r in (0..p).filter(|&r| g.r_lo[r] != OUTSIDE && meets(g.r_lo[r], g.r_hi[r], d.j0, d.j1)) {
-                for c in (c0..c1).filter(|&c| meets(g.c_lo[c], g.c_hi[c], d.i0, d.i1)) {
+            // The columns meeting [i0, i1) and the rows meeting [j0, j1), each one run (the
+            // bounds are monotone, see `PatchGeom`).
+            let cs = c0 + c_hi.partition_point(|&h| h as usize <= d.i0);
+            let ce = c0 + c_lo.partition_point(|&l| (l as usize) < d.i1);
+            let rs = r0 + r_lo.partition_point(|&l| l as usize >= d.j1);
+            let re = r0 + r_hi.partition_point(|&h| h as usize > d.j0);
+            for r in rs..re {
+                for c in cs..ce {
                     let span = |lo: u32, hi: u32| (lo as usize, hi as usize);
                     values[r * p + c] = self.patch_cell(span(g.c_lo[c], g.c_hi[c]), span(g.r_lo[r], g.r_hi[r]));
                 }

@@ -22,7 +22,10 @@ pub const CACHED_PATCH_MAX: usize = 16;
 pub const DIRTY_SCAN_MAX: usize = 48;
 
 /// Where a `p × p` patch reads the map: per patch column and row the half-open range of map
-/// columns / rows, [`OUTSIDE`] for both where the cell's centre lies outside the raster.
+/// columns / rows, [`OUTSIDE`] for both where the cell's centre lies outside the raster. Along
+/// the inside run, both bounds ascend with the column and descend with the row (row 0 is
+/// north), the cell holding a centre included: so the cells meeting a map range are one run of
+/// rows by one of columns.
 /// Entries past `p` are zero, so two geometries compare equal exactly when they read the same
 /// map cells (`p = 0`: none computed yet). u32 keeps an entry to 4 cache lines at 16 cells.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -47,6 +50,14 @@ impl<const MAXP: usize> PatchGeom<MAXP> {
         let c0 = (0..p).find(|&c| self.c_lo[c] != OUTSIDE).unwrap_or(p);
         let c1 = (c0..p).find(|&c| self.c_lo[c] == OUTSIDE).unwrap_or(p);
         (c0, c1)
+    }
+
+    /// The run `[r0, r1)` of rows inside the raster.
+    pub fn inside_rows(&self) -> (usize, usize) {
+        let p = self.p;
+        let r0 = (0..p).find(|&r| self.r_lo[r] != OUTSIDE).unwrap_or(p);
+        let r1 = (r0..p).find(|&r| self.r_lo[r] == OUTSIDE).unwrap_or(p);
+        (r0, r1)
     }
 }
 
