@@ -173,6 +173,10 @@ class BatchCoverageEnv:
         """Steps all environments; see the class docs. Raises before anything moves on bad input."""
         return self._step_converted(self.convert_actions(actions))
 
+    def _check_running(self) -> None:
+        if self._needs_reset:
+            raise StateError("step() called before reset()")
+
     @property
     def obs(self) -> np.ndarray:
         """(M, N, D) float32: the observations of the last step or reset (the engine's buffer)."""
@@ -182,15 +186,13 @@ class BatchCoverageEnv:
         """One step with converted actions, handed out per sub-env (the SB3 VecEnv's
         ``step_wait``): ``(obs (M, N, D), rewards (M·N,), dones (M·N,), infos, done_envs)``;
         ``obs`` is never written again by the engine, so it needs no copy."""
-        if self._needs_reset:
-            raise StateError("step() called before reset()")
+        self._check_running()
         return self.engine.step_sub_envs(actions)
 
     def _step_converted(self, actions: np.ndarray):
         """:meth:`step` with actions already through :meth:`convert_actions` (the vector
         wrappers convert in ``step_async`` and must not pay for it twice)."""
-        if self._needs_reset:
-            raise StateError("step() called before reset()")
+        self._check_running()
         self.engine.step(actions)
         return self.obs, self.reward, self.terminated, self.truncated
 

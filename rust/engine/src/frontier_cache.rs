@@ -173,6 +173,11 @@ pub struct NearCell {
     pub centre_m: [f64; 2],
 }
 
+impl NearCell {
+    /// No cell (an unused slot).
+    pub const NONE: NearCell = NearCell { index: u32::MAX, close_at: 0, centre_m: [0.0; 2] };
+}
+
 /// One scan of a block's map cells (in row-major order) for the open ones nearest to a point.
 #[derive(Clone, Copy, Debug)]
 pub struct CellScan {
@@ -189,8 +194,7 @@ pub struct CellScan {
 
 impl CellScan {
     pub fn new(fallback_m: [f64; 2]) -> CellScan {
-        let none = NearCell { index: u32::MAX, close_at: 0, centre_m: [0.0; 2] };
-        CellScan { near: [none; KEPT_CELLS], near_d2: [f64::INFINITY; KEPT_CELLS], len: 0, bound_d2: f64::INFINITY, fallback_m }
+        CellScan { near: [NearCell::NONE; KEPT_CELLS], near_d2: [f64::INFINITY; KEPT_CELLS], len: 0, bound_d2: f64::INFINITY, fallback_m }
     }
 
     /// Adds open cell `c` at squared distance `d2`; cells come in scan order, so a tie keeps
@@ -236,7 +240,7 @@ pub struct KeptCell {
 }
 
 impl KeptCell {
-    pub const NONE: KeptCell = KeptCell { epoch: NO_EPOCH, block: u32::MAX, len: 0, near: [NearCell { index: u32::MAX, close_at: 0, centre_m: [0.0; 2] }; KEPT_CELLS], anchor_m: [0.0; 2], bound_m: 0.0 };
+    pub const NONE: KeptCell = KeptCell { epoch: NO_EPOCH, block: u32::MAX, len: 0, near: [NearCell::NONE; KEPT_CELLS], anchor_m: [0.0; 2], bound_m: 0.0 };
 
     /// Whether a scan is kept (else the next observation scans).
     pub fn is_kept(&self) -> bool {

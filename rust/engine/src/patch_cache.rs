@@ -46,19 +46,20 @@ impl<const MAXP: usize> PatchGeom<MAXP> {
     /// The run `[c0, c1)` of columns inside the raster (the area is a rectangle, so they are
     /// contiguous).
     pub fn inside_columns(&self) -> (usize, usize) {
-        let p = self.p;
-        let c0 = (0..p).find(|&c| self.c_lo[c] != OUTSIDE).unwrap_or(p);
-        let c1 = (c0..p).find(|&c| self.c_lo[c] == OUTSIDE).unwrap_or(p);
-        (c0, c1)
+        inside_run(&self.c_lo[..self.p])
     }
 
     /// The run `[r0, r1)` of rows inside the raster.
     pub fn inside_rows(&self) -> (usize, usize) {
-        let p = self.p;
-        let r0 = (0..p).find(|&r| self.r_lo[r] != OUTSIDE).unwrap_or(p);
-        let r1 = (r0..p).find(|&r| self.r_lo[r] == OUTSIDE).unwrap_or(p);
-        (r0, r1)
+        inside_run(&self.r_lo[..self.p])
     }
+}
+
+/// The run of entries of `lo` that are not [`OUTSIDE`] (one run: the area is a rectangle).
+fn inside_run(lo: &[u32]) -> (usize, usize) {
+    let start = lo.iter().position(|&v| v != OUTSIDE).unwrap_or(lo.len());
+    let end = start + lo[start..].iter().position(|&v| v == OUTSIDE).unwrap_or(lo.len() - start);
+    (start, end)
 }
 
 /// A box around the centre `(cx, cy)` a geometry was computed at, for patches of `cell_m`

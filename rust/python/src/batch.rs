@@ -353,7 +353,7 @@ impl PyBatchWorld {
         // SAFETY: each pointer is a live object this list owns a reference to.
         let free = self.obs_pool.iter().position(|b| unsafe { pyo3::ffi::Py_REFCNT(b.as_ptr()) } == 1);
         match free {
-            Some(i) => self.obs_pool.swap_remove(i),
+            Some(i) => self.obs_pool.remove(i),
             None => {
                 let (m, n, d) = (self.inner.num_envs(), self.inner.n_drones(), self.inner.obs_dim());
                 PyArray3::zeros(py, [m, n, d], false).unbind()
