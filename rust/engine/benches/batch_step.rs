@@ -7,6 +7,10 @@
 //! M = 1024 prints ns per agent-step (best of five rounds of 60 steps) and the memory per
 //! environment: the resident-set growth of this process from building and resetting the batch
 //! (pages the raster never touches are not resident) and the engine's own estimate.
+//!
+//! `cargo bench -p swarmcover --features phase-switches --bench batch_step -- --phases` prints
+//! instead where a step's time goes: each phase left out in turn, timed against the full step
+//! (see `phase_table`).
 
 /// The binding's allocator, so the figures are those a Python user gets.
 #[global_allocator]
@@ -40,6 +44,13 @@ impl Run {
         let mut rng = SimRng::seed_from_u64(1);
         let actions = (0..16).map(|_| (0..m * n * 3).map(|_| rng.uniform_in(-1.0, 1.0) as f32).collect()).collect();
         Run { b, obs, tobs: vec![0f32; m * n * d], rew: vec![0f32; m], term: vec![0u8; m], trunc: vec![0u8; m], cov: vec![0f32; m], agent_rew: vec![0f32; m * n], actions, i: 0 }
+    }
+
+    /// Back to the state `new` left: the same seed, the first action.
+    #[cfg_attr(not(feature = "phase-switches"), allow(dead_code))]
+    fn reset(&mut self) {
+        self.b.reset(Some(0), &mut self.obs).unwrap();
+        self.i = 0;
     }
 
     fn step(&mut self) {
@@ -93,7 +104,81 @@ fn default_config_figures(m: usize) {
     println!("default config M={m:<5} N=3 threads=1: {best:>7.0} ns per agent-step; memory per env {:.2} MB resident, {:.2} MB estimated", rss / 1e6, est / 1e6);
 }
 
+/// `-- --phases` (`--phases-quick`: two short rows, as the test command runs it): each variant
+/// leaves phases out of every step ([`swarmcover::phases`]) and is timed interleaved with the
+/// full step of a second batch with the same seed and actions, so the host's drift hits both.
+/// Default config, N = 3, random actions, both batches warmed up for 10 steps after a reset.
+#[cfg(feature = "phase-switches")]
+fn phase_table(quick: bool) {
+    use swarmcover::phases::{set, Skip};
+    let none = Skip::default();
+    let stripped = Skip { observation: true, footprint_update: true, ..none };
+    let variants = [
+        ("nothing (the harness's noise)", none),
+        ("no observation", Skip { observation: true, ..none }),
+        ("no observation, no footprint update", stripped),
+        ("  the same without the step prefetch", Skip { step_prefetch: true, ..stripped }),
+        ("  the same without the field prefetch", Skip { field_prefetch: true, ..stripped }),
+        ("no prefetch at all", Skip { step_prefetch: true, field_prefetch: true, ..none }),
+    ];
+    let rows: &[(usize, usize)] = if quick { &[(64, 1), (1024, 1)] } else { &[(64, 1), (1024, 1), (1024, 2), (4096, 2)] };
+    let seconds = if quick { 0.1 } else { 2.0 };
+    println!("# phases: ns per agent-step, the variant interleaved with the full step (default config, N = 3)");
+    println!("{:>5} {:>7}  {:<40} {:>9} {:>10} {:>8}", "M", "threads", "left out", "full", "variant", "ratio");
+    for &(m, threads) in rows {
+        let cfg = ScenarioConfig { n_drones: 3, ..Default::default() };
+        let (mut full, mut part) = (Run::new(cfg.clone(), m, threads), Run::new(cfg, m, threads));
+        for (name, skip) in variants {
+            let (t_full, t_part) = interleaved(&mut full, &mut part, skip, seconds);
+            if skip == none {
+                assert!(full.obs == part.obs && full.rew == part.rew && full.cov == part.cov, "the two batches of M = {m} drifted apart with nothing left out");
+            }
+            println!("{m:>5} {threads:>7}  {name:<40} {t_full:>9.0} {t_part:>10.0} {:>7.2}x", t_part / t_full);
+        }
+    }
+    set(none);
+}
+
+/// ns per agent-step of `full` (nothing left out) and `part` (`skip` left out), both reset and
+/// warmed up, then stepped in turns of ~50 ms until each has run `seconds`.
+#[cfg(feature = "phase-switches")]
+fn interleaved(full: &mut Run, part: &mut Run, skip: swarmcover::phases::Skip, seconds: f64) -> (f64, f64) {
+    use swarmcover::phases::{set, Skip};
+    let timed = |run: &mut Run, phases: Skip, steps: usize| {
+        set(phases);
+        let t0 = std::time::Instant::now();
+        (0..steps).for_each(|_| run.step());
+        t0.elapsed().as_secs_f64()
+    };
+    for (run, phases) in [(&mut *full, Skip::default()), (&mut *part, skip)] {
+        run.reset();
+        timed(run, phases, 10);
+    }
+    // One step of each sizes the turns (both stay at the same step, for the equality check).
+    let block = ((0.05 / timed(full, Skip::default(), 1)) as usize).max(1);
+    timed(part, skip, 1);
+    let (mut t_full, mut t_part, mut steps) = (0f64, 0f64, 0);
+    while t_full.min(t_part) < seconds {
+        t_full += timed(full, Skip::default(), block);
+        t_part += timed(part, skip, block);
+        steps += block;
+    }
+    set(Skip::default());
+    let agent_steps = (steps * full.b.num_envs() * full.b.n_drones()) as f64;
+    (t_full * 1e9 / agent_steps, t_part * 1e9 / agent_steps)
+}
+
 fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if let Some(a) = args.iter().find(|a| a.starts_with("--phases")) {
+        #[cfg(feature = "phase-switches")]
+        return phase_table(a == "--phases-quick");
+        #[cfg(not(feature = "phase-switches"))]
+        {
+            eprintln!("{a} needs the engine's phase switches: cargo bench -p swarmcover --features phase-switches --bench batch_step -- {a}");
+            std::process::exit(2);
+        }
+    }
     benches();
     Criterion::default().configure_from_args().final_summary();
     for m in [64, 1024] {

@@ -435,11 +435,11 @@ fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: St
         // The next environment's cells are cold (each is visited once per step): ask for them
         // now, so their misses overlap this environment's work.
         if settings.prefetch {
-            if e == 0 {
+            if e == 0 && !crate::phases::skipped(crate::phases::Skip::FIELD_PREFETCH) {
                 // The fields of the envs no earlier env of this range asked for (see below).
                 worlds.iter().skip(1).take(FIELDS_AHEAD - 1).for_each(World::prefetch_fields);
             }
-            if let Some(next) = worlds.get(e + 1) {
+            if let Some(next) = worlds.get(e + 1).filter(|_| !crate::phases::skipped(crate::phases::Skip::STEP_PREFETCH)) {
                 next.prefetch_step(&actions[(e + 1) * n * 3..(e + 2) * n * 3]);
             }
         }
@@ -481,13 +481,15 @@ fn step_range(worlds: &mut [World], slots: &mut [Slot], actions: &[f32], out: St
             slot.episode_seed = episode_seed(slot.base, slot.index);
             w.reset(Some(slot.episode_seed));
         }
-        w.observe_all(&mut out.obs[rows]);
+        if !crate::phases::skipped(crate::phases::Skip::OBSERVATION) {
+            w.observe_all(&mut out.obs[rows]);
+        }
         if settings.prefetch {
             // The fields (positions, footprints, the raster's header) of the env whose cells
             // are asked for two envs from now, from those fields: asked for after this env's
             // work rather than with the next env's cells, so the two runs of prefetches do not
             // queue for the same miss buffers.
-            if let Some(later) = worlds.get(e + FIELDS_AHEAD) {
+            if let Some(later) = worlds.get(e + FIELDS_AHEAD).filter(|_| !crate::phases::skipped(crate::phases::Skip::FIELD_PREFETCH)) {
                 later.prefetch_fields();
             }
         }

@@ -52,6 +52,7 @@ pub mod metrics;
 pub mod overlap;
 pub mod patch_cache;
 pub mod per_drone;
+pub mod phases;
 pub mod prefetch;
 pub mod quality;
 pub mod rng;

@@ -215,7 +215,7 @@ impl Sim {
             self.bandwidth_kbps[k] = b;
             self.ref_alt_m[k] = self.altmap.reference_altitude_m(b);
             self.qualities[k] = self.quality.quality(b, fp.width());
-            if self.active[k] {
+            if self.active[k] && !crate::phases::skipped(crate::phases::Skip::FOOTPRINT_UPDATE) {
                 // Drones update in index order: a cell two footprints reach first in the same
                 // step is credited to the lower index.
                 let d = self.raster.update(k, &fp, self.qualities[k], self.step_count as u32);
