@@ -17,20 +17,14 @@
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use criterion::{criterion_group, BenchmarkId, Criterion, Throughput};
-use swarmcover::batch::{BatchWorld, StepBuffers};
+use swarmcover::batch::{BatchWorld, StepOutputs};
 use swarmcover::config::{CoverageConfig, ScenarioConfig};
 use swarmcover::rng::SimRng;
 
-/// A reset batch with its output buffers and a pool of random actions.
+/// A reset batch with its outputs and a pool of random actions.
 struct Run {
     b: BatchWorld,
-    obs: Vec<f32>,
-    tobs: Vec<f32>,
-    rew: Vec<f32>,
-    term: Vec<u8>,
-    trunc: Vec<u8>,
-    cov: Vec<f32>,
-    agent_rew: Vec<f32>,
+    out: StepOutputs,
     actions: Vec<Vec<f32>>,
     i: usize,
 }
@@ -38,25 +32,23 @@ struct Run {
 impl Run {
     fn new(cfg: ScenarioConfig, m: usize, threads: usize) -> Run {
         let mut b = BatchWorld::new(cfg, m, threads).unwrap();
-        let (n, d) = (b.n_drones(), b.obs_dim());
-        let mut obs = vec![0f32; m * n * d];
-        b.reset(Some(0), &mut obs).unwrap();
+        let mut out = StepOutputs::new(&b);
+        b.reset(Some(0), &mut out.obs).unwrap();
         let mut rng = SimRng::seed_from_u64(1);
-        let actions = (0..16).map(|_| (0..m * n * 3).map(|_| rng.uniform_in(-1.0, 1.0) as f32).collect()).collect();
-        Run { b, obs, tobs: vec![0f32; m * n * d], rew: vec![0f32; m], term: vec![0u8; m], trunc: vec![0u8; m], cov: vec![0f32; m], agent_rew: vec![0f32; m * n], actions, i: 0 }
+        let actions = (0..16).map(|_| (0..m * b.n_drones() * 3).map(|_| rng.uniform_in(-1.0, 1.0) as f32).collect()).collect();
+        Run { b, out, actions, i: 0 }
     }
 
     /// Back to the state `new` left: the same seed, the first action.
     #[cfg_attr(not(feature = "phase-switches"), allow(dead_code))]
     fn reset(&mut self) {
-        self.b.reset(Some(0), &mut self.obs).unwrap();
+        self.b.reset(Some(0), &mut self.out.obs).unwrap();
         self.i = 0;
     }
 
     fn step(&mut self) {
         self.i = (self.i + 1) % self.actions.len();
-        let out = StepBuffers { obs: &mut self.obs, reward: &mut self.rew, agent_reward: &mut self.agent_rew, terminated: &mut self.term, truncated: &mut self.trunc, terminal_obs: &mut self.tobs, coverage: &mut self.cov };
-        self.b.step(&self.actions[self.i], out).unwrap();
+        self.b.step(&self.actions[self.i], self.out.buffers()).unwrap();
     }
 }
 
@@ -111,15 +103,14 @@ fn default_config_figures(m: usize) {
 #[cfg(feature = "phase-switches")]
 fn phase_table(quick: bool) {
     use swarmcover::phases::{set, Skip};
-    let none = Skip::default();
-    let stripped = Skip { observation: true, footprint_update: true, ..none };
+    let stripped = Skip::OBSERVATION | Skip::FOOTPRINT_UPDATE;
     let variants = [
-        ("nothing (the harness's noise)", none),
-        ("no observation", Skip { observation: true, ..none }),
+        ("nothing (the harness's noise)", Skip::NONE),
+        ("no observation", Skip::OBSERVATION),
         ("no observation, no footprint update", stripped),
-        ("  the same without the step prefetch", Skip { step_prefetch: true, ..stripped }),
-        ("  the same without the field prefetch", Skip { field_prefetch: true, ..stripped }),
-        ("no prefetch at all", Skip { step_prefetch: true, field_prefetch: true, ..none }),
+        ("  the same without the step prefetch", stripped | Skip::STEP_PREFETCH),
+        ("  the same without the field prefetch", stripped | Skip::FIELD_PREFETCH),
+        ("no prefetch at all", Skip::STEP_PREFETCH | Skip::FIELD_PREFETCH),
     ];
     let rows: &[(usize, usize)] = if quick { &[(64, 1), (1024, 1)] } else { &[(64, 1), (1024, 1), (1024, 2), (4096, 2)] };
     let seconds = if quick { 0.1 } else { 2.0 };
@@ -130,13 +121,13 @@ fn phase_table(quick: bool) {
         let (mut full, mut part) = (Run::new(cfg.clone(), m, threads), Run::new(cfg, m, threads));
         for (name, skip) in variants {
             let (t_full, t_part) = interleaved(&mut full, &mut part, skip, seconds);
-            if skip == none {
-                assert!(full.obs == part.obs && full.rew == part.rew && full.cov == part.cov, "the two batches of M = {m} drifted apart with nothing left out");
+            if skip == Skip::NONE {
+                assert!(full.out.obs == part.out.obs && full.out.reward == part.out.reward && full.out.coverage == part.out.coverage, "the two batches of M = {m} drifted apart with nothing left out");
             }
             println!("{m:>5} {threads:>7}  {name:<40} {t_full:>9.0} {t_part:>10.0} {:>7.2}x", t_part / t_full);
         }
     }
-    set(none);
+    set(Skip::NONE);
 }
 
 /// ns per agent-step of `full` (nothing left out) and `part` (`skip` left out), both reset and
@@ -150,20 +141,20 @@ fn interleaved(full: &mut Run, part: &mut Run, skip: swarmcover::phases::Skip, s
         (0..steps).for_each(|_| run.step());
         t0.elapsed().as_secs_f64()
     };
-    for (run, phases) in [(&mut *full, Skip::default()), (&mut *part, skip)] {
+    for (run, phases) in [(&mut *full, Skip::NONE), (&mut *part, skip)] {
         run.reset();
         timed(run, phases, 10);
     }
     // One step of each sizes the turns (both stay at the same step, for the equality check).
-    let block = ((0.05 / timed(full, Skip::default(), 1)) as usize).max(1);
+    let block = ((0.05 / timed(full, Skip::NONE, 1)) as usize).max(1);
     timed(part, skip, 1);
     let (mut t_full, mut t_part, mut steps) = (0f64, 0f64, 0);
     while t_full.min(t_part) < seconds {
-        t_full += timed(full, Skip::default(), block);
+        t_full += timed(full, Skip::NONE, block);
         t_part += timed(part, skip, block);
         steps += block;
     }
-    set(Skip::default());
+    set(Skip::NONE);
     let agent_steps = (steps * full.b.num_envs() * full.b.n_drones()) as f64;
     (t_full * 1e9 / agent_steps, t_part * 1e9 / agent_steps)
 }

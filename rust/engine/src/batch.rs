@@ -116,6 +116,32 @@ pub struct StepBuffers<'a> {
     pub coverage: &'a mut [f32],
 }
 
+/// Owned outputs of [`BatchWorld::step`], sized for one batch: for Rust callers (the binding
+/// steps into numpy arrays through [`StepBuffers`] instead).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StepOutputs {
+    pub obs: Vec<f32>,
+    pub reward: Vec<f32>,
+    pub agent_reward: Vec<f32>,
+    pub terminated: Vec<u8>,
+    pub truncated: Vec<u8>,
+    pub terminal_obs: Vec<f32>,
+    pub coverage: Vec<f32>,
+}
+
+impl StepOutputs {
+    /// Zeroed outputs of `b`'s shape.
+    pub fn new(b: &BatchWorld) -> StepOutputs {
+        let (m, n, d) = (b.num_envs(), b.n_drones(), b.obs_dim());
+        StepOutputs { obs: vec![0.0; m * n * d], reward: vec![0.0; m], agent_reward: vec![0.0; m * n], terminated: vec![0; m], truncated: vec![0; m], terminal_obs: vec![0.0; m * n * d], coverage: vec![0.0; m] }
+    }
+
+    /// The slices [`BatchWorld::step`] writes.
+    pub fn buffers(&mut self) -> StepBuffers<'_> {
+        StepBuffers { obs: &mut self.obs, reward: &mut self.reward, agent_reward: &mut self.agent_reward, terminated: &mut self.terminated, truncated: &mut self.truncated, terminal_obs: &mut self.terminal_obs, coverage: &mut self.coverage }
+    }
+}
+
 /// Per-environment bookkeeping besides the world.
 #[derive(Clone, Debug)]
 pub(crate) struct Slot {
@@ -512,26 +538,6 @@ mod tests {
         ScenarioConfig { max_cycles, coverage: CoverageConfig { cell_m: 0.5, map_cell_m: 1.0 }, ..Default::default() }
     }
 
-    struct Out {
-        obs: Vec<f32>,
-        rew: Vec<f32>,
-        agent_rew: Vec<f32>,
-        term: Vec<u8>,
-        trunc: Vec<u8>,
-        tobs: Vec<f32>,
-        cov: Vec<f32>,
-    }
-
-    impl Out {
-        fn new(b: &BatchWorld) -> Out {
-            let (m, n, d) = (b.num_envs(), b.n_drones(), b.obs_dim());
-            Out { obs: vec![0.0; m * n * d], rew: vec![0.0; m], agent_rew: vec![0.0; m * n], term: vec![0; m], trunc: vec![0; m], tobs: vec![0.0; m * n * d], cov: vec![0.0; m] }
-        }
-        fn step(&mut self, b: &mut BatchWorld, a: &[f32]) -> Result<()> {
-            b.step(a, StepBuffers { obs: &mut self.obs, reward: &mut self.rew, agent_reward: &mut self.agent_rew, terminated: &mut self.term, truncated: &mut self.trunc, terminal_obs: &mut self.tobs, coverage: &mut self.cov })
-        }
-    }
-
     fn actions(rng: &mut SimRng, len: usize) -> Vec<f32> {
         (0..len).map(|_| rng.uniform_in(-1.2, 1.2) as f32).collect()
     }
@@ -550,7 +556,7 @@ mod tests {
         let cfg = |max_cycles| ScenarioConfig { n_drones, ..cfg(max_cycles) };
         let mut b = BatchWorld::new(cfg(15), m, 2).unwrap();
         let (n, d) = (b.n_drones(), b.obs_dim());
-        let mut out = Out::new(&b);
+        let mut out = StepOutputs::new(&b);
         b.reset(Some(100), &mut out.obs).unwrap();
         let mut singles: Vec<World> = (0..m).map(|_| World::new(cfg(15)).unwrap()).collect();
         let mut streams: Vec<SimRng> = (0..m).map(|e| SimRng::seed_from_u64(stream_seed(100 + e as u64))).collect();
@@ -562,15 +568,15 @@ mod tests {
         let mut resets = 0;
         for _ in 0..steps {
             let a = actions(&mut rng, m * n * 3);
-            out.step(&mut b, &a).unwrap();
+            b.step(&a, out.buffers()).unwrap();
             for (e, w) in singles.iter_mut().enumerate() {
                 let i = w.step_flat(&a[e * n * 3..(e + 1) * n * 3]).unwrap().clone();
-                assert_eq!(out.rew[e], i.reward as f32);
-                assert_eq!(out.trunc[e] == 1, i.truncated);
-                assert_eq!(out.term[e] == 1, i.terminated);
+                assert_eq!(out.reward[e], i.reward as f32);
+                assert_eq!(out.truncated[e] == 1, i.truncated);
+                assert_eq!(out.terminated[e] == 1, i.terminated);
                 if i.truncated || i.terminated {
                     w.observe_all(&mut o);
-                    assert_eq!(&out.tobs[e * n * d..(e + 1) * n * d], &o[..]);
+                    assert_eq!(&out.terminal_obs[e * n * d..(e + 1) * n * d], &o[..]);
                     let s = next_episode_seed(&mut streams[e]);
                     assert_eq!(b.episode_seed(e).unwrap(), s);
                     w.reset(Some(s));
@@ -593,7 +599,7 @@ mod tests {
         assert!(b.set_action_repeat(0).is_err());
         b.set_action_repeat(k).unwrap();
         let (n, d) = (b.n_drones(), b.obs_dim());
-        let mut out = Out::new(&b);
+        let mut out = StepOutputs::new(&b);
         b.reset(Some(7), &mut out.obs).unwrap();
         let mut singles: Vec<World> = (0..m).map(|_| World::new(cfg(15)).unwrap()).collect();
         let mut streams: Vec<SimRng> = (0..m).map(|e| SimRng::seed_from_u64(stream_seed(7 + e as u64))).collect();
@@ -605,7 +611,7 @@ mod tests {
         let mut resets = 0;
         for _ in 0..10 {
             let a = actions(&mut rng, m * n * 3);
-            out.step(&mut b, &a).unwrap();
+            b.step(&a, out.buffers()).unwrap();
             for (e, w) in singles.iter_mut().enumerate() {
                 let (mut r, mut done) = (0.0, false);
                 for _ in 0..k {
@@ -616,8 +622,8 @@ mod tests {
                         break;
                     }
                 }
-                assert_eq!(out.rew[e], r as f32);
-                assert_eq!(out.trunc[e] == 1 || out.term[e] == 1, done);
+                assert_eq!(out.reward[e], r as f32);
+                assert_eq!(out.truncated[e] == 1 || out.terminated[e] == 1, done);
                 if done {
                     assert_eq!(w.step_count(), 15);
                     w.reset(Some(next_episode_seed(&mut streams[e])));
@@ -635,14 +641,14 @@ mod tests {
         let run = |threads: usize| {
             let m = PARALLEL_MIN_ENVS + 3;
             let mut b = BatchWorld::new(cfg(20), m, threads).unwrap();
-            let mut out = Out::new(&b);
+            let mut out = StepOutputs::new(&b);
             b.reset(Some(9), &mut out.obs).unwrap();
             let mut rng = SimRng::seed_from_u64(4);
             let mut acc = (Vec::new(), Vec::new());
             for _ in 0..45 {
                 let a = actions(&mut rng, m * 3 * 3);
-                out.step(&mut b, &a).unwrap();
-                acc.0.extend_from_slice(&out.rew);
+                b.step(&a, out.buffers()).unwrap();
+                acc.0.extend_from_slice(&out.reward);
                 acc.1.extend_from_slice(&out.obs);
             }
             acc
@@ -668,14 +674,14 @@ mod tests {
     #[test]
     fn bad_input_is_an_error_naming_env_and_drone_and_moves_nothing() {
         let mut b = BatchWorld::new(cfg(10), 4, 2).unwrap();
-        let mut out = Out::new(&b);
+        let mut out = StepOutputs::new(&b);
         let good = vec![0.1f32; 4 * 3 * 3];
-        assert!(matches!(out.step(&mut b, &good), Err(Error::State(_))));
+        assert!(matches!(b.step(&good, out.buffers()), Err(Error::State(_))));
         b.reset(Some(1), &mut out.obs).unwrap();
         let before = out.obs.clone();
         let mut bad = good.clone();
         bad[(2 * 3 + 1) * 3 + 2] = f32::NAN;
-        match out.step(&mut b, &bad) {
+        match b.step(&bad, out.buffers()) {
             Err(Error::Action { agent, message }) => {
                 assert_eq!(agent, 7);
                 assert!(message.contains("env 2 drone 1"), "{message}");
@@ -684,13 +690,13 @@ mod tests {
         }
         assert_eq!(out.obs, before);
         assert_eq!(b.world(2).unwrap().step_count(), 0);
-        assert!(matches!(out.step(&mut b, &good[1..]), Err(Error::Argument { .. })));
+        assert!(matches!(b.step(&good[1..], out.buffers()), Err(Error::Argument { .. })));
         let mut short = vec![0f32; 3];
         assert!(matches!(b.reset(Some(0), &mut short), Err(Error::Argument { .. })));
         assert!(BatchWorld::new(cfg(10), 0, 1).is_err());
         assert!(BatchWorld::new(cfg(10), 1, 0).is_err());
         assert!(b.world(4).is_err());
-        out.step(&mut b, &good).unwrap();
+        b.step(&good, out.buffers()).unwrap();
     }
 
     /// Oversized batches are refused before anything is allocated (issue 13: 2000 default
@@ -712,16 +718,16 @@ mod tests {
     fn keeps_metrics_of_finished_episodes() {
         let mut b = BatchWorld::new(cfg(6), 2, 1).unwrap();
         b.set_keep_metrics(true);
-        let mut out = Out::new(&b);
+        let mut out = StepOutputs::new(&b);
         b.reset(Some(0), &mut out.obs).unwrap();
         let a = vec![1.0f32; 2 * 3 * 3];
         for _ in 0..6 {
-            out.step(&mut b, &a).unwrap();
+            b.step(&a, out.buffers()).unwrap();
         }
-        assert_eq!(out.trunc, vec![1, 1]);
+        assert_eq!(out.truncated, vec![1, 1]);
         let m = b.last_episode_metrics(1).unwrap().unwrap();
         assert_eq!(m.steps, 6);
-        assert!(m.coverage > 0.0 && (m.coverage as f32 - out.cov[1]).abs() < 1e-6);
+        assert!(m.coverage > 0.0 && (m.coverage as f32 - out.coverage[1]).abs() < 1e-6);
         assert_eq!(b.world(1).unwrap().step_count(), 0, "auto-reset");
     }
 }

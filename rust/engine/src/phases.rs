@@ -7,29 +7,28 @@
 #[cfg(feature = "phase-switches")]
 use std::sync::atomic::{AtomicU8, Ordering};
 
-/// The phases a batch step can leave out (all `false`: the full step).
+/// A set of phases a batch step can leave out (`Skip::NONE`: the full step); sets combine
+/// with `|`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Skip {
-    /// Writing the observations after the step (`World::observe_all`; a finished episode's
-    /// terminal observation is still written).
-    pub observation: bool,
-    /// Each drone's footprint update of the coverage raster (`CoverageRaster::update`).
-    pub footprint_update: bool,
-    /// Asking for the next env's cells while one env steps (`World::prefetch_step`).
-    pub step_prefetch: bool,
-    /// Asking for the fields of the envs a few ahead (`World::prefetch_fields`).
-    pub field_prefetch: bool,
-}
+pub struct Skip(u8);
 
 impl Skip {
-    pub const OBSERVATION: Skip = Skip { observation: true, footprint_update: false, step_prefetch: false, field_prefetch: false };
-    pub const FOOTPRINT_UPDATE: Skip = Skip { footprint_update: true, observation: false, step_prefetch: false, field_prefetch: false };
-    pub const STEP_PREFETCH: Skip = Skip { step_prefetch: true, observation: false, footprint_update: false, field_prefetch: false };
-    pub const FIELD_PREFETCH: Skip = Skip { field_prefetch: true, observation: false, footprint_update: false, step_prefetch: false };
+    pub const NONE: Skip = Skip(0);
+    /// Writing the observations after the step (`World::observe_all`; a finished episode's
+    /// terminal observation is still written).
+    pub const OBSERVATION: Skip = Skip(1);
+    /// Each drone's footprint update of the coverage raster (`CoverageRaster::update`).
+    pub const FOOTPRINT_UPDATE: Skip = Skip(2);
+    /// Asking for the next env's cells while one env steps (`World::prefetch_step`).
+    pub const STEP_PREFETCH: Skip = Skip(4);
+    /// Asking for the fields of the envs a few ahead (`World::prefetch_fields`).
+    pub const FIELD_PREFETCH: Skip = Skip(8);
+}
 
-    #[cfg(feature = "phase-switches")]
-    fn bits(self) -> u8 {
-        self.observation as u8 | (self.footprint_update as u8) << 1 | (self.step_prefetch as u8) << 2 | (self.field_prefetch as u8) << 3
+impl std::ops::BitOr for Skip {
+    type Output = Skip;
+    fn bitor(self, other: Skip) -> Skip {
+        Skip(self.0 | other.0)
     }
 }
 
@@ -39,14 +38,14 @@ static SKIPPED: AtomicU8 = AtomicU8::new(0);
 /// Leaves `skip`'s phases out of every batch step from now on, in every batch of the process.
 #[cfg(feature = "phase-switches")]
 pub fn set(skip: Skip) {
-    SKIPPED.store(skip.bits(), Ordering::Relaxed);
+    SKIPPED.store(skip.0, Ordering::Relaxed);
 }
 
 /// Whether batch steps leave out `phase` (one of the `Skip` constants).
 #[inline(always)]
 pub(crate) fn skipped(phase: Skip) -> bool {
     #[cfg(feature = "phase-switches")]
-    return SKIPPED.load(Ordering::Relaxed) & phase.bits() != 0;
+    return SKIPPED.load(Ordering::Relaxed) & phase.0 != 0;
     #[cfg(not(feature = "phase-switches"))]
     {
         let _ = phase;

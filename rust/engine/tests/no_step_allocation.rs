@@ -6,7 +6,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use swarmcover::batch::{BatchWorld, StepBuffers};
+use swarmcover::batch::{BatchWorld, StepOutputs};
 use swarmcover::config::ScenarioConfig;
 use swarmcover::rng::SimRng;
 use swarmcover::World;
@@ -95,15 +95,11 @@ fn a_warm_threaded_batch_step_allocates_one_job_per_worker() {
 fn batch_allocations(m: usize, threads: usize, steps: usize) -> usize {
     let n = 3;
     let mut b = BatchWorld::new(ScenarioConfig { n_drones: n, ..Default::default() }, m, threads).unwrap();
-    let d = b.obs_dim();
-    let mut obs = vec![0f32; m * n * d];
-    b.reset(Some(0), &mut obs).unwrap();
-    let (mut tobs, mut rew, mut arew) = (vec![0f32; m * n * d], vec![0f32; m], vec![0f32; m * n]);
-    let (mut term, mut trunc, mut cov) = (vec![0u8; m], vec![0u8; m], vec![0f32; m]);
+    let mut out = StepOutputs::new(&b);
+    b.reset(Some(0), &mut out.obs).unwrap();
     let mut rng = SimRng::seed_from_u64(2);
     let pool: Vec<Vec<f32>> = (0..16).map(|_| actions(&mut rng, m * n * 3)).collect();
     allocations_in(300, steps, |k| {
-        let out = StepBuffers { obs: &mut obs, reward: &mut rew, agent_reward: &mut arew, terminated: &mut term, truncated: &mut trunc, terminal_obs: &mut tobs, coverage: &mut cov };
-        b.step(&pool[k % 16], out).unwrap();
+        b.step(&pool[k % 16], out.buffers()).unwrap();
     })
 }

@@ -2,7 +2,7 @@
 //! rewards, infos, metrics, the RNG stream of the next unseeded reset), and a truncated,
 //! corrupted, foreign or hostile blob is an error that leaves the world unchanged.
 
-use swarmcover::batch::{BatchWorld, StepBuffers};
+use swarmcover::batch::{BatchWorld, StepOutputs};
 use swarmcover::config::ScenarioConfig;
 use swarmcover::rng::SimRng;
 use swarmcover::snapshot::reseal;
@@ -172,18 +172,13 @@ fn hostile_blobs_never_panic() {
 }
 
 fn batch_step(b: &mut BatchWorld, acts: &[f32]) -> (Vec<f32>, Vec<f32>, Vec<u8>) {
-    let (m, n, d) = (b.num_envs(), b.n_drones(), b.obs_dim());
-    let mut obs = vec![0f32; m * n * d];
-    let mut term_obs = vec![0f32; m * n * d];
-    let (mut reward, mut cov) = (vec![0f32; m], vec![0f32; m]);
-    let (mut te, mut tr) = (vec![0u8; m], vec![0u8; m]);
-    let mut agent_reward = vec![0f32; m * n];
-    let out = StepBuffers { obs: &mut obs, reward: &mut reward, agent_reward: &mut agent_reward, terminated: &mut te, truncated: &mut tr, terminal_obs: &mut term_obs, coverage: &mut cov };
-    b.step(acts, out).unwrap();
-    te.extend(tr);
-    reward.extend(cov);
+    let mut out = StepOutputs::new(b);
+    b.step(acts, out.buffers()).unwrap();
+    let StepOutputs { obs, mut reward, agent_reward, mut terminated, truncated, coverage, .. } = out;
+    terminated.extend(truncated);
+    reward.extend(coverage);
     reward.extend(agent_reward);
-    (obs, reward, te)
+    (obs, reward, terminated)
 }
 
 fn batch_run(b: &mut BatchWorld, rng: &mut SimRng, steps: usize) -> Vec<(Vec<f32>, Vec<f32>, Vec<u8>)> {
