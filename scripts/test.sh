@@ -7,4 +7,6 @@ cargo test --workspace --release
 # leaves out only its phase, and the `--phases` table's two batches stay equal with none left out.
 cargo test --release -p swarmcover --features phase-switches --test phase_switches
 cargo bench -p swarmcover --features phase-switches --bench batch_step -- --phases-quick
+# The thread-scaling table runs (one batch on one and two threads, two half batches at once).
+cargo bench -p swarmcover --features phase-switches --bench batch_step -- --thread-scaling-quick
 python -m pytest -q -rs tests

@@ -11,6 +11,9 @@
 //! `cargo bench -p swarmcover --features phase-switches --bench batch_step -- --phases` prints
 //! instead where a step's time goes: each phase left out in turn, timed against the full step
 //! (see `phase_table`).
+//!
+//! `cargo bench -p swarmcover --bench batch_step -- --thread-scaling` prints whether the batch's
+//! pool or the cores limit a step on two threads (see `thread_scaling`).
 
 /// The binding's allocator, so the figures are those a Python user gets.
 #[global_allocator]
@@ -159,8 +162,58 @@ fn interleaved(full: &mut Run, part: &mut Run, skip: swarmcover::phases::Skip, s
     (t_full * 1e9 / agent_steps, t_part * 1e9 / agent_steps)
 }
 
+/// `-- --thread-scaling` (`--thread-scaling-quick`: M = 64 and 256, short turns): M envs of the
+/// default config (N = 3, random actions) stepped three ways, in turns until each has run
+/// `seconds`: one batch on one thread; the same batch on two (the pool and its shared queue); and
+/// two batches of M/2 at the same time, one on this thread and one on a thread of its own, which
+/// share nothing but the cores. Two threads against two halves is what the pool costs; two
+/// halves against one thread is what the second core gives.
+fn thread_scaling(quick: bool) {
+    let rows: &[usize] = if quick { &[64, 256] } else { &[64, 1024, 4096] };
+    let seconds = if quick { 0.1 } else { 2.0 };
+    println!("# thread scaling: agent-steps/s of M envs (default config, N = 3), stepped in turns");
+    println!("{:>5} {:>12} {:>12} {:>12} {:>10} {:>10} {:>11}", "M", "1 thread", "2 threads", "two halves", "2thr/1thr", "halves/1", "2thr/halves");
+    for &m in rows {
+        let cfg = ScenarioConfig { n_drones: 3, ..Default::default() };
+        let mut one = Run::new(cfg.clone(), m, 1);
+        let mut halves = [Run::new(cfg.clone(), m / 2, 1), Run::new(cfg, m - m / 2, 1)];
+        let on_threads = |run: &mut Run, threads: usize, steps: usize| {
+            run.b.set_threads(threads).unwrap();
+            let t0 = std::time::Instant::now();
+            (0..steps).for_each(|_| run.step());
+            t0.elapsed().as_secs_f64()
+        };
+        let both_halves = |h: &mut [Run; 2], steps: usize| {
+            let t0 = std::time::Instant::now();
+            let [a, b] = h;
+            std::thread::scope(|s| {
+                s.spawn(|| (0..steps).for_each(|_| a.step()));
+                (0..steps).for_each(|_| b.step());
+            });
+            t0.elapsed().as_secs_f64()
+        };
+        // Warm-up; one step on one thread sizes the turns (~50 ms there).
+        on_threads(&mut one, 2, 5);
+        both_halves(&mut halves, 5);
+        let block = ((0.05 / on_threads(&mut one, 1, 1)) as usize).max(1);
+        let mut t = [0f64; 3];
+        let mut steps = 0;
+        while t.iter().cloned().fold(f64::INFINITY, f64::min) < seconds {
+            t[0] += on_threads(&mut one, 1, block);
+            t[1] += on_threads(&mut one, 2, block);
+            t[2] += both_halves(&mut halves, block);
+            steps += block;
+        }
+        let rate = t.map(|ti| (steps * m * 3) as f64 / ti);
+        println!("{m:>5} {:>12.0} {:>12.0} {:>12.0} {:>9.2}x {:>9.2}x {:>10.2}x", rate[0], rate[1], rate[2], rate[1] / rate[0], rate[2] / rate[0], rate[1] / rate[2]);
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if let Some(a) = args.iter().find(|a| a.starts_with("--thread-scaling")) {
+        return thread_scaling(a == "--thread-scaling-quick");
+    }
     if let Some(a) = args.iter().find(|a| a.starts_with("--phases")) {
         #[cfg(feature = "phase-switches")]
         return phase_table(a == "--phases-quick");
