@@ -25,7 +25,7 @@
 use crate::geometry::{Area, Rect};
 use crate::map::mask::CellBits;
 use crate::frontier_cache::FrontierCache;
-use crate::patch_cache::{Stable, PatchCache, PatchGeom, CACHED_PATCH_MAX, DIRTY_SCAN_MAX, OUTSIDE};
+use crate::patch_cache::{Reach, Stable, PatchCache, PatchGeom, CACHED_PATCH_MAX, DIRTY_SCAN_MAX, OUTSIDE};
 use crate::tiles::{Plane, TileGrid, SIDE};
 
 /// Best quality [`CoverageRaster::best_quality`] reports for a cell that is not coverable (a
@@ -155,25 +155,59 @@ fn map_cell_holding(c: f64, inv_mh: f64, n: usize) -> (usize, usize) {
     (i, i + 1)
 }
 
-/// How far (metres) the centre may move before `v` — a value that moves by `per_m` per metre
-/// of it, and that a floor, a ceiling or a truncation reads — reaches an integer, less a margin
-/// for the rounding of the two evaluations; 0 on an integer. Used for [`Stable`].
-#[inline]
-fn stable_m(v: f64, per_m: f64) -> f64 {
-    let frac = v - v.floor();
-    (frac.min(1.0 - frac) - 1e-9 * (1.0 + v.abs())) / per_m
+/// The reach of [`Stable`] along one axis, gathered cell by cell: in metres for the raster's
+/// edges, in map cells for the floors, ceilings and truncations (every such value moves by the
+/// same map cells per metre, so one division at the end converts them all).
+struct AxisReach {
+    edges: Reach,
+    below_cells: f64,
+    above_cells: f64,
+}
+
+impl AxisReach {
+    fn new() -> AxisReach {
+        AxisReach { edges: Reach::ANY, below_cells: f64::INFINITY, above_cells: f64::INFINITY }
+    }
+
+    /// A cell centre `c` is inside while `c ≥ t` holds for one edge `t` and fails for the
+    /// other: how far it may move down and up before that changes, less a rounding margin.
+    #[inline]
+    fn threshold(&mut self, c: f64, t: f64) {
+        let margin = 1e-9 * (1.0 + c.abs());
+        if c >= t {
+            self.edges.below_m = self.edges.below_m.min(c - t - margin);
+        } else {
+            self.edges.above_m = self.edges.above_m.min(t - c - margin);
+        }
+    }
+
+    /// A value `v` in map cells that a floor, a ceiling or a truncation reads: how far it may
+    /// move down and up before it reaches an integer, less a margin for the rounding of the
+    /// two evaluations (negative below on an integer).
+    #[inline]
+    fn rounding(&mut self, v: f64) {
+        let frac = v - v.floor();
+        let margin = 1e-9 * (1.0 + v.abs());
+        self.below_cells = self.below_cells.min(frac - margin);
+        self.above_cells = self.above_cells.min(1.0 - frac - margin);
+    }
+
+    /// The reach in metres, the values moving by `cells_per_m` map cells per metre.
+    fn metres(&self, cells_per_m: f64) -> Reach {
+        self.edges.min(Reach { below_m: self.below_cells / cells_per_m, above_m: self.above_cells / cells_per_m })
+    }
 }
 
 /// One axis of a cached patch's geometry brought to centre `c`: `axis` computes its ranges
-/// into the arrays it is given and returns the box's half-extent; the entry's ranges `lo`, `hi`,
-/// box centre and half-extent take the new values. Returns whether the ranges stayed the same.
+/// into the arrays it is given and returns the box's reach; the entry's ranges `lo`, `hi`,
+/// box centre and reach take the new values. Returns whether the ranges stayed the same.
 fn renew_axis(
     lo: &mut [u32; CACHED_PATCH_MAX],
     hi: &mut [u32; CACHED_PATCH_MAX],
     centre: &mut f64,
-    half: &mut f64,
+    half: &mut Reach,
     c: f64,
-    axis: impl FnOnce(&mut [u32; CACHED_PATCH_MAX], &mut [u32; CACHED_PATCH_MAX]) -> f64,
+    axis: impl FnOnce(&mut [u32; CACHED_PATCH_MAX], &mut [u32; CACHED_PATCH_MAX]) -> Reach,
 ) -> bool {
     let (mut new_lo, mut new_hi) = ([0; CACHED_PATCH_MAX], [0; CACHED_PATCH_MAX]);
     let d = axis(&mut new_lo, &mut new_hi);
@@ -1096,38 +1130,41 @@ impl CoverageRaster {
         (g, Stable { cx, cy, dx, dy, cell_m })
     }
 
-    /// The patch columns' map column ranges, centre `cx`; returns the box's half-width.
-    fn patch_columns<const MAXP: usize>(&self, cx: f64, p: usize, cell_m: f64, lo: &mut [u32; MAXP], hi: &mut [u32; MAXP]) -> f64 {
+    /// The patch columns' map column ranges, centre `cx`; returns the box's reach in x.
+    fn patch_columns<const MAXP: usize>(&self, cx: f64, p: usize, cell_m: f64, lo: &mut [u32; MAXP], hi: &mut [u32; MAXP]) -> Reach {
         self.patch_axis(cx, cell_m, self.nx as f64 * self.cell_m, self.map_nx, p, cell_m, lo, hi)
     }
 
     /// The patch rows' map row ranges, centre `cy` (row 0 is north: its centre is at
-    /// cy + half·cell_m, i.e. step −cell_m); returns the box's half-height.
-    fn patch_rows<const MAXP: usize>(&self, cy: f64, p: usize, cell_m: f64, lo: &mut [u32; MAXP], hi: &mut [u32; MAXP]) -> f64 {
+    /// cy + half·cell_m, i.e. step −cell_m); returns the box's reach in y.
+    fn patch_rows<const MAXP: usize>(&self, cy: f64, p: usize, cell_m: f64, lo: &mut [u32; MAXP], hi: &mut [u32; MAXP]) -> Reach {
         self.patch_axis(cy, -cell_m, self.ny as f64 * self.cell_m, self.map_ny, p, cell_m, lo, hi)
     }
 
     /// Along one axis of a patch centred on `centre0` (cells `step` apart, the raster `extent`
     /// long, `n` map cells): per cell the map index range [lo, hi), or lo == hi == OUTSIDE;
-    /// returns how far the centre may move along the axis before one of them changes.
+    /// returns how far the centre may move down and up along the axis before one of them
+    /// changes (every cell's centre moves with it).
     #[allow(clippy::too_many_arguments)]
-    fn patch_axis<const MAXP: usize>(&self, centre0: f64, step: f64, extent: f64, n: usize, p: usize, cell_m: f64, lo_out: &mut [u32; MAXP], hi_out: &mut [u32; MAXP]) -> f64 {
+    fn patch_axis<const MAXP: usize>(&self, centre0: f64, step: f64, extent: f64, n: usize, p: usize, cell_m: f64, lo_out: &mut [u32; MAXP], hi_out: &mut [u32; MAXP]) -> Reach {
         assert!(p <= MAXP, "patch of {p} cells");
         let inv_mh = 1.0 / self.map_cell_m();
         let half = (p / 2) as f64;
-        let mut slack = f64::INFINITY;
+        let mut reach = AxisReach::new();
         for k in 0..p {
             let c = centre0 + step * (k as f64 - half);
             // Inside or not changes at the raster's edges 0 and `extent`.
-            slack = slack.min(c.abs().min((extent - c).abs()) - 1e-9 * (1.0 + c.abs()));
+            reach.threshold(c, 0.0);
+            reach.threshold(c, extent);
             (lo_out[k], hi_out[k]) = if c >= 0.0 && c < extent {
-                // = map_span(a, b, c, …), with the slack of its ceiling and floor and, where
+                // = map_span(a, b, c, …), with the reach of its ceiling and floor and, where
                 // it falls back to the cell holding c, of that truncation.
                 let (a, b) = (c - 0.5 * cell_m, c + 0.5 * cell_m);
-                slack = slack.min(stable_m(a * inv_mh - 0.5, inv_mh)).min(stable_m(b * inv_mh - 0.5, inv_mh));
+                reach.rounding(a * inv_mh - 0.5);
+                reach.rounding(b * inv_mh - 0.5);
                 let (mut lo, mut hi) = map_centres(a, b, inv_mh, n);
                 if lo >= hi {
-                    slack = slack.min(stable_m(c * inv_mh, inv_mh));
+                    reach.rounding(c * inv_mh);
                     (lo, hi) = map_cell_holding(c, inv_mh, n);
                 }
                 (lo as u32, hi as u32)
@@ -1135,7 +1172,7 @@ impl CoverageRaster {
                 (OUTSIDE, OUTSIDE)
             };
         }
-        slack
+        reach.metres(inv_mh)
     }
 
     /// One patch cell inside the raster: its map cells' count sum times the reciprocals of the
@@ -1803,7 +1840,8 @@ mod tests {
             let (g0, st) = r.patch_geom::<16>(centre.0, centre.1, p, cell);
             let edge = 1.0 - 1e-12;
             for (fx, fy) in moves.into_iter().chain([(edge, edge), (-edge, edge), (edge, -edge), (-edge, -edge)]) {
-                let (x, y) = (centre.0 + fx * st.dx.max(0.0), centre.1 + fy * st.dy.max(0.0));
+                let along = |f: f64, r: Reach| f * (if f < 0.0 { r.below_m } else { r.above_m }).max(0.0);
+                let (x, y) = (centre.0 + along(fx, st.dx), centre.1 + along(fy, st.dy));
                 if st.contains(x, y, cell) {
                     prop_assert_eq!(r.patch_geom::<16>(x, y, p, cell).0, g0, "centre ({}, {}) in the box of {:?}", x, y, st);
                 }
@@ -1814,10 +1852,12 @@ mod tests {
     #[test]
     fn stable_box_spans_a_step_at_the_defaults() {
         // 11 cells of 2 m over 1 m map cells, at a generic centre: the box reaches the next
-        // map-cell centre crossing (0.2 m and 0.3 m here), several steps of ≤ 0.1 m.
+        // map-cell centre crossing each way (0.8 m below and 0.2 m above in x, 0.7 m and 0.3 m
+        // in y here), several steps of ≤ 0.1 m.
         let (r, _) = raster(0.1, 1);
         let (_, st) = r.patch_geom::<16>(50.3, 40.2, 11, 2.0);
-        assert!((st.dx - 0.2).abs() < 1e-6 && (st.dy - 0.3).abs() < 1e-6, "{st:?}");
+        let near = |r: Reach, below: f64, above: f64| (r.below_m - below).abs() < 1e-6 && (r.above_m - above).abs() < 1e-6;
+        assert!(near(st.dx, 0.8, 0.2) && near(st.dy, 0.7, 0.3), "{st:?}");
     }
 
     #[test]

@@ -63,23 +63,53 @@ fn inside_run(lo: &[u32]) -> (usize, usize) {
 }
 
 /// A box around the centre `(cx, cy)` a geometry was computed at, for patches of `cell_m`
-/// cells: every centre strictly within `dx` and `dy` of it reads the same map cells. The
-/// bounds are each range's distance to the value where its floor, ceiling or truncation would
-/// change (or a column would leave the raster), less a rounding margin, so the box is exact,
-/// not a heuristic: a drone moves ≤ 0.1 m per step and recomputes its geometry a few times per
-/// metre instead of every step.
+/// cells: every centre less than `dx.0` below `cx` or `dx.1` above it, and likewise in y,
+/// reads the same map cells. Each bound is the distance, in its direction, to the value where
+/// a range's floor, ceiling or truncation would change (or a column would leave or enter the
+/// raster), less a rounding margin, so the box is exact, not a heuristic: a drone moves ≤ 0.1 m
+/// per step and recomputes its geometry about once per map-cell crossing instead of every
+/// step. (A box of the nearer distance both ways had half of its renewals find the same ranges.)
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Stable {
     pub cx: f64,
     pub cy: f64,
-    pub dx: f64,
-    pub dy: f64,
+    /// How far the centre may move (below, above) `cx`, metres.
+    pub dx: Reach,
+    /// How far the centre may move (below, above) `cy`, metres.
+    pub dy: Reach,
     pub cell_m: f64,
+}
+
+/// How far a value may move down and up before something changes, metres (negative: not at
+/// all).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reach {
+    pub below_m: f64,
+    pub above_m: f64,
+}
+
+impl Reach {
+    /// Unbounded both ways.
+    pub const ANY: Reach = Reach { below_m: f64::INFINITY, above_m: f64::INFINITY };
+    /// No move at all.
+    pub const NONE: Reach = Reach { below_m: -1.0, above_m: -1.0 };
+
+    /// The tighter of the two bounds each way.
+    #[inline]
+    pub fn min(self, o: Reach) -> Reach {
+        Reach { below_m: self.below_m.min(o.below_m), above_m: self.above_m.min(o.above_m) }
+    }
+
+    /// Whether moving by `d` (metres, either sign) from the value stays within (false for NaN).
+    #[inline]
+    pub fn holds(&self, d: f64) -> bool {
+        d < self.above_m && -d < self.below_m
+    }
 }
 
 impl Stable {
     /// No box (contains nothing).
-    pub const NONE: Stable = Stable { cx: 0.0, cy: 0.0, dx: -1.0, dy: -1.0, cell_m: f64::NAN };
+    pub const NONE: Stable = Stable { cx: 0.0, cy: 0.0, dx: Reach::NONE, dy: Reach::NONE, cell_m: f64::NAN };
 
     /// Whether a patch of `cell_m` cells centred on `(x, y)` is known to read the same map
     /// cells (false for NaN).
@@ -92,13 +122,13 @@ impl Stable {
     /// interval per axis, each exact on its own).
     #[inline]
     pub fn holds_x(&self, x: f64) -> bool {
-        (x - self.cx).abs() < self.dx
+        self.dx.holds(x - self.cx)
     }
 
     /// Whether a centre at `y` keeps the rows' map ranges.
     #[inline]
     pub fn holds_y(&self, y: f64) -> bool {
-        (y - self.cy).abs() < self.dy
+        self.dy.holds(y - self.cy)
     }
 }
 
