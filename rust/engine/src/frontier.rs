@@ -170,16 +170,16 @@ pub(crate) fn better(a: (f64, usize), b: (f64, usize)) -> bool {
     a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
 }
 
-/// The owner of a block centre `c`: the active drone nearest to it, ties to the lowest index.
-fn owner(xy: &[[f64; 2]], active: &[bool], c: [f64; 2]) -> usize {
-    let mut best = (f64::INFINITY, usize::MAX);
-    for k in (0..xy.len()).filter(|&k| active[k]) {
-        let d = dist2(c, xy[k]);
-        if d < best.0 {
-            best = (d, k);
-        }
-    }
-    best.1
+/// Whether active drone `k`, at squared distance `d2k` from block centre `c`, owns it: no
+/// other active drone is nearer, or as near with a lower index (the owner is the nearest,
+/// ties to the lowest index). Stops at the first drone that beats it.
+#[inline]
+fn owns_among_all(xy: &[[f64; 2]], active: &[bool], c: [f64; 2], k: usize, d2k: f64) -> bool {
+    active[k]
+        && !(0..xy.len()).any(|j| {
+            let d = dist2(c, xy[j]);
+            j != k && active[j] && (d < d2k || (d == d2k && j < k))
+        })
 }
 
 /// Whether drone k (active, at squared distance `d2k` from block centre `c`) owns the block.
@@ -187,7 +187,7 @@ fn owner(xy: &[[f64; 2]], active: &[bool], c: [f64; 2]) -> usize {
 fn owns(xy: &[[f64; 2]], active: &[bool], grid: Option<&DroneGrid>, c: [f64; 2], k: usize, d2k: f64) -> bool {
     match grid {
         Some(dg) => dg.is_nearest(xy, c, k, d2k, |j| active[j]),
-        None => owner(xy, active, c) == k,
+        None => owns_among_all(xy, active, c, k, d2k),
     }
 }
 
