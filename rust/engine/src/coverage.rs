@@ -797,16 +797,16 @@ impl CoverageRaster {
                 }
                 if qq > qp {
                     // `qinter` holds ≥ qp; raise it to qq, except where the floor already has.
-                    match self.floor[drone] {
-                        Some((fr, fq)) if qq <= fq && !qinter.intersect(&fr).is_empty() => {
-                            for piece in minus(qinter, qinter.intersect(&fr)) {
-                                self.raise(piece, qq, &mut d);
-                            }
+                    let covered = self.floor[drone].filter(|&(fr, fq)| qq <= fq && !qinter.intersect(&fr).is_empty()).map(|(fr, _)| qinter.intersect(&fr));
+                    if covered != Some(qinter) {
+                        match covered {
+                            Some(kept) => minus(qinter, kept).into_iter().for_each(|piece| self.raise(piece, qq, &mut d)),
+                            None => self.raise(qinter, qq, &mut d),
                         }
-                        _ => {
-                            self.raise(qinter, qq, &mut d);
-                            self.floor[drone] = Some((qcur, qq));
-                        }
+                        // The whole footprint now holds ≥ qq. That floor replaces an older one
+                        // that no longer covers the overlap, even a higher one: left where the
+                        // drone was, it made the raises cover ever more of each footprint.
+                        self.floor[drone] = Some((qcur, qq));
                     }
                 }
             }
@@ -967,17 +967,22 @@ impl CoverageRaster {
         if self.cold && r.j1 > r.j0 + 2 {
             self.prefetch_quality(r);
         }
+        // Tile by tile: in each, its rows [j0, j1) of the range, each the cells [a, b),
+        // contiguous in the tile (a thin strip is a few cells in each of many rows, so the
+        // tile's place is found once, not per row).
+        let part = |lo: usize, hi: usize, t: usize| (lo.max(t * QT) - t * QT, hi.min(t * QT + QT) - t * QT);
         let mut gain = 0u64;
-        for j in r.j0..r.j1 {
-            // Row j of the tiles it crosses: the cells [a, b) of each, contiguous in the tile.
+        for tj in r.j0 / QT..=(r.j1 - 1) / QT {
+            let (j0, j1) = part(r.j0, r.j1, tj);
             for ti in r.i0 / QT..=(r.i1 - 1) / QT {
-                let (a, b) = (r.i0.max(ti * QT) - ti * QT, r.i1.min(ti * QT + QT) - ti * QT);
-                let f = self.q_flat(ti * QT, j);
-                let (tile, place) = (f / (QT * QT), f % (QT * QT));
-                for c in &mut self.quality[tile].0[place + a..place + b] {
-                    let n = c.best.max(q);
-                    gain += (n - c.best) as u64 * c.covered as u64;
-                    c.best = n;
+                let (a, b) = part(r.i0, r.i1, ti);
+                let cells = &mut self.quality[tj * self.q_tnx + ti].0;
+                for jj in j0..j1 {
+                    for c in &mut cells[jj * QT + a..jj * QT + b] {
+                        let n = c.best.max(q);
+                        gain += (n - c.best) as u64 * c.covered as u64;
+                        c.best = n;
+                    }
                 }
             }
         }
