@@ -12,8 +12,9 @@
 //! in its previous one (a thin L-shaped strip), unless its quality q rose, in which case the
 //! overlap with its previous footprint gets a vectorisable `max` pass (skipped over a rectangle
 //! the drone already raised to at least the new q: each drone keeps one *floor*, a cell range
-//! whose cells all hold at least a known quality, so a drone whose q goes up and down while it
-//! flies only re-raises the thin strips outside it). Invariant behind this:
+//! whose cells all hold at least a known quality and which follows the drone, so a drone whose
+//! q goes up and down while it flies only re-raises the thin strips outside it). Invariant
+//! behind this:
 //! after drone i's update every quality cell its footprint reaches holds a best quality ≥ q_i,
 //! and qualities never decrease.
 //!
