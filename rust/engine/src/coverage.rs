@@ -170,8 +170,8 @@ impl AxisReach {
         AxisReach { edges: Reach::ANY, below_cells: f64::INFINITY, above_cells: f64::INFINITY }
     }
 
-    /// A cell centre `c` is inside while `c ≥ t` holds for one edge `t` and fails for the
-    /// other: how far it may move down and up before that changes, less a rounding margin.
+    /// How far a cell centre `c` may move down and up before `c ≥ t` changes (`t` one of the
+    /// raster's edges, 0 and its extent), less a rounding margin.
     #[inline]
     fn threshold(&mut self, c: f64, t: f64) {
         let margin = 1e-9 * (1.0 + c.abs());
@@ -206,14 +206,14 @@ fn renew_axis(
     lo: &mut [u32; CACHED_PATCH_MAX],
     hi: &mut [u32; CACHED_PATCH_MAX],
     centre: &mut f64,
-    half: &mut Reach,
+    reach: &mut Reach,
     c: f64,
     axis: impl FnOnce(&mut [u32; CACHED_PATCH_MAX], &mut [u32; CACHED_PATCH_MAX]) -> Reach,
 ) -> bool {
     let (mut new_lo, mut new_hi) = ([0; CACHED_PATCH_MAX], [0; CACHED_PATCH_MAX]);
     let d = axis(&mut new_lo, &mut new_hi);
     let same = new_lo == *lo && new_hi == *hi;
-    (*lo, *hi, *centre, *half) = (new_lo, new_hi, c, d);
+    (*lo, *hi, *centre, *reach) = (new_lo, new_hi, c, d);
     same
 }
 
@@ -804,9 +804,9 @@ impl CoverageRaster {
                             Some(kept) => minus(qinter, kept).into_iter().for_each(|piece| self.raise(piece, qq, &mut d)),
                             None => self.raise(qinter, qq, &mut d),
                         }
-                        // The whole footprint now holds ≥ qq. That floor replaces an older one
-                        // that no longer covers the overlap, even a higher one: left where the
-                        // drone was, it made the raises cover ever more of each footprint.
+                        // The whole footprint now holds ≥ qq: the floor follows the drone, even
+                        // when the older one was higher (one left behind covers ever less of
+                        // the overlap).
                         self.floor[drone] = Some((qcur, qq));
                     }
                 }

@@ -63,12 +63,12 @@ fn inside_run(lo: &[u32]) -> (usize, usize) {
 }
 
 /// A box around the centre `(cx, cy)` a geometry was computed at, for patches of `cell_m`
-/// cells: every centre less than `dx.0` below `cx` or `dx.1` above it, and likewise in y,
-/// reads the same map cells. Each bound is the distance, in its direction, to the value where
-/// a range's floor, ceiling or truncation would change (or a column would leave or enter the
-/// raster), less a rounding margin, so the box is exact, not a heuristic: a drone moves ≤ 0.1 m
-/// per step and recomputes its geometry about once per map-cell crossing instead of every
-/// step. (A box of the nearer distance both ways had half of its renewals find the same ranges.)
+/// cells: every centre less than `dx.below_m` below `cx` or `dx.above_m` above it, and likewise
+/// in y, reads the same map cells. Each bound is the distance, in its direction, to the value
+/// where a range's floor, ceiling or truncation would change (or a column would leave or enter
+/// the raster), less a rounding margin, so the box is exact, not a heuristic: a drone moves
+/// ≤ 0.1 m per step and recomputes its geometry about once per map-cell crossing instead of
+/// every step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Stable {
     pub cx: f64,
