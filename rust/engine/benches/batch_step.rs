@@ -5,8 +5,8 @@
 //!
 //! After the criterion groups, the default config (0.1 m raster, N = 3, one thread) at M = 64 and
 //! M = 1024 prints ns per agent-step (best of five rounds of 60 steps) and the memory per
-//! environment: the resident-set growth of this process from building and resetting the batch
-//! (pages the raster never touches are not resident) and the engine's own estimate.
+//! environment: the resident-set growth of a fresh process from building, resetting and stepping
+//! the batch (pages the raster never touches are not resident) and the engine's own estimate.
 //!
 //! `cargo bench -p swarmcover --features phase-switches --bench batch_step -- --phases` prints
 //! instead where a step's time goes: each phase left out in turn, timed against the full step
@@ -53,6 +53,32 @@ impl Run {
         self.i = (self.i + 1) % self.actions.len();
         self.b.step(&self.actions[self.i], self.out.buffers()).unwrap();
     }
+
+    /// Seconds `steps` steps take.
+    fn timed(&mut self, steps: usize) -> f64 {
+        let t0 = std::time::Instant::now();
+        (0..steps).for_each(|_| self.step());
+        t0.elapsed().as_secs_f64()
+    }
+
+    /// Agent-steps in `steps` steps of this batch.
+    fn agent_steps(&self, steps: usize) -> f64 {
+        (steps * self.b.num_envs() * self.b.n_drones()) as f64
+    }
+}
+
+/// `K` ways of stepping, each given its turn of `block` steps in order (`turn(k, block)`
+/// returns the seconds way `k` took), until every way has run `seconds`: so the host's drift
+/// hits all of them alike. Returns each way's seconds and the steps each ran.
+fn in_turns<const K: usize>(seconds: f64, block: usize, mut turn: impl FnMut(usize, usize) -> f64) -> ([f64; K], usize) {
+    let (mut t, mut steps) = ([0f64; K], 0);
+    while t.iter().copied().fold(f64::INFINITY, f64::min) < seconds {
+        for (k, tk) in t.iter_mut().enumerate() {
+            *tk += turn(k, block);
+        }
+        steps += block;
+    }
+    (t, steps)
 }
 
 fn bench(c: &mut Criterion) {
@@ -84,12 +110,10 @@ fn default_config_figures(m: usize) {
     let cfg = ScenarioConfig { n_drones: 3, ..Default::default() };
     let before = rss_bytes();
     let mut run = Run::new(cfg.clone(), m, 1);
-    let (n, d) = (run.b.n_drones(), run.b.obs_dim());
+    let d = run.b.obs_dim();
     let mut best = f64::INFINITY;
     for round in 0..6 {
-        let t0 = std::time::Instant::now();
-        (0..60).for_each(|_| run.step());
-        let ns = t0.elapsed().as_nanos() as f64 / (60 * m * n) as f64;
+        let ns = run.timed(60) * 1e9 / run.agent_steps(60);
         if round > 0 {
             best = best.min(ns); // round 0 warms up
         }
@@ -140,9 +164,7 @@ fn interleaved(full: &mut Run, part: &mut Run, skip: swarmcover::phases::Skip, s
     use swarmcover::phases::{set, Skip};
     let timed = |run: &mut Run, phases: Skip, steps: usize| {
         set(phases);
-        let t0 = std::time::Instant::now();
-        (0..steps).for_each(|_| run.step());
-        t0.elapsed().as_secs_f64()
+        run.timed(steps)
     };
     for (run, phases) in [(&mut *full, Skip::NONE), (&mut *part, skip)] {
         run.reset();
@@ -151,14 +173,9 @@ fn interleaved(full: &mut Run, part: &mut Run, skip: swarmcover::phases::Skip, s
     // One step of each sizes the turns (both stay at the same step, for the equality check).
     let block = ((0.05 / timed(full, Skip::NONE, 1)) as usize).max(1);
     timed(part, skip, 1);
-    let (mut t_full, mut t_part, mut steps) = (0f64, 0f64, 0);
-    while t_full.min(t_part) < seconds {
-        t_full += timed(full, Skip::NONE, block);
-        t_part += timed(part, skip, block);
-        steps += block;
-    }
+    let ([t_full, t_part], steps) = in_turns(seconds, block, |k, steps| if k == 0 { timed(full, Skip::NONE, steps) } else { timed(part, skip, steps) });
     set(Skip::NONE);
-    let agent_steps = (steps * full.b.num_envs() * full.b.n_drones()) as f64;
+    let agent_steps = full.agent_steps(steps);
     (t_full * 1e9 / agent_steps, t_part * 1e9 / agent_steps)
 }
 
@@ -179,16 +196,14 @@ fn thread_scaling(quick: bool) {
         let mut halves = [Run::new(cfg.clone(), m / 2, 1), Run::new(cfg, m - m / 2, 1)];
         let on_threads = |run: &mut Run, threads: usize, steps: usize| {
             run.b.set_threads(threads).unwrap();
-            let t0 = std::time::Instant::now();
-            (0..steps).for_each(|_| run.step());
-            t0.elapsed().as_secs_f64()
+            run.timed(steps)
         };
         let both_halves = |h: &mut [Run; 2], steps: usize| {
             let t0 = std::time::Instant::now();
             let [a, b] = h;
             std::thread::scope(|s| {
-                s.spawn(|| (0..steps).for_each(|_| a.step()));
-                (0..steps).for_each(|_| b.step());
+                s.spawn(|| a.timed(steps));
+                b.timed(steps);
             });
             t0.elapsed().as_secs_f64()
         };
@@ -196,21 +211,21 @@ fn thread_scaling(quick: bool) {
         on_threads(&mut one, 2, 5);
         both_halves(&mut halves, 5);
         let block = ((0.05 / on_threads(&mut one, 1, 1)) as usize).max(1);
-        let mut t = [0f64; 3];
-        let mut steps = 0;
-        while t.iter().cloned().fold(f64::INFINITY, f64::min) < seconds {
-            t[0] += on_threads(&mut one, 1, block);
-            t[1] += on_threads(&mut one, 2, block);
-            t[2] += both_halves(&mut halves, block);
-            steps += block;
-        }
-        let rate = t.map(|ti| (steps * m * 3) as f64 / ti);
+        let (t, steps) = in_turns::<3>(seconds, block, |k, steps| match k {
+            0 => on_threads(&mut one, 1, steps),
+            1 => on_threads(&mut one, 2, steps),
+            _ => both_halves(&mut halves, steps),
+        });
+        let rate = t.map(|ti| one.agent_steps(steps) / ti);
         println!("{m:>5} {:>12.0} {:>12.0} {:>12.0} {:>9.2}x {:>9.2}x {:>10.2}x", rate[0], rate[1], rate[2], rate[1] / rate[0], rate[2] / rate[0], rate[1] / rate[2]);
     }
 }
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if let Some(m) = args.iter().position(|a| a == "--default-figures").and_then(|i| args.get(i + 1)?.parse().ok()) {
+        return default_config_figures(m);
+    }
     if let Some(a) = args.iter().find(|a| a.starts_with("--thread-scaling")) {
         return thread_scaling(a == "--thread-scaling-quick");
     }
@@ -225,7 +240,11 @@ fn main() {
     }
     benches();
     Criterion::default().configure_from_args().final_summary();
+    // Each in a fresh process of this binary: in this one the criterion groups' freed batches
+    // stay resident, and a new batch reuses their pages instead of growing the resident set.
+    let me = std::env::current_exe().expect("the bench's own path");
     for m in [64, 1024] {
-        default_config_figures(m);
+        let ok = std::process::Command::new(&me).arg("--default-figures").arg(m.to_string()).status().is_ok_and(|s| s.success());
+        assert!(ok, "the default-config figures at M = {m} failed");
     }
 }
