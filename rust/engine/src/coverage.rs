@@ -74,8 +74,21 @@ fn q_col_part(qi: usize) -> usize {
 /// in [`crate::tiles`]), `n` of them; rows of coarse cells from the south, each from the west.
 #[inline]
 fn per_coarse_cell(bits: u64, i0: usize, j0: usize, k: usize, mut f: impl FnMut(usize, usize, u32)) {
-    let (c0, mut r) = (i0 / k, j0 / k);
-    let mut lo = 0;
+    let (c0, r0) = (i0 / k, j0 / k);
+    if k >= SIDE {
+        // At most two coarse columns and two coarse rows meet the tile: its quarters split at
+        // the first column and row of the next coarse cell (none when that lies past the tile).
+        let west = crate::tiles::columns(0, ((c0 + 1) * k - i0).min(SIDE));
+        let south = crate::tiles::rows(0, ((r0 + 1) * k - j0).min(SIDE));
+        for (quarter, c, r) in [(west & south, c0, r0), (!west & south, c0 + 1, r0), (west & !south, c0, r0 + 1), (!west & !south, c0 + 1, r0 + 1)] {
+            let n = (bits & quarter).count_ones();
+            if n != 0 {
+                f(c, r, n);
+            }
+        }
+        return;
+    }
+    let (mut r, mut lo) = (r0, 0);
     while lo < SIDE {
         // Tile rows [lo, hi) lie in coarse row r.
         let hi = ((r + 1) * k - j0).min(SIDE);
@@ -798,7 +811,7 @@ impl CoverageRaster {
                 }
                 if qq > qp {
                     // `qinter` holds ≥ qp; raise it to qq, except where the floor already has.
-                    let covered = self.floor[drone].filter(|&(fr, fq)| qq <= fq && !qinter.intersect(&fr).is_empty()).map(|(fr, _)| qinter.intersect(&fr));
+                    let covered = self.floor[drone].filter(|&(_, fq)| qq <= fq).map(|(fr, _)| qinter.intersect(&fr)).filter(|kept| !kept.is_empty());
                     if covered != Some(qinter) {
                         match covered {
                             Some(kept) => minus(qinter, kept).into_iter().for_each(|piece| self.raise(piece, qq, &mut d)),
@@ -1601,6 +1614,22 @@ mod tests {
             prop_assert_eq!(&a.blocks.counts, &b.blocks.counts);
             prop_assert_eq!(&a.blocks.open, &b.blocks.open);
             prop_assert!(a.quality.iter().zip(&b.quality).all(|(x, y)| x == y));
+        }
+
+        /// Each coarse cell meeting a tile's bits is called once, with its count of them, in
+        /// rows from the south and each row from the west, for cells smaller and larger than a
+        /// tile (the default blocks are 50 raster cells).
+        #[test]
+        fn per_coarse_cell_visits_each_coarse_cell_once_in_order(bits in any::<u64>(), ti in 0usize..40, tj in 0usize..40, k in 1usize..64) {
+            let (i0, j0) = (ti * SIDE, tj * SIDE);
+            let mut got = Vec::new();
+            per_coarse_cell(bits, i0, j0, k, |c, r, n| got.push((r, c, n)));
+            let mut want = std::collections::BTreeMap::new();
+            for bit in (0..64).filter(|&bit| bits >> bit & 1 == 1) {
+                *want.entry(((j0 + bit / SIDE) / k, (i0 + bit % SIDE) / k)).or_insert(0u32) += 1;
+            }
+            let want: Vec<_> = want.into_iter().map(|((r, c), n)| (r, c, n)).collect();
+            prop_assert_eq!(got, want);
         }
     }
 

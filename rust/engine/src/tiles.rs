@@ -63,11 +63,19 @@ impl Tile {
 /// Bits `lo..hi` (0 ≤ lo ≤ hi ≤ 64) of a word.
 #[inline]
 fn span(lo: usize, hi: usize) -> u64 {
-    match hi - lo {
-        0 => 0,
-        64 => !0,
-        n => ((1u64 << n) - 1) << lo,
-    }
+    // A table of the low n bits instead of a branch on n = 0 and n = 64: the tile passes ask
+    // for a few spans per tile.
+    const LOW: [u64; 65] = {
+        let mut t = [!0u64; 65];
+        let mut n = 0;
+        while n < 64 {
+            t[n] = (1u64 << n) - 1;
+            n += 1;
+        }
+        t
+    };
+    // lo = 64 only with n = 0, whose bits are none at any shift.
+    LOW[hi - lo].wrapping_shl(lo as u32)
 }
 
 /// The columns `lo..hi` (≤ 8) of every row of a tile.
@@ -166,9 +174,13 @@ impl TileGrid {
         for tj in r.j0 / SIDE..=(j1 - 1) / SIDE {
             let base = tj * SIDE;
             let in_rows = rows(r.j0.max(base) - base, j1.min(base + SIDE) - base);
+            let mut t = self.index(ti0, tj);
             for ti in ti0..=ti1 {
+                // Along a row of tiles the slots follow one another inside a chunk.
+                if ti > ti0 {
+                    t = if ti % CHUNK == 0 { self.index(ti, tj) } else { t + 1 };
+                }
                 let cols = if ti == ti0 { first } else if ti == ti1 { last } else { whole };
-                let t = self.index(ti, tj);
                 f(&mut self.tiles, t, cols & in_rows, ti, tj);
             }
         }
@@ -261,6 +273,17 @@ impl TileGrid {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// `span` is bits lo..hi for every 0 ≤ lo ≤ hi ≤ 64, the empty and the full word included.
+    #[test]
+    fn span_holds_bits_lo_to_hi() {
+        for lo in 0..=64 {
+            for hi in lo..=64 {
+                let want = (lo..hi).fold(0u64, |w, b| w | 1 << b);
+                assert_eq!(span(lo, hi), want, "span({lo}, {hi})");
+            }
+        }
+    }
 
     /// Every tile has its own storage slot.
     #[test]
