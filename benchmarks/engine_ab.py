@@ -35,10 +35,12 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import os
+import platform
 import shutil
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +48,16 @@ from vector_throughput import _pool
 
 ROOT = Path(__file__).resolve().parent.parent
 WORK = ROOT / "target" / "engine-ab"
-BASE_FLAGS = "-C target-cpu=x86-64-v2"
+
+
+def checkout_rustflags() -> str:
+    """The rustflags `.cargo/config.toml` gives this machine's architecture: RUSTFLAGS replaces
+    them, so every build passes them on."""
+    targets = tomllib.loads((ROOT / ".cargo" / "config.toml").read_text()).get("target", {})
+    return " ".join(f for key, table in targets.items() if platform.machine() in key for f in table.get("rustflags", []))
+
+
+BASE_FLAGS = checkout_rustflags()
 TRAIN = """
 import importlib.util, sys, numpy as np
 spec = importlib.util.spec_from_file_location("pgo_train._engine", sys.argv[1])

@@ -322,6 +322,19 @@ mod tests {
             prop_assert_eq!(g.ones(Plane::Covered), 0);
         }
 
+        /// `for_range` hands each tile its own slot, `index(ti, tj)`, across chunk boundaries
+        /// and the narrower chunks at the grid's east and north edges.
+        #[test]
+        fn range_slots_are_the_tiles_index(nx in 1usize..600, ny in 1usize..300, a in 0usize..650, b in 0usize..650, c in 0usize..350, d in 0usize..350) {
+            let r = CellRange { i0: a.min(b), i1: a.max(b), j0: c.min(d), j1: c.max(d) };
+            let mut g = TileGrid::new(nx, ny);
+            let mut slots = Vec::new();
+            g.for_range(r, |_, t, _, ti, tj| slots.push((t, ti, tj)));
+            for (t, ti, tj) in slots {
+                prop_assert_eq!(t, g.index(ti, tj), "tile ({}, {})", ti, tj);
+            }
+        }
+
         /// `for_range` masks are exactly the cells of the range.
         #[test]
         fn range_masks_are_the_range(nx in 1usize..40, ny in 1usize..40, a in 0usize..45, b in 0usize..45, c in 0usize..45, d in 0usize..45) {
