@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import collections
+
 import numpy as np
 
 # A perceptual ramp (dark blue → teal → yellow) for quality in [0, 1].
@@ -86,7 +88,7 @@ class Renderer:
     def __init__(self, width_px: int = 512):
         #: Size of the frame's longer side, pixels (the shorter one follows the area's aspect).
         self.width_px = int(width_px)
-        self.trails: list[list[tuple[float, float]]] = []
+        self.trails: list[collections.deque[tuple[float, float]]] = []
         self.max_trail = 5000
         self._map_cache: tuple | None = None
 
@@ -112,12 +114,10 @@ class Renderer:
 
     def record(self, states: np.ndarray) -> None:
         if len(self.trails) != len(states):
-            self.trails = [[] for _ in range(len(states))]
-        for k, s in enumerate(states):
-            t = self.trails[k]
+            # The last `max_trail` positions of each drone (a deque drops the oldest in O(1)).
+            self.trails = [collections.deque(maxlen=self.max_trail) for _ in range(len(states))]
+        for t, s in zip(self.trails, states):
             t.append((float(s[0]), float(s[1])))
-            if len(t) > self.max_trail:
-                del t[: len(t) - self.max_trail]
 
     def frame(self, world) -> np.ndarray:
         w_m, h_m = world.area_size_m

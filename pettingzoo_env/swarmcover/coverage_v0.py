@@ -227,7 +227,7 @@ class CoverageEnv(ParallelEnv, EzPickle):
         self._seed_base, self._episode_index = base, index  # only once the reset succeeded
         self.agents = self._flying()
         self._renderer.reset()
-        self._renderer.record(self.engine.states)
+        self._record_trails()
         obs = self.engine.observe()
         observations = {a: obs[self._index[a]] for a in self.agents}
         infos = self._infos()
@@ -270,7 +270,7 @@ class CoverageEnv(ParallelEnv, EzPickle):
             rewards = {a: own[index[a]] for a in agents}
         infos = self._infos(agents)
         truncations = dict.fromkeys(agents, bool(truncated))
-        self._renderer.record(self.engine.states)
+        self._record_trails()
         self.agents = [] if terminated or truncated else flying
         if self.render_mode == "human":
             self.render()
@@ -334,7 +334,7 @@ class CoverageEnv(ParallelEnv, EzPickle):
         self._seed_base, self._episode_index = base, index
         self._renderer.reset()
         if self.engine.phase != "needs_reset":
-            self._renderer.record(self.engine.states)
+            self._record_trails()
 
     def __getstate__(self) -> dict[str, Any]:
         # EzPickle's constructor arguments, plus the snapshot: the copy continues mid-episode.
@@ -393,6 +393,12 @@ class CoverageEnv(ParallelEnv, EzPickle):
         pygame.event.pump()
         pygame.display.flip()
         self._clock.tick(self.metadata["render_fps"])
+
+    def _record_trails(self) -> None:
+        """Adds the drones' positions to the trails a frame draws; without a ``render_mode``
+        nothing can draw them, so a training loop does not pay for them."""
+        if self.render_mode is not None:
+            self._renderer.record(self.engine.states)
 
     def _action_batch(self, actions: Mapping[str, Any]) -> np.ndarray:
         if not isinstance(actions, Mapping):
