@@ -51,6 +51,9 @@ pub fn quantize_quality(q: f64) -> u16 {
 struct QCell {
     best: u16,
     covered: u8,
+    /// Always 0: the cell read as one little-endian u32 is `best | covered << 16` (the raise
+    /// works on four cells at once that way, see [`raise_tile`]).
+    zero: u8,
 }
 
 /// Quality cells per side of a [`QTile`].
@@ -62,6 +65,58 @@ const QT: usize = 4;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[repr(C, align(64))]
 struct QTile([QCell; QT * QT]);
+
+/// Raises the cells of rows `[j0, j1)`, columns `[a, b)` of tile `t` to at least `q`; returns
+/// Σ (new best − old best) · covered over them. Four cells at once (a tile row is 16 bytes);
+/// the same values as [`raise_tile_scalar`], which serves where SSE4.1 is not compiled in.
+#[cfg(all(target_arch = "x86_64", target_feature = "sse4.1"))]
+#[inline]
+fn raise_tile(t: &mut QTile, (j0, j1): (usize, usize), (a, b): (usize, usize), q: u16) -> u64 {
+    use std::arch::x86_64::*;
+    // Lane k of a row is cell k as `best | covered << 16`; lanes outside [a, b) get q = 0, so
+    // their best stays and their gain is 0. Each lane's gain is below 2¹⁶ · 2⁸, so four rows
+    // summed per lane stay below 2³²; the two halves are widened before the final sum.
+    let lane = |k: usize| if (a..b).contains(&k) { q as i32 } else { 0 };
+    // SAFETY: SSE4.1 is compiled in (the cfg above); a tile row is four 4-byte `repr(C)` cells
+    // with no padding (16 bytes, 16-byte aligned in the 64-byte aligned tile), read and written
+    // through unaligned loads and stores.
+    unsafe {
+        let qv = _mm_setr_epi32(lane(0), lane(1), lane(2), lane(3));
+        let low = _mm_set1_epi32(0xFFFF);
+        let mut acc = _mm_setzero_si128();
+        for jj in j0..j1 {
+            let p = t.0[jj * QT..jj * QT + QT].as_mut_ptr() as *mut __m128i;
+            let x = _mm_loadu_si128(p);
+            let best = _mm_and_si128(x, low);
+            let raised = _mm_max_epu32(best, qv);
+            let gain = _mm_mullo_epi32(_mm_sub_epi32(raised, best), _mm_srli_epi32(x, 16));
+            acc = _mm_add_epi32(acc, gain);
+            _mm_storeu_si128(p, _mm_or_si128(_mm_andnot_si128(low, x), raised));
+        }
+        let halves = _mm_add_epi64(_mm_cvtepu32_epi64(acc), _mm_cvtepu32_epi64(_mm_srli_si128(acc, 8)));
+        _mm_cvtsi128_si64(halves) as u64 + _mm_extract_epi64(halves, 1) as u64
+    }
+}
+
+#[cfg(not(all(target_arch = "x86_64", target_feature = "sse4.1")))]
+#[inline]
+fn raise_tile(t: &mut QTile, rows: (usize, usize), cols: (usize, usize), q: u16) -> u64 {
+    raise_tile_scalar(t, rows, cols, q)
+}
+
+/// [`raise_tile`] cell by cell.
+#[cfg_attr(all(target_arch = "x86_64", target_feature = "sse4.1"), allow(dead_code))]
+fn raise_tile_scalar(t: &mut QTile, (j0, j1): (usize, usize), (a, b): (usize, usize), q: u16) -> u64 {
+    let mut gain = 0u64;
+    for jj in j0..j1 {
+        for c in &mut t.0[jj * QT + a..jj * QT + b] {
+            let n = c.best.max(q);
+            gain += (n - c.best) as u64 * c.covered as u64;
+            c.best = n;
+        }
+    }
+    gain
+}
 
 /// The part of a quality cell's flat index its column `qi` gives (see `CoverageRaster::quality`).
 #[inline]
@@ -990,14 +1045,7 @@ impl CoverageRaster {
             let (j0, j1) = part(r.j0, r.j1, tj);
             for ti in r.i0 / QT..=(r.i1 - 1) / QT {
                 let (a, b) = part(r.i0, r.i1, ti);
-                let cells = &mut self.quality[tj * self.q_tnx + ti].0;
-                for jj in j0..j1 {
-                    for c in &mut cells[jj * QT + a..jj * QT + b] {
-                        let n = c.best.max(q);
-                        gain += (n - c.best) as u64 * c.covered as u64;
-                        c.best = n;
-                    }
-                }
+                gain += raise_tile(&mut self.quality[tj * self.q_tnx + ti], (j0, j1), (a, b), q);
             }
         }
         d.quality_gain += gain;
@@ -1482,7 +1530,7 @@ impl CoverageRaster {
         self.quality.fill(QTile::default());
         for (k, (&best, &covered)) in s.best_q.iter().zip(&s.q_covered).enumerate() {
             let f = self.q_flat(k % self.q_nx, k / self.q_nx);
-            *self.qcell_mut(f) = QCell { best, covered };
+            *self.qcell_mut(f) = QCell { best, covered, zero: 0 };
         }
         self.covered_cells = s.covered_cells;
         self.quality_sum = s.quality_sum;
@@ -1540,6 +1588,29 @@ mod tests {
     use crate::config::ScenarioConfig;
     use crate::union_area::union_area_m2;
     use proptest::prelude::*;
+
+    proptest! {
+        /// The four-cells-at-once raise gives the cell-by-cell one's cells and gain, over every
+        /// part of a tile and the whole range of values (q up to 65535, covered up to 255).
+        #[test]
+        fn raise_tile_is_the_scalar_raise(
+            cells in prop::collection::vec((0u16..=u16::MAX, 0u8..=u8::MAX), QT * QT),
+            rows in (0usize..=QT, 0usize..=QT),
+            cols in (0usize..=QT, 0usize..=QT),
+            q in prop_oneof![prop::sample::select(vec![1u16, 2, 32768, 65534, 65535]), 1u16..=u16::MAX],
+        ) {
+            let mut tile = QTile::default();
+            for (c, &(best, covered)) in tile.0.iter_mut().zip(&cells) {
+                *c = QCell { best, covered, zero: 0 };
+            }
+            let (rows, cols) = ((rows.0.min(rows.1), rows.0.max(rows.1)), (cols.0.min(cols.1), cols.0.max(cols.1)));
+            let mut want = tile;
+            let want_gain = raise_tile_scalar(&mut want, rows, cols, q);
+            let gain = raise_tile(&mut tile, rows, cols, q);
+            prop_assert_eq!(gain, want_gain);
+            prop_assert_eq!(tile, want);
+        }
+    }
 
     fn raster(cell: f64, n: usize) -> (CoverageRaster, Area) {
         let c = ScenarioConfig::default();
