@@ -6,6 +6,9 @@ import collections
 
 import numpy as np
 
+#: Positions a drone's trail keeps (the oldest drop out).
+MAX_TRAIL = 5000
+
 # A perceptual ramp (dark blue → teal → yellow) for quality in [0, 1].
 _RAMP = np.array(
     [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]], dtype=np.float32
@@ -89,7 +92,6 @@ class Renderer:
         #: Size of the frame's longer side, pixels (the shorter one follows the area's aspect).
         self.width_px = int(width_px)
         self.trails: list[collections.deque[tuple[float, float]]] = []
-        self.max_trail = 5000
         self._map_cache: tuple | None = None
 
     def reset(self) -> None:
@@ -114,8 +116,8 @@ class Renderer:
 
     def record(self, states: np.ndarray) -> None:
         if len(self.trails) != len(states):
-            # The last `max_trail` positions of each drone (a deque drops the oldest in O(1)).
-            self.trails = [collections.deque(maxlen=self.max_trail) for _ in range(len(states))]
+            # The last `MAX_TRAIL` positions of each drone (a deque drops the oldest in O(1)).
+            self.trails = [collections.deque(maxlen=MAX_TRAIL) for _ in range(len(states))]
         for t, s in zip(self.trails, states):
             t.append((float(s[0]), float(s[1])))
 

@@ -104,8 +104,9 @@ fn raise_tile(t: &mut QTile, rows: (usize, usize), cols: (usize, usize), q: u16)
     raise_tile_scalar(t, rows, cols, q)
 }
 
-/// [`raise_tile`] cell by cell.
-#[cfg_attr(all(target_arch = "x86_64", target_feature = "sse4.1"), allow(dead_code))]
+/// [`raise_tile`] cell by cell (compiled where it serves: without SSE4.1, and as the tests'
+/// reference).
+#[cfg(any(test, not(all(target_arch = "x86_64", target_feature = "sse4.1"))))]
 fn raise_tile_scalar(t: &mut QTile, (j0, j1): (usize, usize), (a, b): (usize, usize), q: u16) -> u64 {
     let mut gain = 0u64;
     for jj in j0..j1 {
