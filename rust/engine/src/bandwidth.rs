@@ -14,6 +14,14 @@ use crate::rng::SimRng;
 pub trait BandwidthField: Send + Sync + std::fmt::Debug {
     /// Available bandwidth at `(x_m, y_m)` and altitude `z_m` at time `t_s`, kbit/s.
     fn bandwidth_kbps(&self, x_m: f64, y_m: f64, z_m: f64, t_s: f64) -> f64;
+    /// [`BandwidthField::bandwidth_kbps`] at each of `states` (x, y, z, metres) into `out`, in
+    /// order, the same values; a field may evaluate the positions together (the cellular field
+    /// interleaves them).
+    fn bandwidth_many_kbps(&self, states: &[[f64; 3]], t_s: f64, out: &mut [f64]) {
+        for (o, s) in out.iter_mut().zip(states) {
+            *o = self.bandwidth_kbps(s[0], s[1], s[2], t_s);
+        }
+    }
     /// A short name for reports.
     fn name(&self) -> &'static str;
     /// Asks the cache for what [`BandwidthField::bandwidth_kbps`] at `(x_m, y_m)` will read
@@ -439,23 +447,38 @@ fn fold(x: f64, lo: f64, hi: f64) -> f64 {
 
 impl BandwidthField for TimeVarying {
     fn bandwidth_kbps(&self, x_m: f64, y_m: f64, z_m: f64, t_s: f64) -> f64 {
-        let mut b = self.base.bandwidth_kbps(x_m, y_m, z_m, t_s);
+        let b = self.base.bandwidth_kbps(x_m, y_m, z_m, t_s);
         let mut st = self.lock();
         self.set_time(&mut st, t_s);
+        self.vary(&mut st, x_m, y_m, b)
+    }
+    fn bandwidth_many_kbps(&self, states: &[[f64; 3]], t_s: f64, out: &mut [f64]) {
+        self.base.bandwidth_many_kbps(states, t_s, out);
+        let mut st = self.lock();
+        self.set_time(&mut st, t_s);
+        for (o, s) in out.iter_mut().zip(states) {
+            *o = self.vary(&mut st, s[0], s[1], *o);
+        }
+    }
+    fn name(&self) -> &'static str {
+        "time_varying"
+    }
+}
+
+impl TimeVarying {
+    /// The base field's `b` at (x, y) under the drift and the spots at the time of `st`.
+    fn vary(&self, st: &mut DriftState, x_m: f64, y_m: f64, mut b: f64) -> f64 {
         if self.amplitude_kbps > 0.0 {
             let i = ((x_m / self.cell_m).floor().max(0.0) as usize).min(self.nx - 1);
             let j = ((y_m / self.cell_m).floor().max(0.0) as usize).min(self.ny - 1);
             let m = st.period;
-            b = (b + self.amplitude_kbps * self.drift_in(&mut st, j * self.nx + i, m)).max(0.0);
+            b = (b + self.amplitude_kbps * self.drift_in(st, j * self.nx + i, m)).max(0.0);
         }
         for c in &st.centres {
             let d2 = (x_m - c[0]).powi(2) + (y_m - c[1]).powi(2);
             b *= 1.0 - self.spot_depth * (-d2 * self.inv_two_sigma2).exp();
         }
         b
-    }
-    fn name(&self) -> &'static str {
-        "time_varying"
     }
 }
 
@@ -561,6 +584,38 @@ mod tests {
             max_jump = max_jump.max((f.bandwidth_kbps(x, 50.0, 6.0, 0.0) - f.bandwidth_kbps(x + 0.5, 50.0, 6.0, 0.0)).abs());
         }
         assert!(max_jump < 400.0, "{max_jump}");
+    }
+
+    /// `bandwidth_many_kbps` gives `bandwidth_kbps`'s values bit for bit, for every field kind,
+    /// the cellular one with 3 and 9 stations, with and without the drift and spots around it,
+    /// over batches of 1 to 9 positions (the cellular field takes them four at a time), at
+    /// several times and altitudes.
+    #[test]
+    fn many_positions_give_the_single_values() {
+        let mut checked = 0;
+        for kind in [FieldKind::UniformGrid, FieldKind::Smooth, FieldKind::Cellular] {
+            for (stations, drift) in [(3, false), (9, false), (3, true)] {
+                let mut c = if drift { drifting(800.0, 2) } else { ScenarioConfig::default() };
+                c.bandwidth.field = kind;
+                c.bandwidth.cellular.n_base_stations = stations;
+                c.validate().unwrap();
+                let area = Area::from_config(&c.area);
+                let f = make_episode_field(&c, &area, &mut SimRng::seed_from_u64(stations as u64));
+                for n in 1..=9 {
+                    for step in [0u32, 7, 300] {
+                        let t = f64::from(step) * c.dt_s;
+                        let states: Vec<[f64; 3]> = (0..n).map(|k| [(k * 37 % 100) as f64 + 0.3, (k * 53 % 100) as f64 + 0.7, 6.0 + k as f64]).collect();
+                        let mut out = vec![0.0; n];
+                        f.bandwidth_many_kbps(&states, t, &mut out);
+                        for (o, s) in out.iter().zip(&states) {
+                            assert_eq!(o.to_bits(), f.bandwidth_kbps(s[0], s[1], s[2], t).to_bits(), "{kind:?} {stations} {drift} n {n}");
+                            checked += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(checked > 1000);
     }
 
     fn drifting(amplitude: f64, spots: usize) -> ScenarioConfig {

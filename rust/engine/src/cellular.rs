@@ -522,24 +522,51 @@ impl CellularField {
 
     /// The best uplink SNR over the stations at (x, y, z), dB.
     pub fn snr_db(&self, x_m: f64, y_m: f64, z_m: f64) -> f64 {
-        let mut best = f64::NEG_INFINITY;
-        let Some(first) = self.stations.first() else { return best };
-        let p = first.shadow.locate(x_m, y_m);
-        let terms = model::UtTerms::at_carrier(self.scn, z_m, &self.carrier);
-        for s in &self.stations {
-            let d2d = distance_m(s.pos[0] - x_m, s.pos[1] - y_m);
-            let los = s.los.is_los(s.los_g.at(&p), d2d, &terms);
-            let (pl, sigma) = model::path_loss_db_at(los, d2d, s.pos[2], &terms);
-            let snr = self.tx_power_dbm - pl - sigma * s.shadow.at(&p) - self.noise_dbm;
-            best = best.max(snr);
+        let mut out = [0.0];
+        self.snr_many_db(&[[x_m, y_m, z_m]], &mut out);
+        out[0]
+    }
+
+    /// [`CellularField::snr_db`] at each of up to [`POSITIONS_AT_ONCE`] positions (x, y, z),
+    /// station by station over all positions: their chains of dependent operations (two
+    /// square roots, a logarithm) interleave. The same values: each position's maximum is taken
+    /// over the stations in order.
+    fn snr_many_db(&self, states: &[[f64; 3]], out: &mut [f64]) {
+        debug_assert!(states.len() <= POSITIONS_AT_ONCE && out.len() == states.len());
+        let n = states.len().min(POSITIONS_AT_ONCE).min(out.len());
+        out[..n].fill(f64::NEG_INFINITY);
+        let Some(first) = self.stations.first() else { return };
+        let mut at = [None; POSITIONS_AT_ONCE];
+        for (a, s) in at.iter_mut().zip(&states[..n]) {
+            *a = Some((first.shadow.locate(s[0], s[1]), model::UtTerms::at_carrier(self.scn, s[2], &self.carrier)));
         }
-        best
+        for st in &self.stations {
+            for ((best, s), a) in out.iter_mut().zip(&states[..n]).zip(&at) {
+                let Some((p, terms)) = a else { continue };
+                let d2d = distance_m(st.pos[0] - s[0], st.pos[1] - s[1]);
+                let los = st.los.is_los(st.los_g.at(p), d2d, terms);
+                let (pl, sigma) = model::path_loss_db_at(los, d2d, st.pos[2], terms);
+                let snr = self.tx_power_dbm - pl - sigma * st.shadow.at(p) - self.noise_dbm;
+                *best = best.max(snr);
+            }
+        }
     }
 }
+
+/// Positions [`CellularField::snr_many_db`] evaluates together.
+const POSITIONS_AT_ONCE: usize = 4;
 
 impl crate::bandwidth::BandwidthField for CellularField {
     fn bandwidth_kbps(&self, x_m: f64, y_m: f64, z_m: f64, _t_s: f64) -> f64 {
         model::throughput_kbps(self.snr_db(x_m, y_m, z_m), self.bandwidth_hz)
+    }
+    fn bandwidth_many_kbps(&self, states: &[[f64; 3]], _t_s: f64, out: &mut [f64]) {
+        for (states, out) in states.chunks(POSITIONS_AT_ONCE).zip(out.chunks_mut(POSITIONS_AT_ONCE)) {
+            self.snr_many_db(states, out);
+            for o in out.iter_mut() {
+                *o = model::throughput_kbps(*o, self.bandwidth_hz);
+            }
+        }
     }
     fn name(&self) -> &'static str {
         "cellular"

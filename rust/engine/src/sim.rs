@@ -206,13 +206,13 @@ impl Sim {
         let t = self.step_count as f64 * self.cfg.dt_s;
         let mut delta = CoverageDelta::default();
         self.drone_delta.fill(CoverageDelta::default());
+        self.field.bandwidth_many_kbps(&self.states, t, &mut self.bandwidth_kbps);
         for k in 0..self.cfg.n_drones {
             let s = self.states[k];
             let fp = self.footprint_at(&s);
-            let b = self.field.bandwidth_kbps(s[0], s[1], s[2], t);
+            let b = self.bandwidth_kbps[k];
             self.footprints[k] = fp;
             self.xy[k] = [s[0], s[1]];
-            self.bandwidth_kbps[k] = b;
             self.ref_alt_m[k] = self.altmap.reference_altitude_m(b);
             self.qualities[k] = self.quality.quality(b, fp.width());
             if self.active[k] && !crate::phases::skipped(crate::phases::Skip::FOOTPRINT_UPDATE) {
