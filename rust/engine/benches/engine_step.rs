@@ -11,7 +11,8 @@
 //! ratio of the paper scenario's (goal: ≤ 1.3×), and the same for the paper's area under
 //! `[wind]` with gusts and GPS error, and with the `cellular` field too (issue 10's goal: ≤ 1.5×),
 //! and for `bandwidth.time_varying` (drift and 3 spots), a bilinear `raster` map, `comm_range_m`,
-//! those three together, and every feature at once (goal: ≤ 1.5×).
+//! those three together, and every feature at once (goal: ≤ 1.5×); last, the cellular field at
+//! three drones' positions at once against one at a time.
 //!
 //! Run: `cargo bench -p swarmcover --bench engine_step`
 
@@ -190,6 +191,38 @@ fn compare_map_to_paper() {
     all.battery.capacity_wh = 50.0;
     all.comm_range_m = Some(30.0);
     compare_to_paper("all features", all, 1.5);
+    compare_field_batches();
+}
+
+/// The cellular field at the positions of three drones one at a time (`bandwidth_kbps`) against
+/// all three at once (`bandwidth_many_kbps`, which the step uses), in interleaved rounds.
+fn compare_field_batches() {
+    let mut cfg = config(3, false);
+    cfg.bandwidth.field = FieldKind::Cellular;
+    let w = world_of(cfg, 0);
+    let f = w.field();
+    let at = |k: usize, d: usize| [5.0 + ((k * 7 + 31 * d) % 900) as f64 * 0.1, 5.0 + ((k * 3 + 17 * d) % 900) as f64 * 0.1, 6.0 + ((k + 3 * d) % 90) as f64 * 0.1];
+    let rounds = 15;
+    let mut ratios = Vec::with_capacity(rounds);
+    let mut out = [0.0; 3];
+    for _ in 0..rounds {
+        let t = std::time::Instant::now();
+        for k in 0..20_000 {
+            for d in 0..3 {
+                let p = at(k, d);
+                black_box(f.bandwidth_kbps(p[0], p[1], p[2], 0.0));
+            }
+        }
+        let single = t.elapsed().as_secs_f64();
+        let t = std::time::Instant::now();
+        for k in 0..20_000 {
+            f.bandwidth_many_kbps(&[at(k, 0), at(k, 1), at(k, 2)], 0.0, &mut out);
+            black_box(out);
+        }
+        ratios.push(t.elapsed().as_secs_f64() / single);
+    }
+    ratios.sort_by(f64::total_cmp);
+    eprintln!("cellular field, 3 positions at once / one at a time: median ratio {:.3} ({rounds} interleaved rounds)", ratios[rounds / 2]);
 }
 
 fn compare_to_paper(name: &str, cfg: ScenarioConfig, goal: f64) {
