@@ -52,7 +52,7 @@ struct QCell {
     best: u16,
     covered: u8,
     /// Always 0: the cell read as one little-endian u32 is `best | covered << 16` (the raise
-    /// works on four cells at once that way, see [`raise_tile`]).
+    /// works on four cells at once that way, see [`raise::tile`]).
     zero: u8,
 }
 
@@ -66,102 +66,116 @@ const QT: usize = 4;
 #[repr(C, align(64))]
 struct QTile([QCell; QT * QT]);
 
-/// The columns `[a, b)` of a tile a raise to `q` reaches, in the form [`raise_tile`] takes:
-/// four lanes with `q` inside the columns and 0 outside (SSE4.1), or the columns and `q`.
-/// Made once per column of tiles of a raise, not once per tile.
-#[derive(Clone, Copy)]
-struct RaiseLanes {
-    #[cfg(all(target_arch = "x86_64", target_feature = "sse4.1"))]
-    q: std::arch::x86_64::__m128i,
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse4.1")))]
-    cols: (usize, usize),
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse4.1")))]
-    q: u16,
-}
-
-impl RaiseLanes {
-    #[inline]
-    fn new((a, b): (usize, usize), q: u16) -> RaiseLanes {
-        #[cfg(all(target_arch = "x86_64", target_feature = "sse4.1"))]
-        {
-            let lane = |k: usize| if (a..b).contains(&k) { q as i32 } else { 0 };
-            // SAFETY: SSE2 is part of every x86-64 target.
-            RaiseLanes { q: unsafe { std::arch::x86_64::_mm_setr_epi32(lane(0), lane(1), lane(2), lane(3)) } }
-        }
-        #[cfg(not(all(target_arch = "x86_64", target_feature = "sse4.1")))]
-        RaiseLanes { cols: (a, b), q }
-    }
-}
-
-/// Raises the cells of rows `[j0, j1)` of tile `t` in the columns of `lanes` to at least their
-/// `q`, adding Σ (new best − old best) · covered over them to `gain`. Four cells at once (a tile
-/// row is 16 bytes); the same values as [`raise_tile_scalar`], which serves where SSE4.1 is not
-/// compiled in.
+/// The quality raise over one tile, four cells at once where SSE4.1 is compiled in (a tile row
+/// is 16 bytes), else cell by cell through [`raise_tile_scalar`]; the same values either way.
+/// Each version has the same three pieces: [`raise::Lanes`], the columns `[a, b)` of a tile a
+/// raise to `q` reaches, made once per column of tiles of a raise; [`raise::Gain`], the gain
+/// summed over a raise's tiles; and [`raise::tile`].
 #[cfg(all(target_arch = "x86_64", target_feature = "sse4.1"))]
-#[inline]
-fn raise_tile(t: &mut QTile, (j0, j1): (usize, usize), lanes: RaiseLanes, gain: &mut RaiseGain) {
+mod raise {
+    use super::{QTile, QT};
     use std::arch::x86_64::*;
-    // Lane k of a row is cell k as `best | covered << 16`; lanes outside the columns have q = 0,
-    // so their best stays and their gain is 0. Each lane's gain is below 2¹⁶ · 2⁸, so four rows
-    // summed per lane stay below 2³²; the four lanes are widened to the two u64 lanes of `gain`.
-    // SAFETY: SSE4.1 is compiled in (the cfg above); a tile row is four 4-byte `repr(C)` cells
-    // with no padding (16 bytes, 16-byte aligned in the 64-byte aligned tile), read and written
-    // through unaligned loads and stores.
-    unsafe {
-        let low = _mm_set1_epi32(0xFFFF);
-        let mut acc = _mm_setzero_si128();
-        let mut row = |jj: usize| {
-            let p = t.0[jj * QT..jj * QT + QT].as_mut_ptr() as *mut __m128i;
-            let x = _mm_loadu_si128(p);
-            let best = _mm_and_si128(x, low);
-            let raised = _mm_max_epu32(best, lanes.q);
-            let gain = _mm_mullo_epi32(_mm_sub_epi32(raised, best), _mm_srli_epi32(x, 16));
-            acc = _mm_add_epi32(acc, gain);
-            _mm_storeu_si128(p, _mm_or_si128(_mm_andnot_si128(low, x), raised));
-        };
-        // A whole tile's rows as a loop of constant length, which unrolls.
-        if (j0, j1) == (0, QT) {
-            (0..QT).for_each(&mut row);
-        } else {
-            (j0..j1).for_each(&mut row);
+
+    /// Four lanes, `q` inside the columns and 0 outside.
+    #[derive(Clone, Copy)]
+    pub(super) struct Lanes(__m128i);
+
+    impl Lanes {
+        #[inline]
+        pub(super) fn new((a, b): (usize, usize), q: u16) -> Lanes {
+            let lane = |k: usize| if (a..b).contains(&k) { q as i32 } else { 0 };
+            // SAFETY: SSE4.1 is compiled in (the module's cfg).
+            Lanes(unsafe { _mm_setr_epi32(lane(0), lane(1), lane(2), lane(3)) })
         }
-        gain.0 = _mm_add_epi64(gain.0, _mm_add_epi64(_mm_cvtepu32_epi64(acc), _mm_cvtepu32_epi64(_mm_srli_si128(acc, 8))));
+    }
+
+    /// Two u64 lanes.
+    pub(super) struct Gain(__m128i);
+
+    impl Gain {
+        #[inline]
+        pub(super) fn new() -> Gain {
+            // SAFETY: SSE4.1 is compiled in (the module's cfg).
+            Gain(unsafe { _mm_setzero_si128() })
+        }
+
+        #[inline]
+        pub(super) fn total(&self) -> u64 {
+            // SAFETY: SSE4.1 is compiled in (the module's cfg).
+            unsafe { _mm_cvtsi128_si64(self.0) as u64 + _mm_extract_epi64(self.0, 1) as u64 }
+        }
+    }
+
+    /// Raises the cells of rows `[j0, j1)` of tile `t` in the columns of `lanes` to at least
+    /// their `q`, adding Σ (new best − old best) · covered over them to `gain`.
+    #[inline]
+    pub(super) fn tile(t: &mut QTile, (j0, j1): (usize, usize), lanes: Lanes, gain: &mut Gain) {
+        // Lane k of a row is cell k as `best | covered << 16`; lanes outside the columns have
+        // q = 0, so their best stays and their gain is 0. Each lane's gain is below 2¹⁶ · 2⁸, so
+        // four rows summed per lane stay below 2³²; the four lanes are widened to the two u64
+        // lanes of `gain`.
+        // SAFETY: SSE4.1 is compiled in (the module's cfg); a tile row is four 4-byte `repr(C)`
+        // cells with no padding (16 bytes, 16-byte aligned in the 64-byte aligned tile), read and
+        // written through unaligned loads and stores.
+        unsafe {
+            let low = _mm_set1_epi32(0xFFFF);
+            let mut acc = _mm_setzero_si128();
+            let mut row = |jj: usize| {
+                let p = t.0[jj * QT..jj * QT + QT].as_mut_ptr() as *mut __m128i;
+                let x = _mm_loadu_si128(p);
+                let best = _mm_and_si128(x, low);
+                let raised = _mm_max_epu32(best, lanes.0);
+                let gain = _mm_mullo_epi32(_mm_sub_epi32(raised, best), _mm_srli_epi32(x, 16));
+                acc = _mm_add_epi32(acc, gain);
+                _mm_storeu_si128(p, _mm_or_si128(_mm_andnot_si128(low, x), raised));
+            };
+            // A whole tile's rows as a loop of constant length, which unrolls.
+            if (j0, j1) == (0, QT) {
+                (0..QT).for_each(&mut row);
+            } else {
+                (j0..j1).for_each(&mut row);
+            }
+            gain.0 = _mm_add_epi64(gain.0, _mm_add_epi64(_mm_cvtepu32_epi64(acc), _mm_cvtepu32_epi64(_mm_srli_si128(acc, 8))));
+        }
     }
 }
 
 #[cfg(not(all(target_arch = "x86_64", target_feature = "sse4.1")))]
-#[inline]
-fn raise_tile(t: &mut QTile, rows: (usize, usize), lanes: RaiseLanes, gain: &mut RaiseGain) {
-    gain.0 += raise_tile_scalar(t, rows, lanes.cols, lanes.q);
-}
+mod raise {
+    use super::{raise_tile_scalar, QTile};
 
-/// The gain of a raise summed over its tiles: two u64 lanes (SSE4.1), or one u64.
-struct RaiseGain(
-    #[cfg(all(target_arch = "x86_64", target_feature = "sse4.1"))] std::arch::x86_64::__m128i,
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse4.1")))] u64,
-);
+    /// The columns and `q`.
+    #[derive(Clone, Copy)]
+    pub(super) struct Lanes((usize, usize), u16);
 
-impl RaiseGain {
-    #[inline]
-    fn new() -> RaiseGain {
-        // SAFETY: SSE2 is part of every x86-64 target.
-        #[cfg(all(target_arch = "x86_64", target_feature = "sse4.1"))]
-        return RaiseGain(unsafe { std::arch::x86_64::_mm_setzero_si128() });
-        #[cfg(not(all(target_arch = "x86_64", target_feature = "sse4.1")))]
-        RaiseGain(0)
+    impl Lanes {
+        #[inline]
+        pub(super) fn new(cols: (usize, usize), q: u16) -> Lanes {
+            Lanes(cols, q)
+        }
+    }
+
+    pub(super) struct Gain(u64);
+
+    impl Gain {
+        #[inline]
+        pub(super) fn new() -> Gain {
+            Gain(0)
+        }
+
+        #[inline]
+        pub(super) fn total(&self) -> u64 {
+            self.0
+        }
     }
 
     #[inline]
-    fn total(&self) -> u64 {
-        // SAFETY: SSE4.1 is compiled in (the cfg).
-        #[cfg(all(target_arch = "x86_64", target_feature = "sse4.1"))]
-        return unsafe { std::arch::x86_64::_mm_cvtsi128_si64(self.0) as u64 + std::arch::x86_64::_mm_extract_epi64(self.0, 1) as u64 };
-        #[cfg(not(all(target_arch = "x86_64", target_feature = "sse4.1")))]
-        self.0
+    pub(super) fn tile(t: &mut QTile, rows: (usize, usize), lanes: Lanes, gain: &mut Gain) {
+        gain.0 += raise_tile_scalar(t, rows, lanes.0, lanes.1);
     }
 }
 
-/// [`raise_tile`] cell by cell (compiled where it serves: without SSE4.1, and as the tests'
+/// [`raise::tile`] cell by cell (compiled where it serves: without SSE4.1, and as the tests'
 /// reference).
 #[cfg(any(test, not(all(target_arch = "x86_64", target_feature = "sse4.1"))))]
 fn raise_tile_scalar(t: &mut QTile, (j0, j1): (usize, usize), (a, b): (usize, usize), q: u16) -> u64 {
@@ -1101,17 +1115,17 @@ impl CoverageRaster {
         // columns), are the same in every row of tiles.
         let part = |lo: usize, hi: usize, t: usize| (lo.max(t * QT) - t * QT, hi.min(t * QT + QT) - t * QT);
         let (ti0, ti1) = (r.i0 / QT, (r.i1 - 1) / QT);
-        let (west, east) = (RaiseLanes::new(part(r.i0, r.i1, ti0), q), RaiseLanes::new(part(r.i0, r.i1, ti1), q));
-        let inner = RaiseLanes::new((0, QT), q);
-        let mut gain = RaiseGain::new();
+        let (west, east) = (raise::Lanes::new(part(r.i0, r.i1, ti0), q), raise::Lanes::new(part(r.i0, r.i1, ti1), q));
+        let inner = raise::Lanes::new((0, QT), q);
+        let mut gain = raise::Gain::new();
         for tj in r.j0 / QT..=(r.j1 - 1) / QT {
             let rows = part(r.j0, r.j1, tj);
             let row = &mut self.quality[tj * self.q_tnx + ti0..=tj * self.q_tnx + ti1];
             let Some((first, rest)) = row.split_first_mut() else { continue };
-            raise_tile(first, rows, west, &mut gain);
+            raise::tile(first, rows, west, &mut gain);
             if let Some((last, middle)) = rest.split_last_mut() {
-                middle.iter_mut().for_each(|t| raise_tile(t, rows, inner, &mut gain));
-                raise_tile(last, rows, east, &mut gain);
+                middle.iter_mut().for_each(|t| raise::tile(t, rows, inner, &mut gain));
+                raise::tile(last, rows, east, &mut gain);
             }
         }
         d.quality_gain += gain.total();
@@ -1672,8 +1686,8 @@ mod tests {
             let (rows, cols) = ((rows.0.min(rows.1), rows.0.max(rows.1)), (cols.0.min(cols.1), cols.0.max(cols.1)));
             let mut want = tile;
             let want_gain = raise_tile_scalar(&mut want, rows, cols, q);
-            let mut gain = RaiseGain::new();
-            raise_tile(&mut tile, rows, RaiseLanes::new(cols, q), &mut gain);
+            let mut gain = raise::Gain::new();
+            raise::tile(&mut tile, rows, raise::Lanes::new(cols, q), &mut gain);
             prop_assert_eq!(gain.total(), want_gain);
             prop_assert_eq!(tile, want);
         }
