@@ -447,10 +447,9 @@ fn fold(x: f64, lo: f64, hi: f64) -> f64 {
 
 impl BandwidthField for TimeVarying {
     fn bandwidth_kbps(&self, x_m: f64, y_m: f64, z_m: f64, t_s: f64) -> f64 {
-        let b = self.base.bandwidth_kbps(x_m, y_m, z_m, t_s);
-        let mut st = self.lock();
-        self.set_time(&mut st, t_s);
-        self.vary(&mut st, x_m, y_m, b)
+        let mut out = [0.0];
+        self.bandwidth_many_kbps(&[[x_m, y_m, z_m]], t_s, &mut out);
+        out[0]
     }
     fn bandwidth_many_kbps(&self, states: &[[f64; 3]], t_s: f64, out: &mut [f64]) {
         self.base.bandwidth_many_kbps(states, t_s, out);
